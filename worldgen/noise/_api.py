@@ -1,0 +1,134 @@
+"""Argument checking and array dispatch shared by the noise families.
+
+A family module writes each evaluator once, as a scalar numba kernel
+``kernel(seed: int64, x: float64, y: float64[, z[, w]]) -> float``, and wraps it with
+:func:`noise_function`. The wrapper checks the arguments, calls the kernel directly for
+all-scalar input, and otherwise calls a numba ufunc built from the same kernel, so numpy
+broadcasts the coordinates (a dense grid from three 1-D axes costs no copies) and the scalar and
+array paths give the same bits. The ufunc is compiled on first use (never at import) and cached
+on disk by numba; its inner loop runs without the GIL.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from worldgen import _warmup
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+
+SEED_MIN = -(2**63)
+SEED_MAX = 2**63 - 1
+
+_COORDINATE_NAMES = ("x", "y", "z", "w")
+_NUMBA_TYPES = {np.dtype(np.float32): "float32", np.dtype(np.float64): "float64"}
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def check_seed(seed: object) -> int:
+    """Return ``seed`` as a Python int, or raise if it is not an int in the signed 64-bit range.
+
+    Floats, bools, None and strings raise ``InvalidArgumentType`` (a ``TypeError``); ints outside
+    [-2**63, 2**63 - 1] raise ``InvalidArgumentValue`` (a ``ValueError``). Nothing is wrapped or
+    truncated.
+    """
+    if isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer):
+        raise InvalidArgumentType(
+            f"seed must be an int in [{SEED_MIN}, {SEED_MAX}], got {type(seed).__name__} {seed!r}",
+            parameter="seed",
+        )
+    value = int(seed)
+    if not SEED_MIN <= value <= SEED_MAX:
+        raise InvalidArgumentValue(
+            f"seed must be an int in [{SEED_MIN}, {SEED_MAX}] (signed 64-bit), got {value}",
+            parameter="seed",
+        )
+    return value
+
+
+def as_coordinates(values: tuple[object, ...]) -> tuple[list[npt.NDArray[np.float64]], bool]:
+    """Check coordinates and return them as float64 arrays (0-d for scalars).
+
+    Returns the arrays and whether every coordinate was a scalar. Real numbers and arrays of
+    them are accepted; bools, strings, complex numbers and objects raise ``InvalidArgumentType``;
+    NaN or infinite values and shapes that do not broadcast raise ``InvalidArgumentValue``.
+    """
+    arrays = []
+    for name, value in zip(_COORDINATE_NAMES, values, strict=False):
+        array = np.asarray(value)
+        if array.dtype.kind not in "iuf":
+            raise InvalidArgumentType(
+                f"coordinate {name} must be a real number or an array of them, "
+                f"got {type(value).__name__} of dtype {array.dtype}",
+                parameter=name,
+            )
+        array = array.astype(np.float64, copy=False)
+        if not np.isfinite(array).all():
+            raise InvalidArgumentValue(
+                f"coordinate {name} must be finite, got NaN or infinity", parameter=name
+            )
+        arrays.append(array)
+    try:
+        np.broadcast_shapes(*(a.shape for a in arrays))
+    except ValueError as error:
+        shapes = ", ".join(str(a.shape) for a in arrays)
+        raise InvalidArgumentValue(
+            f"coordinate shapes do not broadcast together: {shapes}", parameter="x"
+        ) from error
+    return arrays, all(a.ndim == 0 for a in arrays)
+
+
+def noise_function(kernel: Any, dimensions: int, dtype: type[np.floating[Any]]) -> Callable[[F], F]:
+    """Decorate a stub (its name, signature and docstring) into a public noise evaluator.
+
+    kernel : a numba ``njit`` function ``(seed, x, y[, z[, w]]) -> float`` (int64 seed,
+        float64 coordinates), the single source of the values.
+    dimensions : how many coordinates it takes (2, 3 or 4).
+    dtype : the result dtype of the array path (float32 or float64).
+
+    The evaluator returns a Python float for all-scalar input and otherwise a ``dtype`` array
+    of the coordinates' broadcast shape.
+    """
+    out_type = _NUMBA_TYPES[np.dtype(dtype)]
+    signature = f"{out_type}(int64, {', '.join(['float64'] * dimensions)})"
+    lock = threading.Lock()
+
+    @functools.cache
+    def build_ufunc() -> np.ufunc:
+        with lock:
+            ufunc: np.ufunc = numba.vectorize([signature], nopython=True, cache=True)(
+                kernel.py_func
+            )
+            return ufunc
+
+    def decorate(stub: F) -> F:
+        @functools.wraps(stub)
+        def evaluate(seed: object, *coordinates: object) -> Any:
+            if len(coordinates) != dimensions:
+                raise InvalidArgumentType(
+                    f"{stub.__name__} takes a seed and {dimensions} coordinates, "
+                    f"got {len(coordinates)} coordinates"
+                )
+            checked_seed = check_seed(seed)
+            arrays, scalar = as_coordinates(coordinates)
+            if scalar:
+                return float(kernel(checked_seed, *(float(a) for a in arrays)))
+            return build_ufunc()(np.int64(checked_seed), *arrays)
+
+        def compile_all() -> None:
+            evaluate(0, *([0.5] * dimensions))
+            evaluate(0, *([np.zeros(1)] * dimensions))
+
+        _warmup.register(compile_all)
+        evaluate.kernel = kernel  # type: ignore[attr-defined]
+        evaluate.compile = build_ufunc  # type: ignore[attr-defined]
+        return evaluate  # type: ignore[return-value]
+
+    return decorate
