@@ -1,0 +1,233 @@
+"""Named world configurations: ``names()`` lists them, ``get(name)`` returns one.
+
+- ``default``: continents and seas, plains, hills, mountains with cliffs and overhangs,
+  beaches, snowy peaks, caverns and tunnels underground.
+- ``islands``: an archipelago of small, steep islands in a wide sea.
+- ``caves``: gentle hills over an underground riddled with huge caverns and tunnels.
+- ``flat``: grass at y = 0, three blocks of dirt, stone down to bedrock at y = -64; no noise
+  at all. For tests and for client developers checking their integration.
+
+Numbers in the splines are blocks relative to sea level (heights) or factors; the comments say
+what each shapes. Noise values of 4-octave fBm rarely leave [-0.6, 0.6], so splines are
+detailed there.
+"""
+
+from __future__ import annotations
+
+from worldgen.errors import UnknownPreset
+from worldgen.terrain.config import (
+    CaveConfig,
+    HeightConfig,
+    NoiseLayer,
+    OverhangConfig,
+    Spline,
+    SurfaceConfig,
+    WorldConfig,
+)
+
+_OFF = NoiseLayer(frequency=0.01, octaves=0)
+"""A noise layer that is switched off (reads as 0, costs nothing)."""
+
+_NO_CAVES = CaveConfig(
+    enabled=False,
+    cheese=_OFF,
+    cheese_threshold=1.0,
+    cheese_vertical_stretch=1.0,
+    cheese_sharpness=0.0,
+    spaghetti=_OFF,
+    spaghetti_radius=0.0,
+    spaghetti_sharpness=0.0,
+    min_y=0,
+    land_margin=0.0,
+    sea_margin=0.0,
+)
+
+_SURFACE = SurfaceConfig(
+    dirt_depth=4,  # grass over three blocks of dirt
+    beach_height=2,  # sand up to two blocks above sea level
+    snow_line=118,  # snow caps only the high peaks
+    cliff_normal_y=0.55,  # faces steeper than about 57 degrees show bare stone
+    gravel_depth=12,  # deep sea floors are gravel, shallow ones sand
+    bedrock_layers=3,
+)
+
+DEFAULT = WorldConfig(
+    name="default",
+    description="Continents and seas, plains, hills, mountains, beaches, caves.",
+    min_y=-256,
+    max_y=384,
+    sea_level=0,
+    height=HeightConfig(
+        # Continents some 2 km across; erosion and ridges on smaller scales.
+        continentalness=NoiseLayer(frequency=1 / 1400, octaves=4),
+        erosion=NoiseLayer(frequency=1 / 700, octaves=3),
+        ridges=NoiseLayer(frequency=1 / 360, octaves=3),
+        hills_noise=NoiseLayer(frequency=1 / 96, octaves=3),
+        # Deep ocean, continental shelf, coast, lowlands, highlands.
+        continent=Spline(
+            (
+                (-0.6, -48.0),
+                (-0.35, -30.0),
+                (-0.18, -12.0),
+                (-0.08, -3.0),
+                (-0.03, 1.0),
+                (0.05, 3.0),
+                (0.25, 12.0),
+                (0.5, 24.0),
+            )
+        ),
+        # Mountains rise only some way inland.
+        inland=Spline(((-0.03, 0.0), (0.2, 1.0))),
+        # Low erosion: high ranges; high erosion: worn-down plains.
+        mountains=Spline(((-0.45, 140.0), (-0.2, 80.0), (0.05, 30.0), (0.3, 6.0), (0.55, 2.0))),
+        # Ridged value (1 at crests) to the share of the mountain height.
+        ridge_shape=Spline(((0.45, 0.0), (0.7, 0.25), (0.85, 0.62), (1.0, 1.0))),
+        hills=Spline(((-0.3, 7.0), (0.2, 10.0), (0.55, 3.0))),
+    ),
+    overhangs=OverhangConfig(
+        noise=NoiseLayer(frequency=1 / 36, octaves=2),
+        # Rugged (low-erosion) land gets cliffs and overhangs of up to 12 blocks.
+        amplitude=Spline(((-0.4, 12.0), (-0.1, 7.0), (0.25, 2.5), (0.5, 1.0))),
+        vertical_stretch=1.6,
+    ),
+    caves=CaveConfig(
+        enabled=True,
+        cheese=NoiseLayer(frequency=1 / 90, octaves=2),
+        cheese_threshold=0.42,
+        cheese_vertical_stretch=2.0,  # caverns twice as wide as tall
+        cheese_sharpness=24.0,
+        spaghetti=NoiseLayer(frequency=1 / 70, octaves=1),
+        spaghetti_radius=0.075,
+        spaghetti_sharpness=40.0,
+        min_y=-232,
+        land_margin=2.0,  # tunnels may open on hillsides
+        sea_margin=14.0,  # but stay well below any sea or lake floor
+    ),
+    surface=_SURFACE,
+)
+
+ISLANDS = WorldConfig(
+    name="islands",
+    description="An archipelago of small, steep islands in a wide, shallow-shelved sea.",
+    min_y=-256,
+    max_y=256,
+    sea_level=0,
+    height=HeightConfig(
+        continentalness=NoiseLayer(frequency=1 / 420, octaves=4),
+        erosion=NoiseLayer(frequency=1 / 500, octaves=2),
+        ridges=NoiseLayer(frequency=1 / 200, octaves=3),
+        hills_noise=NoiseLayer(frequency=1 / 60, octaves=3),
+        # Mostly sea: land only where continentalness is high.
+        continent=Spline(
+            ((-0.5, -42.0), (-0.1, -26.0), (0.1, -8.0), (0.18, -1.0), (0.24, 2.0), (0.5, 16.0))
+        ),
+        inland=Spline(((0.2, 0.0), (0.4, 1.0))),
+        mountains=Spline(((-0.4, 70.0), (0.0, 30.0), (0.4, 8.0))),
+        ridge_shape=Spline(((0.45, 0.0), (0.8, 0.5), (1.0, 1.0))),
+        hills=Spline(((-0.3, 5.0), (0.3, 7.0))),
+    ),
+    overhangs=OverhangConfig(
+        noise=NoiseLayer(frequency=1 / 28, octaves=2),
+        amplitude=Spline(((-0.3, 9.0), (0.3, 3.0))),
+        vertical_stretch=1.4,
+    ),
+    caves=CaveConfig(
+        enabled=True,
+        cheese=NoiseLayer(frequency=1 / 80, octaves=2),
+        cheese_threshold=0.45,
+        cheese_vertical_stretch=2.0,
+        cheese_sharpness=24.0,
+        spaghetti=NoiseLayer(frequency=1 / 60, octaves=1),
+        spaghetti_radius=0.07,
+        spaghetti_sharpness=40.0,
+        min_y=-200,
+        land_margin=3.0,
+        sea_margin=16.0,
+    ),
+    surface=SurfaceConfig(
+        dirt_depth=4, beach_height=3, snow_line=200, cliff_normal_y=0.55,
+        gravel_depth=20, bedrock_layers=3,
+    ),
+)
+
+CAVES = WorldConfig(
+    name="caves",
+    description="Rolling hills over an underground of huge caverns and long tunnels.",
+    min_y=-384,
+    max_y=256,
+    sea_level=0,
+    height=HeightConfig(
+        continentalness=NoiseLayer(frequency=1 / 1400, octaves=3),
+        erosion=NoiseLayer(frequency=1 / 600, octaves=2),
+        ridges=NoiseLayer(frequency=1 / 300, octaves=2),
+        hills_noise=NoiseLayer(frequency=1 / 80, octaves=3),
+        continent=Spline(((-0.5, -20.0), (-0.2, 4.0), (0.5, 30.0))),
+        inland=Spline(((-0.2, 0.0), (0.1, 1.0))),
+        mountains=Spline(((-0.4, 40.0), (0.3, 8.0))),
+        ridge_shape=Spline(((0.5, 0.0), (1.0, 1.0))),
+        hills=Spline(((-0.3, 10.0), (0.3, 14.0))),
+    ),
+    overhangs=OverhangConfig(
+        noise=NoiseLayer(frequency=1 / 40, octaves=2),
+        amplitude=Spline(((-0.3, 6.0), (0.3, 2.0))),
+        vertical_stretch=1.5,
+    ),
+    caves=CaveConfig(
+        enabled=True,
+        cheese=NoiseLayer(frequency=1 / 70, octaves=2),
+        cheese_threshold=0.18,  # far more of the rock is cavern
+        cheese_vertical_stretch=1.6,
+        cheese_sharpness=24.0,
+        spaghetti=NoiseLayer(frequency=1 / 55, octaves=1),
+        spaghetti_radius=0.12,
+        spaghetti_sharpness=40.0,
+        min_y=-360,
+        land_margin=4.0,
+        sea_margin=16.0,
+    ),
+    surface=_SURFACE,
+)
+
+FLAT = WorldConfig(
+    name="flat",
+    description="Grass at y = 0 over dirt and stone, bedrock at y = -64. No noise.",
+    min_y=-64,
+    max_y=64,
+    sea_level=-48,  # below the ground: no water
+    height=HeightConfig(
+        continentalness=_OFF,
+        erosion=_OFF,
+        ridges=_OFF,
+        hills_noise=_OFF,
+        # Surface half a block above y = 0: voxel y = 0 is the top (density 0.5 > 0) and no
+        # sample sits exactly at the level.
+        continent=Spline(((0.0, 48.5),)),
+        inland=Spline(((0.0, 0.0),)),
+        mountains=Spline(((0.0, 0.0),)),
+        ridge_shape=Spline(((0.0, 0.0),)),
+        hills=Spline(((0.0, 0.0),)),
+    ),
+    overhangs=OverhangConfig(noise=_OFF, amplitude=Spline(((0.0, 0.0),))),
+    caves=_NO_CAVES,
+    surface=SurfaceConfig(
+        dirt_depth=4, beach_height=0, snow_line=2048, cliff_normal_y=0.0,
+        gravel_depth=0, bedrock_layers=1,
+    ),
+)
+
+_PRESETS: dict[str, WorldConfig] = {c.name: c for c in (DEFAULT, ISLANDS, CAVES, FLAT)}
+
+
+def names() -> list[str]:
+    """The names of every preset, ``default`` first."""
+    return list(_PRESETS)
+
+
+def get(name: str) -> WorldConfig:
+    """The config of preset ``name``; raises ``UnknownPreset`` (a LookupError) otherwise."""
+    try:
+        return _PRESETS[name]
+    except (KeyError, TypeError):
+        raise UnknownPreset(
+            f"unknown preset {name!r}; presets are: {', '.join(_PRESETS)}", parameter="preset"
+        ) from None

@@ -1,0 +1,415 @@
+"""``WorldConfig``: every tunable of the terrain, as a frozen, JSON-serialisable dataclass tree.
+
+A config plus a seed determines every byte of every chunk. ``digest()`` hashes the config's
+canonical JSON (sorted keys, no whitespace, floats by ``repr``); it is part of cache keys, so
+two configs that differ in any field never share a cached chunk. ``from_json(to_json(c)) == c``.
+
+Validation happens on construction: a value outside its range raises ``InvalidConfig`` whose
+message and ``parameter`` name the field by its path (``caves.cheese.frequency``) and the allowed
+range.
+
+Units: heights, margins and amplitudes are in blocks (one block = one world unit); noise
+frequencies are in cycles per block; splines map a noise value to blocks or to a factor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Self
+
+from worldgen.errors import InvalidConfig
+
+CHUNK_SIZES = (16, 32, 64)
+"""Chunk edge lengths a world may use (all multiples of every coarse cell size allowed)."""
+
+WORLD_Y_MIN = -2048
+WORLD_Y_MAX = 2048
+"""The vertical range every world lives in; a preset may narrow it."""
+
+WORLD_XZ_LIMIT = 2**25
+"""|x| and |z| of any block stay below this (chunks beyond raise ChunkOutOfBounds)."""
+
+CELL_SIZES = (2, 4, 8)
+"""Coarse-lattice cell edges allowed for the interpolated 3D density (they divide every N)."""
+
+MAX_SPLINE_POINTS = 16
+MAX_OCTAVES = 8
+MAX_FREQUENCY = 1.0
+"""Above one cycle per block a noise aliases on the integer sample grid."""
+
+MAX_DIRT_DEPTH = 8
+"""The surface rules look this far above a voxel at most; it bounds the chunk's halo."""
+
+
+def _fail(path: str, message: str) -> InvalidConfig:
+    return InvalidConfig(f"{path}: {message}", parameter=path)
+
+
+def _check_number(path: str, value: object, low: float, high: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(path, f"must be a number in [{low}, {high}], got {value!r}")
+    if not (math.isfinite(value) and low <= value <= high):
+        raise _fail(path, f"must be in [{low}, {high}], got {value!r}")
+
+
+def _check_int(path: str, value: object, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(path, f"must be an int in [{low}, {high}], got {value!r}")
+    if not low <= value <= high:
+        raise _fail(path, f"must be in [{low}, {high}], got {value}")
+
+
+@dataclass(frozen=True)
+class Spline:
+    """A piecewise-linear map from a noise value to a height or factor.
+
+    ``points`` are (x, y) pairs with strictly increasing x; below the first x the first y
+    holds, above the last x the last y.
+    """
+
+    points: tuple[tuple[float, float], ...]
+
+    def validate(self, path: str) -> None:
+        """Raise ``InvalidConfig`` naming ``path`` if the points are not a valid spline."""
+        if not isinstance(self.points, tuple) or not 1 <= len(self.points) <= MAX_SPLINE_POINTS:
+            raise _fail(f"{path}.points", f"must hold 1 to {MAX_SPLINE_POINTS} (x, y) pairs")
+        previous = -math.inf
+        for index, point in enumerate(self.points):
+            if not isinstance(point, tuple) or len(point) != 2:
+                raise _fail(f"{path}.points[{index}]", f"must be an (x, y) pair, got {point!r}")
+            _check_number(f"{path}.points[{index}].x", point[0], -1e6, 1e6)
+            _check_number(f"{path}.points[{index}].y", point[1], -1e6, 1e6)
+            if point[0] <= previous:
+                raise _fail(f"{path}.points[{index}].x", "x values must strictly increase")
+            previous = point[0]
+
+    @property
+    def low(self) -> float:
+        """The smallest value the spline takes."""
+        return min(y for _, y in self.points)
+
+    @property
+    def high(self) -> float:
+        """The largest value the spline takes."""
+        return max(y for _, y in self.points)
+
+    @property
+    def constant(self) -> bool:
+        """Whether the spline takes one value everywhere (its noise need not be sampled)."""
+        return self.low == self.high
+
+
+@dataclass(frozen=True)
+class NoiseLayer:
+    """One fractal noise field: ``octaves`` of OpenSimplex2S at ``frequency`` cycles per block.
+
+    ``octaves == 0`` turns the layer off (it reads as 0 everywhere and costs nothing).
+    """
+
+    frequency: float
+    octaves: int = 1
+    lacunarity: float = 2.0
+    gain: float = 0.5
+
+    def validate(self, path: str) -> None:
+        """Raise ``InvalidConfig`` naming ``path`` if a field is out of range."""
+        _check_number(f"{path}.frequency", self.frequency, 1e-6, MAX_FREQUENCY)
+        _check_int(f"{path}.octaves", self.octaves, 0, MAX_OCTAVES)
+        _check_number(f"{path}.lacunarity", self.lacunarity, 1.0, 4.0)
+        _check_number(f"{path}.gain", self.gain, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class HeightConfig:
+    """The 2D "noise router": climate-like fields mapped by splines to the surface height.
+
+    ``height = sea_level + continent(C) + inland(C) * mountains(E) * ridge_shape(R)
+    + hills(E) * H``, with C the continentalness, E the erosion, R the ridged
+    peaks-and-valleys field in [0, 1] and H a small-scale hills fBm.
+    """
+
+    continentalness: NoiseLayer
+    erosion: NoiseLayer
+    ridges: NoiseLayer
+    hills_noise: NoiseLayer
+    continent: Spline
+    inland: Spline
+    mountains: Spline
+    ridge_shape: Spline
+    hills: Spline
+
+    def validate(self, path: str) -> None:
+        """Validate every layer and spline; ``inland`` and ``ridge_shape`` stay in [0, 1]."""
+        for name in ("continentalness", "erosion", "ridges", "hills_noise"):
+            getattr(self, name).validate(f"{path}.{name}")
+        for name in ("continent", "inland", "mountains", "ridge_shape", "hills"):
+            getattr(self, name).validate(f"{path}.{name}")
+        for name in ("inland", "ridge_shape"):
+            spline: Spline = getattr(self, name)
+            if spline.low < 0.0 or spline.high > 1.0:
+                raise _fail(f"{path}.{name}.points", "y values must lie in [0, 1]")
+        if self.mountains.low < 0.0:
+            raise _fail(f"{path}.mountains.points", "y values (amplitudes) must be >= 0")
+
+    def bounds(self) -> tuple[float, float]:
+        """Lowest and highest possible surface height relative to sea level, in blocks."""
+        hills_extent = max(abs(self.hills.low), abs(self.hills.high))
+        low = self.continent.low - hills_extent
+        high = (
+            self.continent.high
+            + self.inland.high * self.mountains.high * self.ridge_shape.high
+            + hills_extent
+        )
+        return low, high
+
+
+@dataclass(frozen=True)
+class OverhangConfig:
+    """3D noise added near the surface: cliffs, arches and overhangs.
+
+    The density gains ``amplitude(E) * fBm3(x, y * vertical_stretch, z)`` blocks, E being the
+    erosion (low erosion: rugged, high amplitude).
+    """
+
+    noise: NoiseLayer
+    amplitude: Spline
+    vertical_stretch: float = 1.0
+
+    def validate(self, path: str) -> None:
+        """Validate the layer, the spline (amplitudes >= 0) and the stretch."""
+        self.noise.validate(f"{path}.noise")
+        self.amplitude.validate(f"{path}.amplitude")
+        if self.amplitude.low < 0.0:
+            raise _fail(f"{path}.amplitude.points", "y values (amplitudes) must be >= 0")
+        _check_number(f"{path}.vertical_stretch", self.vertical_stretch, 0.1, 10.0)
+
+
+@dataclass(frozen=True)
+class CaveConfig:
+    """Caves carved out of the terrain: caverns ("cheese") and tunnels ("spaghetti").
+
+    Cheese: air where ``fBm3(cheese) > cheese_threshold`` (y squashed by
+    ``cheese_vertical_stretch`` for wide, flat caverns). Spaghetti: air where two independent
+    noises are both near zero, ``sqrt(a^2 + b^2) < spaghetti_radius``: the intersection of two
+    zero-surfaces is a winding tube. Both are expressed in blocks (``*_sharpness`` blocks of
+    density per noise unit) and combined with the terrain by ``min``.
+
+    The sea-floor rule: caves fade out above a ceiling that follows the surface height,
+    ``land_margin`` blocks below it where the surface is above sea level (caves may open to
+    the air on land) and ``sea_margin`` blocks below it where the surface is under water, with
+    a linear ramp between over ``coast_blend`` blocks of surface height. So the floor of a sea
+    or lake is never holed by a cave, and no cave floods. Nothing is carved below ``min_y``.
+    """
+
+    enabled: bool
+    cheese: NoiseLayer
+    cheese_threshold: float
+    cheese_vertical_stretch: float
+    cheese_sharpness: float
+    spaghetti: NoiseLayer
+    spaghetti_radius: float
+    spaghetti_sharpness: float
+    min_y: int
+    land_margin: float
+    sea_margin: float
+    coast_blend: float = 8.0
+    fade: float = 0.25
+
+    def validate(self, path: str) -> None:
+        """Validate layers and ranges."""
+        if not isinstance(self.enabled, bool):
+            raise _fail(f"{path}.enabled", f"must be true or false, got {self.enabled!r}")
+        self.cheese.validate(f"{path}.cheese")
+        self.spaghetti.validate(f"{path}.spaghetti")
+        _check_number(f"{path}.cheese_threshold", self.cheese_threshold, -1.0, 1.0)
+        _check_number(f"{path}.cheese_vertical_stretch", self.cheese_vertical_stretch, 0.1, 10.0)
+        _check_number(f"{path}.cheese_sharpness", self.cheese_sharpness, 0.0, 1000.0)
+        _check_number(f"{path}.spaghetti_radius", self.spaghetti_radius, 0.0, 1.0)
+        _check_number(f"{path}.spaghetti_sharpness", self.spaghetti_sharpness, 0.0, 1000.0)
+        _check_int(f"{path}.min_y", self.min_y, WORLD_Y_MIN, WORLD_Y_MAX)
+        _check_number(f"{path}.land_margin", self.land_margin, 0.0, 256.0)
+        _check_number(f"{path}.sea_margin", self.sea_margin, 0.0, 256.0)
+        _check_number(f"{path}.coast_blend", self.coast_blend, 0.5, 256.0)
+        _check_number(f"{path}.fade", self.fade, 0.01, 10.0)
+
+
+@dataclass(frozen=True)
+class SurfaceConfig:
+    """Material rules by depth below open air, height and steepness.
+
+    For a solid voxel, ``depth`` counts the solid voxels between it and the open air above
+    (0: open air directly above). Cave air does not count as open air, so cave floors are
+    stone. In order of precedence:
+
+    - ``y < world.min_y + bedrock_layers``: bedrock;
+    - ``depth >= dirt_depth``: stone;
+    - steep (the surface normal's vertical component below ``cliff_normal_y``): stone;
+    - ``y >= snow_line``: snow at depth 0, stone below;
+    - under water (the voxel lies below ``sea_level``): gravel deeper than ``gravel_depth``
+      below sea level, sand above it;
+    - a beach (``sea_level - 1 <= y <= sea_level + beach_height``): sand;
+    - otherwise grass at depth 0 and dirt below.
+    """
+
+    dirt_depth: int
+    beach_height: int
+    snow_line: int
+    cliff_normal_y: float
+    gravel_depth: int
+    bedrock_layers: int
+
+    def validate(self, path: str) -> None:
+        """Validate ranges."""
+        _check_int(f"{path}.dirt_depth", self.dirt_depth, 1, MAX_DIRT_DEPTH)
+        _check_int(f"{path}.beach_height", self.beach_height, 0, 64)
+        _check_int(f"{path}.snow_line", self.snow_line, WORLD_Y_MIN, WORLD_Y_MAX)
+        _check_number(f"{path}.cliff_normal_y", self.cliff_normal_y, 0.0, 1.0)
+        _check_int(f"{path}.gravel_depth", self.gravel_depth, 0, 4096)
+        _check_int(f"{path}.bedrock_layers", self.bedrock_layers, 0, 16)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything that shapes a world, apart from its seed.
+
+    ``cell_width`` and ``cell_height`` set the coarse lattice on which the 3D density is
+    evaluated and then trilinearly interpolated (aligned to world coordinates, so the planes two
+    chunks share are bit-identical). ``density_limit`` clamps the density (in blocks) at the
+    lattice points, which makes chunks far from the surface exactly uniform and lets them be
+    produced without any noise.
+    """
+
+    name: str
+    height: HeightConfig
+    overhangs: OverhangConfig
+    caves: CaveConfig
+    surface: SurfaceConfig
+    chunk_size: int = 32
+    min_y: int = -512
+    max_y: int = 512
+    sea_level: int = 0
+    cell_width: int = 4
+    cell_height: int = 4
+    density_limit: float = 2.0
+    description: str = field(default="", compare=True)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ``InvalidConfig`` naming the first field outside its allowed range."""
+        if not isinstance(self.name, str) or not 1 <= len(self.name) <= 64:
+            raise _fail("name", "must be a string of 1 to 64 characters")
+        if not isinstance(self.description, str) or len(self.description) > 1000:
+            raise _fail("description", "must be a string of at most 1000 characters")
+        for name, allowed in (
+            ("chunk_size", CHUNK_SIZES),
+            ("cell_width", CELL_SIZES),
+            ("cell_height", CELL_SIZES),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value not in allowed:
+                raise _fail(name, f"must be one of {allowed}, got {value!r}")
+        _check_int("min_y", self.min_y, WORLD_Y_MIN, WORLD_Y_MAX - self.chunk_size)
+        _check_int("max_y", self.max_y, self.min_y + self.chunk_size, WORLD_Y_MAX)
+        for name in ("min_y", "max_y"):
+            if getattr(self, name) % self.chunk_size:
+                raise _fail(name, f"must be a multiple of chunk_size ({self.chunk_size})")
+        _check_int("sea_level", self.sea_level, self.min_y, self.max_y)
+        _check_number("density_limit", self.density_limit, 0.25, 64.0)
+        self.height.validate("height")
+        self.overhangs.validate("overhangs")
+        self.caves.validate("caves")
+        self.surface.validate("surface")
+        low, high = self.surface_bounds()
+        if low <= self.min_y + self.surface.bedrock_layers:
+            raise _fail("height.continent", f"the surface can fall to {low:.1f}, below min_y")
+        if high >= self.max_y:
+            raise _fail("height", f"the surface can rise to {high:.1f}, above max_y")
+        if self.caves.enabled and self.caves.min_y < self.min_y + self.surface.bedrock_layers:
+            raise _fail("caves.min_y", "must lie above the bedrock floor")
+
+    def surface_bounds(self) -> tuple[float, float]:
+        """Lowest and highest y any solid surface can reach, overhangs included, in blocks."""
+        low, high = self.height.bounds()
+        reach = self.overhangs.amplitude.high + self.density_limit
+        return self.sea_level + low - reach, self.sea_level + high + reach
+
+    # --- JSON ---------------------------------------------------------------------------
+
+    def to_json(self) -> dict[str, Any]:
+        """The config as a JSON-ready dict (splines as lists of [x, y] pairs)."""
+        return _to_plain(self)  # type: ignore[no-any-return]
+
+    @classmethod
+    def from_json(cls, data: object) -> Self:
+        """Build and validate a config from a dict as produced by :meth:`to_json`."""
+        return _from_plain(cls, data, "")  # type: ignore[no-any-return]
+
+    def canonical_json(self) -> str:
+        """Compact JSON with sorted keys: the input of :meth:`digest`."""
+        return json.dumps(self.to_json(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical JSON, as 64 hex digits: stable across processes."""
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()
+
+    def with_chunk_size(self, chunk_size: int) -> WorldConfig:
+        """A copy with another chunk size (validated)."""
+        return dataclasses.replace(self, chunk_size=chunk_size)
+
+
+def _to_plain(value: object) -> object:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        return [_to_plain(item) for item in value]
+    return value
+
+
+def _from_plain(cls: type, data: object, path: str) -> object:
+    where = path or "config"
+    if not isinstance(data, dict):
+        raise _fail(where, f"must be a JSON object, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise _fail(f"{path}.{unknown[0]}".lstrip("."), "is not a field of this config")
+    values: dict[str, object] = {}
+    for name, item in data.items():
+        item_path = f"{path}.{name}".lstrip(".")
+        kind = _NESTED.get(str(fields[name].type))
+        if kind is Spline:
+            values[name] = _spline_from_plain(item, item_path)
+        elif kind is not None:
+            values[name] = _from_plain(kind, item, item_path)
+        else:
+            values[name] = item
+    try:
+        return cls(**values)
+    except TypeError as error:
+        raise _fail(where, f"missing or malformed fields ({error})") from error
+
+
+def _spline_from_plain(data: object, path: str) -> Spline:
+    if not isinstance(data, dict) or set(data) != {"points"} or not isinstance(data["points"], list):
+        raise _fail(path, 'must be {"points": [[x, y], ...]}')
+    points = []
+    for index, point in enumerate(data["points"]):
+        if not isinstance(point, list) or len(point) != 2:
+            raise _fail(f"{path}.points[{index}]", f"must be an [x, y] pair, got {point!r}")
+        points.append((point[0], point[1]))
+    spline = Spline(tuple(points))
+    spline.validate(path)
+    return spline
+
+
+_NESTED: dict[str, type] = {
+    kind.__name__: kind
+    for kind in (Spline, NoiseLayer, HeightConfig, OverhangConfig, CaveConfig, SurfaceConfig)
+}
+"""Field annotations (strings under postponed evaluation) that name a nested config class."""

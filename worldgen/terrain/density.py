@@ -1,0 +1,274 @@
+"""The density field: numba kernels from world coordinates to density (> 0 is solid).
+
+How a chunk's density is made, step by step:
+
+1. **Columns.** On a coarse 2D lattice (every ``cell_width`` blocks, aligned to world
+   multiples) the climate-like fields are sampled: continentalness C, erosion E, ridges R and
+   hills H, all OpenSimplex2S ``noise2`` fBm of (x, z). Splines map them to the surface height
+   ``h`` and the overhang amplitude ``A(E)``; the cave ceiling follows ``h`` (see
+   ``CaveConfig``).
+2. **Lattice.** At every coarse 3D point (``cell_height`` apart in y) the terrain density is
+   ``t = clamp(h - y + A * fBm3(x, y * stretch, z), -L, L)`` (3D noise by
+   ``noise3_improve_xz``, Y being up), and the final density
+   ``d = clamp(min(t, caves), -L, L)``, caves being the cheese and spaghetti terms lifted
+   above the ceiling. ``L`` is ``density_limit``. Noise whose contribution provably cannot
+   change a clamped value is not evaluated (for instance the overhang noise where
+   ``|h - y| >= A + L``); that skips work without changing a bit.
+3. **Interpolation.** Every integer point takes the trilinear interpolation of its lattice
+   cell, always the cell ``floor(p / cell)`` with the form ``a + f * (b - a)`` along x, then z,
+   then y. The lattice and the cell choice depend only on world coordinates, so a point shared
+   by two chunks gets the same bits in both.
+
+A chunk whose lattice is provably all ``+L`` or all ``-L`` (deep rock, open sky) is uniform:
+its density is that constant exactly, so it needs no noise at all.
+
+All arithmetic is float64 (no fastmath, fixed order); the fine grid is stored as float32.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from worldgen.noise.fractal import fbm2_kernel, fbm3_kernel, ridged2_kernel
+from worldgen.noise.opensimplex2s import noise2_kernel, noise3_improve_xz_kernel
+from worldgen.terrain import params as P
+
+
+@numba.njit(cache=True, nogil=True)
+def spline_value(splines, counts, index, x):  # type: ignore[no-untyped-def]
+    """Piecewise-linear spline ``index`` at ``x``, constant beyond its end points."""
+    xs = splines[index, 0]
+    ys = splines[index, 1]
+    n = counts[index]
+    if x <= xs[0]:
+        return ys[0]
+    for i in range(1, n):
+        if x < xs[i]:
+            t = (x - xs[i - 1]) / (xs[i] - xs[i - 1])
+            return ys[i - 1] + t * (ys[i] - ys[i - 1])
+    return ys[n - 1]
+
+
+@numba.njit(cache=True, nogil=True)
+def layer2(layers, seeds, index, x, z):  # type: ignore[no-untyped-def]
+    """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
+    octaves = int(layers[index, P.OCTAVES])
+    if octaves == 0:
+        return 0.0
+    frequency = layers[index, P.FREQUENCY]
+    return fbm2_kernel(
+        noise2_kernel,
+        seeds[index],
+        x * frequency,
+        z * frequency,
+        octaves,
+        layers[index, P.LACUNARITY],
+        layers[index, P.GAIN],
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def ridged_layer2(layers, seeds, index, x, z):  # type: ignore[no-untyped-def]
+    """Ridged noise of layer ``index`` at column (x, z), in [0, 1]; 0 for a layer that is off."""
+    octaves = int(layers[index, P.OCTAVES])
+    if octaves == 0:
+        return 0.0
+    frequency = layers[index, P.FREQUENCY]
+    return ridged2_kernel(
+        noise2_kernel,
+        seeds[index],
+        x * frequency,
+        z * frequency,
+        octaves,
+        layers[index, P.LACUNARITY],
+        layers[index, P.GAIN],
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def layer3(layers, seeds, index, x, y, z):  # type: ignore[no-untyped-def]
+    """fBm of layer ``index`` at (x, y, z) (Y up), in [-1, 1]; 0 for a layer that is off."""
+    octaves = int(layers[index, P.OCTAVES])
+    if octaves == 0:
+        return 0.0
+    frequency = layers[index, P.FREQUENCY]
+    return fbm3_kernel(
+        noise3_improve_xz_kernel,
+        seeds[index],
+        x * frequency,
+        y * frequency,
+        z * frequency,
+        octaves,
+        layers[index, P.LACUNARITY],
+        layers[index, P.GAIN],
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def column_fields(layers, seeds, splines, counts, scalars, x, z):  # type: ignore[no-untyped-def]
+    """Surface height, overhang amplitude and cave ceiling (all in blocks) of column (x, z)."""
+    continentalness = layer2(layers, seeds, P.CONTINENTALNESS, x, z)
+    erosion = layer2(layers, seeds, P.EROSION, x, z)
+    ridges = ridged_layer2(layers, seeds, P.RIDGES, x, z)
+    hills = layer2(layers, seeds, P.HILLS_NOISE, x, z)
+    sea_level = scalars[P.SEA_LEVEL]
+    height = (
+        sea_level
+        + spline_value(splines, counts, P.CONTINENT, continentalness)
+        + spline_value(splines, counts, P.INLAND, continentalness)
+        * spline_value(splines, counts, P.MOUNTAINS, erosion)
+        * spline_value(splines, counts, P.RIDGE_SHAPE, ridges)
+        + spline_value(splines, counts, P.HILLS, erosion) * hills
+    )
+    amplitude = spline_value(splines, counts, P.OVERHANG_AMPLITUDE, erosion)
+    # Sea-floor rule: the cave margin blends from sea_margin (surface under water) to
+    # land_margin (surface above) over coast_blend blocks of surface height.
+    land = min(max((height - sea_level) / scalars[P.COAST_BLEND], 0.0), 1.0)
+    margin = scalars[P.SEA_MARGIN] + land * (scalars[P.LAND_MARGIN] - scalars[P.SEA_MARGIN])
+    return height, amplitude, height - margin
+
+
+@numba.njit(cache=True, nogil=True)
+def _clamp(value, limit):  # type: ignore[no-untyped-def]
+    return min(max(value, -limit), limit)
+
+
+@numba.njit(cache=True, nogil=True)
+def lattice_density(layers, seeds, scalars, x, y, z, height, amplitude, ceiling):  # type: ignore[no-untyped-def]
+    """(terrain, final) density at lattice point (x, y, z), each clamped to [-L, L]."""
+    limit = scalars[P.DENSITY_LIMIT]
+    base = height - y
+    terrain = base
+    if amplitude > 0.0 and abs(base) < amplitude + limit:
+        stretch = scalars[P.OVERHANG_STRETCH]
+        terrain = base + amplitude * layer3(layers, seeds, P.OVERHANG, x, y * stretch, z)
+    terrain = _clamp(terrain, limit)
+    final = terrain
+    if scalars[P.CAVES_ENABLED] != 0.0 and terrain > -limit and y >= scalars[P.CAVE_MIN_Y]:
+        # Above the ceiling caves are lifted shut at `fade` blocks of density per block.
+        lift = max(y - ceiling, 0.0) * scalars[P.CAVE_FADE]
+        threshold = scalars[P.CHEESE_THRESHOLD]
+        cheese_sharpness = scalars[P.CHEESE_SHARPNESS]
+        radius = scalars[P.SPAGHETTI_RADIUS]
+        spaghetti_sharpness = scalars[P.SPAGHETTI_SHARPNESS]
+        # The least any cave term can be (noise in [-1, 1]); at or above `terrain` it
+        # cannot win the min, so the cave noise need not be sampled.
+        lowest = min((threshold - 1.0) * cheese_sharpness, -radius * spaghetti_sharpness) + lift
+        if lowest < terrain:
+            cheese_y = y * scalars[P.CHEESE_STRETCH]
+            cheese = (threshold - layer3(layers, seeds, P.CHEESE, x, cheese_y, z)) * cheese_sharpness
+            a = layer3(layers, seeds, P.SPAGHETTI_A, x, y, z)
+            b = layer3(layers, seeds, P.SPAGHETTI_B, x, y, z)
+            spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
+            final = _clamp(min(terrain, min(cheese, spaghetti) + lift), limit)
+    return terrain, final
+
+
+@numba.njit(cache=True, nogil=True)
+def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell):  # type: ignore[no-untyped-def]
+    """Column fields on the coarse lattice columns X = x0 + i*cell, Z = z0 + k*cell.
+
+    Returns three (nz, nx) float64 arrays: height, overhang amplitude, cave ceiling.
+    """
+    height = np.empty((nz, nx), dtype=np.float64)  # every element written below
+    amplitude = np.empty((nz, nx), dtype=np.float64)
+    ceiling = np.empty((nz, nx), dtype=np.float64)
+    for k in range(nz):
+        for i in range(nx):
+            h, a, c = column_fields(
+                layers, seeds, splines, counts, scalars, float(x0 + i * cell), float(z0 + k * cell)
+            )
+            height[k, i] = h
+            amplitude[k, i] = a
+            ceiling[k, i] = c
+    return height, amplitude, ceiling
+
+
+@numba.njit(cache=True, nogil=True)
+def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, amplitude, ceiling):  # type: ignore[no-untyped-def]
+    """Terrain and final density on the coarse 3D lattice.
+
+    Lattice point (j, k, i) is world (x0 + i*cell, y0 + j*cell_y, z0 + k*cell); the column
+    arrays are (nz, nx) from :func:`column_grid`. Returns two (ny, nz, nx) float64 arrays.
+    """
+    nz, nx = height.shape
+    terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
+    final = np.empty((ny, nz, nx), dtype=np.float64)
+    for j in range(ny):
+        y = float(y0 + j * cell_y)
+        for k in range(nz):
+            z = float(z0 + k * cell)
+            for i in range(nx):
+                t, d = lattice_density(
+                    layers,
+                    seeds,
+                    scalars,
+                    float(x0 + i * cell),
+                    y,
+                    z,
+                    height[k, i],
+                    amplitude[k, i],
+                    ceiling[k, i],
+                )
+                terrain[j, k, i] = t
+                final[j, k, i] = d
+    return terrain, final
+
+
+@numba.njit(cache=True, nogil=True)
+def _axis_cells(start, count, lattice_start, cell):  # type: ignore[no-untyped-def]
+    """Lattice cell index (relative to ``lattice_start``) and fraction of points start + i."""
+    cells = np.empty(count, dtype=np.int64)  # every element written below
+    fractions = np.empty(count, dtype=np.float64)
+    for i in range(count):
+        p = start + i
+        c = p // cell  # floor division: the cell is floor(p / cell) for negative p too
+        cells[i] = c - lattice_start // cell
+        fractions[i] = (p - c * cell) / cell
+    return cells, fractions
+
+
+@numba.njit(cache=True, nogil=True)
+def interpolate(lattice, lattice_origin, cell, cell_y, origin, shape):  # type: ignore[no-untyped-def]
+    """Trilinear interpolation of a coarse lattice onto integer points, as float32.
+
+    lattice : (LY, LZ, LX) float64, point (j, k, i) at world
+        (lattice_origin[0] + i*cell, lattice_origin[1] + j*cell_y, lattice_origin[2] + k*cell)
+    origin : world (x, y, z) of fine point [0, 0, 0]; shape : (ny, nz, nx)
+    Returns (ny, nz, nx) float32, indexed [y, z, x].
+
+    Done in three separable passes (x, then z, then y), each ``a + f * (b - a)``: the same
+    operations in the same order as the textbook 8-corner formula, so the same bits, but each
+    pass runs over contiguous rows.
+    """
+    ny, nz, nx = shape
+    lattice_y, lattice_z = lattice.shape[0], lattice.shape[1]
+    cx, fxs = _axis_cells(origin[0], nx, lattice_origin[0], cell)
+    cy, fys = _axis_cells(origin[1], ny, lattice_origin[1], cell_y)
+    cz, fzs = _axis_cells(origin[2], nz, lattice_origin[2], cell)
+    along_x = np.empty((lattice_y, lattice_z, nx), dtype=np.float64)  # all written below
+    for j in range(lattice_y):
+        for k in range(lattice_z):
+            for i in range(nx):
+                a = lattice[j, k, cx[i]]
+                along_x[j, k, i] = a + fxs[i] * (lattice[j, k, cx[i] + 1] - a)
+    along_z = np.empty((lattice_y, nz, nx), dtype=np.float64)  # all written below
+    for j in range(lattice_y):
+        for k in range(nz):
+            fz = fzs[k]
+            row0 = along_x[j, cz[k]]
+            row1 = along_x[j, cz[k] + 1]
+            for i in range(nx):
+                along_z[j, k, i] = row0[i] + fz * (row1[i] - row0[i])
+    out = np.empty((ny, nz, nx), dtype=np.float32)  # every element written below
+    for j in range(ny):
+        fy = fys[j]
+        plane0 = along_z[cy[j]]
+        plane1 = along_z[cy[j] + 1]
+        for k in range(nz):
+            for i in range(nx):
+                out[j, k, i] = plane0[k, i] + fy * (plane1[k, i] - plane0[k, i])
+    return out

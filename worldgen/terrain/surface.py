@@ -1,0 +1,95 @@
+"""Materials: the numba kernel that turns densities into palette ids by the surface rules.
+
+The rules are those documented on ``SurfaceConfig``; this module applies them voxel by voxel.
+Voxel (x, y, z) takes the density sampled at its minimum corner, the integer point (x, y, z):
+solid exactly where that density is > 0. Air below sea level is water when it is open air
+(the terrain density there is <= 0), and stays air when a cave carved it out of rock, so caves
+stay dry and never flood.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from worldgen import materials as M
+from worldgen.terrain import params as P
+
+
+@numba.njit(cache=True, nogil=True)
+def _open_air_depth(density, terrain, j, k, i, dirt_depth):  # type: ignore[no-untyped-def]
+    """Solid voxels between (j, k, i) and open air above, or -1 if none within dirt_depth.
+
+    Cave air (density <= 0 where the terrain density is > 0) ends the scan: it is not open air.
+    """
+    for step in range(1, dirt_depth + 1):
+        if density[j + step, k, i] <= 0.0:
+            return step - 1 if terrain[j + step, k, i] <= 0.0 else -1
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def _normal_y(density, j, k, i):  # type: ignore[no-untyped-def]
+    """Vertical component of the outward normal -grad(d)/|grad(d)| (1 where flat or undefined)."""
+    gx = float(density[j, k, i + 1]) - float(density[j, k, i - 1])
+    gy = float(density[j + 1, k, i]) - float(density[j - 1, k, i])
+    gz = float(density[j, k + 1, i]) - float(density[j, k - 1, i])
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    return -gy / norm if norm > 0.0 else 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _surface_material(depth, y, normal_y, scalars):  # type: ignore[no-untyped-def]
+    """Material of a solid voxel ``depth`` blocks below open air (the rules, in order)."""
+    sea_level = scalars[P.SEA_LEVEL]
+    if normal_y < scalars[P.CLIFF_NORMAL_Y]:
+        return M.STONE
+    if y >= scalars[P.SNOW_LINE]:
+        return M.SNOW if depth == 0 else M.STONE
+    if y < sea_level:
+        return M.GRAVEL if y < sea_level - scalars[P.GRAVEL_DEPTH] else M.SAND
+    if y <= sea_level + scalars[P.BEACH_HEIGHT]:
+        return M.SAND
+    return M.GRASS if depth == 0 else M.DIRT
+
+
+@numba.njit(cache=True, nogil=True)
+def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars):  # type: ignore[no-untyped-def]
+    """Material ids of the voxels in a cube of ``size`` voxels per axis.
+
+    density, terrain : (ny, nz, nx) float32 final and terrain density on integer points,
+        [y, z, x], point [0, 0, 0] at world ``fine_origin``; they must cover one point beyond
+        the cube on every side and ``dirt_depth`` points above it.
+    voxel_origin : world (x, y, z) of the cube's minimum voxel.
+    Returns (size, size, size) uint8, [y, z, x].
+    """
+    out = np.empty((size, size, size), dtype=np.uint8)  # every element written below
+    di = voxel_origin[0] - fine_origin[0]
+    dj = voxel_origin[1] - fine_origin[1]
+    dk = voxel_origin[2] - fine_origin[2]
+    sea_level = scalars[P.SEA_LEVEL]
+    bedrock_top = scalars[P.MIN_Y] + scalars[P.BEDROCK_LAYERS]
+    dirt_depth = int(scalars[P.DIRT_DEPTH])
+    for vj in range(size):
+        j = vj + dj
+        y = float(voxel_origin[1] + vj)
+        for vk in range(size):
+            k = vk + dk
+            for vi in range(size):
+                i = vi + di
+                material = M.AIR
+                if density[j, k, i] > 0.0:
+                    depth = _open_air_depth(density, terrain, j, k, i, dirt_depth)
+                    if y < bedrock_top:
+                        material = M.BEDROCK
+                    elif depth < 0:
+                        material = M.STONE
+                    else:
+                        normal_y = _normal_y(density, j, k, i)
+                        material = _surface_material(depth, y, normal_y, scalars)
+                elif y < sea_level and terrain[j, k, i] <= 0.0:
+                    material = M.WATER
+                out[vj, vk, vi] = material
+    return out

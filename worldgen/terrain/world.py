@@ -1,0 +1,250 @@
+"""``World`` and ``Chunk``: a seeded world, generated chunk by chunk.
+
+Axes: Y up, right-handed, one voxel per world unit. Chunk (cx, cy, cz) of size N owns the
+integer points [cx*N, cx*N + N) on each axis. Its ``density`` covers [c*N, c*N + N] inclusive
+(N + 1 points per axis), so neighbours share a plane and that plane is bit-identical in both;
+its ``materials`` cover the N^3 voxels it owns. Both are C-ordered [y, z, x]: x varies fastest
+in the bytes.
+
+Generation is a pure function of (config, seed, coordinates): any process, thread or order
+gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from worldgen import _warmup
+from worldgen import materials as M
+from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType
+from worldgen.noise._api import check_seed
+from worldgen.terrain import density as D
+from worldgen import presets
+from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
+from worldgen.terrain.params import PackedWorld, pack
+from worldgen.terrain.surface import assign_materials
+
+HALO = 2
+"""Extra density points generated on each side of a chunk: one for central-difference normals
+of the mesh, one more for the steepness of the materials on the chunk's outer voxels."""
+
+
+def _check_coordinate(name: str, value: object) -> int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InvalidArgumentType(
+            f"chunk coordinate {name} must be an int, got {type(value).__name__} {value!r}",
+            parameter=name,
+        )
+    return int(value)
+
+
+@dataclass(eq=False)
+class Chunk:
+    """One generated chunk.
+
+    coords : (cx, cy, cz) chunk coordinates.
+    origin : (x, y, z) world coordinates of its minimum corner, ``coords * size``.
+    size : N, voxels per axis.
+    density : (N+1, N+1, N+1) float32, [y, z, x], world points [origin, origin + N].
+    materials : (N, N, N) uint8, [y, z, x], palette ids of ``worldgen.materials``.
+    density_halo : (N+3, N+3, N+3) float32, world points [origin - 1, origin + N + 1]; what the
+        mesher needs for central-difference normals.
+    materials_halo : (N+2, N+2, N+2) uint8, voxels [origin - 1, origin + N].
+    uniform : the density value if the whole chunk (halo included) was provably uniform and
+        produced without noise, else None.
+    generation_ms : wall time generation took.
+    """
+
+    coords: tuple[int, int, int]
+    origin: tuple[int, int, int]
+    size: int
+    density_halo: npt.NDArray[np.float32]
+    materials_halo: npt.NDArray[np.uint8]
+    uniform: float | None = None
+    generation_ms: float = 0.0
+    world: World | None = field(default=None, repr=False)
+
+    @property
+    def density(self) -> npt.NDArray[np.float32]:
+        """(N+1, N+1, N+1) float32 [y, z, x] density, C-contiguous; > 0 is solid."""
+        n = self.size
+        return np.ascontiguousarray(self.density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2])
+
+    @property
+    def materials(self) -> npt.NDArray[np.uint8]:
+        """(N, N, N) uint8 [y, z, x] material ids, C-contiguous."""
+        n = self.size
+        return np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1])
+
+    @property
+    def is_empty(self) -> bool:
+        """Whether the chunk holds no solid voxel (air and water only)."""
+        return not bool((self.density[:-1, :-1, :-1] > 0).any())
+
+
+class World:
+    """A world: a config and a seed. Cheap to create; chunks are generated on demand.
+
+    ``World(seed, preset="default")`` uses a preset of ``worldgen.presets``;
+    ``World.from_config(config, seed)`` any validated ``WorldConfig``.
+    """
+
+    def __init__(self, seed: int, preset: str = "default") -> None:
+        self._init(presets.get(preset), seed)
+
+    @classmethod
+    def from_config(cls, config: WorldConfig, seed: int) -> World:
+        """A world of ``config`` (a validated ``WorldConfig``) and ``seed``."""
+        if not isinstance(config, WorldConfig):
+            raise InvalidArgumentType(
+                f"config must be a WorldConfig, got {type(config).__name__}", parameter="config"
+            )
+        world = cls.__new__(cls)
+        world._init(config, seed)
+        return world
+
+    def _init(self, config: WorldConfig, seed: int) -> None:
+        self.seed = check_seed(seed)
+        self.config = config
+        self.chunk_size = config.chunk_size
+        self.digest = config.digest()
+        self._packed: PackedWorld = pack(config, self.seed)
+        low, high = config.surface_bounds()
+        self._surface_low = low
+        self._surface_high = high
+
+    def __repr__(self) -> str:
+        return f"World(seed={self.seed}, preset={self.config.name!r})"
+
+    # --- bounds ---------------------------------------------------------------------------
+
+    def check_chunk(self, cx: object, cy: object, cz: object) -> tuple[int, int, int]:
+        """Validate chunk coordinates; return them as ints.
+
+        Raises ``InvalidArgumentType`` for non-integers (floats, bools, strings: never
+        truncated) and ``ChunkOutOfBounds`` naming the bound for a chunk outside the world.
+        """
+        coords = (_check_coordinate("cx", cx), _check_coordinate("cy", cy), _check_coordinate("cz", cz))
+        n = self.chunk_size
+        limit = WORLD_XZ_LIMIT // n
+        for name, value in (("cx", coords[0]), ("cz", coords[2])):
+            if not -limit <= value < limit:
+                raise ChunkOutOfBounds(
+                    f"chunk {name}={value} lies outside the world: |{name[1]}| of every block "
+                    f"must stay below 2^25 = {WORLD_XZ_LIMIT}, so {name} must be in "
+                    f"[{-limit}, {limit - 1}] for chunk size {n}",
+                    parameter=name,
+                )
+        low, high = self.config.min_y // n, self.config.max_y // n
+        if not low <= coords[1] < high:
+            raise ChunkOutOfBounds(
+                f"chunk cy={coords[1]} lies outside the world: y must be in "
+                f"[{self.config.min_y}, {self.config.max_y}) for preset {self.config.name!r}, "
+                f"so cy must be in [{low}, {high - 1}] for chunk size {n}",
+                parameter="cy",
+            )
+        return coords
+
+    # --- generation -----------------------------------------------------------------------
+
+    def chunk(self, cx: object, cy: object, cz: object) -> Chunk:
+        """Generate chunk (cx, cy, cz): density, materials and their halos."""
+        coords = self.check_chunk(cx, cy, cz)
+        started = time.perf_counter()
+        n = self.chunk_size
+        origin = (coords[0] * n, coords[1] * n, coords[2] * n)
+        density, materials, uniform = self._generate(origin)
+        return Chunk(
+            coords=coords,
+            origin=origin,
+            size=n,
+            density_halo=density,
+            materials_halo=materials,
+            uniform=uniform,
+            generation_ms=(time.perf_counter() - started) * 1000.0,
+            world=self,
+        )
+
+    def _fine_extent(self, origin: tuple[int, int, int]) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+        """World origin and (ny, nz, nx) of the fine grid a chunk at ``origin`` needs."""
+        n = self.chunk_size
+        lookahead = max(HALO, self.config.surface.dirt_depth)
+        side = n + 2 * HALO + 1
+        fine_origin = (origin[0] - HALO, origin[1] - HALO, origin[2] - HALO)
+        return fine_origin, (n + HALO + 1 + lookahead, side, side)
+
+    def _generate(
+        self, origin: tuple[int, int, int]
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float | None]:
+        config = self.config
+        n = self.chunk_size
+        packed = self._packed
+        cell, cell_y = config.cell_width, config.cell_height
+        limit = config.density_limit
+        fine_origin, shape = self._fine_extent(origin)
+        ny, nz, nx = shape
+        # The lattice covers every cell the fine grid touches, plus the far corners.
+        lx0 = (fine_origin[0] // cell) * cell
+        lz0 = (fine_origin[2] // cell) * cell
+        ly0 = (fine_origin[1] // cell_y) * cell_y
+        lnx = (fine_origin[0] + nx - 1) // cell - lx0 // cell + 2
+        lnz = (fine_origin[2] + nz - 1) // cell - lz0 // cell + 2
+        lny = (fine_origin[1] + ny - 1) // cell_y - ly0 // cell_y + 2
+        ly_top = ly0 + (lny - 1) * cell_y
+
+        # Whole-world bounds: above every possible surface, or below it and every cave.
+        if ly0 >= self._surface_high:
+            return self._uniform(origin, -limit, open_air=True)
+        caves_reach = config.caves.min_y if config.caves.enabled else -np.inf
+        if ly_top <= self._surface_low and ly_top < caves_reach:
+            return self._uniform(origin, limit, open_air=False)
+
+        heights, amplitudes, ceilings = D.column_grid(
+            packed.layers, packed.seeds, packed.splines, packed.spline_counts, packed.scalars,
+            lx0, lz0, lnx, lnz, cell,
+        )
+        # The same bounds for this chunk's columns only.
+        if ly0 >= float((heights + amplitudes).max()) + limit:
+            return self._uniform(origin, -limit, open_air=True)
+        if ly_top <= float((heights - amplitudes).min()) - limit and ly_top < caves_reach:
+            return self._uniform(origin, limit, open_air=False)
+
+        terrain_lattice, final_lattice = D.lattice_grid(
+            packed.layers, packed.seeds, packed.scalars,
+            lx0, ly0, lz0, lny, cell, cell_y, heights, amplitudes, ceilings,
+        )
+        lattice_origin = (lx0, ly0, lz0)
+        density = D.interpolate(final_lattice, lattice_origin, cell, cell_y, fine_origin, shape)
+        terrain = D.interpolate(terrain_lattice, lattice_origin, cell, cell_y, fine_origin, shape)
+        voxel_origin = (origin[0] - 1, origin[1] - 1, origin[2] - 1)
+        materials = assign_materials(density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars)
+        return density[1 : n + 4, 1 : n + 4, 1 : n + 4], materials, None
+
+    def _uniform(
+        self, origin: tuple[int, int, int], value: float, *, open_air: bool
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float]:
+        """Density and materials of a chunk whose lattice is all ``value`` (+L or -L)."""
+        n = self.chunk_size
+        density = np.full((n + 3, n + 3, n + 3), value, dtype=np.float32)
+        ys = np.arange(origin[1] - 1, origin[1] + n + 1)
+        if open_air:
+            rows = np.where(ys < self.config.sea_level, M.WATER, M.AIR)
+        else:
+            floor = self.config.min_y + self.config.surface.bedrock_layers
+            rows = np.where(ys < floor, M.BEDROCK, M.STONE)
+        materials = np.broadcast_to(rows.astype(np.uint8)[:, None, None], (n + 2, n + 2, n + 2))
+        return density, materials, value
+
+
+@functools.cache
+def _warm_world() -> None:
+    world = World(0, "default")
+    world.chunk(0, 0, 0)
+
+
+_warmup.register(_warm_world)
