@@ -18,6 +18,7 @@ _MODULES = (
     "worldgen.noise.opensimplex2f",
     "worldgen.noise.opensimplex2s",
     "worldgen.noise.fractal",
+    "worldgen.terrain.world",
 )
 
 _tasks: list[Callable[[], None]] = []

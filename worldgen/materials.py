@@ -47,7 +47,7 @@ class Material:
     color: tuple[int, int, int]
 
     def to_json(self) -> dict[str, object]:
-        """The entry as a JSON-ready dict (``{"id": 3, "name": "grass", "color": [91, 135, 49]}``)."""
+        """The entry as a JSON-ready dict: ``{"id": 3, "name": "grass", "color": [91, 135, 49]}``."""
         entry = asdict(self)
         entry["color"] = list(self.color)
         return entry

@@ -145,8 +145,12 @@ ISLANDS = WorldConfig(
         sea_margin=16.0,
     ),
     surface=SurfaceConfig(
-        dirt_depth=4, beach_height=3, snow_line=200, cliff_normal_y=0.55,
-        gravel_depth=20, bedrock_layers=3,
+        dirt_depth=4,
+        beach_height=3,
+        snow_line=200,
+        cliff_normal_y=0.55,
+        gravel_depth=20,
+        bedrock_layers=3,
     ),
 )
 
@@ -210,8 +214,12 @@ FLAT = WorldConfig(
     overhangs=OverhangConfig(noise=_OFF, amplitude=Spline(((0.0, 0.0),))),
     caves=_NO_CAVES,
     surface=SurfaceConfig(
-        dirt_depth=4, beach_height=0, snow_line=2048, cliff_normal_y=0.0,
-        gravel_depth=0, bedrock_layers=1,
+        dirt_depth=4,
+        beach_height=0,
+        snow_line=2048,
+        cliff_normal_y=0.0,
+        gravel_depth=0,
+        bedrock_layers=1,
     ),
 )
 

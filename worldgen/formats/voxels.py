@@ -13,8 +13,7 @@ All three carry the (N, N, N) uint8 material ids of ``worldgen.materials`` in C 
     0       4     magic b"WGRL"
     4       1     format version, 1
     5       1     chunk size N (16, 32 or 64)
-    6       1     palette length P (1..255)
-    7       1     reserved, 0
+    6       2     palette length P (uint16, 1..256)
     8       P     palette: the distinct material ids present, strictly ascending
     8+P     4     run count R (uint32)
     12+P    ...   R runs, each: palette index (1 byte, < P), then the run length as an
@@ -26,7 +25,7 @@ runs never share a palette index, so every chunk has exactly one encoding. A dec
 anything else. Worked example: a 16^3 chunk, the lower half (y < 8) stone (id 1), the upper
 half air (id 0), encodes as ::
 
-    57 47 52 4c  01  10  02  00     "WGRL", version 1, N = 16, P = 2, reserved
+    57 47 52 4c  01  10  02 00      "WGRL", version 1, N = 16, P = 2
     00 01                           palette [0 (air), 1 (stone)]
     02 00 00 00                     R = 2 runs
     01 80 10                        stone, 2048 voxels (0x80 0x10 = 0 + 16 * 128)
@@ -38,6 +37,7 @@ which is 20 bytes for 4,096 voxels.
 from __future__ import annotations
 
 import io
+import itertools
 import struct
 
 import numpy as np
@@ -47,7 +47,7 @@ from worldgen.errors import InvalidArgumentValue
 
 RLE_MAGIC = b"WGRL"
 RLE_VERSION = 1
-_HEADER = struct.Struct("<4sBBBB")
+_HEADER = struct.Struct("<4sBBH")
 _RUN_COUNT = struct.Struct("<I")
 _CHUNK_SIZES = (16, 32, 64)
 _VARINT_BITS = 7
@@ -77,7 +77,9 @@ def encode_raw(materials: npt.NDArray[np.uint8]) -> bytes:
 def decode_raw(data: bytes, size: int) -> npt.NDArray[np.uint8]:
     """(size, size, size) uint8 materials from raw bytes; the length must be size^3."""
     if len(data) != size**3:
-        raise InvalidArgumentValue(f"raw voxels of a {size}^3 chunk are {size**3} bytes, got {len(data)}")
+        raise InvalidArgumentValue(
+            f"raw voxels of a {size}^3 chunk are {size**3} bytes, got {len(data)}"
+        )
     return np.frombuffer(data, dtype=np.uint8).reshape(size, size, size).copy()
 
 
@@ -123,7 +125,7 @@ def encode_rle(materials: npt.NDArray[np.uint8]) -> bytes:
     table[:, 0] = indices
     table[:, 1:] = digits
     keep = np.arange(width + 1)[None, :] <= groups[:, None]
-    header = _HEADER.pack(RLE_MAGIC, RLE_VERSION, size, palette.size, 0)
+    header = _HEADER.pack(RLE_MAGIC, RLE_VERSION, size, palette.size)
     return b"".join(
         (header, palette.tobytes(), _RUN_COUNT.pack(lengths.size), table[keep].tobytes())
     )
@@ -140,16 +142,16 @@ def decode_rle(data: bytes) -> npt.NDArray[np.uint8]:
     """
     if len(data) < _HEADER.size:
         raise _corrupt(f"{len(data)} bytes is shorter than the {_HEADER.size}-byte header")
-    magic, version, size, palette_length, reserved = _HEADER.unpack_from(data)
+    magic, version, size, palette_length = _HEADER.unpack_from(data)
     if magic != RLE_MAGIC:
         raise _corrupt(f"magic is {magic!r}, expected {RLE_MAGIC!r}")
     if version != RLE_VERSION:
         raise _corrupt(f"version {version} is not supported (only {RLE_VERSION})")
-    if size not in _CHUNK_SIZES or reserved != 0 or palette_length == 0:
-        raise _corrupt(f"bad header (size {size}, palette {palette_length}, reserved {reserved})")
+    if size not in _CHUNK_SIZES or not 1 <= palette_length <= 256:
+        raise _corrupt(f"bad header (chunk size {size}, palette length {palette_length})")
     offset = _HEADER.size
     palette = data[offset : offset + palette_length]
-    if len(palette) != palette_length or any(a >= b for a, b in zip(palette, palette[1:], strict=False)):
+    if len(palette) != palette_length or any(a >= b for a, b in itertools.pairwise(palette)):
         raise _corrupt("the palette must be strictly ascending material ids")
     offset += palette_length
     if len(data) < offset + _RUN_COUNT.size:

@@ -38,6 +38,7 @@ from worldgen.noise._api import as_coordinates, check_seed
 MAX_OCTAVES = 16
 """More octaves than this add detail below float32 resolution at any useful frequency."""
 
+
 @numba.njit(cache=True, nogil=True)
 def _octave_seed(seed: int, octave: int) -> np.int64:
     # int64 + int64 wraps at 2**63 (numba has no overflow check), as the docstring promises.
@@ -45,7 +46,7 @@ def _octave_seed(seed: int, octave: int) -> np.int64:
 
 
 @numba.njit(cache=True, nogil=True)
-def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """fBm of a 2D evaluator kernel at (x, y): float64 in [-1, 1]."""
     total = 0.0
     norm = 0.0
@@ -60,7 +61,7 @@ def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: ignore[
 
 
 @numba.njit(cache=True, nogil=True)
-def fbm3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def fbm3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """fBm of a 3D evaluator kernel at (x, y, z): float64 in [-1, 1]."""
     total = 0.0
     norm = 0.0
@@ -76,7 +77,7 @@ def fbm3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: igno
 
 
 @numba.njit(cache=True, nogil=True)
-def ridged2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def ridged2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 2D kernel at (x, y): float64 in [0, 1]."""
     total = 0.0
     norm = 0.0
@@ -92,7 +93,7 @@ def ridged2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: igno
 
 
 @numba.njit(cache=True, nogil=True)
-def ridged3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def ridged3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 3D kernel at (x, y, z): float64 in [0, 1]."""
     total = 0.0
     norm = 0.0
@@ -108,7 +109,7 @@ def ridged3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: i
 
 
 @numba.njit(cache=True, nogil=True)
-def billow2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def billow2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Billow noise of a 2D kernel at (x, y): float64 in [-1, 1]."""
     total = 0.0
     norm = 0.0
@@ -124,7 +125,7 @@ def billow2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):  # type: igno
 
 
 @numba.njit(cache=True, nogil=True)
-def billow3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: ignore[no-untyped-def]
+def billow3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Billow noise of a 3D kernel at (x, y, z): float64 in [-1, 1]."""
     total = 0.0
     norm = 0.0
@@ -140,7 +141,7 @@ def billow3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):  # type: i
 
 
 @numba.njit(cache=True, nogil=True)
-def warp2_kernel(kernel, seed, x, y, amplitude, frequency):  # type: ignore[no-untyped-def]
+def warp2_kernel(kernel, seed, x, y, amplitude, frequency):
     """Domain-warped coordinates (x', y'): each axis displaced by ``amplitude`` times a noise."""
     dx = kernel(_octave_seed(seed, 0), x * frequency, y * frequency)
     dy = kernel(_octave_seed(seed, 1), x * frequency, y * frequency)
@@ -148,8 +149,8 @@ def warp2_kernel(kernel, seed, x, y, amplitude, frequency):  # type: ignore[no-u
 
 
 @numba.njit(cache=True, nogil=True)
-def warp3_kernel(kernel, seed, x, y, z, amplitude, frequency):  # type: ignore[no-untyped-def]
-    """Domain-warped coordinates (x', y', z'): each axis displaced by ``amplitude`` times a noise."""
+def warp3_kernel(kernel, seed, x, y, z, amplitude, frequency):
+    """Domain-warped (x', y', z'): each axis displaced by ``amplitude`` times a noise."""
     fx = x * frequency
     fy = y * frequency
     fz = z * frequency
@@ -160,25 +161,25 @@ def warp3_kernel(kernel, seed, x, y, z, amplitude, frequency):  # type: ignore[n
 
 
 @numba.njit(cache=True, nogil=True)
-def _octaves2_array(fractal, kernel, seed, xs, ys, octaves, lacunarity, gain, out):  # type: ignore[no-untyped-def]
+def _octaves2_array(fractal, kernel, seed, xs, ys, octaves, lacunarity, gain, out):
     for i in range(out.size):
         out[i] = fractal(kernel, seed, xs[i], ys[i], octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
-def _octaves3_array(fractal, kernel, seed, xs, ys, zs, octaves, lacunarity, gain, out):  # type: ignore[no-untyped-def]
+def _octaves3_array(fractal, kernel, seed, xs, ys, zs, octaves, lacunarity, gain, out):
     for i in range(out.size):
         out[i] = fractal(kernel, seed, xs[i], ys[i], zs[i], octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
-def _warp2_array(kernel, seed, xs, ys, amplitude, frequency, out):  # type: ignore[no-untyped-def]
+def _warp2_array(kernel, seed, xs, ys, amplitude, frequency, out):
     for i in range(xs.size):
         out[0, i], out[1, i] = warp2_kernel(kernel, seed, xs[i], ys[i], amplitude, frequency)
 
 
 @numba.njit(cache=True, nogil=True)
-def _warp3_array(kernel, seed, xs, ys, zs, amplitude, frequency, out):  # type: ignore[no-untyped-def]
+def _warp3_array(kernel, seed, xs, ys, zs, amplitude, frequency, out):
     for i in range(xs.size):
         out[0, i], out[1, i], out[2, i] = warp3_kernel(
             kernel, seed, xs[i], ys[i], zs[i], amplitude, frequency
@@ -208,7 +209,9 @@ def _check_octaves(octaves: object, lacunarity: object, gain: object) -> tuple[i
     checked = []
     for name, value in (("lacunarity", lacunarity), ("gain", gain)):
         if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-            raise InvalidArgumentType(f"{name} must be a real number, got {value!r}", parameter=name)
+            raise InvalidArgumentType(
+                f"{name} must be a real number, got {value!r}", parameter=name
+            )
         if not (np.isfinite(value) and 0.0 < float(value) <= 16.0):
             raise InvalidArgumentValue(f"{name} must be in (0, 16], got {value}", parameter=name)
         checked.append(float(value))
@@ -237,36 +240,37 @@ def _octaves(
     flat, shape = _flat_broadcast(arrays)
     out = np.empty(flat[0].size, dtype=np.float64)  # every element written by the loop
     array_loop = _octaves2_array if dimensions == 2 else _octaves3_array
-    array_loop(fractal, kernel, checked_seed, *flat, count, lac, gn, out)
+    # numba's Dispatcher stub does not model star-arguments
+    array_loop(fractal, kernel, checked_seed, *flat, count, lac, gn, out)  # type: ignore[call-arg]
     return float(out[0]) if scalar else out.reshape(shape)
 
 
-def fbm2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def fbm2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
     """fBm of the 2D evaluator ``noise`` (e.g. ``opensimplex2s.noise2``); float64 in [-1, 1]."""
     return _octaves(fbm2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def fbm3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def fbm3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
     """fBm of the 3D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(fbm3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
 
-def ridged2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def ridged2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
     """Ridged noise of the 2D evaluator ``noise``; float64 in [0, 1]."""
     return _octaves(ridged2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def ridged3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def ridged3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
     """Ridged noise of the 3D evaluator ``noise``; float64 in [0, 1]."""
     return _octaves(ridged3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
 
-def billow2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def billow2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
     """Billow noise of the 2D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(billow2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def billow3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):  # type: ignore[no-untyped-def]
+def billow3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
     """Billow noise of the 3D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(billow3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
@@ -275,14 +279,16 @@ def _check_warp(amplitude: object, frequency: object) -> tuple[float, float]:
     checked = []
     for name, value in (("amplitude", amplitude), ("frequency", frequency)):
         if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-            raise InvalidArgumentType(f"{name} must be a real number, got {value!r}", parameter=name)
+            raise InvalidArgumentType(
+                f"{name} must be a real number, got {value!r}", parameter=name
+            )
         if not np.isfinite(value):
             raise InvalidArgumentValue(f"{name} must be finite, got {value}", parameter=name)
         checked.append(float(value))
     return checked[0], checked[1]
 
 
-def warp2(noise, seed, x, y, *, amplitude=1.0, frequency=1.0):  # type: ignore[no-untyped-def]
+def warp2(noise, seed, x, y, *, amplitude=1.0, frequency=1.0):
     """Domain-warped 2D coordinates: a (2, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 2)
     checked_seed = np.int64(check_seed(seed))
@@ -290,11 +296,11 @@ def warp2(noise, seed, x, y, *, amplitude=1.0, frequency=1.0):  # type: ignore[n
     arrays, scalar = as_coordinates((x, y))
     flat, shape = _flat_broadcast(arrays)
     out = np.empty((2, flat[0].size), dtype=np.float64)  # every element written by the loop
-    _warp2_array(kernel, checked_seed, *flat, amp, freq, out)
+    _warp2_array(kernel, checked_seed, *flat, amp, freq, out)  # type: ignore[call-arg]
     return (float(out[0, 0]), float(out[1, 0])) if scalar else out.reshape((2, *shape))
 
 
-def warp3(noise, seed, x, y, z, *, amplitude=1.0, frequency=1.0):  # type: ignore[no-untyped-def]
+def warp3(noise, seed, x, y, z, *, amplitude=1.0, frequency=1.0):
     """Domain-warped 3D coordinates: a (3, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 3)
     checked_seed = np.int64(check_seed(seed))
@@ -302,7 +308,7 @@ def warp3(noise, seed, x, y, z, *, amplitude=1.0, frequency=1.0):  # type: ignor
     arrays, scalar = as_coordinates((x, y, z))
     flat, shape = _flat_broadcast(arrays)
     out = np.empty((3, flat[0].size), dtype=np.float64)  # every element written by the loop
-    _warp3_array(kernel, checked_seed, *flat, amp, freq, out)
+    _warp3_array(kernel, checked_seed, *flat, amp, freq, out)  # type: ignore[call-arg]
     if scalar:
         return float(out[0, 0]), float(out[1, 0]), float(out[2, 0])
     return out.reshape((3, *shape))

@@ -19,7 +19,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Self
+from typing import Any, Self, cast
 
 from worldgen.errors import InvalidConfig
 
@@ -248,11 +248,14 @@ class SurfaceConfig:
     - ``y < world.min_y + bedrock_layers``: bedrock;
     - ``depth >= dirt_depth``: stone;
     - steep (the surface normal's vertical component below ``cliff_normal_y``): stone;
-    - ``y >= snow_line``: snow at depth 0, stone below;
-    - under water (the voxel lies below ``sea_level``): gravel deeper than ``gravel_depth``
-      below sea level, sand above it;
-    - a beach (``sea_level - 1 <= y <= sea_level + beach_height``): sand;
-    - otherwise grass at depth 0 and dirt below.
+    - ``top >= snow_line``: snow at depth 0, stone below;
+    - under water (``top < sea_level``): gravel deeper than ``gravel_depth`` below sea level,
+      sand above it;
+    - a beach (``top <= sea_level + beach_height``): sand;
+    - otherwise grass at depth 0 and dirt below;
+
+    where ``top = y + depth`` is the height of the topmost solid voxel above this one, so each
+    column is layered consistently.
     """
 
     dirt_depth: int
@@ -343,12 +346,12 @@ class WorldConfig:
 
     def to_json(self) -> dict[str, Any]:
         """The config as a JSON-ready dict (splines as lists of [x, y] pairs)."""
-        return _to_plain(self)  # type: ignore[no-any-return]
+        return cast(dict[str, Any], _to_plain(self))
 
     @classmethod
     def from_json(cls, data: object) -> Self:
         """Build and validate a config from a dict as produced by :meth:`to_json`."""
-        return _from_plain(cls, data, "")  # type: ignore[no-any-return]
+        return cast(Self, _from_plain(cls, data, ""))
 
     def canonical_json(self) -> str:
         """Compact JSON with sorted keys: the input of :meth:`digest`."""
@@ -396,7 +399,11 @@ def _from_plain(cls: type, data: object, path: str) -> object:
 
 
 def _spline_from_plain(data: object, path: str) -> Spline:
-    if not isinstance(data, dict) or set(data) != {"points"} or not isinstance(data["points"], list):
+    if (
+        not isinstance(data, dict)
+        or set(data) != {"points"}
+        or not isinstance(data["points"], list)
+    ):
         raise _fail(path, 'must be {"points": [[x, y], ...]}')
     points = []
     for index, point in enumerate(data["points"]):

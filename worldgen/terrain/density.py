@@ -34,11 +34,11 @@ import numpy as np
 
 from worldgen.noise.fractal import fbm2_kernel, fbm3_kernel, ridged2_kernel
 from worldgen.noise.opensimplex2s import noise2_kernel, noise3_improve_xz_kernel
-from worldgen.terrain import params as P
+from worldgen.terrain import params
 
 
 @numba.njit(cache=True, nogil=True)
-def spline_value(splines, counts, index, x):  # type: ignore[no-untyped-def]
+def spline_value(splines, counts, index, x):
     """Piecewise-linear spline ``index`` at ``x``, constant beyond its end points."""
     xs = splines[index, 0]
     ys = splines[index, 1]
@@ -53,48 +53,48 @@ def spline_value(splines, counts, index, x):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def layer2(layers, seeds, index, x, z):  # type: ignore[no-untyped-def]
+def layer2(layers, seeds, index, x, z):
     """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
-    octaves = int(layers[index, P.OCTAVES])
+    octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
-    frequency = layers[index, P.FREQUENCY]
+    frequency = layers[index, params.FREQUENCY]
     return fbm2_kernel(
         noise2_kernel,
         seeds[index],
         x * frequency,
         z * frequency,
         octaves,
-        layers[index, P.LACUNARITY],
-        layers[index, P.GAIN],
+        layers[index, params.LACUNARITY],
+        layers[index, params.GAIN],
     )
 
 
 @numba.njit(cache=True, nogil=True)
-def ridged_layer2(layers, seeds, index, x, z):  # type: ignore[no-untyped-def]
+def ridged_layer2(layers, seeds, index, x, z):
     """Ridged noise of layer ``index`` at column (x, z), in [0, 1]; 0 for a layer that is off."""
-    octaves = int(layers[index, P.OCTAVES])
+    octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
-    frequency = layers[index, P.FREQUENCY]
+    frequency = layers[index, params.FREQUENCY]
     return ridged2_kernel(
         noise2_kernel,
         seeds[index],
         x * frequency,
         z * frequency,
         octaves,
-        layers[index, P.LACUNARITY],
-        layers[index, P.GAIN],
+        layers[index, params.LACUNARITY],
+        layers[index, params.GAIN],
     )
 
 
 @numba.njit(cache=True, nogil=True)
-def layer3(layers, seeds, index, x, y, z):  # type: ignore[no-untyped-def]
+def layer3(layers, seeds, index, x, y, z):
     """fBm of layer ``index`` at (x, y, z) (Y up), in [-1, 1]; 0 for a layer that is off."""
-    octaves = int(layers[index, P.OCTAVES])
+    octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
-    frequency = layers[index, P.FREQUENCY]
+    frequency = layers[index, params.FREQUENCY]
     return fbm3_kernel(
         noise3_improve_xz_kernel,
         seeds[index],
@@ -102,73 +102,81 @@ def layer3(layers, seeds, index, x, y, z):  # type: ignore[no-untyped-def]
         y * frequency,
         z * frequency,
         octaves,
-        layers[index, P.LACUNARITY],
-        layers[index, P.GAIN],
+        layers[index, params.LACUNARITY],
+        layers[index, params.GAIN],
     )
 
 
 @numba.njit(cache=True, nogil=True)
-def column_fields(layers, seeds, splines, counts, scalars, x, z):  # type: ignore[no-untyped-def]
+def column_fields(layers, seeds, splines, counts, scalars, x, z):
     """Surface height, overhang amplitude and cave ceiling (all in blocks) of column (x, z)."""
-    continentalness = layer2(layers, seeds, P.CONTINENTALNESS, x, z)
-    erosion = layer2(layers, seeds, P.EROSION, x, z)
-    ridges = ridged_layer2(layers, seeds, P.RIDGES, x, z)
-    hills = layer2(layers, seeds, P.HILLS_NOISE, x, z)
-    sea_level = scalars[P.SEA_LEVEL]
+    continentalness = layer2(layers, seeds, params.CONTINENTALNESS, x, z)
+    erosion = layer2(layers, seeds, params.EROSION, x, z)
+    ridges = ridged_layer2(layers, seeds, params.RIDGES, x, z)
+    hills = layer2(layers, seeds, params.HILLS_NOISE, x, z)
+    sea_level = scalars[params.SEA_LEVEL]
     height = (
         sea_level
-        + spline_value(splines, counts, P.CONTINENT, continentalness)
-        + spline_value(splines, counts, P.INLAND, continentalness)
-        * spline_value(splines, counts, P.MOUNTAINS, erosion)
-        * spline_value(splines, counts, P.RIDGE_SHAPE, ridges)
-        + spline_value(splines, counts, P.HILLS, erosion) * hills
+        + spline_value(splines, counts, params.CONTINENT, continentalness)
+        + spline_value(splines, counts, params.INLAND, continentalness)
+        * spline_value(splines, counts, params.MOUNTAINS, erosion)
+        * spline_value(splines, counts, params.RIDGE_SHAPE, ridges)
+        + spline_value(splines, counts, params.HILLS, erosion) * hills
     )
-    amplitude = spline_value(splines, counts, P.OVERHANG_AMPLITUDE, erosion)
+    amplitude = spline_value(splines, counts, params.OVERHANG_AMPLITUDE, erosion)
     # Sea-floor rule: the cave margin blends from sea_margin (surface under water) to
     # land_margin (surface above) over coast_blend blocks of surface height.
-    land = min(max((height - sea_level) / scalars[P.COAST_BLEND], 0.0), 1.0)
-    margin = scalars[P.SEA_MARGIN] + land * (scalars[P.LAND_MARGIN] - scalars[P.SEA_MARGIN])
+    land = min(max((height - sea_level) / scalars[params.COAST_BLEND], 0.0), 1.0)
+    margin = scalars[params.SEA_MARGIN] + land * (
+        scalars[params.LAND_MARGIN] - scalars[params.SEA_MARGIN]
+    )
     return height, amplitude, height - margin
 
 
 @numba.njit(cache=True, nogil=True)
-def _clamp(value, limit):  # type: ignore[no-untyped-def]
+def _clamp(value, limit):
     return min(max(value, -limit), limit)
 
 
 @numba.njit(cache=True, nogil=True)
-def lattice_density(layers, seeds, scalars, x, y, z, height, amplitude, ceiling):  # type: ignore[no-untyped-def]
+def lattice_density(layers, seeds, scalars, x, y, z, height, amplitude, ceiling):
     """(terrain, final) density at lattice point (x, y, z), each clamped to [-L, L]."""
-    limit = scalars[P.DENSITY_LIMIT]
+    limit = scalars[params.DENSITY_LIMIT]
     base = height - y
     terrain = base
     if amplitude > 0.0 and abs(base) < amplitude + limit:
-        stretch = scalars[P.OVERHANG_STRETCH]
-        terrain = base + amplitude * layer3(layers, seeds, P.OVERHANG, x, y * stretch, z)
+        stretch = scalars[params.OVERHANG_STRETCH]
+        terrain = base + amplitude * layer3(layers, seeds, params.OVERHANG, x, y * stretch, z)
     terrain = _clamp(terrain, limit)
     final = terrain
-    if scalars[P.CAVES_ENABLED] != 0.0 and terrain > -limit and y >= scalars[P.CAVE_MIN_Y]:
+    if (
+        scalars[params.CAVES_ENABLED] != 0.0
+        and terrain > -limit
+        and y >= scalars[params.CAVE_MIN_Y]
+    ):
         # Above the ceiling caves are lifted shut at `fade` blocks of density per block.
-        lift = max(y - ceiling, 0.0) * scalars[P.CAVE_FADE]
-        threshold = scalars[P.CHEESE_THRESHOLD]
-        cheese_sharpness = scalars[P.CHEESE_SHARPNESS]
-        radius = scalars[P.SPAGHETTI_RADIUS]
-        spaghetti_sharpness = scalars[P.SPAGHETTI_SHARPNESS]
+        lift = max(y - ceiling, 0.0) * scalars[params.CAVE_FADE]
+        threshold = scalars[params.CHEESE_THRESHOLD]
+        cheese_sharpness = scalars[params.CHEESE_SHARPNESS]
+        radius = scalars[params.SPAGHETTI_RADIUS]
+        spaghetti_sharpness = scalars[params.SPAGHETTI_SHARPNESS]
         # The least any cave term can be (noise in [-1, 1]); at or above `terrain` it
         # cannot win the min, so the cave noise need not be sampled.
         lowest = min((threshold - 1.0) * cheese_sharpness, -radius * spaghetti_sharpness) + lift
         if lowest < terrain:
-            cheese_y = y * scalars[P.CHEESE_STRETCH]
-            cheese = (threshold - layer3(layers, seeds, P.CHEESE, x, cheese_y, z)) * cheese_sharpness
-            a = layer3(layers, seeds, P.SPAGHETTI_A, x, y, z)
-            b = layer3(layers, seeds, P.SPAGHETTI_B, x, y, z)
+            cheese_y = y * scalars[params.CHEESE_STRETCH]
+            cheese = (
+                threshold - layer3(layers, seeds, params.CHEESE, x, cheese_y, z)
+            ) * cheese_sharpness
+            a = layer3(layers, seeds, params.SPAGHETTI_A, x, y, z)
+            b = layer3(layers, seeds, params.SPAGHETTI_B, x, y, z)
             spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
             final = _clamp(min(terrain, min(cheese, spaghetti) + lift), limit)
     return terrain, final
 
 
 @numba.njit(cache=True, nogil=True)
-def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell):  # type: ignore[no-untyped-def]
+def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell):
     """Column fields on the coarse lattice columns X = x0 + i*cell, Z = z0 + k*cell.
 
     Returns three (nz, nx) float64 arrays: height, overhang amplitude, cave ceiling.
@@ -188,7 +196,7 @@ def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell): 
 
 
 @numba.njit(cache=True, nogil=True)
-def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, amplitude, ceiling):  # type: ignore[no-untyped-def]
+def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, amplitude, ceiling):
     """Terrain and final density on the coarse 3D lattice.
 
     Lattice point (j, k, i) is world (x0 + i*cell, y0 + j*cell_y, z0 + k*cell); the column
@@ -219,7 +227,7 @@ def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, a
 
 
 @numba.njit(cache=True, nogil=True)
-def _axis_cells(start, count, lattice_start, cell):  # type: ignore[no-untyped-def]
+def _axis_cells(start, count, lattice_start, cell):
     """Lattice cell index (relative to ``lattice_start``) and fraction of points start + i."""
     cells = np.empty(count, dtype=np.int64)  # every element written below
     fractions = np.empty(count, dtype=np.float64)
@@ -232,7 +240,7 @@ def _axis_cells(start, count, lattice_start, cell):  # type: ignore[no-untyped-d
 
 
 @numba.njit(cache=True, nogil=True)
-def interpolate(lattice, lattice_origin, cell, cell_y, origin, shape):  # type: ignore[no-untyped-def]
+def interpolate(lattice, lattice_origin, cell, cell_y, origin, shape):
     """Trilinear interpolation of a coarse lattice onto integer points, as float32.
 
     lattice : (LY, LZ, LX) float64, point (j, k, i) at world

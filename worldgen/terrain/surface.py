@@ -14,12 +14,12 @@ import math
 import numba
 import numpy as np
 
-from worldgen import materials as M
-from worldgen.terrain import params as P
+from worldgen import materials
+from worldgen.terrain import params
 
 
 @numba.njit(cache=True, nogil=True)
-def _open_air_depth(density, terrain, j, k, i, dirt_depth):  # type: ignore[no-untyped-def]
+def _open_air_depth(density, terrain, j, k, i, dirt_depth):
     """Solid voxels between (j, k, i) and open air above, or -1 if none within dirt_depth.
 
     Cave air (density <= 0 where the terrain density is > 0) ends the scan: it is not open air.
@@ -31,7 +31,7 @@ def _open_air_depth(density, terrain, j, k, i, dirt_depth):  # type: ignore[no-u
 
 
 @numba.njit(cache=True, nogil=True)
-def _normal_y(density, j, k, i):  # type: ignore[no-untyped-def]
+def _normal_y(density, j, k, i):
     """Vertical component of the outward normal -grad(d)/|grad(d)| (1 where flat or undefined)."""
     gx = float(density[j, k, i + 1]) - float(density[j, k, i - 1])
     gy = float(density[j + 1, k, i]) - float(density[j - 1, k, i])
@@ -41,22 +41,29 @@ def _normal_y(density, j, k, i):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _surface_material(depth, y, normal_y, scalars):  # type: ignore[no-untyped-def]
-    """Material of a solid voxel ``depth`` blocks below open air (the rules, in order)."""
-    sea_level = scalars[P.SEA_LEVEL]
-    if normal_y < scalars[P.CLIFF_NORMAL_Y]:
-        return M.STONE
-    if y >= scalars[P.SNOW_LINE]:
-        return M.SNOW if depth == 0 else M.STONE
-    if y < sea_level:
-        return M.GRAVEL if y < sea_level - scalars[P.GRAVEL_DEPTH] else M.SAND
-    if y <= sea_level + scalars[P.BEACH_HEIGHT]:
-        return M.SAND
-    return M.GRASS if depth == 0 else M.DIRT
+def _surface_material(depth, y, normal_y, scalars):
+    """Material of a solid voxel ``depth`` blocks below open air (the rules, in order).
+
+    Height bands (snow, sea floor, beach) are judged at the top of the voxel's column of
+    solid voxels, ``y + depth``, so a column is layered consistently (no sand under grass).
+    """
+    sea_level = scalars[params.SEA_LEVEL]
+    top = y + depth
+    if normal_y < scalars[params.CLIFF_NORMAL_Y]:
+        return materials.STONE
+    if top >= scalars[params.SNOW_LINE]:
+        return materials.SNOW if depth == 0 else materials.STONE
+    if top < sea_level:
+        return (
+            materials.GRAVEL if top < sea_level - scalars[params.GRAVEL_DEPTH] else materials.SAND
+        )
+    if top <= sea_level + scalars[params.BEACH_HEIGHT]:
+        return materials.SAND
+    return materials.GRASS if depth == 0 else materials.DIRT
 
 
 @numba.njit(cache=True, nogil=True)
-def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars):  # type: ignore[no-untyped-def]
+def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars):
     """Material ids of the voxels in a cube of ``size`` voxels per axis.
 
     density, terrain : (ny, nz, nx) float32 final and terrain density on integer points,
@@ -69,9 +76,9 @@ def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars)
     di = voxel_origin[0] - fine_origin[0]
     dj = voxel_origin[1] - fine_origin[1]
     dk = voxel_origin[2] - fine_origin[2]
-    sea_level = scalars[P.SEA_LEVEL]
-    bedrock_top = scalars[P.MIN_Y] + scalars[P.BEDROCK_LAYERS]
-    dirt_depth = int(scalars[P.DIRT_DEPTH])
+    sea_level = scalars[params.SEA_LEVEL]
+    bedrock_top = scalars[params.MIN_Y] + scalars[params.BEDROCK_LAYERS]
+    dirt_depth = int(scalars[params.DIRT_DEPTH])
     for vj in range(size):
         j = vj + dj
         y = float(voxel_origin[1] + vj)
@@ -79,17 +86,17 @@ def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars)
             k = vk + dk
             for vi in range(size):
                 i = vi + di
-                material = M.AIR
+                material = materials.AIR
                 if density[j, k, i] > 0.0:
                     depth = _open_air_depth(density, terrain, j, k, i, dirt_depth)
                     if y < bedrock_top:
-                        material = M.BEDROCK
+                        material = materials.BEDROCK
                     elif depth < 0:
-                        material = M.STONE
+                        material = materials.STONE
                     else:
                         normal_y = _normal_y(density, j, k, i)
                         material = _surface_material(depth, y, normal_y, scalars)
                 elif y < sea_level and terrain[j, k, i] <= 0.0:
-                    material = M.WATER
+                    material = materials.WATER
                 out[vj, vk, vi] = material
     return out

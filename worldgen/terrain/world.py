@@ -13,18 +13,17 @@ gives the same bytes.
 from __future__ import annotations
 
 import functools
+import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from worldgen import _warmup
-from worldgen import materials as M
+from worldgen import _warmup, materials, presets
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType
 from worldgen.noise._api import check_seed
-from worldgen.terrain import density as D
-from worldgen import presets
+from worldgen.terrain import density as density_field
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.params import PackedWorld, pack
 from worldgen.terrain.surface import assign_materials
@@ -67,7 +66,6 @@ class Chunk:
     materials_halo: npt.NDArray[np.uint8]
     uniform: float | None = None
     generation_ms: float = 0.0
-    world: World | None = field(default=None, repr=False)
 
     @property
     def density(self) -> npt.NDArray[np.float32]:
@@ -80,6 +78,14 @@ class Chunk:
         """(N, N, N) uint8 [y, z, x] material ids, C-contiguous."""
         n = self.size
         return np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1])
+
+    def digest(self) -> str:
+        """SHA-256 (hex) of the density bytes followed by the materials bytes.
+
+        The same in every process and machine for the same generator version, config, seed
+        and coordinates; the golden tests pin it.
+        """
+        return hashlib.sha256(self.density.tobytes() + self.materials.tobytes()).hexdigest()
 
     @property
     def is_empty(self) -> bool:
@@ -129,7 +135,11 @@ class World:
         Raises ``InvalidArgumentType`` for non-integers (floats, bools, strings: never
         truncated) and ``ChunkOutOfBounds`` naming the bound for a chunk outside the world.
         """
-        coords = (_check_coordinate("cx", cx), _check_coordinate("cy", cy), _check_coordinate("cz", cz))
+        coords = (
+            _check_coordinate("cx", cx),
+            _check_coordinate("cy", cy),
+            _check_coordinate("cz", cz),
+        )
         n = self.chunk_size
         limit = WORLD_XZ_LIMIT // n
         for name, value in (("cx", coords[0]), ("cz", coords[2])):
@@ -158,19 +168,20 @@ class World:
         started = time.perf_counter()
         n = self.chunk_size
         origin = (coords[0] * n, coords[1] * n, coords[2] * n)
-        density, materials, uniform = self._generate(origin)
+        density, ids, uniform = self._generate(origin)
         return Chunk(
             coords=coords,
             origin=origin,
             size=n,
             density_halo=density,
-            materials_halo=materials,
+            materials_halo=ids,
             uniform=uniform,
             generation_ms=(time.perf_counter() - started) * 1000.0,
-            world=self,
         )
 
-    def _fine_extent(self, origin: tuple[int, int, int]) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    def _fine_extent(
+        self, origin: tuple[int, int, int]
+    ) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
         """World origin and (ny, nz, nx) of the fine grid a chunk at ``origin`` needs."""
         n = self.chunk_size
         lookahead = max(HALO, self.config.surface.dirt_depth)
@@ -179,8 +190,13 @@ class World:
         return fine_origin, (n + HALO + 1 + lookahead, side, side)
 
     def _generate(
-        self, origin: tuple[int, int, int]
+        self, origin: tuple[int, int, int], *, skip_uniform: bool = True
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float | None]:
+        """Density with halo, materials with halo, and the uniform value if one was proved.
+
+        ``skip_uniform=False`` computes every chunk in full (tests use it to check that a
+        proved-uniform chunk equals its full computation bit for bit).
+        """
         config = self.config
         n = self.chunk_size
         packed = self._packed
@@ -198,32 +214,58 @@ class World:
         ly_top = ly0 + (lny - 1) * cell_y
 
         # Whole-world bounds: above every possible surface, or below it and every cave.
-        if ly0 >= self._surface_high:
+        if skip_uniform and ly0 >= self._surface_high:
             return self._uniform(origin, -limit, open_air=True)
         caves_reach = config.caves.min_y if config.caves.enabled else -np.inf
-        if ly_top <= self._surface_low and ly_top < caves_reach:
+        if skip_uniform and ly_top <= self._surface_low and ly_top < caves_reach:
             return self._uniform(origin, limit, open_air=False)
 
-        heights, amplitudes, ceilings = D.column_grid(
-            packed.layers, packed.seeds, packed.splines, packed.spline_counts, packed.scalars,
-            lx0, lz0, lnx, lnz, cell,
+        heights, amplitudes, ceilings = density_field.column_grid(
+            packed.layers,
+            packed.seeds,
+            packed.splines,
+            packed.spline_counts,
+            packed.scalars,
+            lx0,
+            lz0,
+            lnx,
+            lnz,
+            cell,
         )
         # The same bounds for this chunk's columns only.
-        if ly0 >= float((heights + amplitudes).max()) + limit:
+        if skip_uniform and ly0 >= float((heights + amplitudes).max()) + limit:
             return self._uniform(origin, -limit, open_air=True)
-        if ly_top <= float((heights - amplitudes).min()) - limit and ly_top < caves_reach:
+        if (
+            skip_uniform
+            and ly_top <= float((heights - amplitudes).min()) - limit
+            and ly_top < caves_reach
+        ):
             return self._uniform(origin, limit, open_air=False)
 
-        terrain_lattice, final_lattice = D.lattice_grid(
-            packed.layers, packed.seeds, packed.scalars,
-            lx0, ly0, lz0, lny, cell, cell_y, heights, amplitudes, ceilings,
+        terrain_lattice, final_lattice = density_field.lattice_grid(
+            packed.layers,
+            packed.seeds,
+            packed.scalars,
+            lx0,
+            ly0,
+            lz0,
+            lny,
+            cell,
+            cell_y,
+            heights,
+            amplitudes,
+            ceilings,
         )
         lattice_origin = (lx0, ly0, lz0)
-        density = D.interpolate(final_lattice, lattice_origin, cell, cell_y, fine_origin, shape)
-        terrain = D.interpolate(terrain_lattice, lattice_origin, cell, cell_y, fine_origin, shape)
+        density = density_field.interpolate(
+            final_lattice, lattice_origin, cell, cell_y, fine_origin, shape
+        )
+        terrain = density_field.interpolate(
+            terrain_lattice, lattice_origin, cell, cell_y, fine_origin, shape
+        )
         voxel_origin = (origin[0] - 1, origin[1] - 1, origin[2] - 1)
-        materials = assign_materials(density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars)
-        return density[1 : n + 4, 1 : n + 4, 1 : n + 4], materials, None
+        ids = assign_materials(density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars)
+        return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
 
     def _uniform(
         self, origin: tuple[int, int, int], value: float, *, open_air: bool
@@ -233,12 +275,12 @@ class World:
         density = np.full((n + 3, n + 3, n + 3), value, dtype=np.float32)
         ys = np.arange(origin[1] - 1, origin[1] + n + 1)
         if open_air:
-            rows = np.where(ys < self.config.sea_level, M.WATER, M.AIR)
+            rows = np.where(ys < self.config.sea_level, materials.WATER, materials.AIR)
         else:
             floor = self.config.min_y + self.config.surface.bedrock_layers
-            rows = np.where(ys < floor, M.BEDROCK, M.STONE)
-        materials = np.broadcast_to(rows.astype(np.uint8)[:, None, None], (n + 2, n + 2, n + 2))
-        return density, materials, value
+            rows = np.where(ys < floor, materials.BEDROCK, materials.STONE)
+        ids = np.broadcast_to(rows.astype(np.uint8)[:, None, None], (n + 2, n + 2, n + 2))
+        return density, ids, value
 
 
 @functools.cache

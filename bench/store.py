@@ -1,0 +1,148 @@
+"""Get latency of each store tier, alone and through the TieredStore, for typical payloads.
+
+Run ``python bench/store.py``. Redis is a private ``redis-server`` on a free loopback port
+(started and stopped by the script) unless ``WORLDGEN_BENCH_REDIS_URL`` names one. One thread,
+one event loop; each get is timed on its own and the table shows the median of ``REPEATS``.
+A "tiered" disk or Redis hit first removes the key from the faster tiers (untimed), so it
+includes the promotion into them, as a real first hit does.
+
+Targets (from the store's issue): memory hit <= 20 us, disk hit <= 300 us, Redis hit on loopback
+<= 1 ms. The comparison against generating the same chunk joins once terrain exists: add a row
+to ``rows`` in :func:`main` with ``median_us`` of the generator call.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import functools
+import os
+import shutil
+import socket
+import statistics
+import subprocess
+import tempfile
+import time
+from collections.abc import Awaitable, Callable, Iterator
+
+from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+
+REPEATS = 2000
+PAYLOADS = {
+    "glb 100 KB": os.urandom(100 * 1024),  # random bytes: no help from any compression
+    "voxels 32 KB": os.urandom(32**3),  # one byte per voxel of a 32^3 chunk
+}
+TARGETS_US = {"memory": 20.0, "disk": 300.0, "redis": 1000.0}
+REDIS_BINARY = "/usr/bin/redis-server"
+REDIS_START_SECONDS = 10.0
+
+
+async def median_us(
+    get: Callable[[], Awaitable[object]], before: Callable[[], Awaitable[object]]
+) -> float:
+    """Median microseconds of ``get``, each call preceded by an untimed ``before``."""
+    times = []
+    for _ in range(REPEATS):
+        await before()
+        start = time.perf_counter_ns()
+        await get()
+        times.append(time.perf_counter_ns() - start)
+    return statistics.median(times) / 1000
+
+
+async def nothing() -> None:
+    """An empty ``before`` step."""
+
+
+async def bench_payload(
+    label: str, data: bytes, tiers: dict[str, ChunkStore]
+) -> list[tuple[str, str, str, float]]:
+    key = f"bench:{label}"
+    value = StoredValue(data, "application/octet-stream", '"bench"', 1.0)
+    tiered = TieredStore(**tiers)  # type: ignore[arg-type]
+    await tiered.put(key, value)
+    rows = []
+    for name, store in tiers.items():
+        rows.append(
+            (label, name, "alone", await median_us(functools.partial(store.get, key), nothing))
+        )
+    names = list(tiers)
+    for depth, name in enumerate(names):
+        faster = [tiers[n] for n in names[:depth]]
+
+        async def forget(stores: list[ChunkStore] = faster) -> None:
+            await tiered.flush()  # the previous hit's background promotions, untimed
+            for store in stores:
+                await store.delete(key)
+
+        rows.append((label, name, "tiered", await median_us(lambda: tiered.lookup(key), forget)))
+    return rows
+
+
+@contextlib.contextmanager
+def redis_url() -> Iterator[str]:
+    """The URL of the Redis to measure: the environment's, or a private server's."""
+    url = os.environ.get("WORLDGEN_BENCH_REDIS_URL")
+    if url:
+        yield url
+        return
+    if shutil.which(REDIS_BINARY) is None:
+        raise SystemExit(f"no {REDIS_BINARY}; set WORLDGEN_BENCH_REDIS_URL")
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with tempfile.TemporaryDirectory() as directory:
+        server = subprocess.Popen(
+            [
+                REDIS_BINARY,
+                "--port",
+                str(port),
+                "--bind",
+                "127.0.0.1",
+                "--save",
+                "",
+                "--appendonly",
+                "no",
+                "--dir",
+                directory,
+            ],
+            stdout=subprocess.DEVNULL,
+        )
+        try:
+            deadline = time.monotonic() + REDIS_START_SECONDS
+            while True:
+                with (
+                    contextlib.suppress(OSError),
+                    socket.create_connection(("127.0.0.1", port), 0.5),
+                ):
+                    break
+                if time.monotonic() > deadline:
+                    raise SystemExit("redis-server did not start")
+                time.sleep(0.01)
+            yield f"redis://127.0.0.1:{port}/0"
+        finally:
+            server.kill()
+            server.wait()
+
+
+async def main(url: str, directory: str) -> None:
+    tiers: dict[str, ChunkStore] = {
+        "memory": MemoryStore(),
+        "disk": DiskStore(directory),
+        "redis": RedisStore(url, key_prefix="worldgen-bench:"),
+    }
+    rows = []
+    for label, data in PAYLOADS.items():
+        rows += await bench_payload(label, data, tiers)
+    for store in tiers.values():
+        await store.close()
+    print(f"{'payload':<14}{'tier':<8}{'path':<8}{'median us':>10}{'target us':>11}  ok")
+    for label, tier, path, us in rows:
+        target = TARGETS_US[tier]
+        verdict = "yes" if us <= target else "NO"
+        print(f"{label:<14}{tier:<8}{path:<8}{us:>10.1f}{target:>11.0f}  {verdict}")
+
+
+if __name__ == "__main__":
+    with redis_url() as url, tempfile.TemporaryDirectory() as directory:
+        asyncio.run(main(url, directory))

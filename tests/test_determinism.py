@@ -1,0 +1,97 @@
+"""Same inputs, same bytes: goldens, fresh processes, thread pools and any order."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import importlib.util
+import json
+import pathlib
+import random
+import subprocess
+import sys
+import types
+
+import pytest
+
+from worldgen import GENERATOR_VERSION, World, presets
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+GOLDENS = json.loads((ROOT / "tests" / "data" / "goldens.json").read_text())
+
+
+def _load_goldens_script() -> types.ModuleType:
+    spec = importlib.util.spec_from_file_location(
+        "update_goldens", ROOT / "scripts" / "update_goldens.py"
+    )
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_goldens_were_made_with_this_generator_version() -> None:
+    assert GOLDENS["generator_version"] == GENERATOR_VERSION, (
+        "GENERATOR_VERSION changed: if the output change is intended, regenerate the goldens "
+        "with scripts/update_goldens.py"
+    )
+
+
+@pytest.mark.parametrize("name", presets.names())
+def test_config_digests_are_pinned(name: str) -> None:
+    assert presets.get(name).digest() == GOLDENS["config_digests"][name], (
+        f"preset {name!r} changed: bump GENERATOR_VERSION and regenerate the goldens"
+    )
+
+
+@pytest.mark.parametrize("key", sorted(GOLDENS["chunks"]))
+def test_chunk_matches_its_golden_digest(key: str) -> None:
+    preset, seed, coords = key.split("/")
+    chunk = World(int(seed), preset).chunk(*map(int, coords.split(",")))
+    assert chunk.digest() == GOLDENS["chunks"][key], (
+        f"chunk {key} changed without a GENERATOR_VERSION bump "
+        "(if intended: bump the version and run scripts/update_goldens.py)"
+    )
+
+
+def test_goldens_cover_every_preset_and_chunk() -> None:
+    assert _load_goldens_script().compute()["chunks"].keys() == GOLDENS["chunks"].keys()
+
+
+_CHUNKS = [(cx, cy, cz) for cx in (-2, 5) for cy in (-1, 0, 1) for cz in (-3, 4)]
+_DIGEST_SCRIPT = """
+import json, sys
+from worldgen import World
+world = World(31337, "default")
+print(json.dumps([world.chunk(*c).digest() for c in json.loads(sys.argv[1])]))
+"""
+
+
+def test_two_fresh_processes_give_identical_bytes() -> None:
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _DIGEST_SCRIPT, json.dumps(order)],
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        ).stdout
+        for order in (_CHUNKS, _CHUNKS[::-1])
+    ]
+    first, second = (json.loads(run) for run in runs)
+    assert first == second[::-1]
+    world = World(31337, "default")
+    assert first == [world.chunk(*c).digest() for c in _CHUNKS]
+
+
+def test_thread_pool_in_random_order_gives_identical_bytes() -> None:
+    world = World(31337, "default")
+    expected = {c: world.chunk(*c).digest() for c in _CHUNKS}
+    shuffled = _CHUNKS * 3
+    random.Random(5).shuffle(shuffled)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(
+            pool.map(lambda c: (c, World(31337, "default").chunk(*c).digest()), shuffled)
+        )
+    for coords, digest in results:
+        assert digest == expected[coords]

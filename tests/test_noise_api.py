@@ -1,0 +1,212 @@
+"""Behaviour every noise evaluator shares: seeds, coordinates, broadcasting, dtypes, bounds."""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s
+
+OS2_NAMES = [
+    "noise2",
+    "noise2_improve_x",
+    "noise3_improve_xy",
+    "noise3_improve_xz",
+    "noise3_fallback",
+    "noise4_improve_xyz_improve_xy",
+    "noise4_improve_xyz_improve_xz",
+    "noise4_improve_xyz",
+    "noise4_improve_xy_improve_zw",
+    "noise4_fallback",
+]
+EVALUATORS: list[tuple[str, Callable[..., Any], int, type]] = [
+    (f"{module.__name__.rsplit('.', 1)[1]}.{name}", getattr(module, name), int(name[5]), np.float32)
+    for module in (opensimplex2f, opensimplex2s)
+    for name in OS2_NAMES
+] + [(f"opensimplex.noise{d}", getattr(opensimplex, f"noise{d}"), d, np.float64) for d in (2, 3, 4)]
+IDS = [e[0] for e in EVALUATORS]
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_signature_names_seed_and_coordinates(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    parameters = list(inspect.signature(noise).parameters)
+    assert parameters == ["seed", *"xyzw"[:dims]]
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_scalars_give_a_python_float(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    value = noise(7, *([0.3] * dims))
+    assert type(value) is float
+    assert noise(7, *([np.float64(0.3)] * dims)) == value
+    assert noise(np.int64(7), *([0.3] * dims)) == value
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_arrays_broadcast_to_a_grid(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    axes = [np.linspace(-3.0, 5.0, n) for n in (5, 4, 3, 2)[:dims]]
+    shaped = [a.reshape([-1 if i == k else 1 for i in range(dims)]) for k, a in enumerate(axes)]
+    grid = noise(3, *shaped)
+    assert grid.shape == tuple(len(a) for a in axes)
+    assert grid.dtype == dtype
+    # Every element equals the scalar evaluation at that point, bit for bit.
+    for index in np.ndindex(grid.shape):
+        point = [axes[k][index[k]] for k in range(dims)]
+        assert dtype(noise(3, *point)) == grid[index]
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_mixed_scalar_and_array_and_integer_input(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    xs = np.arange(-4, 4)  # int64 coordinates are accepted
+    values = noise(11, xs, *([0.5] * (dims - 1)))
+    assert values.shape == (8,)
+    assert values.dtype == dtype
+    assert values[2] == dtype(noise(11, -2.0, *([0.5] * (dims - 1))))
+    assert noise(11, [0.25, 1.5], *([0.5] * (dims - 1))).shape == (2,)
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+@pytest.mark.parametrize("seed", [1.0, True, None, "1", 2**63, -(2**63) - 1, np.float64(3.0)])
+def test_bad_seeds_are_rejected_naming_the_range(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type, seed: object
+) -> None:
+    error = (
+        InvalidArgumentValue
+        if isinstance(seed, int) and not isinstance(seed, bool)
+        else InvalidArgumentType
+    )
+    with pytest.raises(
+        error, match=r"seed must be an int in \[-9223372036854775808, 9223372036854775807\]"
+    ):
+        noise(seed, *([0.5] * dims))
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -np.inf, np.array([0.0, np.nan])])
+def test_non_finite_coordinates_are_rejected(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type, bad: object
+) -> None:
+    with pytest.raises(InvalidArgumentValue, match="finite"):
+        noise(1, *([0.5] * (dims - 1)), bad)
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+@pytest.mark.parametrize("bad", ["1.0", True, None, 1 + 2j, np.array([True])])
+def test_non_numeric_coordinates_are_rejected(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type, bad: object
+) -> None:
+    with pytest.raises(InvalidArgumentType, match="coordinate x"):
+        noise(1, bad, *([0.5] * (dims - 1)))
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_shapes_that_do_not_broadcast_are_rejected(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    with pytest.raises(InvalidArgumentValue, match="broadcast"):
+        noise(1, np.zeros(3), np.zeros(4), *([0.5] * (dims - 2)))
+
+
+@pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)
+def test_wrong_number_of_coordinates(
+    name: str, noise: Callable[..., Any], dims: int, dtype: type
+) -> None:
+    with pytest.raises(TypeError):
+        noise(1, *([0.5] * (dims + 1)))
+
+
+def test_seeds_matter_and_extreme_seeds_work() -> None:
+    xs = np.linspace(-10, 10, 101)
+    values = {
+        seed: opensimplex2s.noise3_improve_xz(seed, xs, 0.5, 1.5).tobytes()
+        for seed in (0, 1, -1, 2**63 - 1, -(2**63))
+    }
+    assert len(set(values.values())) == 5
+
+
+# --- fractal --------------------------------------------------------------------------------
+
+FRACTALS_2D = [fractal.fbm2, fractal.ridged2, fractal.billow2]
+FRACTALS_3D = [fractal.fbm3, fractal.ridged3, fractal.billow3]
+
+
+@pytest.mark.parametrize("function", FRACTALS_2D + FRACTALS_3D, ids=lambda f: f.__name__)
+def test_fractals_are_bounded_and_deterministic(function: Callable[..., Any]) -> None:
+    rng = np.random.default_rng(1)
+    dims = 2 if function in FRACTALS_2D else 3
+    noise = opensimplex2s.noise2 if dims == 2 else opensimplex2s.noise3_improve_xz
+    points = rng.uniform(-500, 500, size=(dims, 20_000))
+    values = function(noise, 42, *points, octaves=5, lacunarity=2.0, gain=0.5)
+    again = function(noise, 42, *points, octaves=5, lacunarity=2.0, gain=0.5)
+    assert values.tobytes() == again.tobytes()
+    low = 0.0 if function.__name__.startswith("ridged") else -1.0
+    assert values.min() >= low
+    assert values.max() <= 1.0
+    assert values.std() > 0.05
+
+
+def test_fbm_is_the_documented_octave_sum() -> None:
+    x, y, z = 3.7, -1.25, 9.5
+    expected = 0.0
+    norm = 0.0
+    for octave in range(4):
+        frequency, amplitude = 2.0**octave, 0.5**octave
+        expected += amplitude * opensimplex2s.noise3_improve_xz(
+            100 + octave, x * frequency, y * frequency, z * frequency
+        )
+        norm += amplitude
+    assert fractal.fbm3(opensimplex2s.noise3_improve_xz, 100, x, y, z, octaves=4) == pytest.approx(
+        expected / norm, abs=1e-12
+    )
+
+
+def test_octave_seeds_wrap_at_64_bits() -> None:
+    top = 2**63 - 1
+    a = fractal.fbm2(opensimplex2f.noise2, top, 0.3, 0.7, octaves=2)
+    expected = (
+        opensimplex2f.noise2(top, 0.3, 0.7) + 0.5 * opensimplex2f.noise2(-(2**63), 0.6, 1.4)
+    ) / 1.5
+    assert a == pytest.approx(expected, abs=1e-12)
+
+
+def test_warp_displaces_by_at_most_the_amplitude() -> None:
+    xs = np.linspace(-50, 50, 1000)
+    warped = fractal.warp3(
+        opensimplex2s.noise3_improve_xz, 9, xs, 2.0, -3.0, amplitude=4.0, frequency=0.1
+    )
+    assert warped.shape == (3, 1000)
+    assert np.abs(warped[0] - xs).max() <= 4.0
+    assert np.abs(warped[0] - xs).max() > 1.0
+    assert fractal.warp2(opensimplex2s.noise2, 9, 1.0, 2.0, amplitude=0.0) == (1.0, 2.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error"),
+    [
+        ({"octaves": 0}, InvalidArgumentValue),
+        ({"octaves": 17}, InvalidArgumentValue),
+        ({"octaves": 2.0}, InvalidArgumentType),
+        ({"lacunarity": float("nan")}, InvalidArgumentValue),
+        ({"gain": "0.5"}, InvalidArgumentType),
+    ],
+)
+def test_fractal_parameters_are_checked(kwargs: dict[str, object], error: type) -> None:
+    with pytest.raises(error):
+        fractal.fbm2(opensimplex2s.noise2, 1, 0.5, 0.5, **kwargs)
+
+
+def test_fractal_rejects_something_that_is_not_an_evaluator() -> None:
+    with pytest.raises(InvalidArgumentType, match="evaluator"):
+        fractal.fbm2(np.sin, 1, 0.5, 0.5)

@@ -1,0 +1,314 @@
+"""Values of OpenSimplex2S against KdotJPG's Java reference and an independent brute force."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from worldgen.noise import opensimplex2s as os2s
+
+REFERENCE_CSV = Path(__file__).parent / "data" / "opensimplex2_reference.csv"
+
+# Reference (Java) evaluator name -> ours.
+VARIANTS: dict[str, Callable[..., Any]] = {
+    "noise2": os2s.noise2,
+    "noise2_ImproveX": os2s.noise2_improve_x,
+    "noise3_ImproveXY": os2s.noise3_improve_xy,
+    "noise3_ImproveXZ": os2s.noise3_improve_xz,
+    "noise3_Fallback": os2s.noise3_fallback,
+    "noise4_ImproveXYZ_ImproveXY": os2s.noise4_improve_xyz_improve_xy,
+    "noise4_ImproveXYZ_ImproveXZ": os2s.noise4_improve_xyz_improve_xz,
+    "noise4_ImproveXYZ": os2s.noise4_improve_xyz,
+    "noise4_ImproveXY_ImproveZW": os2s.noise4_improve_xy_improve_zw,
+    "noise4_Fallback": os2s.noise4_fallback,
+}
+
+# Float32 error of the reference's arithmetic against the float64 brute force below; a wrong
+# lattice vertex or hash changes values by orders of magnitude more.
+BRUTE_FORCE_TOLERANCE = 2e-5
+# The reference's 3D evaluator skips some vertices that are in range: its rules "if vertex A is
+# in range then B and C are not" do not always hold, so about 5% of points miss a contribution
+# with a small falloff (at most 2.3e-3 seen over 400,000 random points). The bit-exact tests
+# above pin our values to the reference; against the brute force 3D gets this bound, and most
+# points must still agree to BRUTE_FORCE_TOLERANCE.
+REFERENCE_SKIPS_TOLERANCE_3D = 5e-3
+AGREEING_FRACTION = 0.9
+
+
+def dimensions_of(variant: str) -> int:
+    return int(variant[len("noise")])
+
+
+def reference_rows(variant: str) -> list[dict[str, str]]:
+    with REFERENCE_CSV.open(newline="") as file:
+        return [
+            row
+            for row in csv.DictReader(file)
+            if row["family"] == "opensimplex2s" and row["variant"] == variant
+        ]
+
+
+def reference_arrays(
+    variant: str,
+) -> tuple[NDArray[np.int64], list[NDArray[np.float64]], NDArray[np.float32]]:
+    """Seeds, coordinate columns and expected float32 values of one variant's CSV rows."""
+    rows = reference_rows(variant)
+    seeds = np.array([int(row["seed"]) for row in rows], dtype=np.int64)
+    axes = "xyzw"[: dimensions_of(variant)]
+    coordinates = [np.array([float(row[axis]) for row in rows]) for axis in axes]
+    # Java's Float.toString prints the shortest decimal that reads back as the same float.
+    expected = np.array([np.float32(row["value"]) for row in rows], dtype=np.float32)
+    return seeds, coordinates, expected
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_array_path_equals_reference_bit_for_bit(variant: str) -> None:
+    seeds, coordinates, expected = reference_arrays(variant)
+    assert len(expected) == 500
+    assert {-1, 2**63 - 1} <= set(seeds.tolist())
+    evaluate = VARIANTS[variant]
+    for seed in np.unique(seeds):
+        rows = seeds == seed
+        got = evaluate(int(seed), *(c[rows] for c in coordinates))
+        assert got.dtype == np.float32
+        np.testing.assert_array_equal(got, expected[rows])
+
+
+def array_path(variant: str) -> tuple[NDArray[np.int64], list[NDArray[np.float64]], Any]:
+    """The CSV rows' seeds and coordinates, and the array path's values for them."""
+    seeds, coordinates, _ = reference_arrays(variant)
+    values = np.empty(len(seeds), dtype=np.float32)
+    for seed in np.unique(seeds):
+        rows = seeds == seed
+        values[rows] = VARIANTS[variant](int(seed), *(c[rows] for c in coordinates))
+    return seeds, coordinates, values
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_scalar_path_equals_array_path_bit_for_bit(variant: str) -> None:
+    seeds, coordinates, array_values = array_path(variant)
+    evaluate = VARIANTS[variant]
+    scalar_values = [
+        evaluate(int(seed), *(float(c[i]) for c in coordinates))
+        for i, seed in enumerate(seeds.tolist())
+    ]
+    assert all(type(value) is float for value in scalar_values)
+    # The scalar path widens the kernel's float32 to a Python float, which is exact.
+    np.testing.assert_array_equal(np.array(scalar_values), array_values.astype(np.float64))
+
+
+# --- An independent brute force: every lattice vertex near the point, in float64 --------------
+
+
+# numpy int64 array arithmetic wraps modulo 2**64 like Java long, and >> is arithmetic.
+
+
+def gradient_index(hash_: NDArray[np.int64], shift: int, mask: int) -> NDArray[np.int64]:
+    hash_ = hash_ * os2s.HASH_MULTIPLIER
+    return np.asarray((hash_ ^ (hash_ >> shift)) & mask)
+
+
+def brute_force_noise2(
+    seed: int, x: NDArray[np.float64], y: NDArray[np.float64], base_bits: int = 64
+) -> Any:
+    """``noise2`` as a sum over the 4x4 skewed vertices around each point.
+
+    ``base_bits=32`` wraps the lattice base to 32 bits before hashing: the bug the far tests
+    must catch.
+    """
+    s = os2s.SKEW_2D * (x + y)
+    xs, ys = x + s, y + s
+    xsb, ysb = np.floor(xs).astype(np.int64), np.floor(ys).astype(np.int64)
+    fx, fy = xs - xsb, ys - ysb
+    if base_bits == 32:
+        xsb, ysb = xsb.astype(np.int32).astype(np.int64), ysb.astype(np.int32).astype(np.int64)
+    gradients = os2s.GRADIENTS_2D.astype(np.float64)
+    value = np.zeros_like(x)
+    for i in range(-1, 3):
+        for j in range(-1, 3):
+            t = ((fx - i) + (fy - j)) * os2s.UNSKEW_2D
+            dx, dy = (fx - i) + t, (fy - j) + t
+            a = 2.0 / 3.0 - dx * dx - dy * dy
+            hash_ = seed ^ (xsb + i) * os2s.PRIME_X ^ (ysb + j) * os2s.PRIME_Y
+            gi = gradient_index(hash_, os2s.HASH_SHIFT_2D, os2s.GRADIENT_INDEX_MASK_2D)
+            extrapolation = gradients[gi] * dx + gradients[gi | 1] * dy
+            value += np.where(a > 0, a**4 * extrapolation, 0.0)
+    return value
+
+
+def brute_force_noise3_improve_xz(
+    seed: int, x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]
+) -> Any:
+    """``noise3_improve_xz`` as a sum over both cubic lattices' vertices around each point."""
+    xz = x + z
+    s2 = xz * os2s.ROTATE3_ORTHOGONALIZER_XZ
+    yy = y * os2s.ROOT3OVER3
+    rotated = (x + s2 + yy, xz * -os2s.ROOT3OVER3 + yy, z + s2 + yy)
+    bases = [np.floor(r).astype(np.int64) for r in rotated]
+    fractions = [r - b for r, b in zip(rotated, bases, strict=True)]
+    primes = (os2s.PRIME_X, os2s.PRIME_Y, os2s.PRIME_Z)
+    gradients = os2s.GRADIENTS_3D.astype(np.float64)
+    value = np.zeros_like(x)
+    # Lattice 0: integer vertices, the seed. Lattice 1: vertices at integer - 1/2, hashed at the
+    # integer, with the flipped seed.
+    for lattice_seed, shift in ((seed, 0.0), (seed ^ os2s.SEED_FLIP_3D, 0.5)):
+        for offset in np.ndindex(4, 4, 4):
+            steps = [o - 1 for o in offset]
+            d = [f - s + shift for f, s in zip(fractions, steps, strict=True)]
+            a = 0.75 - d[0] ** 2 - d[1] ** 2 - d[2] ** 2
+            hash_ = np.full_like(bases[0], lattice_seed)
+            for base, step, prime in zip(bases, steps, primes, strict=True):
+                hash_ = hash_ ^ (base + step) * prime
+            gi = gradient_index(hash_, os2s.HASH_SHIFT_3D, os2s.GRADIENT_INDEX_MASK_3D)
+            extrapolation = sum(gradients[gi | k] * d[k] for k in range(3))
+            value += np.where(a > 0, a**4 * extrapolation, 0.0)
+    return value
+
+
+def brute_force_noise4_fallback(
+    seed: int,
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    z: NDArray[np.float64],
+    w: NDArray[np.float64],
+) -> Any:
+    """``noise4_fallback`` as a sum over all 4**4 vertex offsets the lookup codes can name."""
+    s = np.float64(os2s.SKEW_4D) * (x + y + z + w)
+    skewed = (x + s, y + s, z + s, w + s)
+    bases = [np.floor(c).astype(np.int64) for c in skewed]
+    fractions = [c - b for c, b in zip(skewed, bases, strict=True)]
+    primes = (os2s.PRIME_X, os2s.PRIME_Y, os2s.PRIME_Z, os2s.PRIME_W)
+    gradients = os2s.GRADIENTS_4D.astype(np.float64)
+    value = np.zeros_like(x)
+    for offset in np.ndindex(4, 4, 4, 4):
+        steps = [o - 1 for o in offset]
+        skewed_d = [f - s for f, s in zip(fractions, steps, strict=True)]
+        t = sum(skewed_d) * np.float64(os2s.UNSKEW_4D)
+        d = [c + t for c in skewed_d]
+        a = 0.8 - sum(c * c for c in d)
+        hash_ = np.full_like(bases[0], seed)
+        for base, step, prime in zip(bases, steps, primes, strict=True):
+            hash_ = hash_ ^ (base + step) * prime
+        gi = gradient_index(hash_, os2s.HASH_SHIFT_4D, os2s.GRADIENT_INDEX_MASK_4D)
+        extrapolation = sum(gradients[gi | k] * d[k] for k in range(4))
+        value += np.where(a > 0, a**4 * extrapolation, 0.0)
+    return value
+
+
+BRUTE_FORCES = [
+    pytest.param(os2s.noise2, brute_force_noise2, 2, BRUTE_FORCE_TOLERANCE, id="noise2"),
+    pytest.param(
+        os2s.noise3_improve_xz,
+        brute_force_noise3_improve_xz,
+        3,
+        REFERENCE_SKIPS_TOLERANCE_3D,
+        id="noise3_improve_xz",
+    ),
+    pytest.param(
+        os2s.noise4_fallback, brute_force_noise4_fallback, 4, BRUTE_FORCE_TOLERANCE, id="noise4"
+    ),
+]
+BRUTE_FORCE_ARGUMENTS = ("evaluate", "brute_force", "dimensions", "tolerance")
+
+
+def assert_agrees_with_brute_force(got: Any, expected: Any, tolerance: float) -> None:
+    difference = np.abs(np.asarray(got, dtype=np.float64) - expected)
+    assert difference.max() <= tolerance
+    assert np.mean(difference <= BRUTE_FORCE_TOLERANCE) >= AGREEING_FRACTION
+
+
+@pytest.mark.parametrize(BRUTE_FORCE_ARGUMENTS, BRUTE_FORCES)
+def test_brute_force_agrees_near_origin(
+    evaluate: Callable[..., Any], brute_force: Callable[..., Any], dimensions: int, tolerance: float
+) -> None:
+    # Dense random sampling: for 4D this also checks that each sub-cell's vertex list in the
+    # lookup table holds every vertex in range (a dropped code shows up as a mismatch).
+    rng = np.random.default_rng(20220101)
+    points = rng.uniform(-20.0, 20.0, size=(dimensions, 20_000))
+    for seed in (0, -1, 2**63 - 1):
+        assert_agrees_with_brute_force(
+            evaluate(seed, *points), brute_force(seed, *points), tolerance
+        )
+
+
+def far_points(far: float, dimensions: int) -> list[NDArray[np.float64]]:
+    """40 points near ``far`` on every axis, with exactly representable fractions."""
+    fractions = np.linspace(0.03, 0.97, 40)
+    return [far + np.roll(fractions, 7 * axis) for axis in range(dimensions)]
+
+
+@pytest.mark.parametrize(BRUTE_FORCE_ARGUMENTS, BRUTE_FORCES)
+@pytest.mark.parametrize("far", [2.0**33, -(2.0**35), 2.0**40])
+def test_far_coordinates_use_a_64_bit_lattice_base(
+    evaluate: Callable[..., Any],
+    brute_force: Callable[..., Any],
+    dimensions: int,
+    tolerance: float,
+    far: float,
+) -> None:
+    # Beyond the 32-bit range a Java-style int floor saturates (a 32-bit one wraps) and the
+    # hash names the wrong vertices. The brute force floors in int64 and works in float64.
+    points = far_points(far, dimensions)
+    got = evaluate(42, *points)
+    assert np.all(np.isfinite(got))
+    assert np.all(np.abs(got) <= 1.0)
+    assert np.ptp(got) > 0.1  # varies along the points, not a constant from a clamped base
+    assert_agrees_with_brute_force(got, brute_force(42, *points), tolerance)
+
+
+@pytest.mark.parametrize("far", [2.0**33, 2.0**40])
+def test_far_comparison_rejects_a_32_bit_lattice_base(far: float) -> None:
+    # The far test above can fail: a 32-bit lattice base gives values far outside its tolerance.
+    x, y = far_points(far, 2)
+    difference = os2s.noise2(42, x, y) - brute_force_noise2(42, x, y, base_bits=32)
+    assert np.abs(difference).max() > 100 * BRUTE_FORCE_TOLERANCE
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_values_stay_in_unit_range(variant: str) -> None:
+    rng = np.random.default_rng(7)
+    points = rng.uniform(-1000.0, 1000.0, size=(dimensions_of(variant), 200_000))
+    values = VARIANTS[variant](123456789, *points)
+    assert np.all(np.isfinite(values))
+    assert values.min() >= -1.0
+    assert values.max() <= 1.0
+    # The normalization brings the extremes close to +-1; a broken table would not.
+    assert np.abs(values).max() > 0.7
+
+
+# Squared length of every 3D gradient before normalization: (2.2247..., 2.2247..., 1) and
+# (3.0862..., 1.1721..., 0) both have this length, (1 + sqrt(6))**2 / 2 + 1 / 2 ... as listed.
+GRADIENT_3D_SQUARED_LENGTH = 2 * 2.22474487139**2 + 1
+
+
+@pytest.mark.parametrize(
+    ("table", "width", "normalizer", "squared_length"),
+    [
+        pytest.param(os2s.GRADIENTS_2D, 2, os2s.NORMALIZER_2D, 1.0, id="2d"),
+        pytest.param(os2s.GRADIENTS_3D, 4, os2s.NORMALIZER_3D, GRADIENT_3D_SQUARED_LENGTH, id="3d"),
+        pytest.param(os2s.GRADIENTS_4D, 4, os2s.NORMALIZER_4D, 1.0, id="4d"),
+    ],
+)
+def test_gradient_tables_have_equal_length_gradients(
+    table: NDArray[np.float32], width: int, normalizer: float, squared_length: float
+) -> None:
+    # Catches a mistyped digit in the transcribed gradient sets.
+    rows = table.reshape(-1, width).astype(np.float64) * normalizer
+    np.testing.assert_allclose((rows**2).sum(axis=1), squared_length, rtol=1e-5)
+    assert not table.flags.writeable
+
+
+def test_lookup_4d_vertex_lists_are_increasing() -> None:
+    # Contributions are summed in list order; the reference lists each sub-cell's vertex codes
+    # in increasing order, so a transcription slip usually breaks the order.
+    assert len(os2s.LOOKUP_4D_RANGES) == 4**4 + 1
+    assert np.all(np.diff(os2s.LOOKUP_4D_RANGES) >= 10)
+    for line in os2s._LOOKUP_4D_VERTEX_CODES:
+        codes = [int(code, 16) for code in line.split()]
+        assert codes == sorted(set(codes))

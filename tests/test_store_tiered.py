@@ -1,0 +1,125 @@
+"""TieredStore: who answers, promotion, write-through, and degradation past failing tiers."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+import pytest
+from conftest import RedisServer
+
+from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+
+pytestmark = pytest.mark.anyio
+VALUE = StoredValue(b"\x01" * 50_000, "model/gltf-binary", '"e"', 2.5, created_at=0.0)
+FAST_TIMEOUT = 0.2  # seconds, for Redis calls in the failure tests
+COOLDOWN = 0.3  # seconds before a probe, short so recovery is observed quickly
+THRESHOLD = 2
+
+
+@pytest.fixture
+def tiers(tmp_path: Path, redis_server: RedisServer) -> dict[str, ChunkStore]:
+    return {
+        "memory": MemoryStore(),
+        "disk": DiskStore(tmp_path),
+        "redis": RedisStore(
+            redis_server.url,
+            socket_timeout=FAST_TIMEOUT,
+            connect_timeout=FAST_TIMEOUT,
+            pool_timeout=FAST_TIMEOUT,
+        ),
+    }
+
+
+@pytest.fixture
+async def tiered(tiers: dict[str, ChunkStore]) -> AsyncIterator[TieredStore]:
+    store = TieredStore(
+        memory=tiers["memory"],
+        disk=tiers["disk"],
+        redis=tiers["redis"],
+        failure_threshold=THRESHOLD,
+        cooldown_seconds=COOLDOWN,
+    )
+    yield store
+    await store.close()
+
+
+async def test_write_through_then_memory_answers(tiered: TieredStore) -> None:
+    await tiered.put("k", VALUE)
+    lookup = await tiered.lookup("k")
+    assert (lookup.value, lookup.answered_by) == (VALUE, "memory")
+    stats = tiered.stats()
+    assert [stats[name]["puts"] for name in tiered.tier_names] == [1, 1, 1]
+    assert (await tiered.lookup("other")).answered_by == "miss"
+    assert tiered.stats()["answered"] == {"memory": 1, "disk": 0, "redis": 0, "miss": 1}
+
+
+@pytest.mark.parametrize(
+    ("forgotten", "answers"),
+    [
+        (("memory",), ["disk", "memory"]),
+        (("memory", "disk"), ["redis", "memory"]),
+        (("memory", "disk", "redis"), ["miss", "miss"]),
+    ],
+)
+async def test_a_slower_hit_is_promoted_into_the_faster_tiers(
+    tiered: TieredStore,
+    tiers: dict[str, ChunkStore],
+    forgotten: tuple[str, ...],
+    answers: list[str],
+) -> None:
+    await tiered.put("k", VALUE)
+    for name in forgotten:
+        await tiers[name].delete("k")
+    assert [(await tiered.lookup("k")).answered_by for _ in answers] == answers
+    await tiered.flush()
+    present = [await store.contains("k") for store in tiers.values()]
+    assert present == [answers[0] != "miss"] * 3
+
+
+async def test_redis_killed_then_restarted(tiered: TieredStore, redis_server: RedisServer) -> None:
+    await tiered.put("k", VALUE)
+    redis_server.kill()
+    started = time.monotonic()
+    for index in range(5):  # every request succeeds from memory, disk or generation
+        await tiered.put(f"new{index}", VALUE)
+        assert (await tiered.lookup(f"new{index}")).answered_by == "memory"
+        assert (await tiered.lookup(f"absent{index}")).answered_by == "miss"
+    assert time.monotonic() - started < 2.0
+    redis_stats = tiered.stats()["redis"]
+    assert redis_stats["breaker_state"] == "open"
+    assert redis_stats["errors"] == THRESHOLD  # once open, Redis is no longer called
+    redis_server.start()
+    await asyncio.sleep(COOLDOWN)
+    await tiered.put("after", VALUE)  # the probe: succeeds and closes the breaker
+    assert tiered.stats()["redis"]["breaker_state"] == "closed"
+    assert tiered.stats()["redis"]["puts"] == 2
+
+
+async def test_a_stalled_redis_costs_at_most_threshold_timeouts(
+    tiered: TieredStore, redis_server: RedisServer
+) -> None:
+    await tiered.put("k", VALUE)
+    redis_server.pause()
+    try:
+        started = time.monotonic()
+        for index in range(6):
+            assert (await tiered.lookup(f"absent{index}")).answered_by == "miss"
+        elapsed = time.monotonic() - started
+    finally:
+        redis_server.resume()
+    assert elapsed < (THRESHOLD + 1) * 4 * FAST_TIMEOUT
+    assert tiered.stats()["redis"]["breaker_state"] == "open"
+    assert tiered.stats()["redis"]["breaker_rejections"] == 6 - THRESHOLD
+
+
+async def test_only_memory_is_a_valid_stack() -> None:
+    store = TieredStore(memory=MemoryStore())
+    await store.put("k", VALUE)
+    assert await store.get("k") == VALUE
+    assert await store.contains("k")
+    assert await store.delete("k")
+    assert not await store.delete("k")
+    assert store.tier_names == ("memory",)
