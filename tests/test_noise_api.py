@@ -130,7 +130,7 @@ def test_wrong_number_of_coordinates(
 def test_seeds_matter_and_extreme_seeds_work() -> None:
     xs = np.linspace(-10, 10, 101)
     values = {
-        seed: opensimplex2s.noise3_improve_xz(seed, xs, 0.5, 1.5).tobytes()
+        seed: np.asarray(opensimplex2s.noise3_improve_xz(seed, xs, 0.5, 1.5)).tobytes()
         for seed in (0, 1, -1, 2**63 - 1, -(2**63))
     }
     assert len(set(values.values())) == 5
@@ -138,8 +138,8 @@ def test_seeds_matter_and_extreme_seeds_work() -> None:
 
 # --- fractal --------------------------------------------------------------------------------
 
-FRACTALS_2D = [fractal.fbm2, fractal.ridged2, fractal.billow2]
-FRACTALS_3D = [fractal.fbm3, fractal.ridged3, fractal.billow3]
+FRACTALS_2D: list[Callable[..., Any]] = [fractal.fbm2, fractal.ridged2, fractal.billow2]
+FRACTALS_3D: list[Callable[..., Any]] = [fractal.fbm3, fractal.ridged3, fractal.billow3]
 
 
 @pytest.mark.parametrize("function", FRACTALS_2D + FRACTALS_3D, ids=lambda f: f.__name__)
@@ -159,7 +159,7 @@ def test_fractals_are_bounded_and_deterministic(function: Callable[..., Any]) ->
 
 def test_fbm_is_the_documented_octave_sum() -> None:
     x, y, z = 3.7, -1.25, 9.5
-    expected = 0.0
+    expected: Any = 0.0
     norm = 0.0
     for octave in range(4):
         frequency, amplitude = 2.0**octave, 0.5**octave
@@ -202,7 +202,7 @@ def test_warp_displaces_by_at_most_the_amplitude() -> None:
         ({"gain": "0.5"}, InvalidArgumentType),
     ],
 )
-def test_fractal_parameters_are_checked(kwargs: dict[str, object], error: type) -> None:
+def test_fractal_parameters_are_checked(kwargs: dict[str, Any], error: type) -> None:
     with pytest.raises(error):
         fractal.fbm2(opensimplex2s.noise2, 1, 0.5, 0.5, **kwargs)
 

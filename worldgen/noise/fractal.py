@@ -35,6 +35,12 @@ import numpy.typing as npt
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.noise._api import as_coordinates, check_seed
 
+Evaluator = Callable[..., Any]
+"""A public evaluator of this package (it carries its scalar numba kernel as ``.kernel``)."""
+
+FractalResult = Any
+"""A Python float for scalar coordinates, else a float64 array of the broadcast shape."""
+
 MAX_OCTAVES = 16
 """More octaves than this add detail below float32 resolution at any useful frequency."""
 
@@ -245,32 +251,89 @@ def _octaves(
     return float(out[0]) if scalar else out.reshape(shape)
 
 
-def fbm2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
+def fbm2(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """fBm of the 2D evaluator ``noise`` (e.g. ``opensimplex2s.noise2``); float64 in [-1, 1]."""
     return _octaves(fbm2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def fbm3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
+def fbm3(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    z: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """fBm of the 3D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(fbm3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
 
-def ridged2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
+def ridged2(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """Ridged noise of the 2D evaluator ``noise``; float64 in [0, 1]."""
     return _octaves(ridged2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def ridged3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
+def ridged3(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    z: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """Ridged noise of the 3D evaluator ``noise``; float64 in [0, 1]."""
     return _octaves(ridged3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
 
-def billow2(noise, seed, x, y, *, octaves=4, lacunarity=2.0, gain=0.5):
+def billow2(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """Billow noise of the 2D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(billow2_kernel, 2, noise, seed, (x, y), octaves, lacunarity, gain)
 
 
-def billow3(noise, seed, x, y, z, *, octaves=4, lacunarity=2.0, gain=0.5):
+def billow3(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    z: npt.ArrayLike,
+    *,
+    octaves: int = 4,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+) -> FractalResult:
     """Billow noise of the 3D evaluator ``noise``; float64 in [-1, 1]."""
     return _octaves(billow3_kernel, 3, noise, seed, (x, y, z), octaves, lacunarity, gain)
 
@@ -288,7 +351,15 @@ def _check_warp(amplitude: object, frequency: object) -> tuple[float, float]:
     return checked[0], checked[1]
 
 
-def warp2(noise, seed, x, y, *, amplitude=1.0, frequency=1.0):
+def warp2(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    amplitude: float = 1.0,
+    frequency: float = 1.0,
+) -> Any:
     """Domain-warped 2D coordinates: a (2, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 2)
     checked_seed = np.int64(check_seed(seed))
@@ -300,7 +371,16 @@ def warp2(noise, seed, x, y, *, amplitude=1.0, frequency=1.0):
     return (float(out[0, 0]), float(out[1, 0])) if scalar else out.reshape((2, *shape))
 
 
-def warp3(noise, seed, x, y, z, *, amplitude=1.0, frequency=1.0):
+def warp3(
+    noise: Evaluator,
+    seed: int,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    z: npt.ArrayLike,
+    *,
+    amplitude: float = 1.0,
+    frequency: float = 1.0,
+) -> Any:
     """Domain-warped 3D coordinates: a (3, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 3)
     checked_seed = np.int64(check_seed(seed))
