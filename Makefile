@@ -5,6 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-dev
+NODE_STAMP := tests/node_modules/.installed
 
 .PHONY: run test lint format bench clean
 
@@ -14,12 +15,17 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
 
+# the Khronos glTF-Validator, pinned by tests/package-lock.json
+$(NODE_STAMP): tests/package.json tests/package-lock.json
+	cd tests && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
 ## run: install and run the demo of the library
 run: $(STAMP)
 	$(PY) -m worldgen.demo
 
 ## test: install everything and run lint, types and the whole test suite
-test: $(STAMP) lint
+test: $(STAMP) $(NODE_STAMP) lint
 	$(PY) -m pytest
 
 lint: $(STAMP)

@@ -18,6 +18,7 @@ _MODULES = (
     "worldgen.noise.opensimplex2f",
     "worldgen.noise.opensimplex2s",
     "worldgen.noise.fractal",
+    "worldgen.mesh.marching_cubes",
     "worldgen.terrain.world",
 )
 

@@ -5,7 +5,7 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
 
     WorldgenError
     ├── InvalidRequest                 bad input; the message says what and what is allowed
-    │   ├── InvalidArgumentType        (also a TypeError) wrong type: a float seed, a bool coordinate
+    │   ├── InvalidArgumentType        (also a TypeError) a float seed, a bool coordinate, ...
     │   ├── InvalidArgumentValue       (also a ValueError) out of range, NaN or infinite
     │   │   ├── ChunkOutOfBounds       a chunk outside the world's bounds, naming the bound
     │   │   └── InvalidConfig          a WorldConfig field outside its allowed range

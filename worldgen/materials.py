@@ -47,7 +47,7 @@ class Material:
     color: tuple[int, int, int]
 
     def to_json(self) -> dict[str, object]:
-        """The entry as a JSON-ready dict: ``{"id": 3, "name": "grass", "color": [91, 135, 49]}``."""
+        """As JSON: ``{"id": 3, "name": "grass", "color": [91, 135, 49]}``."""
         entry = asdict(self)
         entry["color"] = list(self.color)
         return entry
@@ -79,3 +79,14 @@ def _color_table() -> npt.NDArray[np.uint8]:
 
 COLOR_TABLE = _color_table()
 """(256, 3) uint8 sRGB colour by material id (read-only); unused ids are magenta."""
+
+
+def _rgba_table() -> npt.NDArray[np.uint8]:
+    table = np.full((256, 4), 255, dtype=np.uint8)  # opaque
+    table[:, :3] = COLOR_TABLE
+    table.setflags(write=False)
+    return table
+
+
+COLOR_TABLE_RGBA = _rgba_table()
+"""(256, 4) uint8 opaque RGBA colour by material id (read-only), as meshes carry it."""

@@ -12,6 +12,7 @@ gives the same bytes.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import time
@@ -22,6 +23,7 @@ import numpy.typing as npt
 
 from worldgen import _warmup, materials, presets
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType
+from worldgen.mesh import Mesh, marching_cubes_with_halo
 from worldgen.noise._api import check_seed
 from worldgen.terrain import density as density_field
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
@@ -78,6 +80,21 @@ class Chunk:
         """(N, N, N) uint8 [y, z, x] material ids, C-contiguous."""
         n = self.size
         return np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1])
+
+    def mesh(self) -> Mesh:
+        """The chunk's surface: seamless marching cubes with per-vertex material and colour.
+
+        Positions are chunk-local (0..N); normals come from central differences that use the
+        density halo, so they agree across seams. Each vertex carries the material of the solid
+        sample of its edge and that material's palette colour (opaque RGBA). A uniform chunk
+        gives an empty mesh without meshing.
+        """
+        if self.uniform is not None:
+            return Mesh.empty()
+        mesh = marching_cubes_with_halo(self.density_halo, materials=self.materials_halo)
+        if mesh.materials is None or mesh.is_empty:
+            return mesh
+        return dataclasses.replace(mesh, colors=materials.COLOR_TABLE_RGBA[mesh.materials])
 
     def digest(self) -> str:
         """SHA-256 (hex) of the density bytes followed by the materials bytes.

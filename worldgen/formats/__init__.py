@@ -1,0 +1,1 @@
+"""Encodings of chunks for clients: glTF binary meshes (:mod:`worldgen.formats.gltf`)."""
