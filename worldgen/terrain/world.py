@@ -90,11 +90,15 @@ class Chunk:
         gives an empty mesh without meshing.
         """
         if self.uniform is not None:
-            return Mesh.empty()
-        mesh = marching_cubes_with_halo(self.density_halo, materials=self.materials_halo)
-        if mesh.materials is None or mesh.is_empty:
-            return mesh
-        return dataclasses.replace(mesh, colors=materials.COLOR_TABLE_RGBA[mesh.materials])
+            mesh = Mesh.empty()
+            vertex_materials = np.zeros(0, dtype=np.uint8)
+        else:
+            mesh = marching_cubes_with_halo(self.density_halo, materials=self.materials_halo)
+            assert mesh.materials is not None  # asked for by passing materials
+            vertex_materials = mesh.materials
+        return dataclasses.replace(
+            mesh, materials=vertex_materials, colors=materials.COLOR_TABLE_RGBA[vertex_materials]
+        )
 
     def digest(self) -> str:
         """SHA-256 (hex) of the density bytes followed by the materials bytes.
@@ -233,7 +237,8 @@ class World:
         # Whole-world bounds: above every possible surface, or below it and every cave.
         if skip_uniform and ly0 >= self._surface_high:
             return self._uniform(origin, -limit, open_air=True)
-        caves_reach = config.caves.min_y if config.caves.enabled else -np.inf
+        # Caves carve only at or above caves.min_y; without caves nothing is carved anywhere.
+        caves_reach = config.caves.min_y if config.caves.enabled else np.inf
         if skip_uniform and ly_top <= self._surface_low and ly_top < caves_reach:
             return self._uniform(origin, limit, open_air=False)
 
