@@ -1,0 +1,218 @@
+"""The chunk service facade: single flight, overload, keys, compression and the fleet lock."""
+
+from __future__ import annotations
+
+import asyncio
+import gzip
+import json
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import RedisServer
+
+from worldgen import World
+from worldgen.errors import (
+    ChunkOutOfBounds,
+    InvalidArgumentType,
+    InvalidArgumentValue,
+    Overloaded,
+    UnknownFormat,
+    UnknownPreset,
+)
+from worldgen.formats import voxels
+from worldgen.service import ChunkRequest, ChunkService
+from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
+from worldgen.store.lock import FleetLock
+
+pytestmark = pytest.mark.anyio
+
+
+@pytest.fixture
+async def service(tmp_path: Path) -> AsyncIterator[ChunkService]:
+    service = ChunkService(TieredStore(memory=MemoryStore(), disk=DiskStore(tmp_path)), workers=2)
+    yield service
+    await service.close()
+
+
+async def test_fifty_concurrent_identical_requests_generate_once(service: ChunkService) -> None:
+    request = ChunkRequest(seed=5, cx=1, cy=0, cz=-2, fmt="voxels")
+    results = await asyncio.gather(*(service.get(request) for _ in range(50)))
+    assert service.counters.generations == 1
+    assert service.counters.joined == 49
+    assert len({r.data for r in results}) == 1
+    expected = World(5).chunk(1, 0, -2).materials
+    assert np.array_equal(voxels.decode_raw(results[0].data, 32), expected)
+    again = await service.get(request)
+    assert again.cache == "memory"
+    assert service.counters.generations == 1
+
+
+async def test_a_miss_reports_its_stages_and_a_hit_reports_its_tier(service: ChunkService) -> None:
+    request = ChunkRequest(seed=5, cx=0, cy=0, cz=0, fmt="glb")
+    miss = await service.get(request)
+    assert miss.cache == "miss"
+    assert set(miss.timings) == {"generate", "mesh", "encode", "compress"}
+    assert miss.data[:4] == b"glTF"
+    assert miss.content_type == "model/gltf-binary"
+    hit = await service.get(request)
+    assert (hit.cache, hit.data, hit.etag, hit.timings) == ("memory", miss.data, miss.etag, {})
+
+
+async def test_a_restarted_service_answers_from_disk(tmp_path: Path) -> None:
+    request = ChunkRequest(seed=9, cx=2, cy=0, cz=2, fmt="rle")
+    first = ChunkService(TieredStore(memory=MemoryStore(), disk=DiskStore(tmp_path)), workers=1)
+    body = (await first.get(request)).data
+    await first.close()
+    second = ChunkService(TieredStore(memory=MemoryStore(), disk=DiskStore(tmp_path)), workers=1)
+    result = await second.get(request)
+    await second.close()
+    assert (result.cache, result.data) == ("disk", body)
+    assert second.counters.generations == 0
+
+
+async def test_a_full_queue_raises_overloaded(tmp_path: Path) -> None:
+    service = ChunkService(TieredStore(memory=MemoryStore()), workers=1, queue_limit=2)
+    requests = [ChunkRequest(seed=1, cx=i, cy=0, cz=0, fmt="voxels") for i in range(6)]
+    outcomes = await asyncio.gather(*(service.get(r) for r in requests), return_exceptions=True)
+    await service.close()
+    rejected = [o for o in outcomes if isinstance(o, Overloaded)]
+    assert len(rejected) == 4
+    assert all(o.retry_after > 0 for o in rejected)
+    assert service.counters.overloaded == 4
+    assert service.queue_depth == 0
+
+
+async def test_a_caller_that_goes_away_does_not_cancel_generation(service: ChunkService) -> None:
+    request = ChunkRequest(seed=3, cx=4, cy=0, cz=4, fmt="voxels")
+    waiting = asyncio.create_task(service.get(request))
+    await asyncio.sleep(0)
+    waiting.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await waiting
+    await asyncio.sleep(0.5)
+    assert (await service.get(request)).cache == "memory"
+    assert service.counters.generations == 1
+
+
+async def test_keys_and_etags_depend_on_everything_that_changes_bytes(
+    service: ChunkService,
+) -> None:
+    base = ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="glb")
+    variants = [
+        base,
+        ChunkRequest(seed=2, cx=0, cy=0, cz=0, fmt="glb"),
+        ChunkRequest(seed=1, cx=1, cy=0, cz=0, fmt="glb"),
+        ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="glb", quantize=True),
+        ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="glb", preset="islands"),
+        ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="glb", encoding="gzip"),
+        ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="rle"),
+    ]
+    etags = [service.prepare(r).etag for r in variants]
+    assert len(set(etags)) == len(etags)
+    assert service.prepare(base).etag == service.prepare(ChunkRequest(1, 0, 0, 0)).etag
+    # quantize means nothing for voxels: same bytes, same key.
+    voxel = ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="voxels")
+    assert (
+        service.prepare(voxel).etag
+        == service.prepare(ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="voxels", quantize=True)).etag
+    )
+    assert service.prepare(ChunkRequest(1, 0, 0, 0, fmt="json")).etag.startswith('W/"')
+
+
+async def test_gzip_bodies_are_stored_compressed(service: ChunkService) -> None:
+    plain = await service.get(ChunkRequest(seed=4, cx=0, cy=0, cz=0, fmt="npy"))
+    packed = await service.get(ChunkRequest(seed=4, cx=0, cy=0, cz=0, fmt="npy", encoding="gzip"))
+    assert packed.encoding == "gzip"
+    assert gzip.decompress(packed.data) == plain.data
+    assert len(packed.data) < len(plain.data)
+    assert (
+        await service.get(ChunkRequest(4, 0, 0, 0, fmt="npy", encoding="gzip"))
+    ).cache == "memory"
+
+
+async def test_json_metadata(service: ChunkService) -> None:
+    result = await service.get(ChunkRequest(seed=4, cx=0, cy=0, cz=0, fmt="json"))
+    document = json.loads(result.data)
+    assert document["origin"] == [0, 0, 0]
+    assert document["size"] == 32
+    assert sum(document["materials"].values()) == 32**3
+    assert document["bytes"]["voxels"] == 32**3
+    assert document["bytes"]["glb_quantized"] < document["bytes"]["glb"]
+    assert document["generation_ms"] > 0
+
+
+@pytest.mark.parametrize(
+    ("request_", "error", "parameter"),
+    [
+        (ChunkRequest(1, 0, 0, 0, fmt="gif"), UnknownFormat, "format"),
+        (ChunkRequest(1, 0, 0, 0, preset="mars"), UnknownPreset, "preset"),
+        (ChunkRequest(1, 0, 99, 0), ChunkOutOfBounds, "cy"),
+        (ChunkRequest(1, 2**21, 0, 0), ChunkOutOfBounds, "cx"),
+        (ChunkRequest(1, 0.5, 0, 0), InvalidArgumentType, "cx"),  # type: ignore[arg-type]
+        (ChunkRequest(1.5, 0, 0, 0), InvalidArgumentType, "seed"),  # type: ignore[arg-type]
+        (ChunkRequest(2**64, 0, 0, 0), InvalidArgumentValue, "seed"),
+        (ChunkRequest(1, 0, 0, 0, quantize="yes"), InvalidArgumentType, "quantize"),  # type: ignore[arg-type]
+        (ChunkRequest(1, 0, 0, 0, encoding="lzma"), InvalidArgumentValue, "encoding"),
+    ],
+)
+async def test_bad_requests_raise_library_errors_naming_the_parameter(
+    service: ChunkService, request_: ChunkRequest, error: type, parameter: str
+) -> None:
+    with pytest.raises(error) as info:
+        await service.get(request_)
+    assert info.value.parameter == parameter  # type: ignore[attr-defined]
+    assert service.counters.generations == 0
+
+
+# --- fleet lock --------------------------------------------------------------------------
+
+
+def _replica(tmp_path: Path, name: str, url: str, **kwargs: float) -> ChunkService:
+    store = TieredStore(
+        memory=MemoryStore(), disk=DiskStore(tmp_path / name), redis=RedisStore(url)
+    )
+    return ChunkService(store, workers=1, fleet_lock=FleetLock(url), **kwargs)  # type: ignore[arg-type]
+
+
+async def test_two_replicas_generate_a_chunk_once(
+    tmp_path: Path, redis_server: RedisServer
+) -> None:
+    a = _replica(tmp_path, "a", redis_server.url)
+    b = _replica(tmp_path, "b", redis_server.url)
+    request = ChunkRequest(seed=11, cx=3, cy=0, cz=-1, fmt="glb")
+    first, second = await asyncio.gather(a.get(request), b.get(request))
+    assert first.data == second.data
+    assert a.counters.generations + b.counters.generations == 1
+    assert a.counters.lock_served + b.counters.lock_served == 1
+    await a.close()
+    await b.close()
+
+
+async def test_a_dead_lock_holder_is_waited_for_boundedly(
+    tmp_path: Path, redis_server: RedisServer
+) -> None:
+    service = _replica(tmp_path, "a", redis_server.url, lock_wait_seconds=0.3)
+    request = ChunkRequest(seed=12, cx=0, cy=0, cz=0, fmt="voxels")
+    holder = FleetLock(redis_server.url)
+    assert await holder.acquire(service.prepare(request).key.key) is not None  # then "dies"
+    started = asyncio.get_running_loop().time()
+    result = await service.get(request)
+    assert 0.3 <= asyncio.get_running_loop().time() - started < 2.0
+    assert result.cache == "miss"
+    assert service.counters.lock_timeouts == 1
+    await holder.close()
+    await service.close()
+
+
+async def test_generation_goes_on_when_redis_is_down(
+    tmp_path: Path, redis_server: RedisServer
+) -> None:
+    service = _replica(tmp_path, "a", redis_server.url)
+    redis_server.kill()
+    result = await service.get(ChunkRequest(seed=13, cx=0, cy=0, cz=0, fmt="rle"))
+    assert result.cache == "miss"
+    assert service.counters.lock_errors >= 1
+    assert (await service.get(ChunkRequest(seed=13, cx=0, cy=0, cz=0, fmt="rle"))).cache == "memory"
+    await service.close()

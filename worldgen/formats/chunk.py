@@ -1,0 +1,142 @@
+"""Every output format of a chunk, by name: what the service and the CLI serve.
+
+========  ==========================  ============================================================
+name      content type                body
+========  ==========================  ============================================================
+glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.formats.gltf`); option
+                                      ``quantize`` (KHR_mesh_quantization)
+voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
+rle       application/octet-stream    palette + run-length encoded material ids (documented there)
+npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
+json      application/json            metadata: origin, size, material counts, emptiness, sizes of
+                                      the other encodings, generation time, generator version
+========  ==========================  ============================================================
+
+The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
+Every body but ``json`` is a pure function of the chunk; ``json`` also reports the measured
+generation time, so its bytes vary between generations of the same chunk (the service gives
+it a weak ETag).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+
+import numpy as np
+
+from worldgen import materials
+from worldgen.errors import InvalidArgumentType, UnknownFormat
+from worldgen.formats import gltf, voxels
+from worldgen.terrain import Chunk, World
+from worldgen.version import GENERATOR_VERSION
+
+
+@dataclasses.dataclass(frozen=True)
+class Format:
+    """One output format: its name, media type and which options it takes."""
+
+    name: str
+    content_type: str
+    options: tuple[str, ...] = ()
+    needs_mesh: bool = False
+    deterministic: bool = True
+
+
+FORMATS: dict[str, Format] = {
+    f.name: f
+    for f in (
+        Format("glb", "model/gltf-binary", options=("quantize",), needs_mesh=True),
+        Format("voxels", "application/octet-stream"),
+        Format("rle", "application/octet-stream"),
+        Format("npy", "application/x-npy"),
+        Format("json", "application/json", deterministic=False),
+    )
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class EncodedChunk:
+    """A chunk in one format: the body, its media type and the time each stage took (ms)."""
+
+    data: bytes
+    content_type: str
+    mesh_ms: float
+    encode_ms: float
+
+
+def get_format(name: object) -> Format:
+    """The format called ``name``; ``UnknownFormat`` (a LookupError) names the formats."""
+    if not isinstance(name, str) or name not in FORMATS:
+        raise UnknownFormat(
+            f"unknown format {name!r}; formats are: {', '.join(FORMATS)}", parameter="format"
+        )
+    return FORMATS[name]
+
+
+def check_options(fmt: Format, quantize: object) -> dict[str, bool]:
+    """The format's options as a canonical mapping (part of the cache key).
+
+    ``quantize`` must be a bool; it is only an option of ``glb`` and is ignored (left out of
+    the mapping) for the other formats, which have no variants.
+    """
+    if not isinstance(quantize, bool):
+        raise InvalidArgumentType(
+            f"quantize must be true or false, got {quantize!r}", parameter="quantize"
+        )
+    return {"quantize": quantize} if "quantize" in fmt.options else {}
+
+
+def encode_chunk(
+    world: World, chunk: Chunk, fmt: Format, *, quantize: bool = False
+) -> EncodedChunk:
+    """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately."""
+    started = time.perf_counter()
+    mesh = chunk.mesh() if fmt.needs_mesh else None
+    meshed = time.perf_counter()
+    if fmt.name == "glb":
+        assert mesh is not None
+        data = gltf.encode_glb(mesh, chunk.origin, quantize=quantize)
+    elif fmt.name == "voxels":
+        data = voxels.encode_raw(chunk.materials)
+    elif fmt.name == "rle":
+        data = voxels.encode_rle(chunk.materials)
+    elif fmt.name == "npy":
+        data = voxels.encode_npy(chunk.materials)
+    else:
+        data = _metadata(world, chunk)
+    finished = time.perf_counter()
+    return EncodedChunk(
+        data=data,
+        content_type=fmt.content_type,
+        mesh_ms=(meshed - started) * 1000.0,
+        encode_ms=(finished - meshed) * 1000.0,
+    )
+
+
+def _metadata(world: World, chunk: Chunk) -> bytes:
+    ids = chunk.materials
+    counts = np.bincount(ids.ravel(), minlength=256)
+    mesh = chunk.mesh()
+    document = {
+        "generator_version": GENERATOR_VERSION,
+        "preset": world.config.name,
+        "config_digest": world.digest,
+        "seed": world.seed,
+        "coords": list(chunk.coords),
+        "origin": list(chunk.origin),
+        "size": chunk.size,
+        "materials": {m.name: int(counts[m.id]) for m in materials.PALETTE if counts[m.id]},
+        "empty": chunk.is_empty,
+        "uniform": bool((ids == ids.flat[0]).all()),
+        "mesh": {"vertices": mesh.vertex_count, "triangles": mesh.triangle_count},
+        "bytes": {
+            "voxels": ids.size,
+            "rle": len(voxels.encode_rle(ids)),
+            "glb": len(gltf.encode_glb(mesh, chunk.origin)),
+            "glb_quantized": len(gltf.encode_glb(mesh, chunk.origin, quantize=True)),
+        },
+        "generation_ms": round(chunk.generation_ms, 3),
+    }
+    return json.dumps(document, separators=(",", ":")).encode()

@@ -1,0 +1,339 @@
+"""The chunk service facade: a request in, bytes and metadata out, through the store.
+
+Both the HTTP service and the CLI's pre-generation call this; it knows nothing of HTTP.
+
+The path of a request::
+
+    prepare(request)   validate (library errors), key and ETag: no I/O, microseconds
+    fetch(prepared)    store lookup: memory -> disk -> Redis (a hit says which tier)
+                       miss: single flight -> fleet lock (optional) -> worker pool
+                       -> generate, mesh, encode, compress -> store put
+
+Single flight: concurrent requests for one key in this process share one generation; the
+others await its result. Generation runs as a task of its own, so a caller that goes away
+(a client disconnecting) does not cancel it: the result is still stored for the next one.
+
+Bounded work: at most ``queue_limit`` generations are queued or running; beyond that
+``fetch`` raises ``Overloaded`` at once (the HTTP service answers 503 with Retry-After)
+instead of queueing without bound. Generation runs in a thread pool of ``workers`` threads:
+the numba kernels release the GIL, so the threads use every core.
+
+Fleet lock (optional): before generating, a replica takes a Redis lock on the key. If another
+replica holds it, this one polls the store for that replica's result for at most
+``lock_wait_seconds``, then generates locally (the holder may have died). A Redis outage
+skips the lock: it saves work and is never needed for correctness.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import dataclasses
+import functools
+import logging
+import os
+import time
+from collections.abc import Mapping
+
+from worldgen import compression
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, StoreError
+from worldgen.formats.chunk import Format, check_options, encode_chunk, get_format
+from worldgen.keys import ChunkKey, OptionValue, chunk_key
+from worldgen.store.base import StoredValue
+from worldgen.store.lock import FleetLock
+from worldgen.store.tiered import Answer, TieredStore
+from worldgen.terrain import World
+
+log = logging.getLogger("worldgen.service")
+
+WORLD_CACHE_SIZE = 256
+"""Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms)."""
+DEFAULT_QUEUE_PER_WORKER = 32
+"""Queued generations per worker before overload: about 50 ms of work each at ~1.5 ms a chunk."""
+OVERLOAD_RETRY_SECONDS = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkRequest:
+    """What a client asks for: one chunk of one world in one format.
+
+    ``encoding`` is a content coding of :mod:`worldgen.compression` (``identity``, ``gzip``,
+    and ``br``/``zstd`` when installed); bodies are stored already encoded.
+    """
+
+    seed: int
+    cx: int
+    cy: int
+    cz: int
+    fmt: str = "glb"
+    preset: str = "default"
+    quantize: bool = False
+    encoding: str = compression.IDENTITY
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedRequest:
+    """A validated request with its world, format, key and ETag; made without any I/O."""
+
+    request: ChunkRequest
+    world: World
+    format: Format
+    coords: tuple[int, int, int]
+    key: ChunkKey
+
+    @property
+    def etag(self) -> str:
+        """The ETag to send: strong, or weak (``W/``) for a format whose bytes vary."""
+        return self.key.etag if self.format.deterministic else f"W/{self.key.etag}"
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkResult:
+    """The body and what the service reports about it.
+
+    cache : which tier answered (``memory``, ``disk``, ``redis``) or ``miss`` (generated).
+    timings : milliseconds of ``generate``, ``mesh``, ``encode`` and ``compress`` on a miss
+        this request waited for; empty on a hit.
+    """
+
+    data: bytes
+    content_type: str
+    etag: str
+    encoding: str
+    cache: Answer
+    generation_ms: float
+    timings: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class ServiceCounters:
+    """Counters of the facade (the store keeps its own)."""
+
+    generations: int = 0
+    joined: int = 0
+    overloaded: int = 0
+    lock_waits: int = 0
+    lock_served: int = 0
+    lock_timeouts: int = 0
+    lock_errors: int = 0
+
+
+class ChunkService:
+    """Serve chunks through ``store``, generating misses once, in a bounded worker pool.
+
+    Parameters
+    ----------
+    store : TieredStore
+        The cache tiers.
+    workers : int or None
+        Generation threads; None: one per core.
+    queue_limit : int or None
+        Generations queued or running before ``Overloaded``; None: 32 per worker.
+    fleet_lock : FleetLock or None
+        The Redis lock shared by replicas, or None for none.
+    lock_wait_seconds, lock_poll_seconds : float
+        How long to wait for another replica's generation, and how often to look.
+    """
+
+    def __init__(
+        self,
+        store: TieredStore,
+        *,
+        workers: int | None = None,
+        queue_limit: int | None = None,
+        fleet_lock: FleetLock | None = None,
+        lock_wait_seconds: float = 2.0,
+        lock_poll_seconds: float = 0.02,
+    ) -> None:
+        self.store = store
+        self.workers = workers or os.cpu_count() or 1
+        self.queue_limit = queue_limit or DEFAULT_QUEUE_PER_WORKER * self.workers
+        self.fleet_lock = fleet_lock
+        self.lock_wait_seconds = lock_wait_seconds
+        self.lock_poll_seconds = lock_poll_seconds
+        self.counters = ServiceCounters()
+        self._pool = concurrent.futures.ThreadPoolExecutor(
+            max_workers=self.workers, thread_name_prefix="worldgen-generate"
+        )
+        self._inflight: dict[str, asyncio.Task[ChunkResult]] = {}
+        self._pending = 0
+
+    # --- requests -------------------------------------------------------------------------
+
+    def prepare(self, request: ChunkRequest) -> PreparedRequest:
+        """Validate ``request`` and compute its key and ETag, without touching any store.
+
+        Raises library errors naming the parameter: ``UnknownFormat``, ``UnknownPreset``,
+        ``ChunkOutOfBounds``, ``InvalidArgumentType`` or ``InvalidArgumentValue``.
+        """
+        fmt = get_format(request.fmt)
+        world = _world(request.seed, request.preset)
+        coords = world.check_chunk(request.cx, request.cy, request.cz)
+        options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
+        if not isinstance(request.encoding, str):
+            raise InvalidArgumentType("encoding must be a string", parameter="encoding")
+        if request.encoding != compression.IDENTITY:
+            if request.encoding not in compression.available_encodings():
+                raise InvalidArgumentValue(
+                    f"unknown content encoding {request.encoding!r}", parameter="encoding"
+                )
+            options["encoding"] = request.encoding
+        key = chunk_key(
+            config_digest=world.digest,
+            seed=world.seed,
+            chunk_size=world.chunk_size,
+            coords=coords,
+            fmt=fmt.name,
+            options=options,
+        )
+        return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
+
+    async def get(self, request: ChunkRequest) -> ChunkResult:
+        """``fetch(prepare(request))``."""
+        return await self.fetch(self.prepare(request))
+
+    async def fetch(self, prepared: PreparedRequest) -> ChunkResult:
+        """The chunk's body from the store, or generated (once) and stored."""
+        lookup = await self.store.lookup(prepared.key.key)
+        if lookup.value is not None:
+            return _result(prepared, lookup.value, lookup.answered_by)
+        task = self._inflight.get(prepared.key.key)
+        if task is None:
+            if self._pending >= self.queue_limit:
+                self.counters.overloaded += 1
+                raise Overloaded(
+                    f"{self._pending} chunks are queued for generation (limit "
+                    f"{self.queue_limit}); retry in a moment",
+                    retry_after=OVERLOAD_RETRY_SECONDS,
+                )
+            self._pending += 1
+            task = asyncio.create_task(self._produce(prepared))
+            self._inflight[prepared.key.key] = task
+            task.add_done_callback(functools.partial(self._finished, prepared.key.key))
+        else:
+            self.counters.joined += 1
+        return await asyncio.shield(task)
+
+    async def is_stored(self, prepared: PreparedRequest) -> bool:
+        """Whether a valid body is stored (the pre-generation's resume check)."""
+        return (await self.store.lookup(prepared.key.key)).value is not None
+
+    def _finished(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
+        self._pending -= 1
+        del self._inflight[key]
+        if not task.cancelled():
+            task.exception()  # retrieved here: awaiting callers re-raise it themselves
+
+    # --- generation -----------------------------------------------------------------------
+
+    async def _produce(self, prepared: PreparedRequest) -> ChunkResult:
+        key = prepared.key.key
+        token = None
+        if self.fleet_lock is not None:
+            try:
+                token = await self.fleet_lock.acquire(key)
+            except StoreError as error:
+                self.counters.lock_errors += 1
+                log.debug("generating without the fleet lock: %s", error)
+            else:
+                if token is None:
+                    waited = await self._await_other_replica(prepared)
+                    if waited is not None:
+                        return waited
+        try:
+            loop = asyncio.get_running_loop()
+            value, timings = await loop.run_in_executor(self._pool, _generate, prepared)
+            self.counters.generations += 1
+            await self.store.put(key, value)
+            return _result(prepared, value, "miss", timings)
+        finally:
+            if token is not None and self.fleet_lock is not None:
+                try:
+                    await self.fleet_lock.release(key, token)
+                except StoreError:
+                    self.counters.lock_errors += 1  # it expires on its own
+
+    async def _await_other_replica(self, prepared: PreparedRequest) -> ChunkResult | None:
+        """Poll the store while another replica generates; None when it took too long."""
+        self.counters.lock_waits += 1
+        deadline = time.monotonic() + self.lock_wait_seconds
+        while time.monotonic() < deadline:
+            await asyncio.sleep(self.lock_poll_seconds)
+            lookup = await self.store.lookup(prepared.key.key)
+            if lookup.value is not None:
+                self.counters.lock_served += 1
+                return _result(prepared, lookup.value, lookup.answered_by)
+        self.counters.lock_timeouts += 1
+        return None
+
+    # --- lifecycle ------------------------------------------------------------------------
+
+    @property
+    def queue_depth(self) -> int:
+        """Generations queued or running now."""
+        return self._pending
+
+    def stats(self) -> dict[str, object]:
+        """Facade counters, queue depth and the store's per-tier stats."""
+        return {
+            **dataclasses.asdict(self.counters),
+            "queue_depth": self._pending,
+            "queue_limit": self.queue_limit,
+            "workers": self.workers,
+            "store": self.store.stats(),
+        }
+
+    async def close(self) -> None:
+        """Let running generations finish, then close the pool, the lock and the store."""
+        if self._inflight:
+            await asyncio.gather(*self._inflight.values(), return_exceptions=True)
+        self._pool.shutdown(wait=True)
+        if self.fleet_lock is not None:
+            await self.fleet_lock.close()
+        await self.store.close()
+
+
+@functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
+def _world(seed: int, preset: str) -> World:
+    return World(seed, preset)
+
+
+def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]:
+    """Generate, mesh, encode and compress one chunk (runs in a worker thread)."""
+    started = time.perf_counter()
+    request = prepared.request
+    chunk = prepared.world.chunk(*prepared.coords)
+    encoded = encode_chunk(prepared.world, chunk, prepared.format, quantize=request.quantize)
+    compressed_at = time.perf_counter()
+    data = compression.compress(encoded.data, request.encoding)
+    finished = time.perf_counter()
+    timings = {
+        "generate": chunk.generation_ms,
+        "mesh": encoded.mesh_ms,
+        "encode": encoded.encode_ms,
+        "compress": (finished - compressed_at) * 1000.0,
+    }
+    value = StoredValue(
+        data=data,
+        content_type=encoded.content_type,
+        etag=prepared.etag,
+        generation_ms=(finished - started) * 1000.0,
+    )
+    return value, timings
+
+
+def _result(
+    prepared: PreparedRequest,
+    value: StoredValue,
+    answered_by: Answer,
+    timings: Mapping[str, float] | None = None,
+) -> ChunkResult:
+    return ChunkResult(
+        data=value.data,
+        content_type=value.content_type,
+        etag=prepared.etag,
+        encoding=prepared.request.encoding,
+        cache=answered_by,
+        generation_ms=value.generation_ms,
+        timings=timings or {},
+    )
