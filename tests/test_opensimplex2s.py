@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+from worldgen.noise import _grid
 from worldgen.noise import opensimplex2s as os2s
 
 REFERENCE_CSV = Path(__file__).parent / "data" / "opensimplex2_reference.csv"
@@ -312,3 +313,115 @@ def test_lookup_4d_vertex_lists_are_increasing() -> None:
     for line in os2s._LOOKUP_4D_VERTEX_CODES:
         codes = [int(code, 16) for code in line.split()]
         assert codes == sorted(set(codes))
+
+
+# --- The dense-grid path (separable 1-D axes) -------------------------------------------------
+
+GRID_EVALUATORS: dict[str, Callable[..., Any]] = {
+    "noise2": os2s.noise2,
+    "noise3_improve_xz": os2s.noise3_improve_xz,
+}
+# Grid origins: near zero, negative, past the 32-bit range and far (2**40) from the origin.
+GRID_ORIGINS = (0.0, -7.3, -3.1e9, 2.0**40)
+GRID_SPACING = 0.05
+
+
+def csv_seeds() -> list[int]:
+    with REFERENCE_CSV.open(newline="") as file:
+        return sorted({int(row["seed"]) for row in csv.DictReader(file)})
+
+
+def grid_axes(dimensions: int, origin: float) -> list[Any]:
+    """Axes of different lengths (so a mixed-up axis changes the shape) from ``origin``."""
+    return [origin + 0.37 * d + GRID_SPACING * np.arange(9 + 2 * d) for d in range(dimensions)]
+
+
+def as_separable(axes: list[Any], dims: tuple[int, ...]) -> list[Any]:
+    """Axis ``c`` as an array whose only long dimension is ``dims[c]``."""
+    shaped = []
+    for axis_values, dim in zip(axes, dims, strict=True):
+        shape = [1] * len(dims)
+        shape[dim] = axis_values.size
+        shaped.append(axis_values.reshape(shape))
+    return shaped
+
+
+def bits(values: NDArray[np.float32]) -> NDArray[np.uint32]:
+    return values.view(np.uint32)
+
+
+@pytest.mark.parametrize("name", GRID_EVALUATORS)
+@pytest.mark.parametrize("origin", GRID_ORIGINS)
+def test_grid_path_equals_array_path_bit_for_bit(name: str, origin: float) -> None:
+    evaluate = GRID_EVALUATORS[name]
+    dimensions = dimensions_of(name)
+    axes = grid_axes(dimensions, origin)
+    # The terrain's layout ([y, z, x] or [y, x]) and the reversed one.
+    layouts = [
+        tuple(range(dimensions))[::-1],
+        (2, 0, 1)[:dimensions] if dimensions == 3 else (0, 1),
+    ]
+    for seed in csv_seeds():
+        for dims in layouts:
+            separable = as_separable(axes, dims)
+            got = evaluate(seed, *separable)
+            # Full copies are not separable: the ufunc path, the scalar kernel per element.
+            dense = [np.array(a) for a in np.broadcast_arrays(*separable)]
+            expected = evaluate(seed, *dense)
+            assert got.shape == expected.shape
+            assert got.dtype == np.float32
+            assert got.flags.c_contiguous
+            np.testing.assert_array_equal(bits(got), bits(expected))
+            flat = [a.ravel() for a in dense]
+            for i in (0, flat[0].size // 2, flat[0].size - 1):
+                assert float(got.ravel()[i]) == evaluate(seed, *(float(a[i]) for a in flat))
+
+
+@pytest.mark.parametrize("name", GRID_EVALUATORS)
+def test_grid_path_matches_reference_csv_points_on_a_grid(name: str) -> None:
+    # A grid whose axes are one CSV point's coordinates plus a neighbour: its first sample is
+    # that point, so the grid path reproduces the Java reference bits.
+    seeds, coordinates, expected = reference_arrays(
+        {"noise2": "noise2", "noise3_improve_xz": "noise3_ImproveXZ"}[name]
+    )
+    evaluate = GRID_EVALUATORS[name]
+    dims = tuple(range(len(coordinates)))
+    for row in range(0, len(seeds), 25):
+        axes = [np.array([c[row], c[row] + 0.5]) for c in coordinates]
+        got = evaluate(int(seeds[row]), *as_separable(axes, dims))
+        assert got.ravel()[0] == expected[row]
+
+
+@pytest.mark.parametrize("name", GRID_EVALUATORS)
+def test_sparse_grid_falls_back_to_the_array_path(name: str) -> None:
+    evaluate = GRID_EVALUATORS[name]
+    dimensions = dimensions_of(name)
+    # Samples 1000 apart: the lattice box is far too large for a table, so the grid kernel
+    # declines and the ufunc computes the same values.
+    axes = [1000.0 * np.arange(50) + d for d in range(dimensions)]
+    out = np.zeros([a.size for a in axes], dtype=np.float32)
+    assert not evaluate.grid_kernel(np.int64(5), *axes, out)  # type: ignore[attr-defined]
+    separable = as_separable(axes, tuple(range(dimensions))[::-1])
+    got = evaluate(5, *separable)
+    expected = evaluate(5, *[np.array(a) for a in np.broadcast_arrays(*separable)])
+    np.testing.assert_array_equal(bits(got), bits(expected))
+
+
+@pytest.mark.parametrize(
+    ("shapes", "separable"),
+    [
+        (((1, 1, 4), (3, 1, 1), (1, 5, 1)), True),
+        (((4,), (3, 1), (5, 1, 1)), True),
+        (((1, 1, 4), (3, 1, 4), (1, 5, 1)), False),  # y has two long dimensions
+        (((1, 1, 4), (1, 1, 4), (1, 5, 1)), False),  # x and y share a dimension
+        (((1, 1, 4), (), (1, 5, 1)), False),  # a scalar coordinate
+    ],
+)
+def test_separable_axes_detection(shapes: tuple[tuple[int, ...], ...], separable: bool) -> None:
+    arrays = [np.zeros(shape) for shape in shapes]
+    found = _grid.separable_axes(arrays)
+    assert (found is not None) == separable
+    if found is not None:
+        axes, dims = found
+        assert [a.ndim for a in axes] == [1, 1, 1]
+        assert len(set(dims)) == 3

@@ -41,8 +41,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from worldgen.noise._api import noise_function
+from worldgen.noise._grid import grid_noise_function
 
-# Hash terms are Python ints at module level and int64 values inside kernels.
+# Hash terms (and grid table rows) are Python ints at module level, int64 inside kernels.
 HashTerm = int | np.int64
 
 
@@ -1219,8 +1220,375 @@ def noise4_fallback_kernel(seed: int, x: float, y: float, z: float, w: float) ->
     return _noise4_unskewed_base(seed, x + s, y + s, z + s, w + s)
 
 
+# --- Dense grids -------------------------------------------------------------------------------
+# A separable grid (see worldgen.noise._grid) looks up each lattice vertex's gradient in a table
+# made once per call for the box of lattice cells the grid touches, instead of hashing it per
+# sample; the table holds the very floats the hash would select, and every sample then runs the
+# scalar kernel's arithmetic in the same order, so the bits are the same. Past this many vertices
+# per lattice (1 MiB of float32 rows) the grid is sparse and the ufunc path is cheaper.
+GRID_MAX_VERTICES = 1 << 16
+# Floats per vertex row in a grid's gradient table (x, y, z and the reference's pad).
+GRID_ROW = 4
+# Beyond this magnitude float64 has no fractional bits left and a box's bounds would round.
+GRID_MAX_BASE = 2.0**52
+
+
+@numba.njit(cache=True, nogil=True)
+def _lattice_box(low: float, high: float, below: int, above: int) -> tuple[int, int]:
+    """First lattice base and length of the cells from floor(low) - below to floor(high) + above.
+
+    Returns a length of 0 when the box is longer than GRID_MAX_VERTICES or beyond GRID_MAX_BASE.
+    """
+    first = np.floor(low) - below
+    last = np.floor(high) + above
+    if not (first > -GRID_MAX_BASE and last < GRID_MAX_BASE and last - first < GRID_MAX_VERTICES):
+        return 0, 0
+    return int(first), int(last - first) + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _gradient_table2(seed: int, x0: int, y0: int, nx: int, ny: int) -> NDArray[np.float32]:
+    """The hashed 2D gradients of the lattice vertices of a box, as :func:`_grad2` picks them.
+
+    Returns a flat float32 array, 2 floats for vertex ``(x0 + i, y0 + j)`` at row ``i * ny + j``.
+    """
+    table = np.zeros(nx * ny * 2, dtype=np.float32)
+    for i in range(nx):
+        xp = (x0 + i) * PRIME_X  # wraps modulo 2**64, as in the scalar kernel
+        for j in range(ny):
+            yp = (y0 + j) * PRIME_Y
+            hash_ = (seed ^ xp ^ yp) * HASH_MULTIPLIER
+            hash_ ^= hash_ >> HASH_SHIFT_2D
+            gi = hash_ & GRADIENT_INDEX_MASK_2D
+            row = (i * ny + j) * 2
+            table[row] = GRADIENTS_2D[gi]
+            table[row + 1] = GRADIENTS_2D[gi | 1]
+    return table
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_contribution2(
+    a: np.float32, table: NDArray[np.float32], vertex: HashTerm, dx: np.float32, dy: np.float32
+) -> np.float32:
+    """A 2D vertex's ``a^4 * (gradient . d)`` with the gradient from a grid's table row."""
+    row = vertex * 2
+    return (a * a) * (a * a) * (table[row] * dx + table[row + 1] * dy)
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise2_grid(
+    seed: int, xs: NDArray[np.float64], ys: NDArray[np.float64], out: NDArray[np.float32]
+) -> bool:
+    """Grid kernel of :func:`noise2`: ``out[j, i]`` at ``(xs[i], ys[j])``.
+
+    :func:`_noise2_unskewed_base` per sample, with the gradients from a table of the grid's
+    lattice box. Returns False, leaving ``out`` unwritten, when the box is too large.
+    """
+    # The skew is increasing in x and in y, and rounding is monotonic: the extreme skewed
+    # coordinates are those of the grid's extreme corners. Vertices reach one cell below the
+    # base and two above.
+    low = SKEW_2D * (xs.min() + ys.min())
+    high = SKEW_2D * (xs.max() + ys.max())
+    x_base, nx = _lattice_box(xs.min() + low, xs.max() + high, 1, 2)
+    y_base, ny = _lattice_box(ys.min() + low, ys.max() + high, 1, 2)
+    if nx * ny == 0 or nx * ny > GRID_MAX_VERTICES:
+        return False
+    table = _gradient_table2(seed, x_base, y_base, nx, ny)
+    sx = ny
+    for j in range(ys.size):
+        y = ys[j]
+        for i in range(xs.size):
+            x = xs[i]
+            s = SKEW_2D * (x + y)
+            xsk = x + s
+            ysk = y + s
+            xsb = _floor(xsk)
+            ysb = _floor(ysk)
+            xi = np.float32(xsk - xsb)
+            yi = np.float32(ysk - ysb)
+            base = (xsb - x_base) * sx + (ysb - y_base)
+            t = (xi + yi) * UNSKEW_2D_F
+            dx0 = xi + t
+            dy0 = yi + t
+
+            a0 = _falloff2(dx0, dy0)
+            value = _table_contribution2(a0, table, base, dx0, dy0)
+            a1 = FALLOFF_2D_DIAGONAL_SLOPE * t + (FALLOFF_2D_DIAGONAL_SHIFT + a0)
+            dx1 = dx0 - OFFSET_2D_DIAGONAL
+            dy1 = dy0 - OFFSET_2D_DIAGONAL
+            value += _table_contribution2(a1, table, base + sx + 1, dx1, dy1)
+
+            xmyi = xi - yi
+            if np.float64(t) < UNSKEW_2D:
+                if xi + xmyi > ONE_F:
+                    dx2 = dx0 - OFFSET_2D_FAR
+                    dy2 = dy0 - OFFSET_2D_NEAR
+                    vertex2 = base + 2 * sx + 1
+                else:
+                    dx2 = dx0 - UNSKEW_2D_F
+                    dy2 = dy0 - OFFSET_2D_ONE
+                    vertex2 = base + 1
+                a2 = _falloff2(dx2, dy2)
+                if a2 > 0:
+                    value += _table_contribution2(a2, table, vertex2, dx2, dy2)
+
+                if yi - xmyi > ONE_F:
+                    dx3 = dx0 - OFFSET_2D_NEAR
+                    dy3 = dy0 - OFFSET_2D_FAR
+                    vertex3 = base + sx + 2
+                else:
+                    dx3 = dx0 - OFFSET_2D_ONE
+                    dy3 = dy0 - UNSKEW_2D_F
+                    vertex3 = base + sx
+                a3 = _falloff2(dx3, dy3)
+                if a3 > 0:
+                    value += _table_contribution2(a3, table, vertex3, dx3, dy3)
+            else:
+                if xi + xmyi < 0:
+                    dx2 = dx0 + OFFSET_2D_ONE
+                    dy2 = dy0 + UNSKEW_2D_F
+                    vertex2 = base - sx
+                else:
+                    dx2 = dx0 - OFFSET_2D_ONE
+                    dy2 = dy0 - UNSKEW_2D_F
+                    vertex2 = base + sx
+                a2 = _falloff2(dx2, dy2)
+                if a2 > 0:
+                    value += _table_contribution2(a2, table, vertex2, dx2, dy2)
+
+                if yi < xmyi:
+                    dx3 = dx0 + UNSKEW_2D_F
+                    dy3 = dy0 + OFFSET_2D_ONE
+                    vertex3 = base - 1
+                else:
+                    dx3 = dx0 - UNSKEW_2D_F
+                    dy3 = dy0 - OFFSET_2D_ONE
+                    vertex3 = base + 1
+                a3 = _falloff2(dx3, dy3)
+                if a3 > 0:
+                    value += _table_contribution2(a3, table, vertex3, dx3, dy3)
+            out[j, i] = value
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _gradient_table3(
+    seed: int, x0: int, y0: int, z0: int, nx: int, ny: int, nz: int
+) -> NDArray[np.float32]:
+    """The hashed 3D gradients of the lattice vertices of a box, as the scalar kernel picks them.
+
+    Returns a flat float32 array, ``GRID_ROW`` floats for vertex ``(x0 + i, y0 + j, z0 + k)`` at
+    row ``(i * ny + j) * nz + k``.
+    """
+    table = np.zeros(nx * ny * nz * GRID_ROW, dtype=np.float32)
+    for i in range(nx):
+        xp = (x0 + i) * PRIME_X  # wraps modulo 2**64, as in the scalar kernel
+        for j in range(ny):
+            yp = (y0 + j) * PRIME_Y
+            for k in range(nz):
+                zp = (z0 + k) * PRIME_Z
+                hash_ = ((seed ^ xp) ^ (yp ^ zp)) * HASH_MULTIPLIER
+                hash_ ^= hash_ >> HASH_SHIFT_3D
+                gi = hash_ & GRADIENT_INDEX_MASK_3D
+                row = ((i * ny + j) * nz + k) * GRID_ROW
+                table[row] = GRADIENTS_3D[gi]
+                table[row + 1] = GRADIENTS_3D[gi | 1]
+                table[row + 2] = GRADIENTS_3D[gi | 2]
+    return table
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_contribution3(
+    a: np.float32,
+    table: NDArray[np.float32],
+    vertex: HashTerm,
+    dx: np.float32,
+    dy: np.float32,
+    dz: np.float32,
+) -> np.float32:
+    """:func:`_contribution3` with the gradient read from a grid's table row ``vertex``."""
+    row = vertex * GRID_ROW
+    return (a * a) * (a * a) * (table[row] * dx + table[row + 1] * dy + table[row + 2] * dz)
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise3_grid(
+    seed: int,
+    xr_columns: NDArray[np.float64],
+    yr_columns: NDArray[np.float64],
+    zr_columns: NDArray[np.float64],
+    rows: NDArray[np.float64],
+    out: NDArray[np.float32],
+) -> bool:
+    """Fill ``out`` (rows, columns) with noise at rotated points ``*_columns[c] + rows[r]``.
+
+    Each rotated coordinate is a per-column term plus a per-row term, added in that order as
+    the scalar kernels do. Returns False, leaving ``out`` unwritten, when the lattice box of the
+    points is too large for the tables (see :func:`_lattice_box`).
+    """
+    row_low, row_high = rows.min(), rows.max()
+    # The rotated coordinates' extremes: rounding is monotonic, so the extreme sums are the
+    # sums of extremes, and every cell the grid touches lies in the box. The second lattice
+    # reaches two cells past the base, the first one.
+    x_base, nx = _lattice_box(xr_columns.min() + row_low, xr_columns.max() + row_high, 0, 2)
+    y_base, ny = _lattice_box(yr_columns.min() + row_low, yr_columns.max() + row_high, 0, 2)
+    z_base, nz = _lattice_box(zr_columns.min() + row_low, zr_columns.max() + row_high, 0, 2)
+    if nx * ny * nz == 0 or nx * ny * nz > GRID_MAX_VERTICES:
+        return False
+    first = _gradient_table3(seed, x_base, y_base, z_base, nx, ny, nz)
+    second = _gradient_table3(seed ^ SEED_FLIP_3D, x_base, y_base, z_base, nx, ny, nz)
+    sx = ny * nz
+    sy = nz
+    for r in range(rows.size):
+        row_term = rows[r]
+        for c in range(xr_columns.size):
+            xr = xr_columns[c] + row_term
+            yr = yr_columns[c] + row_term
+            zr = zr_columns[c] + row_term
+            xrb = _floor(xr)
+            yrb = _floor(yr)
+            zrb = _floor(zr)
+            xi = np.float32(xr - xrb)
+            yi = np.float32(yr - yrb)
+            zi = np.float32(zr - zrb)
+            base = (xrb - x_base) * sx + (yrb - y_base) * sy + (zrb - z_base)
+
+            xNMask = np.int64(-HALF_F - xi)
+            yNMask = np.int64(-HALF_F - yi)
+            zNMask = np.int64(-HALF_F - zi)
+            # Row offsets of the nearer / farther vertex per axis, and of two cells further.
+            xN = xNMask & sx
+            yN = yNMask & sy
+            zN = zNMask & 1
+            xF = ~xNMask & sx
+            yF = ~yNMask & sy
+            zF = ~zNMask & 1
+            xN2 = xNMask & (2 * sx)
+            yN2 = yNMask & (2 * sy)
+            zN2 = zNMask & 2
+            centre = base + sx + sy + 1
+            xStep = np.float32(xNMask | 1)
+            yStep = np.float32(yNMask | 1)
+            zStep = np.float32(zNMask | 1)
+
+            x0 = xi + np.float32(xNMask)
+            y0 = yi + np.float32(yNMask)
+            z0 = zi + np.float32(zNMask)
+            a0 = RSQUARED_3D - x0 * x0 - y0 * y0 - z0 * z0
+            value = _table_contribution3(a0, first, base + xN + yN + zN, x0, y0, z0)
+
+            x1 = xi - HALF_F
+            y1 = yi - HALF_F
+            z1 = zi - HALF_F
+            a1 = RSQUARED_3D - x1 * x1 - y1 * y1 - z1 * z1
+            value += _table_contribution3(a1, second, centre, x1, y1, z1)
+
+            xAFlipMask0 = np.float32((xNMask | 1) << 1) * x1
+            yAFlipMask0 = np.float32((yNMask | 1) << 1) * y1
+            zAFlipMask0 = np.float32((zNMask | 1) << 1) * z1
+            xAFlipMask1 = np.float32(-2 - (xNMask << 2)) * x1 - ONE_F
+            yAFlipMask1 = np.float32(-2 - (yNMask << 2)) * y1 - ONE_F
+            zAFlipMask1 = np.float32(-2 - (zNMask << 2)) * z1 - ONE_F
+
+            skip5 = False
+            a2 = xAFlipMask0 + a0
+            if a2 > 0:
+                value += _table_contribution3(a2, first, base + xF + yN + zN, x0 - xStep, y0, z0)
+            else:
+                a3 = yAFlipMask0 + zAFlipMask0 + a0
+                if a3 > 0:
+                    value += _table_contribution3(
+                        a3, first, base + xN + yF + zF, x0, y0 - yStep, z0 - zStep
+                    )
+                a4 = xAFlipMask1 + a1
+                if a4 > 0:
+                    value += _table_contribution3(a4, second, centre - sx + xN2, xStep + x1, y1, z1)
+                    skip5 = True
+
+            skip9 = False
+            a6 = yAFlipMask0 + a0
+            if a6 > 0:
+                value += _table_contribution3(a6, first, base + xN + yF + zN, x0, y0 - yStep, z0)
+            else:
+                a7 = xAFlipMask0 + zAFlipMask0 + a0
+                if a7 > 0:
+                    value += _table_contribution3(
+                        a7, first, base + xF + yN + zF, x0 - xStep, y0, z0 - zStep
+                    )
+                a8 = yAFlipMask1 + a1
+                if a8 > 0:
+                    value += _table_contribution3(a8, second, centre - sy + yN2, x1, yStep + y1, z1)
+                    skip9 = True
+
+            skipD = False
+            aA = zAFlipMask0 + a0
+            if aA > 0:
+                value += _table_contribution3(aA, first, base + xN + yN + zF, x0, y0, z0 - zStep)
+            else:
+                aB = xAFlipMask0 + yAFlipMask0 + a0
+                if aB > 0:
+                    value += _table_contribution3(
+                        aB, first, base + xF + yF + zN, x0 - xStep, y0 - yStep, z0
+                    )
+                aC = zAFlipMask1 + a1
+                if aC > 0:
+                    value += _table_contribution3(aC, second, centre - 1 + zN2, x1, y1, zStep + z1)
+                    skipD = True
+
+            if not skip5:
+                a5 = yAFlipMask1 + zAFlipMask1 + a1
+                if a5 > 0:
+                    value += _table_contribution3(
+                        a5, second, centre - sy - 1 + yN2 + zN2, x1, yStep + y1, zStep + z1
+                    )
+            if not skip9:
+                a9 = xAFlipMask1 + zAFlipMask1 + a1
+                if a9 > 0:
+                    value += _table_contribution3(
+                        a9, second, centre - sx - 1 + xN2 + zN2, xStep + x1, y1, zStep + z1
+                    )
+            if not skipD:
+                aD = xAFlipMask1 + yAFlipMask1 + a1
+                if aD > 0:
+                    value += _table_contribution3(
+                        aD, second, centre - sx - sy + xN2 + yN2, xStep + x1, yStep + y1, z1
+                    )
+            out[r, c] = value
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise3_improve_xz_grid(
+    seed: int,
+    xs: NDArray[np.float64],
+    ys: NDArray[np.float64],
+    zs: NDArray[np.float64],
+    out: NDArray[np.float32],
+) -> bool:
+    """Grid kernel of :func:`noise3_improve_xz`: ``out[j, k, i]`` at ``(xs[i], ys[j], zs[k])``.
+
+    The rotation's (x, z) terms are computed once per column, then each y adds its own term,
+    as :func:`noise3_improve_xz_kernel` computes them.
+    """
+    columns = zs.size * xs.size
+    xr_columns = np.empty(columns)
+    yr_columns = np.empty(columns)
+    zr_columns = np.empty(columns)
+    for k in range(zs.size):
+        for i in range(xs.size):
+            xz = xs[i] + zs[k]
+            s2 = xz * ROTATE3_ORTHOGONALIZER_XZ
+            xr_columns[k * xs.size + i] = xs[i] + s2
+            yr_columns[k * xs.size + i] = xz * -ROOT3OVER3
+            zr_columns[k * xs.size + i] = zs[k] + s2
+    rows = ys * ROOT3OVER3
+    return _noise3_grid(
+        seed, xr_columns, yr_columns, zr_columns, rows, out.reshape((ys.size, columns))
+    )
+
+
 # --- Public evaluators -------------------------------------------------------------------------
-@noise_function(noise2_kernel, dimensions=2, dtype=np.float32)
+@grid_noise_function(noise2_kernel, _noise2_grid, dimensions=2, dtype=np.float32, layout=(1, 0))
 def noise2(seed: int, x: ArrayLike, y: ArrayLike) -> float | NDArray[np.float32]:
     """2D OpenSimplex2S noise, standard lattice orientation (heightmaps, continent maps).
 
@@ -1270,7 +1638,13 @@ def noise3_improve_xy(
     raise NotImplementedError
 
 
-@noise_function(noise3_improve_xz_kernel, dimensions=3, dtype=np.float32)
+@grid_noise_function(
+    noise3_improve_xz_kernel,
+    _noise3_improve_xz_grid,
+    dimensions=3,
+    dtype=np.float32,
+    layout=(1, 2, 0),
+)
 def noise3_improve_xz(
     seed: int, x: ArrayLike, y: ArrayLike, z: ArrayLike
 ) -> float | NDArray[np.float32]:
