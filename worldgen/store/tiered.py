@@ -127,6 +127,8 @@ class TieredStore:
 
     async def put(self, key: str, value: StoredValue) -> None:
         """Write ``value`` to every tier whose breaker allows it; failures are skipped."""
+        if not self._tiers:
+            return  # a stack with no tiers (caching switched off) stores nothing
         first, *slower = self._tiers
         await _guarded(first, lambda store: store.put(key, value))
         await asyncio.gather(

@@ -1,0 +1,196 @@
+"""The FastAPI application: ``create_app(settings)`` wires settings, stores, facade and routes.
+
+``create_app()`` with no argument reads ``Settings()`` from ``WORLDGEN_*`` variables; uvicorn
+calls it that way as a factory (``worldgen serve``). Start-up builds the stores and the
+``ChunkService`` and starts the warm-up in the background (``/readyz`` answers 503 until it is
+done); shut-down lets in-flight generations finish, then closes the stores.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import os
+import time
+from collections.abc import AsyncIterator
+
+from fastapi import FastAPI
+from starlette.middleware.cors import CORSMiddleware
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+import worldgen
+from app import errors
+from app.limits import BodySizeLimit
+from app.metrics import Metrics
+from app.routes import batch, chunks, health, meta
+from app.settings import Settings
+from worldgen.service import ChunkService
+from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store.lock import FleetLock
+
+log = logging.getLogger("app")
+
+MAX_BODY_BYTES = 1 << 20
+"""Request bodies (batches) above 1 MiB are refused: 4,096 chunks fit in a tenth of that."""
+MIB = 1 << 20
+
+
+@dataclasses.dataclass
+class Readiness:
+    """What ``/readyz`` reports."""
+
+    warmup: str = "pending"  # pending | running | done | failed
+    local_store: str = "unknown"  # unknown | ok | failed
+
+    @property
+    def ready(self) -> bool:
+        """Warm-up done and the local tiers answered a probe."""
+        return self.warmup == "done" and self.local_store == "ok"
+
+
+def build_service(settings: Settings) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
+    """The facade over the tiers the settings ask for, and its local tiers (for probing)."""
+    memory = MemoryStore(settings.memory_cache_mb * MIB) if settings.memory_cache_mb else None
+    disk = (
+        DiskStore(settings.cache_dir, size_limit=settings.disk_cache_mb * MIB)
+        if settings.disk_cache_mb
+        else None
+    )
+    redis = None
+    lock = None
+    if settings.redis_url:
+        redis = RedisStore(
+            settings.redis_url,
+            key_prefix=settings.redis_key_prefix,
+            ttl_seconds=settings.redis_ttl_seconds,
+        )
+        if settings.fleet_lock:
+            lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
+    store = TieredStore(memory=memory, disk=disk, redis=redis)
+    service = ChunkService(
+        store,
+        workers=settings.generation_threads,
+        queue_limit=settings.queue_limit,
+        fleet_lock=lock,
+    )
+    local = [tier for tier in (memory, disk) if tier is not None]
+    return service, local
+
+
+async def _probe(stores: list[MemoryStore | DiskStore]) -> bool:
+    """Write, read back and delete a small value in every local tier."""
+    key = f"wg:probe:{os.getpid()}"
+    value = StoredValue(b"probe", "text/plain", '"probe"')
+    try:
+        for store in stores:
+            await store.put(key, value)
+            found = await store.get(key)
+            await store.delete(key)
+            if found is None or found.data != value.data:
+                return False
+    except worldgen.errors.StoreError as error:
+        log.error("local store probe failed: %s", error)
+        return False
+    return True
+
+
+async def _warm_up(app: FastAPI, settings: Settings, local: list[MemoryStore | DiskStore]) -> None:
+    state: Readiness = app.state.readiness
+    state.local_store = "ok" if await _probe(local) else "failed"
+    if not settings.warmup:
+        state.warmup = "done"
+        return
+    state.warmup = "running"
+    started = time.perf_counter()
+    try:
+        await asyncio.to_thread(worldgen.warmup)
+    except Exception:
+        state.warmup = "failed"
+        log.exception("warm-up failed")
+        return
+    state.warmup = "done"
+    log.info("warm-up done in %.1f s", time.perf_counter() - started)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The worldgen HTTP application for ``settings`` (default: from the environment)."""
+    settings = settings or Settings()
+    logging.getLogger("worldgen").setLevel(settings.log_level.upper())
+    logging.getLogger("app").setLevel(settings.log_level.upper())
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        service, local = build_service(settings)
+        app.state.service = service
+        app.state.metrics.watch(service)
+        warming = asyncio.create_task(_warm_up(app, settings, local))
+        try:
+            yield
+        finally:
+            warming.cancel()
+            await service.close()
+
+    app = FastAPI(
+        title="worldgen",
+        version=worldgen.__version__,
+        summary="Voxel world generation: seamless chunks of OpenSimplex terrain as glTF or voxels.",
+        description=(
+            "Chunks of a world given by its seed and preset, generated on demand with "
+            "reference-exact OpenSimplex noise, meshed by marching cubes, and cached in memory, "
+            "on disk and optionally in Redis. Every chunk URL is immutable: its ETag changes "
+            "only with the generator version. Errors are RFC 9457 problem documents."
+        ),
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.readiness = Readiness()
+    app.state.metrics = Metrics()
+    errors.install(app)
+    for router in (chunks.router, batch.router, meta.router, health.router):
+        app.include_router(router)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "HEAD", "POST"],
+            allow_headers=["If-None-Match", "Content-Type"],
+            expose_headers=["ETag", "X-Cache", "Server-Timing", "Content-Encoding"],
+            max_age=86400,
+        )
+    app.add_middleware(BodySizeLimit, max_bytes=MAX_BODY_BYTES)
+    app.add_middleware(RequestMetrics, metrics=app.state.metrics)
+    return app
+
+
+class RequestMetrics:
+    """Pure ASGI middleware counting requests by route template, method and status."""
+
+    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
+        self.app = app
+        self.metrics = metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = time.perf_counter()
+        status = 500
+
+        async def record_status(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, record_status)
+        finally:
+            # The router leaves the matched route in the scope: label by its template, so
+            # cardinality stays bounded whatever paths clients send.
+            route = getattr(scope.get("route"), "path", "unmatched")
+            self.metrics.requests.labels(route, scope["method"], str(status)).inc()
+            self.metrics.latency.labels(route, scope["method"]).observe(
+                time.perf_counter() - started
+            )

@@ -1,0 +1,120 @@
+"""Prometheus metrics of one app: HTTP traffic, generation stages, tiers, queue, overload.
+
+Each app has its own registry (tests build many apps in one process). Counters the library
+keeps (store tiers, the facade) are read at scrape time by a collector, so the hot path pays
+nothing for them. With several worker processes each scrape answers for the process that
+serves it; when ``PROMETHEUS_MULTIPROC_DIR`` is set (``worldgen serve`` sets it for more
+than one worker), the HTTP and generation metrics are aggregated over all workers.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Mapping
+
+from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
+from prometheus_client.multiprocess import MultiProcessCollector
+from prometheus_client.registry import Collector
+
+from worldgen.service import ChunkService
+
+LATENCY_BUCKETS = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0)
+"""Seconds: from a memory hit (tens of microseconds) to a batch of a few hundred chunks."""
+STAGE_BUCKETS = (0.0001, 0.00025, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1)
+"""Seconds per generation stage (a surface chunk takes about a millisecond)."""
+
+
+class _ServiceCollector(Collector):
+    """Reads the facade's and the store's counters at scrape time."""
+
+    def __init__(self, service: ChunkService) -> None:
+        self._service = service
+
+    def collect(self) -> Iterator[CounterMetricFamily | GaugeMetricFamily]:
+        stats = self._service.stats()
+        queue = GaugeMetricFamily("worldgen_queue_depth", "Generations queued or running.")
+        queue.add_metric([], float(self._service.queue_depth))
+        yield queue
+        overloads = CounterMetricFamily(
+            "worldgen_overload_rejections", "Requests refused with 503 because the queue was full."
+        )
+        overloads.add_metric([], float(self._service.counters.overloaded))
+        yield overloads
+        generations = CounterMetricFamily("worldgen_generations", "Chunks generated.")
+        generations.add_metric([], float(self._service.counters.generations))
+        yield generations
+        store = stats["store"]
+        assert isinstance(store, dict)
+        answers = CounterMetricFamily(
+            "worldgen_cache_answers", "Lookups by answering tier.", labels=["tier"]
+        )
+        for tier, count in store.get("answered", {}).items():
+            answers.add_metric([tier], float(count))
+        yield answers
+        tier_errors = CounterMetricFamily(
+            "worldgen_store_errors", "Failed tier calls.", labels=["tier"]
+        )
+        corrupt = CounterMetricFamily(
+            "worldgen_store_corrupt", "Corrupt entries found and dropped.", labels=["tier"]
+        )
+        breaker = GaugeMetricFamily(
+            "worldgen_store_breaker_open", "1 while a tier is bypassed.", labels=["tier"]
+        )
+        for tier, tier_stats in store.items():
+            if tier == "answered":
+                continue
+            tier_errors.add_metric([tier], float(tier_stats.get("errors", 0)))
+            corrupt.add_metric([tier], float(tier_stats.get("corrupt", 0)))
+            breaker.add_metric([tier], 0.0 if tier_stats.get("breaker_state") == "closed" else 1.0)
+        yield tier_errors
+        yield corrupt
+        yield breaker
+
+
+class Metrics:
+    """The registry and instruments of one app."""
+
+    def __init__(self) -> None:
+        self.registry = CollectorRegistry()
+        self.requests = Counter(
+            "worldgen_http_requests",
+            "HTTP requests.",
+            ["route", "method", "status"],
+            registry=self.registry,
+        )
+        self.latency = Histogram(
+            "worldgen_http_request_duration_seconds",
+            "HTTP request latency.",
+            ["route", "method"],
+            buckets=LATENCY_BUCKETS,
+            registry=self.registry,
+        )
+        self.stages = Histogram(
+            "worldgen_generation_stage_seconds",
+            "Time per generation stage (generate, mesh, encode, compress).",
+            ["stage"],
+            buckets=STAGE_BUCKETS,
+            registry=self.registry,
+        )
+        self._service_collector: _ServiceCollector | None = None
+
+    def observe_stages(self, timings: Mapping[str, float]) -> None:
+        """Record one generation's stage times (milliseconds, as the facade reports them)."""
+        for stage, milliseconds in timings.items():
+            self.stages.labels(stage).observe(milliseconds / 1000.0)
+
+    def watch(self, service: ChunkService) -> None:
+        """Export ``service``'s counters (and its store's) from now on."""
+        self._service_collector = _ServiceCollector(service)
+        self.registry.register(self._service_collector)
+
+    def render(self) -> bytes:
+        """The text exposition of every metric."""
+        if os.environ.get("PROMETHEUS_MULTIPROC_DIR"):
+            merged = CollectorRegistry()
+            MultiProcessCollector(merged)
+            if self._service_collector is not None:
+                merged.register(self._service_collector)
+            return generate_latest(merged)
+        return generate_latest(self.registry)

@@ -1,0 +1,47 @@
+"""Liveness, readiness and metrics for operators and load balancers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
+from prometheus_client import CONTENT_TYPE_LATEST
+
+router = APIRouter(tags=["operations"])
+
+
+@router.get("/healthz", summary="Liveness: the process answers")
+async def healthz() -> dict[str, str]:
+    """Always 200 while the process runs."""
+    return {"status": "ok"}
+
+
+@router.get(
+    "/readyz",
+    summary="Readiness: kernels compiled and the local store works",
+    responses={503: {"description": "Not ready yet (warming up) or the local store is broken."}},
+)
+async def readyz(request: Request) -> JSONResponse:
+    """200 once warm-up is done and the local tiers answered a probe; the body lists each
+    tier's breaker state. A Redis outage shows here but keeps 200: taking every replica out of
+    the load balancer at once would turn a cache outage into a full outage."""
+    state = request.app.state.readiness
+    service = request.app.state.service
+    tiers: dict[str, Any] = {
+        name: service.store.breaker(name).state.value for name in service.store.tier_names
+    }
+    body = {
+        "ready": state.ready,
+        "warmup": state.warmup,
+        "local_store": state.local_store,
+        "tiers": tiers,
+    }
+    return JSONResponse(body, status_code=200 if state.ready else 503)
+
+
+@router.get("/metrics", summary="Prometheus metrics", response_class=Response)
+async def metrics(request: Request) -> Response:
+    """Requests and latency by route and status, generation time by stage, hits per tier,
+    queue depth, overload rejections, tier errors."""
+    return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE_LATEST)

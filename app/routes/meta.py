@@ -1,0 +1,78 @@
+"""Reference data for clients: presets, the material palette, and the service's limits."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Path
+
+from app.dependencies import get_service, get_settings
+from app.errors import PROBLEM_RESPONSE
+from app.settings import Settings
+from worldgen import GENERATOR_VERSION, __version__, compression, materials, presets
+from worldgen.formats.chunk import FORMATS
+from worldgen.service import ChunkService
+from worldgen.terrain.config import CHUNK_SIZES, WORLD_XZ_LIMIT
+
+router = APIRouter(tags=["reference"])
+
+
+@router.get("/v1/presets", summary="The world presets")
+async def list_presets() -> list[dict[str, str]]:
+    """Every preset: name, description and config digest (part of every chunk's ETag)."""
+    return [
+        {
+            "name": name,
+            "description": presets.get(name).description,
+            "digest": presets.get(name).digest(),
+        }
+        for name in presets.names()
+    ]
+
+
+@router.get(
+    "/v1/presets/{name}",
+    summary="One preset's full configuration",
+    responses={404: {"description": "Unknown preset.", **PROBLEM_RESPONSE}},
+)
+async def get_preset(
+    name: Annotated[str, Path(description="Preset name.", examples=["default"], max_length=64)],
+) -> dict[str, Any]:
+    """The preset's ``WorldConfig`` as JSON (every tunable of its terrain)."""
+    return presets.get(name).to_json()
+
+
+@router.get("/v1/materials", summary="The material palette")
+async def list_materials() -> list[dict[str, object]]:
+    """Material ids as they appear in voxel bytes, with names and sRGB colours."""
+    return [material.to_json() for material in materials.PALETTE]
+
+
+@router.get("/v1/info", summary="Generator version, chunk layout, bounds, formats and limits")
+async def info(
+    settings: Annotated[Settings, Depends(get_settings)],
+    service: Annotated[ChunkService, Depends(get_service)],
+) -> dict[str, Any]:
+    """What a client needs to know before asking for chunks."""
+    return {
+        "service": "worldgen",
+        "version": __version__,
+        "generator_version": GENERATOR_VERSION,
+        "chunk_size": 32,
+        "chunk_sizes": list(CHUNK_SIZES),
+        "axes": "Y up, right-handed; arrays [y][z][x], x fastest",
+        "bounds": {
+            "x": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],
+            "z": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],
+            "y": {
+                name: [presets.get(name).min_y, presets.get(name).max_y] for name in presets.names()
+            },
+        },
+        "formats": {name: f.content_type for name, f in FORMATS.items()},
+        "encodings": [compression.IDENTITY, *compression.available_encodings()],
+        "limits": {
+            "batch_max_chunks": settings.batch_max_chunks,
+            "queue_limit": service.queue_limit,
+            "generation_threads": service.workers,
+        },
+    }

@@ -1,0 +1,73 @@
+"""Service settings, read from ``WORLDGEN_*`` environment variables (pydantic-settings).
+
+One ``Settings`` object is built at start and handed to ``create_app(settings)``; routes get it
+through a dependency, never from a module global.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+def _default_cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "worldgen"
+
+
+class Settings(BaseSettings):
+    """Every knob of the service; each maps to ``WORLDGEN_<NAME>`` (e.g. ``WORLDGEN_PORT``)."""
+
+    model_config = SettingsConfigDict(env_prefix="WORLDGEN_", extra="ignore", frozen=True)
+
+    host: str = Field("127.0.0.1", description="Address to listen on.")
+    port: int = Field(8000, ge=1, le=65535, description="TCP port to listen on.")
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1,
+        ge=1,
+        le=64,
+        description="Server worker processes (they share the disk cache).",
+    )
+    cache_dir: Path = Field(
+        default_factory=_default_cache_dir, description="Directory of the embedded disk cache."
+    )
+    memory_cache_mb: int = Field(
+        256, ge=0, le=65536, description="Memory cache per process, MiB (0: off)."
+    )
+    disk_cache_mb: int = Field(
+        2048, ge=0, le=1048576, description="Disk cache bound, MiB (0: off)."
+    )
+    redis_url: str | None = Field(
+        None, description="Shared Redis cache, e.g. redis://redis:6379/0."
+    )
+    redis_key_prefix: str = Field("", description="Prefix of every Redis key.")
+    redis_ttl_seconds: int | None = Field(None, ge=1, description="Expiry of Redis entries.")
+    fleet_lock: bool = Field(True, description="Lock generation fleet-wide through Redis.")
+    generation_threads: int | None = Field(
+        None, ge=1, le=256, description="Generation threads per process (default: one per core)."
+    )
+    queue_limit: int | None = Field(
+        None,
+        ge=1,
+        le=100_000,
+        description="Queued generations before 503 (default: 32 per thread).",
+    )
+    batch_max_chunks: int = Field(256, ge=1, le=4096, description="Most chunks in one batch.")
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="Origins allowed by CORS, comma-separated (empty: off)."
+    )
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
+        "info", description="Log level."
+    )
+    warmup: bool = Field(True, description="Compile the kernels at start (readiness waits).")
+
+    @field_validator("cors_origins", mode="before")
+    @classmethod
+    def _split_origins(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [origin.strip() for origin in value.split(",") if origin.strip()]
+        return value

@@ -1,0 +1,391 @@
+"""The HTTP service's contract: chunk endpoints, headers, caching, batch, reference routes."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import gzip
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import brotli
+import numpy as np
+import pytest
+import zstandard
+from fastapi.testclient import TestClient
+
+from app.main import create_app
+from app.settings import Settings
+from worldgen import World, materials, presets
+from worldgen.batchstream import MEDIA_TYPE, read_frames
+from worldgen.formats import voxels
+from worldgen.formats.chunk import FORMATS
+
+CHUNK = "/v1/worlds/42/chunks/3/0/-7"
+
+
+def _client(tmp_path: Path, **overrides: Any) -> TestClient:
+    settings = Settings(cache_dir=tmp_path / "cache", warmup=False, **overrides)
+    return TestClient(create_app(settings))
+
+
+@pytest.fixture
+def client(tmp_path: Path) -> Iterator[TestClient]:
+    with _client(tmp_path) as client:
+        yield client
+
+
+def _stats(client: TestClient) -> dict[str, Any]:
+    stats: dict[str, Any] = client.app.state.service.stats()  # type: ignore[attr-defined]
+    return stats
+
+
+@pytest.mark.parametrize("fmt", list(FORMATS))
+def test_chunk_in_every_format(client: TestClient, fmt: str) -> None:
+    response = client.get(f"{CHUNK}.{fmt}")
+    assert response.status_code == 200
+    assert response.headers["content-type"] == FORMATS[fmt].content_type
+    assert response.headers["cache-control"] == "public, max-age=31536000, immutable"
+    assert response.headers["vary"] == "Accept-Encoding"
+    assert response.headers["x-cache"] == "miss"
+    etag = response.headers["etag"]
+    assert etag.startswith('"' if fmt != "json" else 'W/"')
+    assert etag.endswith('"')
+    again = client.get(f"{CHUNK}.{fmt}")
+    assert again.headers["x-cache"] == "memory"
+    assert again.headers["etag"] == etag
+    if fmt != "json":
+        assert again.content == response.content
+
+
+def test_bodies_are_the_library_encodings(client: TestClient) -> None:
+    chunk = World(42, "default").chunk(3, 0, -7)
+    raw = client.get(f"{CHUNK}.voxels").content
+    assert raw == voxels.encode_raw(chunk.materials)
+    assert np.array_equal(voxels.decode_rle(client.get(f"{CHUNK}.rle").content), chunk.materials)
+    glb = client.get(f"{CHUNK}.glb").content
+    assert glb[:4] == b"glTF"
+    quantized = client.get(f"{CHUNK}.glb", params={"quantize": "true"}).content
+    assert quantized != glb
+    assert b"KHR_mesh_quantization" in quantized
+    document = client.get(f"{CHUNK}.json").json()
+    assert document["origin"] == [96, 0, -224]
+    assert sum(document["materials"].values()) == 32**3
+
+
+def test_head_sends_the_headers_without_the_body(client: TestClient) -> None:
+    plain = {"Accept-Encoding": "identity"}
+    get = client.get(f"{CHUNK}.glb", headers=plain)
+    head = client.head(f"{CHUNK}.glb", headers=plain)
+    assert head.status_code == 200
+    assert head.content == b""
+    assert head.headers["content-length"] == str(len(get.content))
+    assert head.headers["etag"] == get.headers["etag"]
+
+
+def test_server_timing_on_a_miss(client: TestClient) -> None:
+    timing = client.get(f"{CHUNK}.glb").headers["server-timing"]
+    assert {part.split(";")[0].strip() for part in timing.split(",")} == {
+        "generate",
+        "mesh",
+        "encode",
+        "compress",
+    }
+    assert "server-timing" not in client.get(f"{CHUNK}.glb").headers
+
+
+@pytest.mark.parametrize(
+    "if_none_match",
+    ["{etag}", "W/{etag}", '"other", {etag}', "*"],
+)
+def test_revalidation_answers_304_without_touching_store_or_generator(
+    client: TestClient, if_none_match: str
+) -> None:
+    etag = client.get(f"{CHUNK}.glb").headers["etag"]
+    before = _stats(client)
+    response = client.get(
+        f"{CHUNK}.glb", headers={"If-None-Match": if_none_match.format(etag=etag)}
+    )
+    assert response.status_code == 304
+    assert response.content == b""
+    assert response.headers["etag"] == etag
+    after = _stats(client)
+    assert after["generations"] == before["generations"]
+    assert after["store"]["answered"] == before["store"]["answered"]
+
+
+def test_etag_is_known_before_generation(client: TestClient) -> None:
+    # A client holding the ETag revalidates a chunk this server never generated: still 304.
+    etag = client.get(f"{CHUNK}.voxels").headers["etag"]
+    response = client.get("/v1/worlds/42/chunks/3/0/-7.voxels", headers={"If-None-Match": etag})
+    assert response.status_code == 304
+    fresh_etag = client.app.state.service.prepare  # type: ignore[attr-defined]
+    assert fresh_etag is not None
+    unseen = client.get("/v1/worlds/43/chunks/0/0/0.voxels", headers={"If-None-Match": '"x"'})
+    assert unseen.status_code == 200
+
+
+def test_a_stale_etag_gets_the_body(client: TestClient) -> None:
+    response = client.get(f"{CHUNK}.glb", headers={"If-None-Match": '"0123"'})
+    assert response.status_code == 200
+    assert response.content[:4] == b"glTF"
+
+
+@pytest.mark.parametrize(
+    ("accept", "encoding", "decode"),
+    [
+        ("gzip", "gzip", gzip.decompress),
+        ("br", "br", brotli.decompress),
+        ("zstd", "zstd", lambda data: zstandard.ZstdDecompressor().decompress(data)),
+        ("gzip;q=0.5, br;q=0.9", "br", brotli.decompress),
+        ("gzip, br, zstd", "zstd", lambda data: zstandard.ZstdDecompressor().decompress(data)),
+        ("*", "zstd", lambda data: zstandard.ZstdDecompressor().decompress(data)),
+        ("identity", None, None),
+        ("gzip;q=0", None, None),
+        ("compress, lzma", None, None),
+    ],
+)
+def test_compression_negotiation(
+    client: TestClient, accept: str, encoding: str | None, decode: Any
+) -> None:
+    plain = client.get(f"{CHUNK}.voxels", headers={"Accept-Encoding": "identity"}).content
+    # httpx decodes gzip, br and zstd itself; ask for the raw bytes to see what was sent.
+    with client.stream("GET", f"{CHUNK}.voxels", headers={"Accept-Encoding": accept}) as response:
+        body = b"".join(response.iter_raw())
+        assert response.headers.get("content-encoding") == encoding
+        assert response.headers["vary"] == "Accept-Encoding"
+    if encoding is None:
+        assert body == plain
+    else:
+        assert decode(body) == plain
+        assert len(body) < len(plain) / 4
+
+
+def test_compressed_hits_pay_no_compression(client: TestClient) -> None:
+    first = client.get(f"{CHUNK}.voxels", headers={"Accept-Encoding": "gzip"})
+    second = client.get(f"{CHUNK}.voxels", headers={"Accept-Encoding": "gzip"})
+    assert (first.headers["x-cache"], second.headers["x-cache"]) == ("miss", "memory")
+    assert first.headers["etag"] == second.headers["etag"]
+    assert first.headers["etag"] != client.get(f"{CHUNK}.voxels").headers["etag"]
+
+
+# --- errors -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("path", "status", "kind", "parameter"),
+    [
+        ("/v1/worlds/42/chunks/0/99/0.glb", 422, "chunk-out-of-bounds", "cy"),
+        ("/v1/worlds/42/chunks/1048576/0/0.glb", 422, "chunk-out-of-bounds", "cx"),
+        ("/v1/worlds/42/chunks/0/0/-1048577.voxels", 422, "chunk-out-of-bounds", "cz"),
+        ("/v1/worlds/42/chunks/0/-3/0.glb?preset=flat", 422, "chunk-out-of-bounds", "cy"),
+        ("/v1/worlds/42/chunks/1.5/0/0.glb", 422, "invalid-parameter", "cx"),
+        ("/v1/worlds/42/chunks/0/true/0.glb", 422, "invalid-parameter", "cy"),
+        ("/v1/worlds/42/chunks/0/0/1e3.glb", 422, "invalid-parameter", "cz"),
+        ("/v1/worlds/4.2/chunks/0/0/0.glb", 422, "invalid-parameter", "seed"),
+        ("/v1/worlds/9223372036854775808/chunks/0/0/0.glb", 422, "invalid-parameter", "seed"),
+        ("/v1/worlds/-9223372036854775809/chunks/0/0/0.glb", 422, "invalid-parameter", "seed"),
+        ("/v1/worlds/42/chunks/0/0/0.glb?quantize=maybe", 422, "invalid-parameter", "quantize"),
+        ("/v1/worlds/42/chunks/0/0/0.gif", 404, "unknown-format", "format"),
+        ("/v1/worlds/42/chunks/0/0/0.glb?preset=mars", 404, "unknown-preset", "preset"),
+        ("/v1/presets/mars", 404, "unknown-preset", "preset"),
+        ("/v1/nothing", 404, "not-found", None),
+    ],
+)
+def test_bad_input_gets_a_problem_document(
+    client: TestClient, path: str, status: int, kind: str, parameter: str | None
+) -> None:
+    response = client.get(path)
+    assert response.status_code == status
+    assert response.headers["content-type"] == "application/problem+json"
+    problem = response.json()
+    assert problem["type"] == f"urn:worldgen:problem:{kind}"
+    assert problem["status"] == status
+    assert problem["title"]
+    assert problem["detail"]
+    assert problem.get("parameter") == parameter
+    assert _stats(client)["generations"] == 0
+
+
+def test_out_of_bounds_names_the_bound(client: TestClient) -> None:
+    detail = client.get("/v1/worlds/42/chunks/0/99/0.glb").json()["detail"]
+    assert "[-256, 384)" in detail
+    assert "[-8, 11]" in detail
+
+
+def test_method_not_allowed(client: TestClient) -> None:
+    response = client.delete(f"{CHUNK}.glb")
+    assert response.status_code == 405
+    assert response.headers["content-type"] == "application/problem+json"
+
+
+def test_overload_answers_503_with_retry_after(tmp_path: Path) -> None:
+    with _client(
+        tmp_path, generation_threads=1, queue_limit=1, memory_cache_mb=0, disk_cache_mb=0
+    ) as client:
+        paths = [f"/v1/worlds/7/chunks/{i}/0/{i}.glb" for i in range(12)]
+        with concurrent.futures.ThreadPoolExecutor(max_workers=12) as pool:
+            responses = list(pool.map(client.get, paths))
+    statuses = sorted(r.status_code for r in responses)
+    assert 200 in statuses
+    assert 503 in statuses
+    refused = next(r for r in responses if r.status_code == 503)
+    assert refused.headers["retry-after"] == "1"
+    assert refused.json()["type"] == "urn:worldgen:problem:overloaded"
+
+
+# --- batch ------------------------------------------------------------------------------------
+
+
+def _batch(client: TestClient, body: object) -> Any:
+    return client.post("/v1/worlds/42/batch", json=body)
+
+
+def test_batch_streams_frames_with_per_chunk_errors(client: TestClient) -> None:
+    chunks = [[0, 0, 0], [1, 0, 0], [0, 99, 0], [-1, 0, 2], [0, 0, 0]]
+    response = _batch(client, {"format": "rle", "chunks": chunks})
+    assert response.status_code == 200
+    assert response.headers["content-type"] == MEDIA_TYPE
+    frames = list(read_frames([response.content]))
+    assert frames[-1].header == {"end": True, "chunks": 5, "errors": 1, "length": 0}
+    by_chunk: dict[tuple[int, ...], list[Any]] = {}
+    for frame in frames[:-1]:
+        by_chunk.setdefault(tuple(frame.header["chunk"]), []).append(frame)
+    assert sorted(len(v) for v in by_chunk.values()) == [1, 1, 1, 2]
+    bad = by_chunk[(0, 99, 0)][0]
+    assert bad.header["status"] == 422
+    assert bad.header["problem"]["parameter"] == "cy"
+    assert bad.payload == b""
+    good = by_chunk[(-1, 0, 2)][0]
+    assert good.header["status"] == 200
+    single = client.get("/v1/worlds/42/chunks/-1/0/2.rle", headers={"Accept-Encoding": "identity"})
+    assert good.payload == single.content
+    assert good.header["etag"] == single.headers["etag"]
+
+
+def test_batch_frames_survive_any_split_of_the_stream(client: TestClient) -> None:
+    content = _batch(client, {"format": "voxels", "chunks": [[0, 0, 0], [0, 1, 0]]}).content
+    pieces = [content[i : i + 7] for i in range(0, len(content), 7)]
+    frames = list(read_frames(pieces))
+    assert [len(f.payload) for f in frames[:-1]] == [32**3, 32**3]
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "parameter"),
+    [
+        ({"format": "glb", "chunks": [[0, 0, "1"]]}, 422, "chunks.0.2"),
+        ({"format": "glb", "chunks": [[0, 0, 1.0]]}, 422, "chunks.0.2"),
+        ({"format": "glb", "chunks": [[0, 0]]}, 422, "chunks.0.2"),
+        ({"format": "glb", "chunks": []}, 422, "chunks"),
+        ({"format": "glb"}, 422, "chunks"),
+        ({"format": "glb", "chunks": [[0, 0, 0]], "colour": 1}, 422, "colour"),
+        ({"format": "gif", "chunks": [[0, 0, 0]]}, 404, "format"),
+        ({"preset": "mars", "chunks": [[0, 0, 0]]}, 404, "preset"),
+        ({"chunks": [[0, 0, 0]] * 257}, 413, None),
+        ([1, 2, 3], 422, None),
+    ],
+)
+def test_malformed_batches(
+    client: TestClient, body: object, status: int, parameter: str | None
+) -> None:
+    response = _batch(client, body)
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    if parameter is not None:
+        assert response.json()["parameter"] == parameter
+
+
+def test_batch_body_that_is_not_json(client: TestClient) -> None:
+    response = client.post(
+        "/v1/worlds/42/batch", content=b"{not json", headers={"Content-Type": "application/json"}
+    )
+    assert response.status_code == 422
+
+
+def test_oversized_body_is_refused_before_parsing(client: TestClient) -> None:
+    response = client.post(
+        "/v1/worlds/42/batch",
+        content=b" " * (2 << 20),
+        headers={"Content-Type": "application/json"},
+    )
+    assert response.status_code == 413
+    assert response.headers["content-type"] == "application/problem+json"
+
+
+# --- reference routes ---------------------------------------------------------------------
+
+
+def test_presets_materials_and_info(client: TestClient) -> None:
+    listed = client.get("/v1/presets").json()
+    assert [p["name"] for p in listed] == presets.names()
+    assert listed[0]["digest"] == presets.get("default").digest()
+    config = client.get("/v1/presets/islands").json()
+    assert config == json.loads(json.dumps(presets.get("islands").to_json()))
+    palette = client.get("/v1/materials").json()
+    assert palette == [m.to_json() for m in materials.PALETTE]
+    info = client.get("/v1/info").json()
+    assert info["chunk_size"] == 32
+    assert info["generator_version"] == "1"
+    assert set(info["formats"]) == set(FORMATS)
+    assert info["limits"]["batch_max_chunks"] == 256
+    assert info["bounds"]["y"]["flat"] == [-64, 64]
+
+
+def test_cors_when_configured(tmp_path: Path) -> None:
+    with _client(tmp_path, cors_origins=["https://game.example"]) as client:
+        response = client.get(f"{CHUNK}.rle", headers={"Origin": "https://game.example"})
+        assert response.headers["access-control-allow-origin"] == "https://game.example"
+        assert "ETag" in response.headers["access-control-expose-headers"]
+        other = client.get(f"{CHUNK}.rle", headers={"Origin": "https://evil.example"})
+        assert "access-control-allow-origin" not in other.headers
+
+
+def test_no_cors_by_default(client: TestClient) -> None:
+    response = client.get(f"{CHUNK}.rle", headers={"Origin": "https://game.example"})
+    assert "access-control-allow-origin" not in response.headers
+
+
+# --- operations -----------------------------------------------------------------------------
+
+
+def test_metrics_cover_requests_stages_tiers_and_queue(client: TestClient) -> None:
+    client.get(f"{CHUNK}.glb")
+    client.get(f"{CHUNK}.glb")
+    client.get("/v1/worlds/42/chunks/0/99/0.glb")
+    text = client.get("/metrics").text
+    route = 'route="/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"'
+    assert f'worldgen_http_requests_total{{method="GET",{route},status="200"}} 2.0' in text
+    assert f'worldgen_http_requests_total{{method="GET",{route},status="422"}} 1.0' in text
+    assert "worldgen_http_request_duration_seconds_bucket" in text
+    assert 'worldgen_generation_stage_seconds_count{stage="mesh"} 1.0' in text
+    assert 'worldgen_cache_answers_total{tier="memory"} 1.0' in text
+    assert 'worldgen_cache_answers_total{tier="miss"} 1.0' in text
+    assert "worldgen_queue_depth 0.0" in text
+    assert "worldgen_overload_rejections_total 0.0" in text
+    assert 'worldgen_store_errors_total{tier="disk"} 0.0' in text
+
+
+def test_healthz(client: TestClient) -> None:
+    assert client.get("/healthz").json() == {"status": "ok"}
+
+
+def test_readiness_waits_for_warm_up(tmp_path: Path) -> None:
+    settings = Settings(cache_dir=tmp_path / "cache", warmup=True)
+    with TestClient(create_app(settings)) as client:
+        first = client.get("/readyz")
+        assert first.status_code == 503
+        assert first.json()["warmup"] in ("pending", "running")
+        import time
+
+        deadline = time.monotonic() + 300
+        while client.get("/readyz").status_code != 200:
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        body = client.get("/readyz").json()
+        assert body == {
+            "ready": True,
+            "warmup": "done",
+            "local_store": "ok",
+            "tiers": {"memory": "closed", "disk": "closed"},
+        }

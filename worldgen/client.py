@@ -1,0 +1,142 @@
+"""A small Python client of the worldgen HTTP API, with ETag revalidation and batch decoding.
+
+::
+
+    with WorldgenClient("http://127.0.0.1:8000") as client:
+        glb = client.chunk(42, 3, 0, -7, "glb")                 # bytes
+        ids = client.voxels(42, 3, 0, -7)                       # (32, 32, 32) uint8, [y, z, x]
+        for frame in client.batch(42, [(0, 0, 0), (1, 0, 0)], fmt="rle"):
+            print(frame.header["chunk"], frame.header["status"], len(frame.payload))
+
+The client remembers each chunk's ETag and body and revalidates with ``If-None-Match``, so a
+chunk asked for twice costs one 304 the second time. Errors raise :class:`ApiError` carrying
+the server's problem document. The batch stream format and its reference decoder are in
+:mod:`worldgen.batchstream`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from types import TracebackType
+from typing import Any
+
+import httpx
+import numpy as np
+import numpy.typing as npt
+
+from worldgen.batchstream import Frame, read_frames
+from worldgen.formats.voxels import decode_raw
+
+DEFAULT_TIMEOUT_SECONDS = 30.0
+
+
+class ApiError(Exception):
+    """A 4xx or 5xx answer; ``problem`` is the server's RFC 9457 document."""
+
+    def __init__(self, status: int, problem: dict[str, Any]) -> None:
+        super().__init__(f"{status}: {problem.get('detail', problem)}")
+        self.status = status
+        self.problem = problem
+
+
+class WorldgenClient:
+    """A synchronous client of one worldgen server (or load balancer).
+
+    Parameters
+    ----------
+    base_url : str
+        E.g. ``http://127.0.0.1:8000``.
+    timeout : float
+        Seconds per request.
+    """
+
+    def __init__(self, base_url: str, *, timeout: float = DEFAULT_TIMEOUT_SECONDS) -> None:
+        self._http = httpx.Client(base_url=base_url, timeout=timeout)
+        self._cache: dict[str, tuple[str, bytes]] = {}
+
+    def __enter__(self) -> WorldgenClient:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the connection pool."""
+        self._http.close()
+
+    def chunk(
+        self,
+        seed: int,
+        cx: int,
+        cy: int,
+        cz: int,
+        fmt: str = "glb",
+        *,
+        preset: str = "default",
+        quantize: bool = False,
+    ) -> bytes:
+        """The chunk's body, revalidated with its ETag when seen before."""
+        path = f"/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+        params = {"preset": preset, "quantize": str(quantize).lower()}
+        cache_key = f"{path}?{preset}&{quantize}"
+        headers = {}
+        if cache_key in self._cache:
+            headers["If-None-Match"] = self._cache[cache_key][0]
+        response = self._http.get(path, params=params, headers=headers)
+        if response.status_code == 304:
+            return self._cache[cache_key][1]
+        _raise_for_problem(response)
+        self._cache[cache_key] = (response.headers["etag"], response.content)
+        return response.content
+
+    def voxels(
+        self, seed: int, cx: int, cy: int, cz: int, *, preset: str = "default"
+    ) -> npt.NDArray[np.uint8]:
+        """The chunk's material ids as an (N, N, N) uint8 array, [y, z, x]."""
+        data = self.chunk(seed, cx, cy, cz, "voxels", preset=preset)
+        size = round(len(data) ** (1 / 3))
+        return decode_raw(data, size)
+
+    def batch(
+        self,
+        seed: int,
+        chunks: Iterable[tuple[int, int, int]],
+        *,
+        fmt: str = "glb",
+        preset: str = "default",
+        quantize: bool = False,
+    ) -> Iterator[Frame]:
+        """Stream the chunks' frames as the server completes them (the end frame last)."""
+        body = {
+            "format": fmt,
+            "preset": preset,
+            "quantize": quantize,
+            "chunks": [list(c) for c in chunks],
+        }
+        with self._http.stream("POST", f"/v1/worlds/{seed}/batch", json=body) as response:
+            if response.status_code != 200:
+                response.read()
+                _raise_for_problem(response)
+            yield from read_frames(response.iter_bytes())
+
+    def info(self) -> dict[str, Any]:
+        """``/v1/info``: generator version, chunk size, bounds, formats, limits."""
+        response = self._http.get("/v1/info")
+        _raise_for_problem(response)
+        info: dict[str, Any] = response.json()
+        return info
+
+
+def _raise_for_problem(response: httpx.Response) -> None:
+    if response.status_code < 400:
+        return
+    try:
+        problem = response.json()
+    except ValueError:
+        problem = {"detail": response.text}
+    raise ApiError(response.status_code, problem)
