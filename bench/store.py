@@ -7,16 +7,20 @@ A "tiered" disk or Redis hit first removes the key from the faster tiers (untime
 includes the promotion into them, as a real first hit does.
 
 Targets (from the store's issue): memory hit <= 20 us, disk hit <= 300 us, Redis hit on loopback
-<= 1 ms. The comparison against generating the same chunk joins once terrain exists: add a row
-to ``rows`` in :func:`main` with ``median_us`` of the generator call.
+<= 1 ms. For comparison, the "generate" rows time producing the same kind of payload without
+any store: generating a ``default`` surface chunk and encoding it (GLB, or raw voxels), the
+median over ``GENERATED_CHUNKS`` distinct chunks.
 """
 
 from __future__ import annotations
 
+import os
+
+os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported: one thread
+
 import asyncio
 import contextlib
 import functools
-import os
 import shutil
 import socket
 import statistics
@@ -25,6 +29,9 @@ import tempfile
 import time
 from collections.abc import Awaitable, Callable, Iterator
 
+import worldgen
+from worldgen import World
+from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
 
 REPEATS = 2000
@@ -33,6 +40,8 @@ PAYLOADS = {
     "voxels 32 KB": os.urandom(32**3),  # one byte per voxel of a 32^3 chunk
 }
 TARGETS_US = {"memory": 20.0, "disk": 300.0, "redis": 1000.0}
+GENERATED_CHUNKS = 50
+GENERATED_FORMATS = {"glb 100 KB": "glb", "voxels 32 KB": "voxels"}
 REDIS_BINARY = "/usr/bin/redis-server"
 REDIS_START_SECONDS = 10.0
 
@@ -125,6 +134,19 @@ def redis_url() -> Iterator[str]:
             server.wait()
 
 
+def generation_us(fmt: str) -> float:
+    """Median microseconds to generate and encode a distinct surface chunk as ``fmt``."""
+    world = World(7, "default")
+    encoder = get_format(fmt)
+    times = []
+    for index in range(GENERATED_CHUNKS):
+        start = time.perf_counter_ns()
+        chunk = world.chunk(index, 0, -index)
+        encode_chunk(world, chunk, encoder)
+        times.append(time.perf_counter_ns() - start)
+    return statistics.median(times) / 1000
+
+
 async def main(url: str, directory: str) -> None:
     tiers: dict[str, ChunkStore] = {
         "memory": MemoryStore(),
@@ -136,11 +158,19 @@ async def main(url: str, directory: str) -> None:
         rows += await bench_payload(label, data, tiers)
     for store in tiers.values():
         await store.close()
-    print(f"{'payload':<14}{'tier':<8}{'path':<8}{'median us':>10}{'target us':>11}  ok")
+    worldgen.warmup()
+    generated = {label: generation_us(fmt) for label, fmt in GENERATED_FORMATS.items()}
+    print("| payload | tier | path | median us | target us | met | x faster than generating |")
+    print("|---|---|---|---:|---:|---|---:|")
     for label, tier, path, us in rows:
         target = TARGETS_US[tier]
         verdict = "yes" if us <= target else "NO"
-        print(f"{label:<14}{tier:<8}{path:<8}{us:>10.1f}{target:>11.0f}  {verdict}")
+        speedup = generated[label] / us
+        print(
+            f"| {label} | {tier} | {path} | {us:.1f} | {target:.0f} | {verdict} | {speedup:.0f} |"
+        )
+    for label, us in generated.items():
+        print(f"| {label} | generate + encode | - | {us:.1f} | | | 1 |")
 
 
 if __name__ == "__main__":
