@@ -26,7 +26,6 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
 import functools
-import pathlib
 import platform
 import random
 import statistics
