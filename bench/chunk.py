@@ -26,6 +26,7 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
 import functools
+import pathlib
 import platform
 import random
 import statistics
@@ -148,12 +149,10 @@ def main() -> None:
     shares = stage_shares(world, surface)
     fbm_ms = statistics.median(fastnoise_fbm_ms(c) for c in surface[:10])
 
+    cpuinfo = pathlib.Path("/proc/cpuinfo")
+    lines = cpuinfo.read_text().splitlines() if cpuinfo.exists() else []
     cpu = next(
-        (
-            line.split(":", 1)[1].strip()
-            for line in open("/proc/cpuinfo")
-            if line.startswith("model name")
-        ),
+        (line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")),
         platform.processor(),
     )
     print(
@@ -173,9 +172,8 @@ def main() -> None:
         f"{'met' if sky_ms <= TARGET_SKY_MS else 'missed'} |"
     )
     print(f"| deep underground (caves) | {len(deep)} | {deep_ms:.3f} | | | |")
-    print(
-        f"| peer: pyfastnoiselite OpenSimplex2S fBm, 4 octaves, 33^3 points | 10 | {fbm_ms:.3f} | 1.00x | | |"
-    )
+    peer = "peer: pyfastnoiselite OpenSimplex2S fBm, 4 octaves, 33^3 points"
+    print(f"| {peer} | 10 | {fbm_ms:.3f} | 1.00x | | |")
     total = sum(shares.values())
     print("\nsurface chunk stages (median chunk):\n")
     print("| stage | ms | share |")
