@@ -1,14 +1,22 @@
 """Marching cubes and GLB encoding against skimage, PyMCubes and trimesh, side by side.
 
-Run with one thread, as the service's workers do: ``NUMBA_NUM_THREADS=1 python bench/mesh.py``.
-Compilation is excluded (one call first); each figure is the median of :data:`REPEATS` runs.
-:func:`run` takes any list of named density grids, so terrain chunks can be added later::
+Run ``python bench/mesh.py`` (it sets ``NUMBA_NUM_THREADS=1``: one thread, as the service's
+workers run). Compilation is excluded (one call first); each figure is the median of
+:data:`REPEATS` runs. Grids: densities of ``default`` surface chunks (33^3, what the service
+meshes) and smooth random fields of 33^3, 65^3 and 129^3.
 
-    run([("default chunk 0,0,0", chunk.density), ...])
+A second table measures what the service actually serves for those chunks: ``chunk.mesh()``
+(the halo path: central-difference normals, per-vertex material and colour) and its GLB,
+plain and quantized, in bytes per triangle.
 """
 
 from __future__ import annotations
 
+import os
+
+os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
+
+import functools
 import math
 import statistics
 import time
@@ -21,6 +29,7 @@ import numpy.typing as npt
 import skimage.measure
 import trimesh
 
+from worldgen import World
 from worldgen.formats.gltf import POSITION_STEP, encode_glb
 from worldgen.mesh import marching_cubes
 
@@ -105,5 +114,30 @@ def run(grids: Sequence[tuple[str, npt.NDArray[np.float32]]]) -> None:
     print(TARGETS)
 
 
+SURFACE_CHUNKS = ((0, 0, 0), (3, 0, -2), (-5, 0, 7), (6, 0, 3), (2, -1, 4))
+
+
+def served(world: World, coords: Sequence[tuple[int, int, int]]) -> None:
+    """What a chunk request costs and weighs: chunk.mesh() and its GLB, with attributes."""
+    print("\nserved chunk meshes (default, seed 77): materials and colours included")
+    print(f"{'chunk':<16}{'tris':>8}{'mesh ms':>9}{'glb ms':>8}{'B/tri':>7}{'q B/tri':>8}")
+    for c in coords:
+        chunk = world.chunk(*c)
+        mesh = chunk.mesh()
+        triangles = max(mesh.triangle_count, 1)
+        plain = len(encode_glb(mesh, chunk.origin)) / triangles
+        quantized = len(encode_glb(mesh, chunk.origin, quantize=True)) / triangles
+        print(
+            f"{','.join(map(str, c)):<16}{mesh.triangle_count:>8}{median_ms(chunk.mesh):>9.3f}"
+            f"{median_ms(functools.partial(encode_glb, mesh, chunk.origin)):>8.3f}"
+            f"{plain:>7.2f}{quantized:>8.2f}"
+        )
+
+
 if __name__ == "__main__":
-    run([(f"waves {size}^3", smooth_field(size)) for size in SIZES])
+    world = World(77, "default")
+    chunk_grids = [
+        (f"default {c[0]},{c[1]},{c[2]}", world.chunk(*c).density) for c in SURFACE_CHUNKS
+    ]
+    run([*chunk_grids, *((f"waves {size}^3", smooth_field(size)) for size in SIZES)])
+    served(world, SURFACE_CHUNKS)

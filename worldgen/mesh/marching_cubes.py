@@ -96,42 +96,61 @@ def _edge_coordinate(lower: int, t: float) -> np.float32:
     return coordinate
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _add_edge(
+    edge_ids: np.ndarray, edges: np.ndarray, count: int, y: int, z: int, x: int, axis: int
+) -> int:
+    """Give the edge from (y, z, x) along ``axis`` vertex id ``count``; return the next id."""
+    edge_ids[axis, y, z, x] = count
+    edges[count, 0] = y
+    edges[count, 1] = z
+    edges[count, 2] = x
+    edges[count, 3] = axis
+    return count + 1
+
+
 @numba.njit(cache=True, nogil=True)
-def _crossed_edges(solid: np.ndarray) -> tuple[np.ndarray, int]:
-    """(3, Y, Z, X) int32 vertex id of the edge from each sample along each axis, and V."""
+def _crossed_edges(solid: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Number the crossed edges.
+
+    Returns the (3, Y, Z, X) int32 vertex id of the edge from each sample along each axis
+    (``_NO_VERTEX`` where not crossed), the (V, 4) int32 (y, z, x, axis) of each vertex's edge,
+    and V. Listing the crossed edges lets later passes visit only them.
+    """
     my, mz, mx = solid.shape
-    edge_ids = np.empty((3, my, mz, mx), dtype=np.int32)
+    edge_ids = np.empty((3, my, mz, mx), dtype=np.int32)  # every element written below
+    edges = np.empty((3 * my * mz * mx, 4), dtype=np.int32)  # the first V rows are written
     count = 0
     for y in range(my):
         for z in range(mz):
             for x in range(mx):
                 here = solid[y, z, x]
+                # One test per axis, unrolled: this loop visits every sample.
+                edge_ids[_X, y, z, x] = _NO_VERTEX
+                edge_ids[_Y, y, z, x] = _NO_VERTEX
+                edge_ids[_Z, y, z, x] = _NO_VERTEX
                 if x + 1 < mx and solid[y, z, x + 1] != here:
-                    edge_ids[_X, y, z, x] = count
-                    count += 1
-                else:
-                    edge_ids[_X, y, z, x] = _NO_VERTEX
+                    count = _add_edge(edge_ids, edges, count, y, z, x, _X)
                 if y + 1 < my and solid[y + 1, z, x] != here:
-                    edge_ids[_Y, y, z, x] = count
-                    count += 1
-                else:
-                    edge_ids[_Y, y, z, x] = _NO_VERTEX
+                    count = _add_edge(edge_ids, edges, count, y, z, x, _Y)
                 if z + 1 < mz and solid[y, z + 1, x] != here:
-                    edge_ids[_Z, y, z, x] = count
-                    count += 1
-                else:
-                    edge_ids[_Z, y, z, x] = _NO_VERTEX
-    return edge_ids, count
+                    count = _add_edge(edge_ids, edges, count, y, z, x, _Z)
+    return edge_ids, edges, count
 
 
 @numba.njit(cache=True, nogil=True)
-def _cube_cases(solid: np.ndarray) -> tuple[np.ndarray, int]:
-    """(Y-1, Z-1, X-1) uint8 case of every cube, and F.
+def _cube_cases(solid: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """The case of every cube that the surface crosses.
 
-    Bit ``c`` is corner ``c``, at (x, y, z) offset ``(c & 1, c >> 1 & 1, c >> 2 & 1)``.
+    Returns (C,) int64 flat sample indices ``(y * Z + z) * X + x`` of the minimum corners and
+    (C,) uint8 cases of the C crossed cubes, then C and F (the triangle count). Bit ``c`` of a case is
+    corner ``c``, at (x, y, z) offset ``(c & 1, c >> 1 & 1, c >> 2 & 1)``.
     """
     my, mz, mx = solid.shape
-    cases = np.empty((my - 1, mz - 1, mx - 1), dtype=np.uint8)
+    total = (my - 1) * (mz - 1) * (mx - 1)
+    cubes = np.empty(total, dtype=np.int64)  # the first C elements are written
+    cases = np.empty(total, dtype=np.uint8)
+    crossed = 0
     count = 0
     for y in range(my - 1):
         for z in range(mz - 1):
@@ -146,9 +165,12 @@ def _cube_cases(solid: np.ndarray) -> tuple[np.ndarray, int]:
                     | solid[y + 1, z + 1, x] << 6
                     | solid[y + 1, z + 1, x + 1] << 7
                 )
-                cases[y, z, x] = case
-                count += TRIANGLE_COUNT[case]
-    return cases, count
+                if TRIANGLE_COUNT[case]:
+                    cubes[crossed] = (y * mz + z) * mx + x
+                    cases[crossed] = case
+                    crossed += 1
+                    count += TRIANGLE_COUNT[case]
+    return cubes, cases, crossed, count
 
 
 @numba.njit(cache=True, nogil=True)
@@ -217,25 +239,20 @@ def _march(
         for z in range(mz):
             for x in range(mx):
                 solid[y, z, x] = density[y + halo, z + halo, x + halo] > level
-    # 2. Number the crossed edges and count the triangles.
-    edge_ids, vertex_count = _crossed_edges(solid)
-    cases, triangle_count = _cube_cases(solid)
+    # 2. Number the crossed edges and list the crossed cubes.
+    edge_ids, edges, vertex_count = _crossed_edges(solid)
+    cubes, cases, crossed, triangle_count = _cube_cases(solid)
     # 3. One vertex per crossed edge.
-    positions = np.empty((vertex_count, 3), dtype=np.float32)
+    positions = np.empty((vertex_count, 3), dtype=np.float32)  # every row written below
     normals = np.zeros((vertex_count, 3), dtype=np.float32)
     vertex_materials = np.zeros(vertex_count, dtype=np.uint8)
-    for y in range(my):
-        for z in range(mz):
-            for x in range(mx):
-                for axis in range(3):
-                    vertex = edge_ids[axis, y, z, x]
-                    if vertex == _NO_VERTEX:
-                        continue
-                    sy, sz, sx = _write_vertex(
-                        density, level, halo, (y, z, x), axis, positions, normals, vertex
-                    )
-                    if with_materials:
-                        vertex_materials[vertex] = materials[sy, sz, sx]
+    for vertex in range(vertex_count):
+        point = (edges[vertex, 0], edges[vertex, 1], edges[vertex, 2])
+        sy, sz, sx = _write_vertex(
+            density, level, halo, point, edges[vertex, 3], positions, normals, vertex
+        )
+        if with_materials:
+            vertex_materials[vertex] = materials[sy, sz, sx]
     # 4. Triangles from the case table; an edge's id sits at a fixed offset from the cube's.
     edge_offsets = np.empty(len(EDGE_AXIS), dtype=np.int64)
     for edge in range(len(EDGE_AXIS)):
@@ -243,18 +260,16 @@ def _march(
             (EDGE_AXIS[edge] * my + EDGE_OFFSET[edge, _Y]) * mz + EDGE_OFFSET[edge, _Z]
         ) * mx + EDGE_OFFSET[edge, _X]
     flat_ids = edge_ids.ravel()
-    indices = np.empty((triangle_count, 3), dtype=np.uint32)
+    indices = np.empty((triangle_count, 3), dtype=np.uint32)  # every row written below
     triangle = 0
-    for y in range(my - 1):
-        for z in range(mz - 1):
-            cube = (y * mz + z) * mx
-            for x in range(mx - 1):
-                case = cases[y, z, x]
-                for slot in range(TRIANGLE_COUNT[case]):
-                    for corner in range(3):
-                        edge = TRIANGLES[case, slot, corner]
-                        indices[triangle, corner] = flat_ids[cube + x + edge_offsets[edge]]
-                    triangle += 1
+    for index in range(crossed):
+        case = cases[index]
+        cube = cubes[index]
+        for slot in range(TRIANGLE_COUNT[case]):
+            for corner in range(3):
+                edge = TRIANGLES[case, slot, corner]
+                indices[triangle, corner] = flat_ids[cube + edge_offsets[edge]]
+            triangle += 1
     return positions, normals, indices, vertex_materials
 
 
