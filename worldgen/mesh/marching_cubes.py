@@ -142,9 +142,9 @@ def _crossed_edges(solid: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
 def _cube_cases(solid: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
     """The case of every cube that the surface crosses.
 
-    Returns (C,) int64 flat sample indices ``(y * Z + z) * X + x`` of the minimum corners and
-    (C,) uint8 cases of the C crossed cubes, then C and F (the triangle count). Bit ``c`` of a case is
-    corner ``c``, at (x, y, z) offset ``(c & 1, c >> 1 & 1, c >> 2 & 1)``.
+    Returns (C,) int64 flat sample indices ``(y * Z + z) * X + x`` of the minimum corners
+    and (C,) uint8 cases of the C crossed cubes, then C and F (the triangle count). Bit ``c``
+    of a case is corner ``c``, at (x, y, z) offset ``(c & 1, c >> 1 & 1, c >> 2 & 1)``.
     """
     my, mz, mx = solid.shape
     total = (my - 1) * (mz - 1) * (mx - 1)
