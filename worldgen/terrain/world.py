@@ -17,6 +17,7 @@ import functools
 import hashlib
 import time
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -30,9 +31,17 @@ from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.params import PackedWorld, pack
 from worldgen.terrain.surface import assign_materials
 
+ArrayT = TypeVar("ArrayT", bound=np.ndarray)
+
 HALO = 2
 """Extra density points generated on each side of a chunk: one for central-difference normals
 of the mesh, one more for the steepness of the materials on the chunk's outer voxels."""
+
+
+def _readonly(array: ArrayT) -> ArrayT:
+    # Chunks hand out one array per property: read-only, so no caller can change another's.
+    array.setflags(write=False)
+    return array
 
 
 def _check_coordinate(name: str, value: object) -> int:
@@ -69,17 +78,17 @@ class Chunk:
     uniform: float | None = None
     generation_ms: float = 0.0
 
-    @property
+    @functools.cached_property
     def density(self) -> npt.NDArray[np.float32]:
-        """(N+1, N+1, N+1) float32 [y, z, x] density, C-contiguous; > 0 is solid."""
+        """(N+1, N+1, N+1) float32 [y, z, x] density, C-contiguous and read-only; > 0 is solid."""
         n = self.size
-        return np.ascontiguousarray(self.density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2])
+        return _readonly(np.ascontiguousarray(self.density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2]))
 
-    @property
+    @functools.cached_property
     def materials(self) -> npt.NDArray[np.uint8]:
-        """(N, N, N) uint8 [y, z, x] material ids, C-contiguous."""
+        """(N, N, N) uint8 [y, z, x] material ids, C-contiguous and read-only."""
         n = self.size
-        return np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1])
+        return _readonly(np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1]))
 
     def mesh(self) -> Mesh:
         """The chunk's surface: seamless marching cubes with per-vertex material and colour.
