@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-dev
 NODE_STAMP := tests/node_modules/.installed
 
-.PHONY: run test lint format bench clean
+.PHONY: run fleet test lint format bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,9 +20,13 @@ $(NODE_STAMP): tests/package.json tests/package-lock.json
 	cd tests && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
-## run: install and run the demo of the library
+## run: install and serve http://127.0.0.1:8000 on the embedded disk cache
 run: $(STAMP)
-	$(PY) -m worldgen.demo
+	$(VENV)/bin/worldgen serve
+
+## fleet: Redis, two replicas and (when installed) nginx, as real processes on this machine
+fleet: $(STAMP)
+	$(PY) scripts/fleet.py
 
 ## test: install everything and run lint, types and the whole test suite
 test: $(STAMP) $(NODE_STAMP) lint

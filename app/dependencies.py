@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import Path, Query, Request
 
 from app.settings import Settings
+from worldgen import map as worldmap
 from worldgen.noise._api import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
 
@@ -57,3 +58,29 @@ class ChunkQuery:
         bool,
         Query(description="glb only: KHR_mesh_quantization (integer positions, int8 normals)."),
     ] = False
+
+
+@dataclasses.dataclass
+class MapQuery:
+    """Query parameters of the map picture (the limits of ``worldgen map``)."""
+
+    x: Annotated[int, Query(description="Block x of the centre.", examples=[0])] = 0
+    z: Annotated[int, Query(description="Block z of the centre.", examples=[0])] = 0
+    size: Annotated[
+        int,
+        Query(description=f"Pixels per side, 1..{worldmap.MAX_SIZE}.", examples=[256]),
+    ] = 256
+    scale: Annotated[
+        int,
+        Query(
+            description=(
+                f"Blocks per pixel, 1..{worldmap.MAX_SCALE}; size * scale at most "
+                f"{worldmap.MAX_EXTENT} blocks."
+            ),
+            examples=[1],
+        ),
+    ] = 1
+    preset: Annotated[
+        str,
+        Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
+    ] = "default"

@@ -15,8 +15,8 @@ A problem document::
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
 import re
+from collections.abc import Mapping
 from typing import Any
 
 from fastapi import FastAPI, Request

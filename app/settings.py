@@ -13,10 +13,7 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-
-def _default_cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "worldgen"
+from worldgen.pregen import default_cache_dir
 
 
 class Settings(BaseSettings):
@@ -33,7 +30,7 @@ class Settings(BaseSettings):
         description="Server worker processes (they share the disk cache).",
     )
     cache_dir: Path = Field(
-        default_factory=_default_cache_dir, description="Directory of the embedded disk cache."
+        default_factory=default_cache_dir, description="Directory of the embedded disk cache."
     )
     memory_cache_mb: int = Field(
         256, ge=0, le=65536, description="Memory cache per process, MiB (0: off)."

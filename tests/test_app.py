@@ -389,3 +389,46 @@ def test_readiness_waits_for_warm_up(tmp_path: Path) -> None:
             "local_store": "ok",
             "tiers": {"memory": "closed", "disk": "closed"},
         }
+
+
+# --- maps -----------------------------------------------------------------------------------
+
+
+def test_map_png_is_cached_and_revalidated(client: TestClient) -> None:
+    from worldgen import map as worldmap
+
+    response = client.get(
+        "/v1/worlds/42/map.png", params={"x": 100, "z": -50, "size": 64, "scale": 2}
+    )
+    assert response.status_code == 200
+    assert response.headers["content-type"] == "image/png"
+    assert response.content == worldmap.render_map(World(42, "default"), 100, -50, 64, 2)
+    assert response.headers["x-cache"] == "miss"
+    again = client.get("/v1/worlds/42/map.png", params={"x": 100, "z": -50, "size": 64, "scale": 2})
+    assert again.headers["x-cache"] == "memory"
+    revalidated = client.get(
+        "/v1/worlds/42/map.png",
+        params={"x": 100, "z": -50, "size": 64, "scale": 2},
+        headers={"If-None-Match": response.headers["etag"]},
+    )
+    assert revalidated.status_code == 304
+
+
+@pytest.mark.parametrize(
+    ("params", "status", "parameter"),
+    [
+        ({"size": 0}, 422, "size"),
+        ({"size": 5000}, 422, "size"),
+        ({"scale": 65}, 422, "scale"),
+        ({"size": 1024, "scale": 32}, 422, "scale"),
+        ({"x": 2**26}, 422, "x"),
+        ({"z": "north"}, 422, "z"),
+        ({"preset": "mars"}, 404, "preset"),
+    ],
+)
+def test_bad_map_requests(
+    client: TestClient, params: dict[str, object], status: int, parameter: str
+) -> None:
+    response = client.get("/v1/worlds/42/map.png", params=params)
+    assert response.status_code == status
+    assert response.json()["parameter"] == parameter

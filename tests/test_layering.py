@@ -9,7 +9,9 @@ import sys
 _CHECK = r"""
 import importlib, pkgutil, sys
 
-FORBIDDEN = ("fastapi", "pydantic", "pydantic_settings", "starlette", "uvicorn", "prometheus_client")
+FORBIDDEN = (
+    "fastapi", "pydantic", "pydantic_settings", "starlette", "uvicorn", "prometheus_client"
+)
 
 
 class Refuse:

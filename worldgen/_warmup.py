@@ -20,6 +20,7 @@ _MODULES = (
     "worldgen.noise.fractal",
     "worldgen.mesh.marching_cubes",
     "worldgen.terrain.world",
+    "worldgen.map",
 )
 
 _tasks: list[Callable[[], None]] = []

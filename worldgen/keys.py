@@ -120,6 +120,24 @@ def chunk_key(
     return ChunkKey(key=key, etag=etag_of(key))
 
 
+def map_key(*, config_digest: str, seed: int, x: int, z: int, size: int, scale: int) -> ChunkKey:
+    """The key and ETag of a top-down map picture (``worldgen.map``), centred on (x, z).
+
+    Layout: ``wg:v<GENERATOR_VERSION>:<config digest>:<seed>:map:<x>,<z>:<size>:<scale>``; the
+    ``map`` field keeps map keys apart from chunk keys (whose field there is a chunk size).
+    """
+    if not isinstance(config_digest, str) or not _DIGEST.fullmatch(config_digest):
+        raise InvalidArgumentValue(
+            f"config_digest must be 16 to 128 lowercase hex digits, got {config_digest!r}",
+            parameter="config_digest",
+        )
+    for name, value in (("seed", seed), ("x", x), ("z", z), ("size", size), ("scale", scale)):
+        _check_int(value, name)
+    fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", config_digest, str(seed), "map")
+    key = ":".join((*fields, f"{x},{z}", str(size), str(scale)))
+    return ChunkKey(key=key, etag=etag_of(key))
+
+
 def canonical_options(options: Mapping[str, OptionValue]) -> str:
     """Return the options as ``name=value`` pairs sorted by name and joined by ``&``, or ``-``."""
     if not options:

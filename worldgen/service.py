@@ -36,9 +36,10 @@ import time
 from collections.abc import Mapping
 
 from worldgen import compression
+from worldgen import map as worldmap
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, StoreError
 from worldgen.formats.chunk import Format, check_options, encode_chunk, get_format
-from worldgen.keys import ChunkKey, OptionValue, chunk_key
+from worldgen.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.base import StoredValue
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
@@ -51,6 +52,8 @@ WORLD_CACHE_SIZE = 256
 DEFAULT_QUEUE_PER_WORKER = 32
 """Queued generations per worker before overload: about 50 ms of work each at ~1.5 ms a chunk."""
 OVERLOAD_RETRY_SECONDS = 1.0
+MAP_RETRY_SECONDS = 5.0
+"""A map renders in seconds: ask to come back after about one."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +72,32 @@ class ChunkRequest:
     preset: str = "default"
     quantize: bool = False
     encoding: str = compression.IDENTITY
+
+
+@dataclasses.dataclass(frozen=True)
+class MapRequest:
+    """A top-down picture of a world (``worldgen.map.render_map``), centred on block (x, z)."""
+
+    seed: int
+    x: int
+    z: int
+    size: int
+    scale: int = 1
+    preset: str = "default"
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedMap:
+    """A validated map request with its world and key."""
+
+    request: MapRequest
+    world: World
+    key: ChunkKey
+
+    @property
+    def etag(self) -> str:
+        """The map's strong ETag."""
+        return self.key.etag
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,6 +186,7 @@ class ChunkService:
         )
         self._inflight: dict[str, asyncio.Task[ChunkResult]] = {}
         self._pending = 0
+        self._map_rendering = False
 
     # --- requests -------------------------------------------------------------------------
 
@@ -213,6 +243,66 @@ class ChunkService:
         else:
             self.counters.joined += 1
         return await asyncio.shield(task)
+
+    def prepare_map(self, request: MapRequest) -> PreparedMap:
+        """Validate a map request (``worldgen.map.check_map_args``) and compute its key."""
+        world = _world(request.seed, request.preset)
+        x, z, size, scale = worldmap.check_map_args(
+            request.x, request.z, request.size, request.scale
+        )
+        key = map_key(config_digest=world.digest, seed=world.seed, x=x, z=z, size=size, scale=scale)
+        return PreparedMap(request=request, world=world, key=key)
+
+    async def fetch_map(self, prepared: PreparedMap) -> ChunkResult:
+        """The map's PNG from the store, or rendered (one map at a time per process) and stored.
+
+        A map takes seconds of CPU on every core, so while one renders, others are refused
+        with ``Overloaded`` rather than queued.
+        """
+        lookup = await self.store.lookup(prepared.key.key)
+        if lookup.value is None:
+            if self._map_rendering:
+                self.counters.overloaded += 1
+                raise Overloaded(
+                    "a map is being rendered; retry shortly", retry_after=MAP_RETRY_SECONDS
+                )
+            self._map_rendering = True
+            try:
+                request = prepared.request
+                started = time.perf_counter()
+                data = await asyncio.get_running_loop().run_in_executor(
+                    self._pool,
+                    worldmap.render_map,
+                    prepared.world,
+                    request.x,
+                    request.z,
+                    request.size,
+                    request.scale,
+                )
+                value = StoredValue(
+                    data, "image/png", prepared.etag, (time.perf_counter() - started) * 1000.0
+                )
+                await self.store.put(prepared.key.key, value)
+            finally:
+                self._map_rendering = False
+            return ChunkResult(
+                data,
+                "image/png",
+                prepared.etag,
+                compression.IDENTITY,
+                "miss",
+                value.generation_ms,
+                {"render": value.generation_ms},
+            )
+        value = lookup.value
+        return ChunkResult(
+            value.data,
+            value.content_type,
+            prepared.etag,
+            compression.IDENTITY,
+            lookup.answered_by,
+            value.generation_ms,
+        )
 
     async def is_stored(self, prepared: PreparedRequest) -> bool:
         """Whether a valid body is stored (the pre-generation's resume check)."""

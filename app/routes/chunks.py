@@ -6,12 +6,12 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Request, Response
 
-from app.dependencies import ChunkCoordinate, ChunkQuery, SeedPath, get_service
+from app.dependencies import ChunkCoordinate, ChunkQuery, MapQuery, SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from worldgen.compression import IDENTITY
 from worldgen.formats.chunk import FORMATS
-from worldgen.service import ChunkRequest, ChunkResult, ChunkService, PreparedRequest
+from worldgen.service import ChunkRequest, ChunkResult, ChunkService, MapRequest, PreparedRequest
 
 router = APIRouter(tags=["chunks"])
 
@@ -133,3 +133,50 @@ router.add_api_route(
     responses=CHUNK_RESPONSES,
     response_class=Response,
 )
+
+
+MAP_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "The map as a PNG image.",
+        "headers": {k: v for k, v in _CHUNK_HEADERS.items() if k != "Vary"},
+        "content": {"image/png": _BINARY},
+    },
+    304: {"description": "Not modified: the If-None-Match ETag is current."},
+    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
+    422: {"description": "Bad seed, centre, size or scale.", **PROBLEM_RESPONSE},
+    503: {
+        "description": "Another map is being rendered: retry after Retry-After.",
+        **PROBLEM_RESPONSE,
+    },
+}
+
+
+@router.get(
+    "/v1/worlds/{seed}/map.png",
+    operation_id="get_map",
+    summary="A top-down picture of a world",
+    description=(
+        "Shaded height, materials and water seen from above, `size` x `size` pixels of "
+        "`scale` blocks each, centred on block (x, z): the same picture as `worldgen map`. "
+        "Cached like chunks."
+    ),
+    responses=MAP_RESPONSES,
+    response_class=Response,
+    tags=["maps"],
+)
+async def get_map(
+    request: Request,
+    seed: SeedPath,
+    query: Annotated[MapQuery, Depends()],
+    service: Annotated[ChunkService, Depends(get_service)],
+) -> Response:
+    """Serve one map picture."""
+    prepared = service.prepare_map(
+        MapRequest(seed, query.x, query.z, query.size, query.scale, query.preset)
+    )
+    headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
+    if none_match(request.headers.get("if-none-match"), prepared.etag):
+        return Response(status_code=304, headers=headers)
+    result = await service.fetch_map(prepared)
+    headers["X-Cache"] = result.cache
+    return Response(result.data, media_type="image/png", headers=headers)

@@ -41,7 +41,7 @@ def _normal_y(density, j, k, i):
 
 
 @numba.njit(cache=True, nogil=True)
-def _surface_material(depth, y, normal_y, scalars):
+def surface_material(depth, y, normal_y, scalars):
     """Material of a solid voxel ``depth`` blocks below open air (the rules, in order).
 
     Height bands (snow, sea floor, beach) are judged at the top of the voxel's column of
@@ -95,7 +95,7 @@ def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars)
                         material = materials.STONE
                     else:
                         normal_y = _normal_y(density, j, k, i)
-                        material = _surface_material(depth, y, normal_y, scalars)
+                        material = surface_material(depth, y, normal_y, scalars)
                 elif y < sea_level and terrain[j, k, i] <= 0.0:
                     material = materials.WATER
                 out[vj, vk, vi] = material

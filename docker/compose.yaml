@@ -1,0 +1,47 @@
+# A fleet: three stateless worldgen replicas sharing one Redis, behind nginx.
+#   docker compose -f docker/compose.yaml up --build
+# then http://localhost:8080/v1/worlds/42/chunks/0/0/0.glb
+name: worldgen
+
+x-replica: &replica
+  build:
+    context: ..
+    dockerfile: docker/Dockerfile
+  image: worldgen:local
+  environment:
+    WORLDGEN_REDIS_URL: redis://redis:6379/0
+    WORLDGEN_WORKERS: "2"
+    WORLDGEN_LOG_LEVEL: info
+  depends_on:
+    redis:
+      condition: service_healthy
+  restart: unless-stopped
+
+services:
+  redis:
+    image: redis:7.4.2-alpine
+    # A cache, not a database: bounded memory, least recently used keys evicted, no disk.
+    command: ["redis-server", "--maxmemory", "1gb", "--maxmemory-policy", "allkeys-lru",
+              "--save", "", "--appendonly", "no"]
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 2s
+      retries: 10
+    restart: unless-stopped
+
+  worldgen-1: *replica
+  worldgen-2: *replica
+  worldgen-3: *replica
+
+  nginx:
+    image: nginx:1.27.3-alpine
+    ports:
+      - "8080:80"
+    volumes:
+      - ./nginx.conf:/etc/nginx/nginx.conf:ro
+    depends_on:
+      - worldgen-1
+      - worldgen-2
+      - worldgen-3
+    restart: unless-stopped

@@ -1,0 +1,86 @@
+"""The container files: hadolint on the Dockerfile, pinned images in compose, the nginx config."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+DOCKER = Path(__file__).parent.parent / "docker"
+PINNED_TAG = re.compile(r"^[\w./-]+:\d+\.\d+\.\d+[\w.-]*$")
+"""An image reference with a full major.minor.patch version tag."""
+
+
+def hadolint() -> str:
+    candidate = Path(sys.executable).parent / "hadolint"
+    found = str(candidate) if candidate.exists() else shutil.which("hadolint")
+    if found is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("hadolint is not installed (CI=true: the Dockerfile must be linted)")
+        pytest.skip("hadolint is not installed")
+    return found
+
+
+def test_dockerfile_passes_hadolint() -> None:
+    result = subprocess.run(
+        [hadolint(), "--failure-threshold", "info", str(DOCKER / "Dockerfile")],
+        capture_output=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout.decode() + result.stderr.decode()
+
+
+def test_dockerfile_pins_its_base_and_runs_warm_as_non_root() -> None:
+    text = (DOCKER / "Dockerfile").read_text()
+    bases = re.findall(r"^FROM (\S+)", text, flags=re.MULTILINE)
+    assert bases
+    assert all(PINNED_TAG.match(base) for base in bases)
+    user = text.index("\nUSER ")
+    assert "root" not in text[user : text.index("\n", user + 1)]
+    assert text.index("RUN worldgen warmup") > user  # the cache belongs to the runtime user
+    assert "HEALTHCHECK" in text
+    assert "/healthz" in text
+
+
+def test_lock_file_pins_every_runtime_dependency() -> None:
+    lines = [
+        line
+        for line in (DOCKER / "requirements.lock").read_text().splitlines()
+        if line and not line.startswith("#")
+    ]
+    assert all(re.match(r"^[\w.-]+==[\w.]+$", line) for line in lines)
+    names = {line.split("==")[0].lower().replace("_", "-") for line in lines}
+    assert {"numpy", "numba", "fastapi", "uvicorn", "redis", "diskcache"} <= names
+
+
+def test_compose_pins_images_and_shares_redis() -> None:
+    yaml = pytest.importorskip("yaml")
+    compose = yaml.safe_load((DOCKER / "compose.yaml").read_text())
+    services = compose["services"]
+    images = [s["image"] for s in services.values() if "build" not in s]
+    assert images
+    assert all(PINNED_TAG.match(image) for image in images)
+    replicas = [s for s in services.values() if "build" in s]
+    assert len(replicas) == 3
+    assert {r["environment"]["WORLDGEN_REDIS_URL"] for r in replicas} == {"redis://redis:6379/0"}
+    redis_command = " ".join(services["redis"]["command"])
+    assert "--maxmemory-policy allkeys-lru" in redis_command
+    assert "--maxmemory " in redis_command
+
+
+def test_nginx_balances_every_replica() -> None:
+    config = (DOCKER / "nginx.conf").read_text()
+    yaml = pytest.importorskip("yaml")
+    compose = yaml.safe_load((DOCKER / "compose.yaml").read_text())
+    replicas = [name for name, s in compose["services"].items() if "build" in s]
+    for name in replicas:
+        assert f"server {name}:8000" in config
+    for directive in ("proxy_next_upstream error timeout", "keepalive ", "gzip off;"):
+        assert directive in config
+    assert config.count("{") == config.count("}")

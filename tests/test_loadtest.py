@@ -1,0 +1,181 @@
+"""The load test against a real ``worldgen serve`` process; its players and its report.
+
+``ServerProcess`` (also used by ``test_fleet``) starts ``worldgen serve --workers 1`` on a free
+port with its own disk cache and waits for ``/readyz``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from worldgen.errors import InvalidArgumentValue
+from worldgen.loadtest import LoadTest, Player, Results
+
+READY_TIMEOUT_SECONDS = 180.0  # the warm-up compiles every kernel in a fresh checkout (~60 s)
+STOP_TIMEOUT_SECONDS = 20.0
+POLL_SECONDS = 0.1
+LOADTEST = (sys.executable, "-m", "worldgen.cli", "loadtest")
+
+
+class ServerProcess:
+    """``worldgen serve --workers 1`` on 127.0.0.1 with its own cache dir (and maybe Redis)."""
+
+    def __init__(self, directory: Path, *, redis_url: str | None = None) -> None:
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            self.port = probe.getsockname()[1]
+        self.directory = directory
+        self.redis_url = redis_url
+        self.log = directory / "server.log"
+        self.process: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> None:
+        env = {
+            **os.environ,
+            "WORLDGEN_CACHE_DIR": str(self.directory / "cache"),
+            "WORLDGEN_WARMUP": "true",
+            "WORLDGEN_LOG_LEVEL": "warning",
+        }
+        env.pop("WORLDGEN_REDIS_URL", None)
+        if self.redis_url is not None:
+            env["WORLDGEN_REDIS_URL"] = self.redis_url
+        command = [sys.executable, "-m", "worldgen.cli", "serve", "--host", "127.0.0.1"]
+        with self.log.open("wb") as log:
+            self.process = subprocess.Popen(
+                [*command, "--port", str(self.port), "--workers", "1"],
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+            )
+        deadline = time.monotonic() + READY_TIMEOUT_SECONDS
+        while not self._ready():
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                self.stop()
+                raise RuntimeError(f"server did not get ready:\n{self.log.read_text()}")
+            time.sleep(POLL_SECONDS)
+
+    def _ready(self) -> bool:
+        try:
+            return httpx.get(f"{self.url}/readyz", timeout=1.0).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def stop(self) -> None:
+        """SIGTERM (uvicorn's graceful shutdown), then SIGKILL if it hangs."""
+        if self.process is None:
+            return
+        self.process.send_signal(signal.SIGTERM)
+        try:
+            self.process.wait(timeout=STOP_TIMEOUT_SECONDS)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self.process = None
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    process = ServerProcess(tmp_path_factory.mktemp("server"))
+    process.start()
+    try:
+        yield process
+    finally:
+        process.stop()
+
+
+@pytest.mark.slow
+def test_loadtest_command_has_no_errors(server: ServerProcess) -> None:
+    result = subprocess.run(
+        [*LOADTEST, server.url, "--players", "3", "--duration", "3", "--radius", "1"],
+        capture_output=True,
+        timeout=120,
+        check=False,
+    )
+    report = result.stdout.decode()
+    assert result.returncode == 0, report + result.stderr.decode()
+    assert "errors: 0" in report
+    requests = int(report.split("requests: ")[1].split()[0])
+    assert requests >= 3 * 9 * 3  # each player fetched at least its first view
+
+
+@pytest.mark.slow
+def test_loadtest_fails_on_errors() -> None:
+    # Nothing listens on port 9 (discard) of loopback: every request fails.
+    result = subprocess.run(
+        [*LOADTEST, "http://127.0.0.1:9", "--players", "1", "--duration", "0.5", "--radius", "0"],
+        capture_output=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 1
+    assert "ConnectError" in result.stdout.decode()
+
+
+@pytest.mark.slow
+def test_seen_chunks_are_revalidated(server: ServerProcess) -> None:
+    player = Player(LoadTest(server.url, players=1, duration_seconds=1), 0)
+    path = player.view()[0]
+    first = httpx.get(server.url + path, timeout=60)
+    assert first.status_code == 200
+    again = httpx.get(server.url + path, headers={"If-None-Match": first.headers["ETag"]})
+    assert again.status_code == 304
+    assert again.content == b""
+
+
+def test_players_walk_reproducibly() -> None:
+    test = LoadTest("http://127.0.0.1:8000", players=2, duration_seconds=1)
+    walks = []
+    for _ in range(2):
+        player = Player(test, 1)
+        for _ in range(200):
+            player.step()
+        walks.append((player.x, player.z))
+    assert walks[0] == walks[1]
+    start = Player(test, 1)
+    assert walks[0] != (start.x, start.z)  # it moved
+    assert (Player(test, 0).x, Player(test, 0).z) != (start.x, start.z)  # players differ
+
+
+def test_view_asks_glb_around_and_voxels_near() -> None:
+    player = Player(LoadTest("http://h", players=1, duration_seconds=1, radius=2), 0)
+    view = player.view()
+    assert sum(p.endswith(".glb") for p in view) == 25 * 3
+    assert sum(p.endswith(".voxels") for p in view) == 9 * 3
+    assert len(set(view)) == len(view)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("players", 0), ("players", 1001), ("duration_seconds", 3601.0), ("radius", 9)],
+)
+def test_limits(field: str, value: float) -> None:
+    arguments: dict[str, object] = {"players": 1, "duration_seconds": 1.0, field: value}
+    with pytest.raises(InvalidArgumentValue):
+        LoadTest("http://127.0.0.1:8000", **arguments).check()  # type: ignore[arg-type]
+
+
+def test_report_percentiles() -> None:
+    results = Results(latencies_ms=[float(i) for i in range(1, 101)], elapsed_seconds=2.0)
+    results.statuses[200] = 100
+    results.cache["memory"] = 75
+    results.cache["miss"] = 25
+    assert results.percentile(50) == pytest.approx(50.5)
+    assert results.percentile(99) == pytest.approx(99.01)
+    report = results.report()
+    assert "(50.0/s)" in report
+    assert "memory 75.0%" in report
+    assert results.errors == 0

@@ -1,0 +1,300 @@
+"""The ``worldgen`` command: ``serve | chunk | pregen | map | loadtest | warmup``.
+
+Run ``worldgen COMMAND --help`` for each command's options. Bad input (a library
+``InvalidRequest``) prints one line on stderr and exits with status 2, like argparse's own
+usage errors; an interrupted ``pregen`` exits with 130 (128 + SIGINT), as shells do.
+
+Importing this module imports neither the HTTP service nor uvicorn: ``serve`` imports them
+when it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from worldgen.errors import InvalidRequest
+
+if TYPE_CHECKING:
+    from worldgen.pregen import PregenJob, PregenSummary
+
+EXIT_USAGE = 2
+"""Bad input: argparse's status for usage errors, used for library input errors too."""
+EXIT_FAILED = 1
+"""The command ran and found a problem (a load test with errors, a failed chunk)."""
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+"""Stopped by Ctrl-C, as a shell reports it."""
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+# --- serve --------------------------------------------------------------------------------
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.settings import Settings
+
+    # Flags override WORLDGEN_* variables; uvicorn's worker processes re-read the environment
+    # when they call the factory, so the overrides go there.
+    for name in ("host", "port", "workers"):
+        value = getattr(args, name)
+        if value is not None:
+            os.environ[f"WORLDGEN_{name.upper()}"] = str(value)
+    settings = Settings()
+    uvicorn.run(
+        "app.main:create_app",
+        factory=True,
+        host=settings.host,
+        port=settings.port,
+        workers=settings.workers,
+        log_level=settings.log_level,
+    )
+    return 0
+
+
+# --- chunk --------------------------------------------------------------------------------
+
+
+def _chunk(args: argparse.Namespace) -> int:
+    from worldgen.formats.chunk import encode_chunk, get_format
+    from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
+    from worldgen.terrain import World
+
+    world = World(args.seed, args.preset)
+    chunk = world.chunk(args.cx, args.cy, args.cz)
+    if args.format in EXPORT_FORMATS:
+        data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
+    else:
+        data = encode_chunk(world, chunk, get_format(args.format), quantize=args.quantize).data
+    _write(data, args.output)
+    return 0
+
+
+def _write(data: bytes, output: Path | None) -> None:
+    if output is None:
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+    else:
+        output.write_bytes(data)
+
+
+# --- pregen -------------------------------------------------------------------------------
+
+
+def _pregen(args: argparse.Namespace) -> int:
+    from worldgen import pregen
+
+    job = pregen.PregenJob(
+        seed=args.seed,
+        center=pregen.parse_pair(args.center, "--center"),
+        radius=args.radius,
+        y_range=pregen.parse_range(args.y_range, "--y-range") if args.y_range else None,
+        fmt=args.format,
+        preset=args.preset,
+    )
+    summary = asyncio.run(_run_pregen(job, args))
+    sys.stderr.write(summary.describe() + "\n")
+    if summary.interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED if summary.failed else 0
+
+
+async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary:
+    from worldgen.pregen import Pregenerator, open_store
+    from worldgen.service import ChunkService
+
+    if args.rate is not None and args.rate <= 0:
+        raise InvalidRequest(f"--rate must be positive, got {args.rate}", parameter="rate")
+    service = ChunkService(open_store(args.store), workers=args.workers)
+    try:
+        runner = Pregenerator(service, rate=args.rate)
+        asyncio.get_running_loop().add_signal_handler(signal.SIGINT, runner.stop)
+        return await runner.run(job)
+    finally:
+        await service.close()
+
+
+# --- map ----------------------------------------------------------------------------------
+
+
+def _map(args: argparse.Namespace) -> int:
+    from worldgen.map import render_map
+    from worldgen.terrain import World
+
+    png = render_map(World(args.seed, args.preset), args.x, args.z, args.size, args.scale)
+    args.output.write_bytes(png)
+    return 0
+
+
+# --- loadtest -----------------------------------------------------------------------------
+
+
+def _loadtest(args: argparse.Namespace) -> int:
+    from worldgen import loadtest
+
+    test = loadtest.LoadTest(
+        url=args.url,
+        players=args.players,
+        duration_seconds=args.duration,
+        radius=args.radius,
+        seed=args.seed,
+        preset=args.preset,
+    )
+    test.check()
+    results = asyncio.run(loadtest.run(test))
+    print(results.report())
+    return EXIT_FAILED if results.errors or not results.requests else 0
+
+
+# --- warmup -------------------------------------------------------------------------------
+
+
+def _warmup(args: argparse.Namespace) -> int:
+    import worldgen
+    import worldgen.map  # registers the map kernels with the warm-up
+
+    started = time.perf_counter()
+    worldgen.warmup()
+    print(f"warm-up took {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+# --- the parser ---------------------------------------------------------------------------
+
+
+def _add_preset(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", default="default", help="world preset (default: default)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    parser = argparse.ArgumentParser(
+        prog="worldgen", description="Voxel world generation: serve, export, pre-generate."
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    serve = commands.add_parser(
+        "serve",
+        help="run the HTTP service",
+        description="Run the HTTP service under uvicorn. Defaults come from WORLDGEN_* "
+        "environment variables (127.0.0.1:8000, one worker process per core, the embedded "
+        "disk cache); flags override them.",
+    )
+    serve.add_argument("--host", help="address to listen on (WORLDGEN_HOST)")
+    serve.add_argument("--port", type=int, help="TCP port (WORLDGEN_PORT)")
+    serve.add_argument("--workers", type=int, help="worker processes (WORLDGEN_WORKERS)")
+    serve.set_defaults(handler=_serve)
+
+    chunk = commands.add_parser(
+        "chunk",
+        help="write one chunk to a file or stdout",
+        description="Generate one chunk directly (no cache) and write it in a format.",
+    )
+    chunk.add_argument("seed", type=int)
+    chunk.add_argument("cx", type=int)
+    chunk.add_argument("cy", type=int)
+    chunk.add_argument("cz", type=int)
+    chunk.add_argument(
+        "--format",
+        required=True,
+        choices=("glb", "voxels", "rle", "npy", "json", "obj", "ply", "stl"),
+    )
+    _add_preset(chunk)
+    chunk.add_argument("--quantize", action="store_true", help="KHR_mesh_quantization (glb)")
+    chunk.add_argument("-o", "--output", type=Path, help="output file (default: stdout)")
+    chunk.set_defaults(handler=_chunk)
+
+    pregen = commands.add_parser(
+        "pregen",
+        help="pre-generate the chunks around a point into a store",
+        description="Pre-generate every chunk column within RADIUS chunks of the centre "
+        "column, spiralling outward, into a store. Resumable (stored chunks are skipped); "
+        "Ctrl-C stops cleanly with a summary (exit status 130).",
+    )
+    pregen.add_argument("seed", type=int)
+    pregen.add_argument(
+        "--center", required=True, metavar="X,Z", help="centre column, in chunk coordinates"
+    )
+    pregen.add_argument("--radius", type=int, required=True, help="radius in chunks")
+    pregen.add_argument(
+        "--y-range",
+        metavar="A:B",
+        help="chunk rows A..B inclusive, e.g. --y-range=-1:2 (default: the rows the "
+        "preset's surface can reach)",
+    )
+    pregen.add_argument("--format", default="glb", choices=("glb", "voxels", "rle", "npy"))
+    _add_preset(pregen)
+    pregen.add_argument("--workers", type=int, help="generation threads (default: one per core)")
+    pregen.add_argument(
+        "--store",
+        metavar="disk:PATH|redis://...",
+        help="where to store (default: the server's default disk cache)",
+    )
+    pregen.add_argument("--rate", type=float, metavar="CHUNKS_PER_S", help="generation limit")
+    pregen.set_defaults(handler=_pregen)
+
+    top = commands.add_parser(
+        "map",
+        help="draw a top-down map as PNG",
+        description="Draw SIZE x SIZE pixels of the world seen from above, each SCALE blocks, "
+        "centred on block (X, Z): shaded height, surface materials, water tinted by depth.",
+    )
+    top.add_argument("seed", type=int)
+    top.add_argument("--x", type=int, required=True, help="centre x, in blocks")
+    top.add_argument("--z", type=int, required=True, help="centre z, in blocks")
+    top.add_argument("--size", type=int, required=True, help="pixels per side")
+    top.add_argument("--scale", type=int, default=1, help="blocks per pixel (default: 1)")
+    _add_preset(top)
+    top.add_argument("-o", "--output", type=Path, required=True, help="PNG file to write")
+    top.set_defaults(handler=_map)
+
+    load = commands.add_parser(
+        "loadtest",
+        help="simulate players against a server",
+        description="Simulated players walk through the world and fetch the chunks around "
+        "them as a game client does; prints throughput, latency percentiles, errors and "
+        "cache hit ratios. Exits with 1 on any error.",
+    )
+    load.add_argument("url", help="the server, e.g. http://127.0.0.1:8000")
+    load.add_argument("--players", type=int, required=True)
+    load.add_argument("--duration", type=float, required=True, help="seconds")
+    load.add_argument("--radius", type=int, default=2, help="view radius in chunks")
+    load.add_argument("--seed", type=int, default=0, help="world seed")
+    _add_preset(load)
+    load.set_defaults(handler=_loadtest)
+
+    warm = commands.add_parser(
+        "warmup",
+        help="compile and cache every kernel",
+        description="Compile every numba kernel into numba's cache (NUMBA_CACHE_DIR).",
+    )
+    warm.set_defaults(handler=_warmup)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default: ``sys.argv[1:]``); return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler = args.handler
+    try:
+        return handler(args)
+    except InvalidRequest as error:
+        sys.stderr.write(f"worldgen {args.command}: error: {error}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        sys.stderr.write(f"worldgen {args.command}: interrupted\n")
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

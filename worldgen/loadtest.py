@@ -1,0 +1,232 @@
+"""A load test that behaves like players: ``worldgen loadtest URL --players P --duration S``.
+
+Each simulated player walks through the world (a random walk with momentum: its heading
+turns a little every step, from a seeded RNG, so a run is repeatable) and, like a game
+client, asks for the chunks around it whenever it enters a new chunk column:
+
+- every chunk within ``radius`` columns (a small band of rows around the surface) as GLB, to
+  draw it;
+- the chunks of its own and the adjacent columns also as voxels, for collision;
+- a chunk it has fetched before (re-entering its view) with ``If-None-Match``: the server
+  should answer 304 without a body.
+
+Only the server at the given URL is contacted. The report gives requests per second,
+latency percentiles, errors by status and the share of each ``X-Cache`` answer.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import random
+import time
+from collections import Counter
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from worldgen.errors import InvalidArgumentValue
+
+if TYPE_CHECKING:
+    import httpx
+
+MAX_PLAYERS = 1000
+"""More players than this is a job for Locust (``loadtest/locustfile.py``) on several hosts."""
+MAX_DURATION_SECONDS = 3600
+MAX_RADIUS = 8
+"""View radius in chunk columns: 8 is 289 columns, a far view distance for one player."""
+STEP_SECONDS = 0.25
+"""Time between two steps of a player."""
+WALK_SPEED_CHUNKS = 0.35
+"""Chunk columns a player covers per second: a brisk run at 32 blocks a chunk (~11 m/s)."""
+TURN_SIGMA_RADIANS = 0.35
+"""Standard deviation of the heading change per step: momentum with some wandering."""
+SURFACE_ROWS = (-1, 0, 1)
+"""Chunk rows requested per column: the default presets' surface lies in y in [-32, 64)."""
+COLLISION_RADIUS = 1
+"""Columns (Chebyshev distance) a client needs voxels of, for physics."""
+REQUESTS_IN_FLIGHT_PER_PLAYER = 4
+"""Concurrent requests of one client, as a game's chunk loader limits them (browsers use 6)."""
+REQUEST_TIMEOUT_SECONDS = 30.0
+"""Generous: a cold server compiles nothing (warm-up) but may queue many generations."""
+MAX_CONNECTIONS = 256
+"""Connections the shared client keeps open at most."""
+
+
+@dataclasses.dataclass
+class Results:
+    """What the players saw. ``latencies_ms``: one entry per completed request."""
+
+    latencies_ms: list[float] = dataclasses.field(default_factory=list)
+    statuses: Counter[int] = dataclasses.field(default_factory=Counter)
+    cache: Counter[str] = dataclasses.field(default_factory=Counter)
+    failures: Counter[str] = dataclasses.field(default_factory=Counter)
+    elapsed_seconds: float = 0.0
+
+    @property
+    def requests(self) -> int:
+        """Requests answered, whatever the status."""
+        return sum(self.statuses.values())
+
+    @property
+    def errors(self) -> int:
+        """Answers with a status of 400 or more, plus requests that got no answer."""
+        return sum(n for status, n in self.statuses.items() if status >= 400) + sum(
+            self.failures.values()
+        )
+
+    def percentile(self, q: float) -> float:
+        """Latency percentile ``q`` (0..100) in ms; NaN without requests."""
+        if not self.latencies_ms:
+            return math.nan
+        return float(np.percentile(np.asarray(self.latencies_ms), q))
+
+    def report(self) -> str:
+        """A few lines for people."""
+        rate = self.requests / self.elapsed_seconds if self.elapsed_seconds > 0 else 0.0
+        answered = sum(self.cache.values())
+        shares = ", ".join(
+            f"{tier} {count / answered:.1%}" for tier, count in sorted(self.cache.items())
+        )
+        lines = [
+            f"requests: {self.requests} in {self.elapsed_seconds:.1f} s ({rate:.1f}/s)",
+            f"latency ms: p50 {self.percentile(50):.1f}, p95 {self.percentile(95):.1f}, "
+            f"p99 {self.percentile(99):.1f}",
+            "statuses: " + ", ".join(f"{s}: {n}" for s, n in sorted(self.statuses.items())),
+            f"X-Cache of 200s: {shares or 'none'}",
+            f"errors: {self.errors}"
+            + (
+                " (" + ", ".join(f"{name}: {n}" for name, n in self.failures.items()) + ")"
+                if self.failures
+                else ""
+            ),
+        ]
+        return "\n".join(lines)
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadTest:
+    """One run: the server, how many players for how long, and what world they walk."""
+
+    url: str
+    players: int
+    duration_seconds: float
+    radius: int = 2
+    seed: int = 0
+    preset: str = "default"
+    rng_seed: int = 0
+
+    def check(self) -> None:
+        """Raise ``InvalidArgumentValue`` naming the bound a field breaks."""
+        if not self.url.startswith(("http://", "https://")):
+            raise InvalidArgumentValue(f"url {self.url!r} must be http(s)://", parameter="url")
+        if not 1 <= self.players <= MAX_PLAYERS:
+            raise InvalidArgumentValue(
+                f"players={self.players} must be in [1, {MAX_PLAYERS}]", parameter="players"
+            )
+        if not 0 < self.duration_seconds <= MAX_DURATION_SECONDS:
+            raise InvalidArgumentValue(
+                f"duration={self.duration_seconds} must be in (0, {MAX_DURATION_SECONDS}] s",
+                parameter="duration",
+            )
+        if not 0 <= self.radius <= MAX_RADIUS:
+            raise InvalidArgumentValue(
+                f"radius={self.radius} must be in [0, {MAX_RADIUS}]", parameter="radius"
+            )
+
+
+class Player:
+    """One simulated client: a position (chunk units), a heading, and the ETags it holds."""
+
+    def __init__(self, test: LoadTest, index: int) -> None:
+        self.test = test
+        self.rng = random.Random(test.rng_seed * MAX_PLAYERS + index)
+        self.x = self.rng.uniform(-64.0, 64.0)
+        self.z = self.rng.uniform(-64.0, 64.0)
+        self.heading = self.rng.uniform(0.0, 2.0 * math.pi)
+        self.etags: dict[str, str] = {}
+        self.in_view: set[str] = set()
+        self.slots = asyncio.Semaphore(REQUESTS_IN_FLIGHT_PER_PLAYER)
+
+    def step(self) -> None:
+        """Turn a little and walk one step."""
+        self.heading += self.rng.gauss(0.0, TURN_SIGMA_RADIANS)
+        distance = WALK_SPEED_CHUNKS * STEP_SECONDS
+        self.x += distance * math.cos(self.heading)
+        self.z += distance * math.sin(self.heading)
+
+    def column(self) -> tuple[int, int]:
+        """The chunk column the player stands in."""
+        return math.floor(self.x), math.floor(self.z)
+
+    def view(self) -> list[str]:
+        """Paths of every chunk the client wants where it stands."""
+        cx, cz = self.column()
+        r = self.test.radius
+        base = f"/v1/worlds/{self.test.seed}/chunks"
+        query = "" if self.test.preset == "default" else f"?preset={self.test.preset}"
+        paths = []
+        for dz in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                formats = ["glb"]
+                if max(abs(dx), abs(dz)) <= COLLISION_RADIUS:
+                    formats.append("voxels")
+                for cy in SURFACE_ROWS:
+                    for fmt in formats:
+                        paths.append(f"{base}/{cx + dx}/{cy}/{cz + dz}.{fmt}{query}")
+        return paths
+
+
+async def _request(client: httpx.AsyncClient, player: Player, path: str, results: Results) -> None:
+    import httpx
+
+    headers = {}
+    if path in player.etags:
+        headers["If-None-Match"] = player.etags[path]
+    async with player.slots:
+        started = time.perf_counter()
+        try:
+            response = await client.get(path, headers=headers)
+        except httpx.HTTPError as error:
+            results.failures[type(error).__name__] += 1
+            return
+        results.latencies_ms.append((time.perf_counter() - started) * 1000.0)
+    results.statuses[response.status_code] += 1
+    if response.status_code == 200:
+        results.cache[response.headers.get("X-Cache", "none")] += 1
+        if "ETag" in response.headers:
+            player.etags[path] = response.headers["ETag"]
+
+
+async def _play(
+    client: httpx.AsyncClient, player: Player, deadline: float, results: Results
+) -> None:
+    column = None
+    while time.monotonic() < deadline:
+        if player.column() != column:
+            column = player.column()
+            view = player.view()
+            entering = [path for path in view if path not in player.in_view]
+            player.in_view = set(view)
+            await asyncio.gather(*(_request(client, player, p, results) for p in entering))
+        await asyncio.sleep(STEP_SECONDS)
+        player.step()
+
+
+async def run(test: LoadTest) -> Results:
+    """Run ``test`` to its end; every player's in-flight requests finish and count."""
+    import httpx  # only the load test needs an HTTP client
+
+    test.check()
+    results = Results()
+    limits = httpx.Limits(max_connections=MAX_CONNECTIONS, max_keepalive_connections=64)
+    started = time.monotonic()
+    deadline = started + test.duration_seconds
+    async with httpx.AsyncClient(
+        base_url=test.url, timeout=REQUEST_TIMEOUT_SECONDS, limits=limits
+    ) as client:
+        players = [Player(test, i) for i in range(test.players)]
+        await asyncio.gather(*(_play(client, p, deadline, results) for p in players))
+    results.elapsed_seconds = time.monotonic() - started
+    return results
