@@ -427,7 +427,7 @@ def test_map_png_is_cached_and_revalidated(client: TestClient) -> None:
     ],
 )
 def test_bad_map_requests(
-    client: TestClient, params: dict[str, object], status: int, parameter: str
+    client: TestClient, params: dict[str, int | str], status: int, parameter: str
 ) -> None:
     response = client.get("/v1/worlds/42/map.png", params=params)
     assert response.status_code == status
