@@ -15,6 +15,7 @@ import asyncio
 import os
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -35,6 +36,11 @@ EXIT_INTERRUPTED = 128 + signal.SIGINT
 Handler = Callable[[argparse.Namespace], int]
 
 
+GRACEFUL_SHUTDOWN_SECONDS = 30
+"""On SIGTERM, in-flight requests get this long to finish (a batch of 256 cold chunks takes a
+few seconds) before connections are closed."""
+
+
 # --- serve --------------------------------------------------------------------------------
 
 
@@ -50,6 +56,10 @@ def _serve(args: argparse.Namespace) -> int:
         if value is not None:
             os.environ[f"WORLDGEN_{name.upper()}"] = str(value)
     settings = Settings()
+    if settings.workers > 1 and "PROMETHEUS_MULTIPROC_DIR" not in os.environ:
+        # Each worker process writes its metrics here and /metrics adds them all up,
+        # whichever worker answers the scrape.
+        os.environ["PROMETHEUS_MULTIPROC_DIR"] = tempfile.mkdtemp(prefix="worldgen-metrics-")
     uvicorn.run(
         "app.main:create_app",
         factory=True,
@@ -57,6 +67,7 @@ def _serve(args: argparse.Namespace) -> int:
         port=settings.port,
         workers=settings.workers,
         log_level=settings.log_level,
+        timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_SECONDS,
     )
     return 0
 
