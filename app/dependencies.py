@@ -30,22 +30,31 @@ ChunkCoordinate = Annotated[
 ]
 
 
-def get_settings(request: Request) -> Settings:
+# Dependencies are coroutines: FastAPI runs plain functions (and classes) in a thread pool,
+# two thread hops that cost more than the rest of a cache hit.
+
+
+async def get_settings(request: Request) -> Settings:
     """The settings the app was created with."""
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_service(request: Request) -> ChunkService:
+async def get_service(request: Request) -> ChunkService:
     """The chunk service facade of this process."""
     service: ChunkService = request.app.state.service
     return service
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class ChunkQuery:
     """Query parameters shared by the chunk endpoints."""
 
+    preset: str
+    quantize: bool
+
+
+async def chunk_query(
     preset: Annotated[
         str,
         Query(
@@ -53,23 +62,34 @@ class ChunkQuery:
             examples=["default"],
             max_length=64,
         ),
-    ] = "default"
+    ] = "default",
     quantize: Annotated[
         bool,
         Query(description="glb only: KHR_mesh_quantization (integer positions, int8 normals)."),
-    ] = False
+    ] = False,
+) -> ChunkQuery:
+    """The chunk endpoints' query parameters, grouped."""
+    return ChunkQuery(preset, quantize)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class MapQuery:
-    """Query parameters of the map picture (the limits of ``worldgen map``)."""
+    """Query parameters of the map picture."""
 
-    x: Annotated[int, Query(description="Block x of the centre.", examples=[0])] = 0
-    z: Annotated[int, Query(description="Block z of the centre.", examples=[0])] = 0
+    x: int
+    z: int
+    size: int
+    scale: int
+    preset: str
+
+
+async def map_query(
+    x: Annotated[int, Query(description="Block x of the centre.", examples=[0])] = 0,
+    z: Annotated[int, Query(description="Block z of the centre.", examples=[0])] = 0,
     size: Annotated[
         int,
         Query(description=f"Pixels per side, 1..{worldmap.MAX_SIZE}.", examples=[256]),
-    ] = 256
+    ] = 256,
     scale: Annotated[
         int,
         Query(
@@ -79,8 +99,11 @@ class MapQuery:
             ),
             examples=[1],
         ),
-    ] = 1
+    ] = 1,
     preset: Annotated[
         str,
         Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
-    ] = "default"
+    ] = "default",
+) -> MapQuery:
+    """The map's query parameters (the limits of ``worldgen map``), grouped."""
+    return MapQuery(x, z, size, scale, preset)

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
+from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.errors import problem_response
-
-
-class BodyTooLarge(Exception):
-    """Raised inside the app when a body without Content-Length outgrows the bound."""
 
 
 class BodySizeLimit:
@@ -17,6 +14,7 @@ class BodySizeLimit:
     def __init__(self, app: ASGIApp, max_bytes: int) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self._detail = f"request bodies are limited to {max_bytes} bytes"
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -34,16 +32,13 @@ class BodySizeLimit:
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > self.max_bytes:
-                    raise BodyTooLarge
+                    # Raised inside the app's body parsing, which lets HTTPExceptions through
+                    # to the problem+json handler.
+                    raise HTTPException(413, self._detail)
             return message
 
-        try:
-            await self.app(scope, counted, send)
-        except BodyTooLarge:
-            await self._refuse(scope, receive, send)
+        await self.app(scope, counted, send)
 
     async def _refuse(self, scope: Scope, receive: Receive, send: Send) -> None:
-        response = problem_response(
-            413, "ContentTooLarge", f"request bodies are limited to {self.max_bytes} bytes"
-        )
+        response = problem_response(413, "ContentTooLarge", self._detail)
         await response(scope, receive, send)

@@ -12,8 +12,8 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-import os
 import time
+import uuid
 from collections.abc import AsyncIterator
 
 from fastapi import FastAPI
@@ -26,7 +26,7 @@ from app.limits import BodySizeLimit
 from app.metrics import Metrics
 from app.routes import batch, chunks, health, meta
 from app.settings import Settings
-from worldgen.service import ChunkService
+from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
 from worldgen.store.lock import FleetLock
 
@@ -35,6 +35,8 @@ log = logging.getLogger("app")
 MAX_BODY_BYTES = 1 << 20
 """Request bodies (batches) above 1 MiB are refused: 4,096 chunks fit in a tenth of that."""
 MIB = 1 << 20
+KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"})
+"""Methods counted by name in the metrics; anything else counts as ``other``."""
 
 
 @dataclasses.dataclass
@@ -50,7 +52,9 @@ class Readiness:
         return self.warmup == "done" and self.local_store == "ok"
 
 
-def build_service(settings: Settings) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
+def build_service(
+    settings: Settings, metrics: Metrics
+) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
     """The facade over the tiers the settings ask for, and its local tiers (for probing)."""
     memory = MemoryStore(settings.memory_cache_mb * MIB) if settings.memory_cache_mb else None
     disk = (
@@ -69,11 +73,14 @@ def build_service(settings: Settings) -> tuple[ChunkService, list[MemoryStore | 
         if settings.fleet_lock:
             lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
     store = TieredStore(memory=memory, disk=disk, redis=redis)
+    # Worker processes share the cores: by default each gets its share of generation threads.
+    threads = settings.generation_threads or max(1, usable_cores() // settings.workers)
     service = ChunkService(
         store,
-        workers=settings.generation_threads,
+        workers=threads,
         queue_limit=settings.queue_limit,
         fleet_lock=lock,
+        on_generated=metrics.observe_stages,
     )
     local = [tier for tier in (memory, disk) if tier is not None]
     return service, local
@@ -81,7 +88,7 @@ def build_service(settings: Settings) -> tuple[ChunkService, list[MemoryStore | 
 
 async def _probe(stores: list[MemoryStore | DiskStore]) -> bool:
     """Write, read back and delete a small value in every local tier."""
-    key = f"wg:probe:{os.getpid()}"
+    key = f"wg:probe:{uuid.uuid4().hex}"  # unique: worker processes share the disk tier
     value = StoredValue(b"probe", "text/plain", '"probe"')
     try:
         for store in stores:
@@ -122,7 +129,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        service, local = build_service(settings)
+        service, local = build_service(settings, app.state.metrics)
         app.state.service = service
         app.state.metrics.watch(service)
         warming = asyncio.create_task(_warm_up(app, settings, local))
@@ -143,6 +150,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "only with the generator version. Errors are RFC 9457 problem documents."
         ),
         lifespan=lifespan,
+        # Prometheus is this service's telemetry; FastAPI's OpenTelemetry hooks cost about a
+        # tenth of a cache hit and export nothing here.
+        telemetry={"tracing": False, "metrics": False, "logs": False},
     )
     app.state.settings = settings
     app.state.readiness = Readiness()
@@ -187,10 +197,8 @@ class RequestMetrics:
         try:
             await self.app(scope, receive, record_status)
         finally:
-            # The router leaves the matched route in the scope: label by its template, so
-            # cardinality stays bounded whatever paths clients send.
+            # Labels are the route template and a known method, so the series stay bounded
+            # whatever paths and methods clients send.
             route = getattr(scope.get("route"), "path", "unmatched")
-            self.metrics.requests.labels(route, scope["method"], str(status)).inc()
-            self.metrics.latency.labels(route, scope["method"]).observe(
-                time.perf_counter() - started
-            )
+            method = scope["method"] if scope["method"] in KNOWN_METHODS else "other"
+            self.metrics.record(route, method, status, time.perf_counter() - started)

@@ -98,6 +98,20 @@ class Metrics:
             registry=self.registry,
         )
         self._service_collector: _ServiceCollector | None = None
+        self._children: dict[tuple[str, str, int], tuple[Counter, Histogram]] = {}
+
+    def record(self, route: str, method: str, status: int, seconds: float) -> None:
+        """Count one request and its latency (labelled children are looked up once)."""
+        key = (route, method, status)
+        children = self._children.get(key)
+        if children is None:
+            children = (
+                self.requests.labels(route, method, str(status)),
+                self.latency.labels(route, method),
+            )
+            self._children[key] = children
+        children[0].inc()
+        children[1].observe(seconds)
 
     def observe_stages(self, timings: Mapping[str, float]) -> None:
         """Record one generation's stage times (milliseconds, as the facade reports them)."""

@@ -6,7 +6,6 @@ through a dependency, never from a module global.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -14,6 +13,7 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from worldgen.pregen import default_cache_dir
+from worldgen.service import usable_cores
 
 
 class Settings(BaseSettings):
@@ -24,7 +24,7 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Address to listen on.")
     port: int = Field(8000, ge=1, le=65535, description="TCP port to listen on.")
     workers: int = Field(
-        default_factory=lambda: os.cpu_count() or 1,
+        default_factory=usable_cores,
         ge=1,
         le=64,
         description="Server worker processes (they share the disk cache).",
@@ -45,7 +45,10 @@ class Settings(BaseSettings):
     redis_ttl_seconds: int | None = Field(None, ge=1, description="Expiry of Redis entries.")
     fleet_lock: bool = Field(True, description="Lock generation fleet-wide through Redis.")
     generation_threads: int | None = Field(
-        None, ge=1, le=256, description="Generation threads per process (default: one per core)."
+        None,
+        ge=1,
+        le=256,
+        description="Generation threads per process (default: the cores divided among workers).",
     )
     queue_limit: int | None = Field(
         None,

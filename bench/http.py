@@ -610,19 +610,25 @@ def _client_cpu() -> float:
 
 
 def prefetch(port: int, workers: int) -> dict[str, tuple[bytes, dict[str, str]]]:
-    """Fetch every hit chunk until a worker answers from memory; its body and headers."""
+    """Fetch every hit chunk until it is cached; its body and the headers of a memory hit.
+
+    Each worker process has its own memory tier and the kernel picks the worker of each new
+    connection, so with several workers the last fetch may come from the disk tier; that hit
+    promotes the chunk into the answering worker's memory, and the warm-up run does the rest
+    (the ``bad`` column counts any hit still not answered from memory).
+    """
+    cached = {"memory"} if workers == 1 else {"memory", "disk"}
     bodies = {}
     for chunk in HIT_CHUNKS:
         path = chunk_path(*chunk)
-        # Each worker process has its own memory tier: fresh connections spread the fetches.
         for _ in range(2 * workers + 1):
             status, headers, body = run_async(get_once(port, path))
             if status != 200:
                 raise RuntimeError(f"{path}: status {status}")
-        if headers["x-cache"] != "memory" or not body.startswith(b"glTF"):
-            raise RuntimeError(f"{path}: not a memory hit of a GLB ({headers})")
-        kept = ("content-type", "etag", "cache-control", "vary", "x-cache")
-        bodies[path] = (body, {k: headers[k] for k in kept})
+        if headers["x-cache"] not in cached or not body.startswith(b"glTF"):
+            raise RuntimeError(f"{path}: not a cached GLB ({headers})")
+        kept = ("content-type", "etag", "cache-control", "vary")
+        bodies[path] = (body, {**{k: headers[k] for k in kept}, "x-cache": "memory"})
     return bodies
 
 

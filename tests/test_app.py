@@ -50,13 +50,12 @@ def test_chunk_in_every_format(client: TestClient, fmt: str) -> None:
     assert response.headers["vary"] == "Accept-Encoding"
     assert response.headers["x-cache"] == "miss"
     etag = response.headers["etag"]
-    assert etag.startswith('"' if fmt != "json" else 'W/"')
+    assert etag.startswith('"')
     assert etag.endswith('"')
     again = client.get(f"{CHUNK}.{fmt}")
     assert again.headers["x-cache"] == "memory"
     assert again.headers["etag"] == etag
-    if fmt != "json":
-        assert again.content == response.content
+    assert again.content == response.content
 
 
 def test_bodies_are_the_library_encodings(client: TestClient) -> None:
@@ -116,14 +115,25 @@ def test_revalidation_answers_304_without_touching_store_or_generator(
 
 
 def test_etag_is_known_before_generation(client: TestClient) -> None:
-    # A client holding the ETag revalidates a chunk this server never generated: still 304.
-    etag = client.get(f"{CHUNK}.voxels").headers["etag"]
-    response = client.get("/v1/worlds/42/chunks/3/0/-7.voxels", headers={"If-None-Match": etag})
+    # A client holding the ETag (from another replica, or from the key function) revalidates
+    # a chunk this server never generated: 304, and nothing is looked up or generated.
+    from worldgen.keys import chunk_key
+
+    etag = chunk_key(
+        config_digest=presets.get("default").digest(),
+        seed=42,
+        chunk_size=32,
+        coords=(3, 0, -7),
+        fmt="voxels",
+    ).etag
+    response = client.get(
+        f"{CHUNK}.voxels", headers={"If-None-Match": etag, "Accept-Encoding": "identity"}
+    )
     assert response.status_code == 304
-    fresh_etag = client.app.state.service.prepare  # type: ignore[attr-defined]
-    assert fresh_etag is not None
-    unseen = client.get("/v1/worlds/43/chunks/0/0/0.voxels", headers={"If-None-Match": '"x"'})
-    assert unseen.status_code == 200
+    assert response.headers["etag"] == etag
+    stats = _stats(client)
+    assert stats["generations"] == 0
+    assert sum(stats["store"]["answered"].values()) == 0
 
 
 def test_a_stale_etag_gets_the_body(client: TestClient) -> None:
@@ -432,3 +442,21 @@ def test_bad_map_requests(
     response = client.get("/v1/worlds/42/map.png", params=params)
     assert response.status_code == status
     assert response.json()["parameter"] == parameter
+
+
+def test_batch_over_any_limit_is_413(client: TestClient) -> None:
+    response = _batch(client, {"chunks": [[0, 0, 0]] * 5000})
+    assert response.status_code == 413
+    assert response.headers["content-type"] == "application/problem+json"
+
+
+def test_chunked_oversized_body_is_413(client: TestClient) -> None:
+    def body() -> Iterator[bytes]:
+        for _ in range(40):
+            yield b" " * 65536
+
+    response = client.post(
+        "/v1/worlds/42/batch", content=body(), headers={"Content-Type": "application/json"}
+    )
+    assert response.status_code == 413
+    assert response.headers["content-type"] == "application/problem+json"

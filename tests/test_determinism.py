@@ -95,3 +95,23 @@ def test_thread_pool_in_random_order_gives_identical_bytes() -> None:
         )
     for coords, digest in results:
         assert digest == expected[coords]
+
+
+@pytest.mark.parametrize("name", sorted(GOLDENS["encoded"]))
+def test_every_format_matches_its_golden_digest(name: str) -> None:
+    key, _, encoding = name.rpartition(".")
+    preset, seed, coords = key.split("/")
+    fmt, _, quantized = encoding.partition("+")
+    digest = _load_goldens_script().encoded_digest(
+        preset, int(seed), tuple(map(int, coords.split(","))), fmt, quantized == "q"
+    )
+    assert digest == GOLDENS["encoded"][name], (
+        f"{name} changed without a GENERATOR_VERSION bump "
+        "(if intended: bump the version and run scripts/update_goldens.py)"
+    )
+
+
+@pytest.mark.parametrize("name", sorted(GOLDENS["maps"]))
+def test_map_matches_its_golden_digest(name: str) -> None:
+    preset, seed = name.split("/")
+    assert _load_goldens_script().map_pixels_digest(int(seed), preset) == GOLDENS["maps"][name]

@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 import schemathesis
-from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
+from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from app.main import create_app
@@ -64,12 +64,12 @@ def test_every_operation_and_parameter_is_described(
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+def app(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    # schemathesis runs the app's lifespan itself (once, for the rest of the process).
     settings_ = Settings(
         cache_dir=tmp_path_factory.mktemp("cache"), warmup=False, memory_cache_mb=64
     )
-    with TestClient(create_app(settings_)) as client:
-        yield client
+    return create_app(settings_)
 
 
 def _operation_labels() -> list[str]:
@@ -80,10 +80,10 @@ def _operation_labels() -> list[str]:
 
 
 @pytest.mark.parametrize("label", _operation_labels())
-def test_api_conforms_to_its_contract(client: TestClient, label: str) -> None:
+def test_api_conforms_to_its_contract(app: Any, label: str) -> None:
     # schemathesis drives the running app: no 5xx, and every response (status, content
     # type, body) conforms to the contract. A bounded number of examples per operation.
-    schema = schemathesis.openapi.from_asgi("/openapi.json", client.app)
+    schema = schemathesis.openapi.from_asgi("/openapi.json", app)
     operation = schema.find_operation_by_label(label)
     assert operation is not None
 
@@ -95,6 +95,11 @@ def test_api_conforms_to_its_contract(client: TestClient, label: str) -> None:
         # Not checked: that every schema-valid request is accepted. A chunk's y range depends
         # on the preset chosen in the query, which a schema cannot tie to the path, so a valid
         # integer cy can rightly get 422 (outside the world) for one preset and 200 for another.
-        case.call_and_validate(excluded_checks=[positive_data_acceptance])
+        excluded = [positive_data_acceptance]
+        if label == "GET /readyz":
+            # 503 is /readyz's documented answer until the warm-up and the store probe are done
+            # (its 503 response and body are still checked against the contract).
+            excluded.append(not_a_server_error)
+        case.call_and_validate(excluded_checks=excluded)
 
     check()

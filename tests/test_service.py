@@ -7,6 +7,7 @@ import gzip
 import json
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -118,7 +119,7 @@ async def test_keys_and_etags_depend_on_everything_that_changes_bytes(
         service.prepare(voxel).etag
         == service.prepare(ChunkRequest(seed=1, cx=0, cy=0, cz=0, fmt="voxels", quantize=True)).etag
     )
-    assert service.prepare(ChunkRequest(1, 0, 0, 0, fmt="json")).etag.startswith('W/"')
+    assert service.prepare(ChunkRequest(1, 0, 0, 0, fmt="json")).etag.startswith('"')
 
 
 async def test_gzip_bodies_are_stored_compressed(service: ChunkService) -> None:
@@ -140,7 +141,8 @@ async def test_json_metadata(service: ChunkService) -> None:
     assert sum(document["materials"].values()) == 32**3
     assert document["bytes"]["voxels"] == 32**3
     assert document["bytes"]["glb_quantized"] < document["bytes"]["glb"]
-    assert document["generation_ms"] > 0
+    assert document["generator_version"] == "1"
+    assert "generation_ms" not in document  # measured times travel in Server-Timing
 
 
 @pytest.mark.parametrize(
@@ -164,6 +166,16 @@ async def test_bad_requests_raise_library_errors_naming_the_parameter(
         await service.get(request_)
     assert info.value.parameter == parameter  # type: ignore[attr-defined]
     assert service.counters.generations == 0
+
+
+async def test_cached_preparation_still_rejects_look_alike_types(service: ChunkService) -> None:
+    service.prepare(ChunkRequest(1, 1, 0, 1))  # now cached
+    look_alikes: list[Any] = [(1, 1.0, 0, 1), (1, True, 0, 1), (1.0, 1, 0, 1), (True, 1, 0, 1)]
+    for fields in look_alikes:
+        with pytest.raises(InvalidArgumentType):
+            service.prepare(ChunkRequest(*fields))
+    with pytest.raises(InvalidArgumentType, match="quantize"):
+        service.prepare(ChunkRequest(1, 1, 0, 1, quantize=1))  # type: ignore[arg-type]
 
 
 # --- fleet lock --------------------------------------------------------------------------
@@ -216,3 +228,25 @@ async def test_generation_goes_on_when_redis_is_down(
     assert service.counters.lock_errors >= 1
     assert (await service.get(ChunkRequest(seed=13, cx=0, cy=0, cz=0, fmt="rle"))).cache == "memory"
     await service.close()
+
+
+async def test_a_stalled_redis_costs_the_fleet_lock_a_few_timeouts_only(
+    tmp_path: Path, redis_server: RedisServer
+) -> None:
+    service = _replica(tmp_path, "a", redis_server.url)
+    redis_server.pause()
+    try:
+        loop = asyncio.get_running_loop()
+        durations = []
+        for i in range(8):
+            started = loop.time()
+            result = await service.get(ChunkRequest(seed=14, cx=i, cy=0, cz=0, fmt="voxels"))
+            durations.append(loop.time() - started)
+            assert result.cache == "miss"
+        # The breaker opens after a few failures: later misses no longer wait on Redis.
+        assert service.fleet_lock is not None
+        assert service.fleet_lock.breaker.state.value == "open"
+        assert max(durations[-3:]) < 0.2
+    finally:
+        redis_server.resume()
+        await service.close()

@@ -33,13 +33,14 @@ import functools
 import logging
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from worldgen import compression
 from worldgen import map as worldmap
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, StoreError
 from worldgen.formats.chunk import Format, check_options, encode_chunk, get_format
 from worldgen.keys import ChunkKey, OptionValue, chunk_key, map_key
+from worldgen.noise._api import check_seed
 from worldgen.store.base import StoredValue
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
@@ -47,6 +48,8 @@ from worldgen.terrain import World
 
 log = logging.getLogger("worldgen.service")
 
+PREPARED_CACHE_SIZE = 16384
+"""Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
 WORLD_CACHE_SIZE = 256
 """Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms)."""
 DEFAULT_QUEUE_PER_WORKER = 32
@@ -112,8 +115,8 @@ class PreparedRequest:
 
     @property
     def etag(self) -> str:
-        """The ETag to send: strong, or weak (``W/``) for a format whose bytes vary."""
-        return self.key.etag if self.format.deterministic else f"W/{self.key.etag}"
+        """The strong ETag of the body (the hash of its key)."""
+        return self.key.etag
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,6 +165,8 @@ class ChunkService:
         The Redis lock shared by replicas, or None for none.
     lock_wait_seconds, lock_poll_seconds : float
         How long to wait for another replica's generation, and how often to look.
+    on_generated : callable or None
+        Called with each generation's stage times (ms), once per generation (metrics).
     """
 
     def __init__(
@@ -173,20 +178,25 @@ class ChunkService:
         fleet_lock: FleetLock | None = None,
         lock_wait_seconds: float = 2.0,
         lock_poll_seconds: float = 0.02,
+        on_generated: Callable[[Mapping[str, float]], None] | None = None,
     ) -> None:
         self.store = store
-        self.workers = workers or os.cpu_count() or 1
+        self.workers = workers or usable_cores()
         self.queue_limit = queue_limit or DEFAULT_QUEUE_PER_WORKER * self.workers
         self.fleet_lock = fleet_lock
         self.lock_wait_seconds = lock_wait_seconds
         self.lock_poll_seconds = lock_poll_seconds
+        self.on_generated = on_generated
         self.counters = ServiceCounters()
         self._pool = concurrent.futures.ThreadPoolExecutor(
             max_workers=self.workers, thread_name_prefix="worldgen-generate"
         )
         self._inflight: dict[str, asyncio.Task[ChunkResult]] = {}
         self._pending = 0
-        self._map_rendering = False
+        self._map_pool = concurrent.futures.ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="worldgen-map"
+        )
+        self._map_render: asyncio.Task[ChunkResult] | None = None
 
     # --- requests -------------------------------------------------------------------------
 
@@ -194,29 +204,11 @@ class ChunkService:
         """Validate ``request`` and compute its key and ETag, without touching any store.
 
         Raises library errors naming the parameter: ``UnknownFormat``, ``UnknownPreset``,
-        ``ChunkOutOfBounds``, ``InvalidArgumentType`` or ``InvalidArgumentValue``.
+        ``ChunkOutOfBounds``, ``InvalidArgumentType`` or ``InvalidArgumentValue``. Results
+        are cached (a request is a frozen value): a hot chunk's revalidation costs a lookup.
         """
-        fmt = get_format(request.fmt)
-        world = _world(request.seed, request.preset)
-        coords = world.check_chunk(request.cx, request.cy, request.cz)
-        options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
-        if not isinstance(request.encoding, str):
-            raise InvalidArgumentType("encoding must be a string", parameter="encoding")
-        if request.encoding != compression.IDENTITY:
-            if request.encoding not in compression.available_encodings():
-                raise InvalidArgumentValue(
-                    f"unknown content encoding {request.encoding!r}", parameter="encoding"
-                )
-            options["encoding"] = request.encoding
-        key = chunk_key(
-            config_digest=world.digest,
-            seed=world.seed,
-            chunk_size=world.chunk_size,
-            coords=coords,
-            fmt=fmt.name,
-            options=options,
-        )
-        return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
+        _check_field_types(request)
+        return _prepare(request)
 
     async def get(self, request: ChunkRequest) -> ChunkResult:
         """``fetch(prepare(request))``."""
@@ -246,7 +238,8 @@ class ChunkService:
 
     def prepare_map(self, request: MapRequest) -> PreparedMap:
         """Validate a map request (``worldgen.map.check_map_args``) and compute its key."""
-        world = _world(request.seed, request.preset)
+        # Types first: the world cache would take 1.0 or True for the seed 1.
+        world = _world(check_seed(request.seed), _check_preset_name(request.preset))
         x, z, size, scale = worldmap.check_map_args(
             request.x, request.z, request.size, request.scale
         )
@@ -256,53 +249,38 @@ class ChunkService:
     async def fetch_map(self, prepared: PreparedMap) -> ChunkResult:
         """The map's PNG from the store, or rendered (one map at a time per process) and stored.
 
-        A map takes seconds of CPU on every core, so while one renders, others are refused
-        with ``Overloaded`` rather than queued.
+        A map takes seconds of CPU, so it renders on a thread of its own (chunk generation goes
+        on beside it), and while one renders other maps are refused with ``Overloaded`` rather
+        than queued. A caller that goes away does not stop the render: its result is stored.
         """
         lookup = await self.store.lookup(prepared.key.key)
-        if lookup.value is None:
-            if self._map_rendering:
-                self.counters.overloaded += 1
-                raise Overloaded(
-                    "a map is being rendered; retry shortly", retry_after=MAP_RETRY_SECONDS
-                )
-            self._map_rendering = True
-            try:
-                request = prepared.request
-                started = time.perf_counter()
-                data = await asyncio.get_running_loop().run_in_executor(
-                    self._pool,
-                    worldmap.render_map,
-                    prepared.world,
-                    request.x,
-                    request.z,
-                    request.size,
-                    request.scale,
-                )
-                value = StoredValue(
-                    data, "image/png", prepared.etag, (time.perf_counter() - started) * 1000.0
-                )
-                await self.store.put(prepared.key.key, value)
-            finally:
-                self._map_rendering = False
-            return ChunkResult(
-                data,
-                "image/png",
-                prepared.etag,
-                compression.IDENTITY,
-                "miss",
-                value.generation_ms,
-                {"render": value.generation_ms},
+        if lookup.value is not None:
+            return _map_result(prepared, lookup.value, lookup.answered_by)
+        if self._map_render is not None and not self._map_render.done():
+            self.counters.overloaded += 1
+            raise Overloaded(
+                "a map is being rendered; retry shortly", retry_after=MAP_RETRY_SECONDS
             )
-        value = lookup.value
-        return ChunkResult(
-            value.data,
-            value.content_type,
-            prepared.etag,
-            compression.IDENTITY,
-            lookup.answered_by,
-            value.generation_ms,
+        self._map_render = asyncio.create_task(self._render_map(prepared))
+        self._map_render.add_done_callback(_retrieve_exception)
+        return await asyncio.shield(self._map_render)
+
+    async def _render_map(self, prepared: PreparedMap) -> ChunkResult:
+        request = prepared.request
+        started = time.perf_counter()
+        data = await asyncio.get_running_loop().run_in_executor(
+            self._map_pool,
+            worldmap.render_map,
+            prepared.world,
+            request.x,
+            request.z,
+            request.size,
+            request.scale,
         )
+        elapsed_ms = (time.perf_counter() - started) * 1000.0
+        value = StoredValue(data, "image/png", prepared.etag, elapsed_ms)
+        await self.store.put(prepared.key.key, value, behind=True)
+        return _map_result(prepared, value, "miss")
 
     async def is_stored(self, prepared: PreparedRequest) -> bool:
         """Whether a valid body is stored (the pre-generation's resume check)."""
@@ -311,8 +289,7 @@ class ChunkService:
     def _finished(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
         self._pending -= 1
         del self._inflight[key]
-        if not task.cancelled():
-            task.exception()  # retrieved here: awaiting callers re-raise it themselves
+        _retrieve_exception(task)
 
     # --- generation -----------------------------------------------------------------------
 
@@ -334,7 +311,10 @@ class ChunkService:
             loop = asyncio.get_running_loop()
             value, timings = await loop.run_in_executor(self._pool, _generate, prepared)
             self.counters.generations += 1
-            await self.store.put(key, value)
+            if self.on_generated is not None:
+                self.on_generated(timings)  # once per generation, however many requests wait
+            # The slower tiers are written behind: a cold request waits for memory only.
+            await self.store.put(key, value, behind=True)
             return _result(prepared, value, "miss", timings)
         finally:
             if token is not None and self.fleet_lock is not None:
@@ -374,13 +354,88 @@ class ChunkService:
         }
 
     async def close(self) -> None:
-        """Let running generations finish, then close the pool, the lock and the store."""
-        if self._inflight:
-            await asyncio.gather(*self._inflight.values(), return_exceptions=True)
-        self._pool.shutdown(wait=True)
+        """Let running generations finish, then close the pools, the lock and the store."""
+        pending = [*self._inflight.values(), *([self._map_render] if self._map_render else [])]
+        if pending:
+            await asyncio.gather(*pending, return_exceptions=True)
+        for pool in (self._pool, self._map_pool):
+            await asyncio.to_thread(pool.shutdown, wait=True)
         if self.fleet_lock is not None:
             await self.fleet_lock.close()
         await self.store.close()
+
+
+def _retrieve_exception(task: asyncio.Task[ChunkResult]) -> None:
+    """Mark a background task's exception as retrieved: its awaiting callers (if any are left)
+    re-raise it themselves, and nobody else needs it logged as lost."""
+    if not task.cancelled():
+        task.exception()
+
+
+def _map_result(prepared: PreparedMap, value: StoredValue, answered_by: Answer) -> ChunkResult:
+    return ChunkResult(
+        value.data,
+        "image/png",
+        prepared.etag,
+        compression.IDENTITY,
+        answered_by,
+        value.generation_ms,
+    )
+
+
+def _check_preset_name(preset: object) -> str:
+    if not isinstance(preset, str):
+        raise InvalidArgumentType(f"preset must be a string, got {preset!r}", parameter="preset")
+    return preset
+
+
+def _check_field_types(request: ChunkRequest) -> None:
+    """Reject wrongly typed fields before the cache: ``1.0 == 1 == True`` would otherwise
+    find the entry of a valid request."""
+    for name in ("seed", "cx", "cy", "cz"):
+        value = getattr(request, name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InvalidArgumentType(
+                f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
+            )
+    for name, kind in (("fmt", str), ("preset", str), ("encoding", str), ("quantize", bool)):
+        if not isinstance(getattr(request, name), kind):
+            parameter = "format" if name == "fmt" else name
+            raise InvalidArgumentType(
+                f"{parameter} must be a {kind.__name__}, got {getattr(request, name)!r}",
+                parameter=parameter,
+            )
+
+
+@functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
+def _prepare(request: ChunkRequest) -> PreparedRequest:
+    fmt = get_format(request.fmt)
+    world = _world(request.seed, request.preset)
+    coords = world.check_chunk(request.cx, request.cy, request.cz)
+    options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
+    if request.encoding != compression.IDENTITY:
+        if request.encoding not in compression.available_encodings():
+            raise InvalidArgumentValue(
+                f"unknown content encoding {request.encoding!r}", parameter="encoding"
+            )
+        options["encoding"] = request.encoding
+    key = chunk_key(
+        config_digest=world.digest,
+        seed=world.seed,
+        chunk_size=world.chunk_size,
+        coords=coords,
+        fmt=fmt.name,
+        options=options,
+    )
+    return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity, which container limits set)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)

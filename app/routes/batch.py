@@ -27,7 +27,11 @@ filling the shared queue (other clients' requests still get in)."""
 
 
 class BatchRequest(BaseModel):
-    """Chunks to fetch in one request, all of one format and preset."""
+    """Chunks to fetch in one request, all of one format and preset.
+
+    The number of chunks is bounded by the server's ``batch_max_chunks`` (413 beyond it), and
+    the body by the service's 1 MiB limit.
+    """
 
     model_config = ConfigDict(
         extra="forbid",
@@ -42,7 +46,6 @@ class BatchRequest(BaseModel):
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
         description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
         min_length=1,
-        max_length=4096,
     )
 
 
@@ -114,4 +117,7 @@ async def post_batch(
         )
     get_format(batch.format)  # unknown format or preset: the whole batch is a 404
     presets.get(batch.preset)
-    return StreamingResponse(_frames(service, seed, batch), media_type=MEDIA_TYPE)
+    # Frames go out as chunks complete: ask proxies (nginx) not to buffer them.
+    return StreamingResponse(
+        _frames(service, seed, batch), media_type=MEDIA_TYPE, headers={"X-Accel-Buffering": "no"}
+    )

@@ -6,7 +6,15 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Request, Response
 
-from app.dependencies import ChunkCoordinate, ChunkQuery, MapQuery, SeedPath, get_service
+from app.dependencies import (
+    ChunkCoordinate,
+    ChunkQuery,
+    MapQuery,
+    SeedPath,
+    chunk_query,
+    get_service,
+    map_query,
+)
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from worldgen.compression import IDENTITY
@@ -55,7 +63,7 @@ CHUNK_RESPONSES: dict[int | str, dict[str, Any]] = {
     },
     304: {
         "description": "Not modified: the If-None-Match ETag is current.",
-        "headers": _CHUNK_HEADERS,
+        "headers": {k: _CHUNK_HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
     },
     404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
     422: {
@@ -79,7 +87,6 @@ def chunk_response(request: Request, result: ChunkResult, headers: dict[str, str
     headers = {**headers, "X-Cache": result.cache, "Content-Length": str(len(result.data))}
     if result.timings:
         headers["Server-Timing"] = _server_timing(result)
-        request.app.state.metrics.observe_stages(result.timings)
     if result.encoding != IDENTITY:
         headers["Content-Encoding"] = result.encoding
     body = b"" if request.method == "HEAD" else result.data
@@ -93,7 +100,7 @@ async def get_chunk(
     cy: ChunkCoordinate,
     cz: ChunkCoordinate,
     fmt: FormatPath,
-    query: Annotated[ChunkQuery, Depends()],
+    query: Annotated[ChunkQuery, Depends(chunk_query)],
     service: Annotated[ChunkService, Depends(get_service)],
 ) -> Response:
     """Serve one chunk (GET), or only its headers (HEAD)."""
@@ -167,7 +174,7 @@ MAP_RESPONSES: dict[int | str, dict[str, Any]] = {
 async def get_map(
     request: Request,
     seed: SeedPath,
-    query: Annotated[MapQuery, Depends()],
+    query: Annotated[MapQuery, Depends(map_query)],
     service: Annotated[ChunkService, Depends(get_service)],
 ) -> Response:
     """Serve one map picture."""

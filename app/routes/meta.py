@@ -58,7 +58,7 @@ async def info(
         "service": "worldgen",
         "version": __version__,
         "generator_version": GENERATOR_VERSION,
-        "chunk_size": 32,
+        "chunk_size": presets.get("default").chunk_size,
         "chunk_sizes": list(CHUNK_SIZES),
         "axes": "Y up, right-handed; arrays [y][z][x], x fastest",
         "bounds": {

@@ -8,14 +8,13 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
-json      application/json            metadata: origin, size, material counts, emptiness, sizes of
-                                      the other encodings, generation time, generator version
+json      application/json            metadata: origin, size, material counts, emptiness, mesh
+                                      size, byte sizes of the other encodings, generator version
 ========  ==========================  ============================================================
 
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
-Every body but ``json`` is a pure function of the chunk; ``json`` also reports the measured
-generation time, so its bytes vary between generations of the same chunk (the service gives
-it a weak ETag).
+Every body is a pure function of the chunk, ``json`` included: the measured generation time
+travels in the ``Server-Timing`` header, not in the body, so every format has a strong ETag.
 """
 
 from __future__ import annotations
@@ -41,7 +40,6 @@ class Format:
     content_type: str
     options: tuple[str, ...] = ()
     needs_mesh: bool = False
-    deterministic: bool = True
 
 
 FORMATS: dict[str, Format] = {
@@ -51,7 +49,7 @@ FORMATS: dict[str, Format] = {
         Format("voxels", "application/octet-stream"),
         Format("rle", "application/octet-stream"),
         Format("npy", "application/x-npy"),
-        Format("json", "application/json", deterministic=False),
+        Format("json", "application/json"),
     )
 }
 
@@ -137,6 +135,5 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
             "glb": len(gltf.encode_glb(mesh, chunk.origin)),
             "glb_quantized": len(gltf.encode_glb(mesh, chunk.origin, quantize=True)),
         },
-        "generation_ms": round(chunk.generation_ms, 3),
     }
     return json.dumps(document, separators=(",", ":")).encode()

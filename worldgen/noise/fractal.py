@@ -7,7 +7,9 @@ function that takes the public evaluator itself and broadcasts array coordinates
 (``fbm3(opensimplex2s.noise3_improve_xz, seed, x, y, z, octaves=4)``).
 
 Octaves: octave ``i`` (from 0) samples ``kernel(seed_i, x * f_i, ...)`` with frequency
-``f_i = lacunarity**i`` and amplitude ``a_i = gain**i``, and the per-octave seed is
+``f_0 = 1, f_i = f_(i-1) * lacunarity`` and amplitude ``a_0 = 1, a_i = a_(i-1) * gain``
+(repeated products in float64, not ``pow``: a port must multiply step by step to get the
+same bits for lacunarities that are not powers of two), and the per-octave seed is
 ``seed_i = seed + i`` with signed 64-bit wrap-around (so octaves are independent fields and a
 client can reproduce them with any evaluator port). Sums are taken in float64 and normalised
 by ``sum(a_i)``, so:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import secrets
+from collections.abc import Awaitable, Callable
 
 import redis.asyncio
 import redis.exceptions
@@ -18,6 +19,7 @@ from redis.asyncio.retry import Retry
 from redis.backoff import NoBackoff
 
 from worldgen.errors import StoreError
+from worldgen.store.breaker import CircuitBreaker
 
 DEFAULT_TTL_SECONDS = 10.0
 """Longer than any generation takes (milliseconds), short enough that a dead holder's chunk
@@ -67,25 +69,33 @@ class FleetLock:
             retry=Retry(NoBackoff(), retries=0),
         )
         self._client = redis.asyncio.Redis.from_pool(pool)
+        # A stalled Redis would cost every miss a timeout; past a few failures the lock is
+        # skipped outright until a probe gets through.
+        self.breaker = CircuitBreaker("fleet-lock")
 
     async def acquire(self, key: str) -> str | None:
         """A token if we now hold the lock of ``key``, None if another holder has it."""
         token = secrets.token_hex(16)
         acquired = await self._call(
-            self._client.set(self.prefix + key, token, nx=True, px=self.ttl_ms)
+            lambda: self._client.set(self.prefix + key, token, nx=True, px=self.ttl_ms)
         )
         return token if acquired else None
 
     async def release(self, key: str, token: str) -> None:
         """Free the lock of ``key`` if ``token`` still holds it."""
-        await self._call(self._client.eval(_RELEASE, 1, self.prefix + key, token))
+        await self._call(lambda: self._client.eval(_RELEASE, 1, self.prefix + key, token))
 
     async def close(self) -> None:
         """Close the connection pool."""
         await self._client.aclose()
 
-    async def _call(self, command: object) -> object:
+    async def _call(self, command: Callable[[], Awaitable[object]]) -> object:
+        if not self.breaker.allow():
+            raise StoreError("fleet lock bypassed while Redis keeps failing")
         try:
-            return await asyncio.wait_for(command, self._deadline)  # type: ignore[arg-type]
+            result = await asyncio.wait_for(command(), self._deadline)
         except (redis.exceptions.RedisError, OSError, TimeoutError) as error:
+            self.breaker.record_failure(error)
             raise StoreError(f"fleet lock unavailable: {error!r}") from error
+        self.breaker.record_success()
+        return result

@@ -27,6 +27,10 @@ from worldgen.store.breaker import (
 
 TierName = Literal["memory", "disk", "redis"]
 Answer = Literal["memory", "disk", "redis", "miss"]
+MAX_BACKGROUND_WRITES = 512
+"""Background tier writes in flight before puts write synchronously again (about 50 MB of
+GLBs held in memory at most)."""
+
 T = TypeVar("T")
 
 
@@ -83,7 +87,7 @@ class TieredStore:
             for name, store in candidates
             if store is not None
         )
-        self._promotions: set[asyncio.Task[tuple[bool, None]]] = set()
+        self._background: set[asyncio.Task[tuple[bool, None]]] = set()
         self._answers: dict[str, int] = {"memory": 0, "disk": 0, "redis": 0, "miss": 0}
 
     @property
@@ -108,27 +112,45 @@ class TieredStore:
 
     async def _promote(self, key: str, value: StoredValue, faster: tuple[_Tier, ...]) -> None:
         """Write a hit into the fastest tier now and into the others in the background."""
-        if not faster:
+        await self._write_behind(key, value, faster)
+
+    async def _write_behind(self, key: str, value: StoredValue, tiers: tuple[_Tier, ...]) -> None:
+        """Write ``tiers[0]`` now and the rest in the background, unless too many background
+        writes are pending already: then write them all now (backpressure, not loss)."""
+        if not tiers:
             return
-        first, *others = faster
+        first, *others = tiers
         await _guarded(first, lambda store: store.put(key, value))
+        if len(self._background) >= MAX_BACKGROUND_WRITES:
+            await asyncio.gather(
+                *(_guarded(t, lambda store: store.put(key, value)) for t in others)
+            )
+            return
         for tier in others:
             task = asyncio.create_task(_guarded(tier, lambda store: store.put(key, value)))
-            self._promotions.add(task)
-            task.add_done_callback(self._promotions.discard)
+            self._background.add(task)
+            task.add_done_callback(self._background.discard)
 
     async def flush(self) -> None:
-        """Wait for the background promotions started so far."""
-        await asyncio.gather(*self._promotions)
+        """Wait for the background writes (promotions, write-behind puts) started so far."""
+        await asyncio.gather(*self._background)
 
     async def get(self, key: str) -> StoredValue | None:
         """Return the value from the fastest tier that has it, or None."""
         return (await self.lookup(key)).value
 
-    async def put(self, key: str, value: StoredValue) -> None:
-        """Write ``value`` to every tier whose breaker allows it; failures are skipped."""
+    async def put(self, key: str, value: StoredValue, *, behind: bool = False) -> None:
+        """Write ``value`` to every tier whose breaker allows it; failures are skipped.
+
+        ``behind=True`` returns once the fastest tier has it and writes the slower ones in
+        the background (``flush`` and ``close`` wait for them): a request that generated a
+        chunk need not wait for its disk write.
+        """
         if not self._tiers:
             return  # a stack with no tiers (caching switched off) stores nothing
+        if behind:
+            await self._write_behind(key, value, self._tiers)
+            return
         first, *slower = self._tiers
         await _guarded(first, lambda store: store.put(key, value))
         await asyncio.gather(
@@ -159,7 +181,7 @@ class TieredStore:
         return stats
 
     async def close(self) -> None:
-        """Finish the background promotions, then close every tier."""
+        """Finish the background writes, then close every tier."""
         await self.flush()
         for tier in self._tiers:
             await tier.store.close()
