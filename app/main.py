@@ -22,6 +22,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 import worldgen
 from app import errors
+from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics
 from app.routes import batch, chunks, health, meta
@@ -160,6 +161,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     for router in (chunks.router, batch.router, meta.router, health.router):
         app.include_router(router)
+    # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
+    app.add_middleware(ChunkFastPath, fastapi_app=app)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -460,3 +460,46 @@ def test_chunked_oversized_body_is_413(client: TestClient) -> None:
     )
     assert response.status_code == 413
     assert response.headers["content-type"] == "application/problem+json"
+
+
+# --- the fast path ----------------------------------------------------------------------------
+
+_VOLATILE = {"x-cache", "server-timing", "date", "server"}
+
+
+@pytest.mark.parametrize("fmt", list(FORMATS))
+@pytest.mark.parametrize("method", ["GET", "HEAD"])
+@pytest.mark.parametrize("accept", ["identity", "gzip, br, zstd"])
+def test_fast_path_and_route_answer_alike(
+    client: TestClient, fmt: str, method: str, accept: str
+) -> None:
+    # An unknown query parameter sends the request through the FastAPI route instead.
+    headers = {"Accept-Encoding": accept}
+    fast = client.request(method, f"{CHUNK}.{fmt}?quantize=true", headers=headers)
+    routed = client.request(method, f"{CHUNK}.{fmt}?quantize=true&via=route", headers=headers)
+    assert fast.status_code == routed.status_code == 200
+    assert fast.content == routed.content
+    strip = lambda r: {k: v for k, v in r.headers.items() if k not in _VOLATILE}  # noqa: E731
+    assert strip(fast) == strip(routed)
+    etag = fast.headers["etag"]
+    for path in (f"{CHUNK}.{fmt}?quantize=true", f"{CHUNK}.{fmt}?quantize=true&via=route"):
+        again = client.request(method, path, headers={**headers, "If-None-Match": etag})
+        assert again.status_code == 304
+        assert again.content == b""
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes",  # a spelling only the route accepts
+        "/v1/worlds/42/chunks/03/0/-7.glb",  # leading zeros
+        "/v1/worlds/42/chunks/3/0/-7.glb?preset=default&preset=default",
+    ],
+)
+def test_unusual_spellings_are_left_to_the_route(client: TestClient, path: str) -> None:
+    reference = client.get(
+        f"{CHUNK}.glb", params={"quantize": "true" if "yes" in path else "false"}
+    )
+    response = client.get(path)
+    assert response.status_code == 200
+    assert response.content == reference.content

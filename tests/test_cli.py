@@ -155,8 +155,7 @@ async def stored_and_valid(store: Path) -> tuple[int, int]:
     job = PregenJob(seed=11, center=(2, -3), radius=3, y_range=(-1, 1), fmt="voxels")
     stored = 0
     try:
-        requests = job.requests()
-        for request in requests:
+        for request in job.requests():
             prepared = service.prepare(request)
             if await service.is_stored(prepared):
                 stored += 1
@@ -165,7 +164,7 @@ async def stored_and_valid(store: Path) -> tuple[int, int]:
                 assert result.data == chunk.materials.tobytes()
     finally:
         await service.close()
-    return stored, len(requests)
+    return stored, job.count()
 
 
 @pytest.mark.slow
@@ -206,3 +205,18 @@ def test_token_bucket_limits_the_rate() -> None:
 
     # A burst of 50, then 50 more at 50 per second: about one second.
     assert 0.9 < asyncio.run(take(100)) < 1.5
+
+
+@pytest.mark.parametrize("radius", [0, 1, 2, 5, 13])
+def test_job_count_matches_its_lazy_requests(radius: int) -> None:
+    job = PregenJob(seed=3, center=(-4, 9), radius=radius, y_range=(-1, 0), fmt="rle")
+    requests = list(job.requests())
+    assert job.count() == len(requests)
+    assert len({(r.cx, r.cy, r.cz) for r in requests}) == len(requests)
+
+
+def test_job_outside_the_world_is_refused_before_any_work() -> None:
+    from worldgen.errors import ChunkOutOfBounds
+
+    with pytest.raises(ChunkOutOfBounds):
+        PregenJob(seed=3, center=(2**20 - 2, 0), radius=4).count()

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TextIO
 
 from worldgen.errors import InvalidArgumentValue
+from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
 from worldgen.terrain import World
@@ -221,20 +222,41 @@ class PregenJob:
     fmt: str = "glb"
     preset: str = "default"
 
-    def requests(self) -> list[ChunkRequest]:
-        """Every chunk of the job in visiting order; validates the job (library errors)."""
+    def rows(self) -> tuple[int, int]:
+        """The job's chunk rows [low, high], after validating the whole job (library errors):
+        radius, preset, format, and the corner chunks of the region against the bounds."""
         if not 0 <= self.radius <= MAX_RADIUS:
             raise InvalidArgumentValue(
                 f"radius={self.radius} must be in [0, {MAX_RADIUS}]", parameter="radius"
             )
+        get_format(self.fmt)
         world = World(self.seed, self.preset)
         low, high = self.y_range or default_y_range(world)
         cx0, cz0 = self.center
-        return [
-            ChunkRequest(self.seed, cx0 + dx, cy, cz0 + dz, fmt=self.fmt, preset=self.preset)
-            for dx, dz in spiral(self.radius)
-            for cy in range(low, high + 1)
-        ]
+        for dx, dz in ((-1, -1), (1, 1)):
+            world.check_chunk(cx0 + dx * self.radius, low, cz0 + dz * self.radius)
+            world.check_chunk(cx0 + dx * self.radius, high, cz0 + dz * self.radius)
+        return low, high
+
+    def count(self) -> int:
+        """How many chunks the job visits (without listing them)."""
+        low, high = self.rows()
+        limit = self.radius * self.radius
+        columns = sum(
+            2 * math.isqrt(limit - dx * dx) + 1 for dx in range(-self.radius, self.radius + 1)
+        )
+        return columns * (high - low + 1)
+
+    def requests(self) -> Iterator[ChunkRequest]:
+        """Every chunk of the job in visiting order, made as they are needed (a radius of
+        thousands of chunks would not fit in memory as a list)."""
+        low, high = self.rows()
+        cx0, cz0 = self.center
+        for dx, dz in spiral(self.radius):
+            for cy in range(low, high + 1):
+                yield ChunkRequest(
+                    self.seed, cx0 + dx, cy, cz0 + dz, fmt=self.fmt, preset=self.preset
+                )
 
 
 class Pregenerator:
@@ -254,8 +276,7 @@ class Pregenerator:
 
     async def run(self, job: PregenJob) -> PregenSummary:
         """Visit every chunk of ``job``; validation errors are raised before any work."""
-        prepared = [self.service.prepare(request) for request in job.requests()]
-        summary = PregenSummary(total=len(prepared))
+        summary = PregenSummary(total=job.count())  # validates the job before any work
         progress = Progress(self.stream, summary)
         started = time.monotonic()
         slots = asyncio.Semaphore(IN_FLIGHT_PER_WORKER * self.service.workers)
@@ -279,7 +300,8 @@ class Pregenerator:
                 slots.release()
                 progress.update()
 
-        for item in prepared:
+        for request in job.requests():
+            item = self.service.prepare(request)
             await slots.acquire()
             if self._stop.is_set():
                 slots.release()

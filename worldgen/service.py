@@ -283,8 +283,9 @@ class ChunkService:
         return _map_result(prepared, value, "miss")
 
     async def is_stored(self, prepared: PreparedRequest) -> bool:
-        """Whether a valid body is stored (the pre-generation's resume check)."""
-        return (await self.store.lookup(prepared.key.key)).value is not None
+        """Whether some tier holds the chunk (the pre-generation's resume check): no value is
+        read; a corrupt entry is found and replaced when the chunk is next requested."""
+        return await self.store.contains(prepared.key.key)
 
     def _finished(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
         self._pending -= 1

@@ -78,7 +78,8 @@ def _cache_headers(prepared: PreparedRequest) -> dict[str, str]:
     return {"ETag": prepared.etag, "Cache-Control": IMMUTABLE, "Vary": "Accept-Encoding"}
 
 
-def _server_timing(result: ChunkResult) -> str:
+def server_timing(result: ChunkResult) -> str:
+    """The ``Server-Timing`` value of a miss: its stage times in milliseconds."""
     return ", ".join(f"{stage};dur={ms:.3f}" for stage, ms in result.timings.items())
 
 
@@ -86,7 +87,7 @@ def chunk_response(request: Request, result: ChunkResult, headers: dict[str, str
     """The 200 response of a chunk result (no body for HEAD)."""
     headers = {**headers, "X-Cache": result.cache, "Content-Length": str(len(result.data))}
     if result.timings:
-        headers["Server-Timing"] = _server_timing(result)
+        headers["Server-Timing"] = server_timing(result)
     if result.encoding != IDENTITY:
         headers["Content-Encoding"] = result.encoding
     body = b"" if request.method == "HEAD" else result.data

@@ -12,6 +12,7 @@ breaker decides when to try again.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections.abc import Awaitable
 from typing import TypeVar
@@ -102,7 +103,10 @@ class RedisStore:
         except CorruptEntry as error:
             self._counters.corrupt += 1
             logger.warning("redis store: deleting corrupt entry: %s", error)
-            await self._call(self._client.delete(self.key_prefix + key))
+            # as the disk store does: a failed delete is counted (in errors); the entry is
+            # found corrupt again on the next read, and this read is still a miss
+            with contextlib.suppress(StoreError):
+                await self._call(self._client.delete(self.key_prefix + key))
             return None
         self._counters.hits += 1
         self._counters.bytes_read += len(raw)
