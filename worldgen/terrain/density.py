@@ -53,13 +53,14 @@ def spline_value(splines, counts, index, x):
 
 
 @numba.njit(cache=True, nogil=True)
-def layer2(layers, seeds, index, x, z):
-    """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
+def _fractal2(fractal, layers, seeds, index, x, z):
+    """``fractal`` (a 2D octave sum of :mod:`worldgen.noise.fractal`) of layer ``index`` at
+    column (x, z) over OpenSimplex2S ``noise2``; 0 for a layer that is off."""
     octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
     frequency = layers[index, params.FREQUENCY]
-    return fbm2_kernel(
+    return fractal(
         noise2_kernel,
         seeds[index],
         x * frequency,
@@ -71,21 +72,15 @@ def layer2(layers, seeds, index, x, z):
 
 
 @numba.njit(cache=True, nogil=True)
+def layer2(layers, seeds, index, x, z):
+    """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
+    return _fractal2(fbm2_kernel, layers, seeds, index, x, z)
+
+
+@numba.njit(cache=True, nogil=True)
 def ridged_layer2(layers, seeds, index, x, z):
     """Ridged noise of layer ``index`` at column (x, z), in [0, 1]; 0 for a layer that is off."""
-    octaves = int(layers[index, params.OCTAVES])
-    if octaves == 0:
-        return 0.0
-    frequency = layers[index, params.FREQUENCY]
-    return ridged2_kernel(
-        noise2_kernel,
-        seeds[index],
-        x * frequency,
-        z * frequency,
-        octaves,
-        layers[index, params.LACUNARITY],
-        layers[index, params.GAIN],
-    )
+    return _fractal2(ridged2_kernel, layers, seeds, index, x, z)
 
 
 @numba.njit(cache=True, nogil=True)
