@@ -54,98 +54,86 @@ def _octave_seed(seed: int, octave: int) -> np.int64:
 
 
 @numba.njit(cache=True, nogil=True)
-def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
-    """fBm of a 2D evaluator kernel at (x, y): float64 in [-1, 1]."""
+def _identity(value):
+    return value
+
+
+@numba.njit(cache=True, nogil=True)
+def _ridge(value):
+    return 1.0 - abs(value)
+
+
+@numba.njit(cache=True, nogil=True)
+def _billow(value):
+    return 2.0 * abs(value) - 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _octave_sum2(kernel, shape, seed, x, y, octaves, lacunarity, gain):
+    """``sum(a_i * shape(n_i)) / sum(a_i)`` over the octaves of a 2D kernel (module doc)."""
     total = 0.0
     norm = 0.0
     frequency = 1.0
     amplitude = 1.0
     for octave in range(octaves):
-        total += amplitude * kernel(_octave_seed(seed, octave), x * frequency, y * frequency)
+        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency)
+        total += amplitude * shape(value)
         norm += amplitude
         frequency *= lacunarity
         amplitude *= gain
     return total / norm
+
+
+@numba.njit(cache=True, nogil=True)
+def _octave_sum3(kernel, shape, seed, x, y, z, octaves, lacunarity, gain):
+    """``sum(a_i * shape(n_i)) / sum(a_i)`` over the octaves of a 3D kernel (module doc)."""
+    total = 0.0
+    norm = 0.0
+    frequency = 1.0
+    amplitude = 1.0
+    for octave in range(octaves):
+        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency, z * frequency)
+        total += amplitude * shape(value)
+        norm += amplitude
+        frequency *= lacunarity
+        amplitude *= gain
+    return total / norm
+
+
+@numba.njit(cache=True, nogil=True)
+def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
+    """fBm of a 2D evaluator kernel at (x, y): float64 in [-1, 1]."""
+    return _octave_sum2(kernel, _identity, seed, x, y, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
 def fbm3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """fBm of a 3D evaluator kernel at (x, y, z): float64 in [-1, 1]."""
-    total = 0.0
-    norm = 0.0
-    frequency = 1.0
-    amplitude = 1.0
-    for octave in range(octaves):
-        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency, z * frequency)
-        total += amplitude * value
-        norm += amplitude
-        frequency *= lacunarity
-        amplitude *= gain
-    return total / norm
+    return _octave_sum3(kernel, _identity, seed, x, y, z, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
 def ridged2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 2D kernel at (x, y): float64 in [0, 1]."""
-    total = 0.0
-    norm = 0.0
-    frequency = 1.0
-    amplitude = 1.0
-    for octave in range(octaves):
-        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency)
-        total += amplitude * (1.0 - abs(value))
-        norm += amplitude
-        frequency *= lacunarity
-        amplitude *= gain
-    return total / norm
+    return _octave_sum2(kernel, _ridge, seed, x, y, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
 def ridged3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 3D kernel at (x, y, z): float64 in [0, 1]."""
-    total = 0.0
-    norm = 0.0
-    frequency = 1.0
-    amplitude = 1.0
-    for octave in range(octaves):
-        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency, z * frequency)
-        total += amplitude * (1.0 - abs(value))
-        norm += amplitude
-        frequency *= lacunarity
-        amplitude *= gain
-    return total / norm
+    return _octave_sum3(kernel, _ridge, seed, x, y, z, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
 def billow2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Billow noise of a 2D kernel at (x, y): float64 in [-1, 1]."""
-    total = 0.0
-    norm = 0.0
-    frequency = 1.0
-    amplitude = 1.0
-    for octave in range(octaves):
-        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency)
-        total += amplitude * (2.0 * abs(value) - 1.0)
-        norm += amplitude
-        frequency *= lacunarity
-        amplitude *= gain
-    return total / norm
+    return _octave_sum2(kernel, _billow, seed, x, y, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
 def billow3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Billow noise of a 3D kernel at (x, y, z): float64 in [-1, 1]."""
-    total = 0.0
-    norm = 0.0
-    frequency = 1.0
-    amplitude = 1.0
-    for octave in range(octaves):
-        value = kernel(_octave_seed(seed, octave), x * frequency, y * frequency, z * frequency)
-        total += amplitude * (2.0 * abs(value) - 1.0)
-        norm += amplitude
-        frequency *= lacunarity
-        amplitude *= gain
-    return total / norm
+    return _octave_sum3(kernel, _billow, seed, x, y, z, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
