@@ -214,6 +214,7 @@ async def test_a_dead_lock_holder_is_waited_for_boundedly(
     assert 0.3 <= asyncio.get_running_loop().time() - started < 2.0
     assert result.cache == "miss"
     assert service.counters.lock_timeouts == 1
+    assert service.store.stats()["answered"]["miss"] == 1  # the polls are not counted
     await holder.close()
     await service.close()
 

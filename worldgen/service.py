@@ -330,7 +330,7 @@ class ChunkService:
         deadline = time.monotonic() + self.lock_wait_seconds
         while time.monotonic() < deadline:
             await asyncio.sleep(self.lock_poll_seconds)
-            lookup = await self.store.lookup(prepared.key.key)
+            lookup = await self.store.lookup(prepared.key.key, count=False)
             if lookup.value is not None:
                 self.counters.lock_served += 1
                 return _result(prepared, lookup.value, lookup.answered_by)

@@ -99,15 +99,19 @@ class TieredStore:
         """The breaker of tier ``name`` (for tests and health checks)."""
         return next(tier.breaker for tier in self._tiers if tier.name == name)
 
-    async def lookup(self, key: str) -> Lookup:
-        """Ask the tiers in order; promote a hit into the faster tiers; say who answered."""
+    async def lookup(self, key: str, *, count: bool = True) -> Lookup:
+        """Ask the tiers in order; promote a hit into the faster tiers; say who answered.
+
+        ``count=False`` leaves the ``answered`` statistics alone (for polling loops, which
+        would otherwise report each look as a miss).
+        """
         for index, tier in enumerate(self._tiers):
             found, value = await _guarded(tier, lambda store: store.get(key))
             if found and value is not None:
                 await self._promote(key, value, self._tiers[:index])
-                self._answers[tier.name] += 1
+                self._answers[tier.name] += count
                 return Lookup(value, tier.name)
-        self._answers["miss"] += 1
+        self._answers["miss"] += count
         return Lookup(None, "miss")
 
     async def _promote(self, key: str, value: StoredValue, faster: tuple[_Tier, ...]) -> None:
