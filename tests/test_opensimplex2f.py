@@ -205,3 +205,78 @@ def test_gradient_tables_repeat_one_set_of_equal_lengths(
     assert len({tuple(g) for g in gradients[:base].round(6)}) == base
     np.testing.assert_array_equal(gradients, np.resize(gradients[:base], gradients.shape))
     assert not table.flags.writeable
+
+
+# --- The dense-grid path of noise3_improve_xz (separable 1-D axes) ----------------------------
+
+CSV_SEEDS = (-1, 0, 1, 42, 2**63 - 1)
+# Grid origins: near zero, negative, past the 32-bit range and far (2**40) from the origin.
+GRID_ORIGINS = (0.0, -7.3, -3.1e9, FAR)
+GRID_SPACING = 0.05
+# Typed loosely: it returns arrays here, and has the grid_kernel attribute of grid evaluators.
+NOISE3_IMPROVE_XZ: Callable[..., Any] = opensimplex2f.noise3_improve_xz
+
+
+def _grid_axes(origin: float) -> list[np.ndarray]:
+    """x, y, z axes of different lengths (a mixed-up axis changes the shape) from ``origin``."""
+    return [origin + 0.37 * d + GRID_SPACING * np.arange(9 + 2 * d) for d in range(3)]
+
+
+def _as_separable(axes: list[np.ndarray], dims: tuple[int, ...]) -> list[np.ndarray]:
+    """Axis ``c`` as an array whose only long dimension is ``dims[c]``."""
+    shaped = []
+    for axis_values, dim in zip(axes, dims, strict=True):
+        shape = [1] * len(dims)
+        shape[dim] = axis_values.size
+        shaped.append(axis_values.reshape(shape))
+    return shaped
+
+
+def _dense(separable: list[np.ndarray]) -> list[np.ndarray]:
+    """Full copies of a separable broadcast: not separable, so they take the ufunc path."""
+    return [np.array(a) for a in np.broadcast_arrays(*separable)]
+
+
+@pytest.mark.parametrize("origin", GRID_ORIGINS)
+@pytest.mark.parametrize("dims", [(2, 0, 1), (0, 1, 2)], ids=["terrain-yzx", "zyx"])
+def test_grid_path_equals_array_path_bit_for_bit(origin: float, dims: tuple[int, ...]) -> None:
+    evaluate = NOISE3_IMPROVE_XZ
+    axes = _grid_axes(origin)
+    separable = _as_separable(axes, dims)
+    for seed in CSV_SEEDS:
+        expected = evaluate(seed, *_dense(separable))
+        # The grid kernel takes the grid (a silent fallback would hide it from the comparison).
+        out = np.zeros((axes[1].size, axes[2].size, axes[0].size), dtype=np.float32)
+        assert evaluate.grid_kernel(np.int64(seed), *axes, out)  # type: ignore[attr-defined]
+        got = evaluate(seed, *separable)
+        assert got.shape == expected.shape
+        assert got.dtype == np.float32
+        assert got.flags.c_contiguous
+        assert np.array_equal(got.view(np.uint32), expected.view(np.uint32)), seed
+        flat = [a.ravel() for a in _dense(separable)]
+        for i in (0, flat[0].size // 2, flat[0].size - 1):
+            assert float(got.ravel()[i]) == evaluate(seed, *(float(a[i]) for a in flat))
+
+
+def test_grid_path_matches_reference_csv_points_on_a_grid() -> None:
+    """A grid whose first sample is a CSV point gives the Java reference's bits there."""
+    seeds, coordinates, expected = _reference_rows("noise3_ImproveXZ")
+    for row in range(0, len(seeds), 10):
+        axes = [np.array([c, c + 0.5]) for c in coordinates[row]]
+        got = NOISE3_IMPROVE_XZ(int(seeds[row]), *_as_separable(axes, (2, 0, 1)))
+        assert got.ravel()[0].view(np.uint32) == expected[row].view(np.uint32), row
+
+
+def test_sparse_grid_falls_back_to_the_array_path() -> None:
+    evaluate = NOISE3_IMPROVE_XZ
+    # Samples 1000 apart: the lattice box is far too large for a table, so the grid kernel
+    # declines and the ufunc computes the values.
+    axes = [1000.0 * np.arange(50) + d for d in range(3)]
+    out = np.zeros((50, 50, 50), dtype=np.float32)
+    assert not evaluate.grid_kernel(np.int64(5), *axes, out)  # type: ignore[attr-defined]
+    assert not out.any()
+    separable = _as_separable(axes, (2, 0, 1))
+    got = evaluate(5, *separable)
+    expected = evaluate(5, *_dense(separable))
+    assert np.array_equal(got.view(np.uint32), expected.view(np.uint32))
+    assert np.abs(got).max() > 0.1

@@ -18,6 +18,8 @@ Each evaluator exists twice: ``<name>_kernel``, a scalar numba function
 ``(seed: int64, x: float64, y: float64[, z[, w]]) -> float32`` that other numba kernels call,
 and ``<name>``, the public function that checks its arguments and broadcasts numpy arrays
 (see :mod:`worldgen.noise._api`). Both run the same code, so they give the same bits.
+``noise3_improve_xz`` also has a dense-grid path for separable axes (see
+:mod:`worldgen.noise._grid`), which does the same float operations per sample, hence the same bits.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from worldgen.noise._gradients import (
     GRADIENT_SET_4D,
     gradient_table,
 )
+from worldgen.noise._grid import grid_noise_function
 
 __all__ = [
     "noise2",
@@ -571,10 +574,228 @@ def noise4_fallback_kernel(seed: np.int64, x: float, y: float, z: float, w: floa
     return _noise4_unskewed_base(seed, x + s, y + s, z + s, w + s)
 
 
+# --- Dense grids -------------------------------------------------------------------------------
+# A separable grid (see worldgen.noise._grid) reads each lattice vertex's gradient from a table
+# made once per call for the box of lattice vertices the grid reaches, instead of hashing it per
+# sample. The table holds the very floats _grad3 would select, and every sample runs the scalar
+# kernel's float32 arithmetic in the same order, so the bits are the same. Past this many
+# vertices per cubic lattice (1 MiB of float32 rows) the grid is sparse and the ufunc is cheaper.
+GRID_MAX_VERTICES = 1 << 16
+# Floats per vertex row in a grid's gradient table (x, y, z and a pad, as in GRADIENTS_3D).
+GRID_ROW = 4
+# Beyond this magnitude float64 has no fractional bits left and a box's bounds would round.
+GRID_MAX_BASE = 2.0**52
+# The vertices a rotated coordinate r reaches lie in [floor(r), floor(r) + 2]: the rounded base
+# is floor(r) or floor(r) + 1, the first lattice steps one below it only when it lies above r,
+# and the second lattice uses the base and the vertex above it.
+GRID_CELLS_BELOW = 0
+GRID_CELLS_ABOVE = 2
+
+
+@numba.njit(cache=True, nogil=True)
+def _lattice_box(low: float, high: float) -> tuple[int, int]:
+    """First vertex and vertex count of one axis of the box reached by coordinates in [low, high].
+
+    Returns a count of 0 when the box is longer than GRID_MAX_VERTICES or beyond GRID_MAX_BASE.
+    """
+    first = np.floor(low) - GRID_CELLS_BELOW
+    last = np.floor(high) + GRID_CELLS_ABOVE
+    if not (first > -GRID_MAX_BASE and last < GRID_MAX_BASE and last - first < GRID_MAX_VERTICES):
+        return 0, 0
+    return int(first), int(last - first) + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _gradient_table3(
+    seed: np.int64, x0: int, y0: int, z0: int, nx: int, ny: int, nz: int
+) -> npt.NDArray[np.float32]:
+    """The 3D gradients :func:`_grad3` picks for the vertices of a box, in both cubic lattices.
+
+    Returns a flat float32 array of ``2 * nx * ny * nz`` rows of ``GRID_ROW`` floats: vertex
+    ``(x0 + i, y0 + j, z0 + k)`` of lattice ``l`` (0 first, 1 second, hashed with the seed
+    flipped by SEED_FLIP_3D) is row ``((l * nx + i) * ny + j) * nz + k``.
+    """
+    table = np.zeros(2 * nx * ny * nz * GRID_ROW, dtype=np.float32)
+    for lattice in range(2):
+        lattice_seed = seed if lattice == 0 else seed ^ SEED_FLIP_3D
+        for i in range(nx):
+            xp = (x0 + i) * PRIME_X  # wraps modulo 2**64, as xrbp in the scalar kernel
+            for j in range(ny):
+                yp = (y0 + j) * PRIME_Y
+                for k in range(nz):
+                    zp = (z0 + k) * PRIME_Z
+                    hashed = ((lattice_seed ^ xp) ^ (yp ^ zp)) * HASH_MULTIPLIER
+                    hashed ^= hashed >> HASH_SHIFT_3D
+                    gi = hashed & GRADIENT_MASK_3D
+                    row = (((lattice * nx + i) * ny + j) * nz + k) * GRID_ROW
+                    table[row] = GRADIENTS_3D[gi]
+                    table[row + 1] = GRADIENTS_3D[gi | 1]
+                    table[row + 2] = GRADIENTS_3D[gi | 2]
+    return table
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_grad3(
+    table: npt.NDArray[np.float32],
+    vertex: np.int64,
+    dx: np.float32,
+    dy: np.float32,
+    dz: np.float32,
+) -> np.float32:
+    """:func:`_grad3` with the gradient read from row ``vertex`` of a grid's table."""
+    row = vertex * GRID_ROW
+    return table[row] * dx + table[row + 1] * dy + table[row + 2] * dz
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise3_grid(
+    seed: np.int64,
+    xr_columns: npt.NDArray[np.float64],
+    yr_columns: npt.NDArray[np.float64],
+    zr_columns: npt.NDArray[np.float64],
+    rows: npt.NDArray[np.float64],
+    out: npt.NDArray[np.float32],
+) -> bool:
+    """Fill ``out`` (rows, columns) float32 with noise at rotated points ``*_columns[c] + rows[r]``.
+
+    Each rotated coordinate is a per-column term plus a per-row term, added in that order as the
+    scalar kernels do; then :func:`_noise3_unrotated_base` step for step, with vertices as table
+    rows instead of prime products. Returns False, leaving ``out`` unwritten, when the lattice
+    box of the points is too large for the tables (see :func:`_lattice_box`).
+    """
+    row_low, row_high = rows.min(), rows.max()
+    # Float addition and rounding are monotonic, so every point lies within the sums of extremes.
+    x_base, nx = _lattice_box(xr_columns.min() + row_low, xr_columns.max() + row_high)
+    y_base, ny = _lattice_box(yr_columns.min() + row_low, yr_columns.max() + row_high)
+    z_base, nz = _lattice_box(zr_columns.min() + row_low, zr_columns.max() + row_high)
+    if nx * ny * nz == 0 or nx * ny * nz > GRID_MAX_VERTICES:
+        return False
+    table = _gradient_table3(seed, x_base, y_base, z_base, nx, ny, nz)
+    # Row steps of one vertex along x, y and z, and from a first-lattice row to the second's.
+    sx = ny * nz
+    sy = nz
+    second_lattice = nx * ny * nz
+    for r in range(rows.size):
+        row_term = rows[r]
+        for c in range(xr_columns.size):
+            xr = xr_columns[c] + row_term
+            yr = yr_columns[c] + row_term
+            zr = zr_columns[c] + row_term
+            # Nearest vertex of the first cubic lattice and the offset from it.
+            xrb = _fast_round(xr)
+            yrb = _fast_round(yr)
+            zrb = _fast_round(zr)
+            xri = np.float32(xr - xrb)
+            yri = np.float32(yr - yrb)
+            zri = np.float32(zr - zrb)
+            x_nsign = np.int64(MINUS_ONE - xri) | 1
+            y_nsign = np.int64(MINUS_ONE - yri) | 1
+            z_nsign = np.int64(MINUS_ONE - zri) | 1
+            ax0 = np.float32(x_nsign) * -xri
+            ay0 = np.float32(y_nsign) * -yri
+            az0 = np.float32(z_nsign) * -zri
+            vertex = (xrb - x_base) * sx + (yrb - y_base) * sy + (zrb - z_base)
+
+            value = ZERO
+            a = (RSQUARED_3D - xri * xri) - (yri * yri + zri * zri)
+            for lattice in range(2):
+                # Closest vertex of this cubic lattice.
+                if a > ZERO:
+                    value += (a * a) * (a * a) * _table_grad3(table, vertex, xri, yri, zri)
+
+                # Second-closest vertex: one step along the axis of the largest offset.
+                if ax0 >= ay0 and ax0 >= az0:
+                    b = a + ax0 + ax0
+                    if b > ONE:
+                        b -= ONE
+                        value += (
+                            (b * b)
+                            * (b * b)
+                            * _table_grad3(
+                                table, vertex - x_nsign * sx, xri + np.float32(x_nsign), yri, zri
+                            )
+                        )
+                elif ay0 > ax0 and ay0 >= az0:
+                    b = a + ay0 + ay0
+                    if b > ONE:
+                        b -= ONE
+                        value += (
+                            (b * b)
+                            * (b * b)
+                            * _table_grad3(
+                                table, vertex - y_nsign * sy, xri, yri + np.float32(y_nsign), zri
+                            )
+                        )
+                else:
+                    b = a + az0 + az0
+                    if b > ONE:
+                        b -= ONE
+                        value += (
+                            (b * b)
+                            * (b * b)
+                            * _table_grad3(
+                                table, vertex - z_nsign, xri, yri, zri + np.float32(z_nsign)
+                            )
+                        )
+
+                if lattice == 1:
+                    break
+
+                # Move to the second cubic lattice, offset by half a cell on every axis.
+                ax0 = HALF - ax0
+                ay0 = HALF - ay0
+                az0 = HALF - az0
+                xri = np.float32(x_nsign) * ax0
+                yri = np.float32(y_nsign) * ay0
+                zri = np.float32(z_nsign) * az0
+                a += (THREE_QUARTERS - ax0) - (ay0 + az0)
+                # The second lattice's rows, one vertex further where the offset was positive.
+                vertex += second_lattice
+                vertex += ((x_nsign >> 1) & sx) + ((y_nsign >> 1) & sy) + ((z_nsign >> 1) & 1)
+                x_nsign = -x_nsign
+                y_nsign = -y_nsign
+                z_nsign = -z_nsign
+            out[r, c] = value
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise3_improve_xz_grid(
+    seed: np.int64,
+    xs: npt.NDArray[np.float64],
+    ys: npt.NDArray[np.float64],
+    zs: npt.NDArray[np.float64],
+    out: npt.NDArray[np.float32],
+) -> bool:
+    """Grid kernel of :func:`noise3_improve_xz`: ``out[j, k, i]`` at ``(xs[i], ys[j], zs[k])``.
+
+    The rotation's (x, z) terms are computed once per column, then each y adds its own term, as
+    :func:`noise3_improve_xz_kernel` computes them. ``xs, ys, zs`` are float64 1-D axes, ``out``
+    a C-contiguous float32 (ys.size, zs.size, xs.size) array. Returns False (nothing written)
+    for grids too sparse for a table.
+    """
+    columns = zs.size * xs.size
+    xr_columns = np.empty(columns)
+    yr_columns = np.empty(columns)
+    zr_columns = np.empty(columns)
+    for k in range(zs.size):
+        for i in range(xs.size):
+            xz = xs[i] + zs[k]
+            s2 = xz * ROTATE_3D_ORTHOGONALIZER
+            xr_columns[k * xs.size + i] = xs[i] + s2
+            yr_columns[k * xs.size + i] = xz * -ROOT3OVER3
+            zr_columns[k * xs.size + i] = zs[k] + s2
+    rows = ys * ROOT3OVER3
+    return _noise3_grid(
+        seed, xr_columns, yr_columns, zr_columns, rows, out.reshape((ys.size, columns))
+    )
+
+
 # --- Public evaluators ---------------------------------------------------------------------------
-# Each stub's body is replaced by noise_function: it checks the seed (signed 64-bit int) and the
-# coordinates (finite reals or arrays that broadcast), then returns a Python float for all-scalar
-# input and otherwise a float32 array of the broadcast shape.
+# Each stub's body is replaced by noise_function (or grid_noise_function, which adds the
+# dense-grid path): it checks the seed (signed 64-bit int) and the coordinates (finite reals or
+# arrays that broadcast), then returns a Python float for all-scalar input and otherwise a
+# float32 array of the broadcast shape.
 
 
 @noise_function(noise2_kernel, dimensions=2, dtype=np.float32)
@@ -629,7 +850,13 @@ def noise3_improve_xy(seed: int, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> No
     raise NotImplementedError  # body replaced by noise_function
 
 
-@noise_function(noise3_improve_xz_kernel, dimensions=3, dtype=np.float32)
+@grid_noise_function(
+    noise3_improve_xz_kernel,
+    _noise3_improve_xz_grid,
+    dimensions=3,
+    dtype=np.float32,
+    layout=(1, 2, 0),
+)
 def noise3_improve_xz(seed: int, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> NoiseValue:
     """3D OpenSimplex2 noise, most isotropic in the XZ plane (Y is the "different" axis).
 
