@@ -85,6 +85,22 @@ def as_coordinates(values: tuple[object, ...]) -> tuple[list[npt.NDArray[np.floa
     return arrays, all(a.ndim == 0 for a in arrays)
 
 
+def check_call(
+    name: str, dimensions: int, seed: object, coordinates: tuple[object, ...]
+) -> tuple[int, list[npt.NDArray[np.float64]], bool]:
+    """Check one call of evaluator ``name``: its seed and ``dimensions`` coordinates.
+
+    Returns the seed as an int, the coordinates as float64 arrays and whether all are scalars.
+    """
+    if len(coordinates) != dimensions:
+        raise InvalidArgumentType(
+            f"{name} takes a seed and {dimensions} coordinates, got {len(coordinates)} coordinates"
+        )
+    checked_seed = check_seed(seed)
+    arrays, scalar = as_coordinates(coordinates)
+    return checked_seed, arrays, scalar
+
+
 def noise_function(kernel: Any, dimensions: int, dtype: type[np.floating[Any]]) -> Callable[[F], F]:
     """Decorate a stub (its name, signature and docstring) into a public noise evaluator.
 
@@ -111,13 +127,7 @@ def noise_function(kernel: Any, dimensions: int, dtype: type[np.floating[Any]]) 
     def decorate(stub: F) -> F:
         @functools.wraps(stub)
         def evaluate(seed: object, *coordinates: object) -> Any:
-            if len(coordinates) != dimensions:
-                raise InvalidArgumentType(
-                    f"{stub.__name__} takes a seed and {dimensions} coordinates, "
-                    f"got {len(coordinates)} coordinates"
-                )
-            checked_seed = check_seed(seed)
-            arrays, scalar = as_coordinates(coordinates)
+            checked_seed, arrays, scalar = check_call(stub.__name__, dimensions, seed, coordinates)
             if scalar:
                 return float(kernel(checked_seed, *(float(a) for a in arrays)))
             return build_ufunc()(np.int64(checked_seed), *arrays)

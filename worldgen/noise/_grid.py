@@ -22,14 +22,63 @@ import functools
 from collections.abc import Callable
 from typing import Any, TypeVar
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
 from worldgen import _warmup
-from worldgen.errors import InvalidArgumentType
-from worldgen.noise._api import as_coordinates, check_seed, noise_function
+from worldgen.noise._api import check_call, noise_function
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+GRID_MAX_VERTICES = 1 << 16
+"""Lattice vertices per table past which a grid is sparse and the ufunc path is cheaper
+(1 MiB of float32 rows)."""
+GRID_MAX_BASE = 2.0**52
+"""Beyond this magnitude float64 has no fractional bits left and a box's bounds would round."""
+
+
+@numba.njit(cache=True, nogil=True)
+def lattice_box(low: float, high: float, below: int, above: int) -> tuple[int, int]:
+    """First lattice base and length of the cells from floor(low) - below to floor(high) + above.
+
+    Returns a length of 0 when the box is longer than GRID_MAX_VERTICES or beyond GRID_MAX_BASE.
+    """
+    first = np.floor(low) - below
+    last = np.floor(high) + above
+    if not (first > -GRID_MAX_BASE and last < GRID_MAX_BASE and last - first < GRID_MAX_VERTICES):
+        return 0, 0
+    return int(first), int(last - first) + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def improve_xz_columns(
+    xs: npt.NDArray[np.float64],
+    zs: npt.NDArray[np.float64],
+    orthogonalizer: float,
+    root3over3: float,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The ImproveXZ rotation's (x, z) terms, once per column of a separable grid.
+
+    Column ``k * xs.size + i`` gets ``xr = x + s2``, ``yr = xz * -root3over3`` and
+    ``zr = z + s2`` with ``xz = x + z`` and ``s2 = xz * orthogonalizer``: the scalar kernels'
+    operations in their order, so adding each row's ``y * root3over3`` gives their bits.
+    (Each family passes its own literals: the two references spell the orthogonalizer
+    differently.)
+    """
+    columns = zs.size * xs.size
+    xr_columns = np.empty(columns)  # every element written below
+    yr_columns = np.empty(columns)
+    zr_columns = np.empty(columns)
+    for k in range(zs.size):
+        for i in range(xs.size):
+            xz = xs[i] + zs[k]
+            s2 = xz * orthogonalizer
+            xr_columns[k * xs.size + i] = xs[i] + s2
+            yr_columns[k * xs.size + i] = xz * -root3over3
+            zr_columns[k * xs.size + i] = zs[k] + s2
+    return xr_columns, yr_columns, zr_columns
 
 
 def separable_axes(
@@ -76,13 +125,8 @@ def grid_noise_function(
 
         @functools.wraps(stub)
         def evaluate(seed: object, *coordinates: object) -> Any:
-            if len(coordinates) != dimensions:
-                raise InvalidArgumentType(
-                    f"{stub.__name__} takes a seed and {dimensions} coordinates, "
-                    f"got {len(coordinates)} coordinates"
-                )
-            checked_seed = np.int64(check_seed(seed))
-            arrays, scalar = as_coordinates(coordinates)
+            seed_int, arrays, scalar = check_call(stub.__name__, dimensions, seed, coordinates)
+            checked_seed = np.int64(seed_int)
             if scalar:
                 return float(kernel(checked_seed, *(float(a) for a in arrays)))
             separable = separable_axes(arrays)

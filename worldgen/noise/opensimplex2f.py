@@ -35,7 +35,12 @@ from worldgen.noise._gradients import (
     GRADIENT_SET_4D,
     gradient_table,
 )
-from worldgen.noise._grid import grid_noise_function
+from worldgen.noise._grid import (
+    GRID_MAX_VERTICES,
+    grid_noise_function,
+    improve_xz_columns,
+    lattice_box,
+)
 
 __all__ = [
     "noise2",
@@ -578,31 +583,15 @@ def noise4_fallback_kernel(seed: np.int64, x: float, y: float, z: float, w: floa
 # A separable grid (see worldgen.noise._grid) reads each lattice vertex's gradient from a table
 # made once per call for the box of lattice vertices the grid reaches, instead of hashing it per
 # sample. The table holds the very floats _grad3 would select, and every sample runs the scalar
-# kernel's float32 arithmetic in the same order, so the bits are the same. Past this many
-# vertices per cubic lattice (1 MiB of float32 rows) the grid is sparse and the ufunc is cheaper.
-GRID_MAX_VERTICES = 1 << 16
+# kernel's float32 arithmetic in the same order, so the bits are the same. Boxes past
+# GRID_MAX_VERTICES (see worldgen.noise._grid) are left to the ufunc.
 # Floats per vertex row in a grid's gradient table (x, y, z and a pad, as in GRADIENTS_3D).
 GRID_ROW = 4
-# Beyond this magnitude float64 has no fractional bits left and a box's bounds would round.
-GRID_MAX_BASE = 2.0**52
 # The vertices a rotated coordinate r reaches lie in [floor(r), floor(r) + 2]: the rounded base
 # is floor(r) or floor(r) + 1, the first lattice steps one below it only when it lies above r,
 # and the second lattice uses the base and the vertex above it.
 GRID_CELLS_BELOW = 0
 GRID_CELLS_ABOVE = 2
-
-
-@numba.njit(cache=True, nogil=True)
-def _lattice_box(low: float, high: float) -> tuple[int, int]:
-    """First vertex and vertex count of one axis of the box reached by coordinates in [low, high].
-
-    Returns a count of 0 when the box is longer than GRID_MAX_VERTICES or beyond GRID_MAX_BASE.
-    """
-    first = np.floor(low) - GRID_CELLS_BELOW
-    last = np.floor(high) + GRID_CELLS_ABOVE
-    if not (first > -GRID_MAX_BASE and last < GRID_MAX_BASE and last - first < GRID_MAX_VERTICES):
-        return 0, 0
-    return int(first), int(last - first) + 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -661,13 +650,19 @@ def _noise3_grid(
     Each rotated coordinate is a per-column term plus a per-row term, added in that order as the
     scalar kernels do; then :func:`_noise3_unrotated_base` step for step, with vertices as table
     rows instead of prime products. Returns False, leaving ``out`` unwritten, when the lattice
-    box of the points is too large for the tables (see :func:`_lattice_box`).
+    box of the points is too large for the tables (see :func:`~worldgen.noise._grid.lattice_box`).
     """
     row_low, row_high = rows.min(), rows.max()
     # Float addition and rounding are monotonic, so every point lies within the sums of extremes.
-    x_base, nx = _lattice_box(xr_columns.min() + row_low, xr_columns.max() + row_high)
-    y_base, ny = _lattice_box(yr_columns.min() + row_low, yr_columns.max() + row_high)
-    z_base, nz = _lattice_box(zr_columns.min() + row_low, zr_columns.max() + row_high)
+    x_base, nx = lattice_box(
+        xr_columns.min() + row_low, xr_columns.max() + row_high, GRID_CELLS_BELOW, GRID_CELLS_ABOVE
+    )
+    y_base, ny = lattice_box(
+        yr_columns.min() + row_low, yr_columns.max() + row_high, GRID_CELLS_BELOW, GRID_CELLS_ABOVE
+    )
+    z_base, nz = lattice_box(
+        zr_columns.min() + row_low, zr_columns.max() + row_high, GRID_CELLS_BELOW, GRID_CELLS_ABOVE
+    )
     if nx * ny * nz == 0 or nx * ny * nz > GRID_MAX_VERTICES:
         return False
     table = _gradient_table3(seed, x_base, y_base, z_base, nx, ny, nz)
@@ -774,17 +769,10 @@ def _noise3_improve_xz_grid(
     a C-contiguous float32 (ys.size, zs.size, xs.size) array. Returns False (nothing written)
     for grids too sparse for a table.
     """
+    xr_columns, yr_columns, zr_columns = improve_xz_columns(
+        xs, zs, ROTATE_3D_ORTHOGONALIZER, ROOT3OVER3
+    )
     columns = zs.size * xs.size
-    xr_columns = np.empty(columns)
-    yr_columns = np.empty(columns)
-    zr_columns = np.empty(columns)
-    for k in range(zs.size):
-        for i in range(xs.size):
-            xz = xs[i] + zs[k]
-            s2 = xz * ROTATE_3D_ORTHOGONALIZER
-            xr_columns[k * xs.size + i] = xs[i] + s2
-            yr_columns[k * xs.size + i] = xz * -ROOT3OVER3
-            zr_columns[k * xs.size + i] = zs[k] + s2
     rows = ys * ROOT3OVER3
     return _noise3_grid(
         seed, xr_columns, yr_columns, zr_columns, rows, out.reshape((ys.size, columns))

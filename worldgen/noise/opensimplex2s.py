@@ -47,7 +47,12 @@ from worldgen.noise._gradients import (
     GRADIENT_SET_4D,
     gradient_table,
 )
-from worldgen.noise._grid import grid_noise_function
+from worldgen.noise._grid import (
+    GRID_MAX_VERTICES,
+    grid_noise_function,
+    improve_xz_columns,
+    lattice_box,
+)
 
 # Hash terms (and grid table rows) are Python ints at module level, int64 inside kernels.
 HashTerm = int | np.int64
@@ -971,26 +976,10 @@ def noise4_fallback_kernel(seed: int, x: float, y: float, z: float, w: float) ->
 # A separable grid (see worldgen.noise._grid) looks up each lattice vertex's gradient in a table
 # made once per call for the box of lattice cells the grid touches, instead of hashing it per
 # sample; the table holds the very floats the hash would select, and every sample then runs the
-# scalar kernel's arithmetic in the same order, so the bits are the same. Past this many vertices
-# per lattice (1 MiB of float32 rows) the grid is sparse and the ufunc path is cheaper.
-GRID_MAX_VERTICES = 1 << 16
+# scalar kernel's arithmetic in the same order, so the bits are the same. Boxes past
+# GRID_MAX_VERTICES (see worldgen.noise._grid) are left to the ufunc.
 # Floats per vertex row in a grid's gradient table (x, y, z and the reference's pad).
 GRID_ROW = 4
-# Beyond this magnitude float64 has no fractional bits left and a box's bounds would round.
-GRID_MAX_BASE = 2.0**52
-
-
-@numba.njit(cache=True, nogil=True)
-def _lattice_box(low: float, high: float, below: int, above: int) -> tuple[int, int]:
-    """First lattice base and length of the cells from floor(low) - below to floor(high) + above.
-
-    Returns a length of 0 when the box is longer than GRID_MAX_VERTICES or beyond GRID_MAX_BASE.
-    """
-    first = np.floor(low) - below
-    last = np.floor(high) + above
-    if not (first > -GRID_MAX_BASE and last < GRID_MAX_BASE and last - first < GRID_MAX_VERTICES):
-        return 0, 0
-    return int(first), int(last - first) + 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -1036,8 +1025,8 @@ def _noise2_grid(
     # base and two above.
     low = SKEW_2D * (xs.min() + ys.min())
     high = SKEW_2D * (xs.max() + ys.max())
-    x_base, nx = _lattice_box(xs.min() + low, xs.max() + high, 1, 2)
-    y_base, ny = _lattice_box(ys.min() + low, ys.max() + high, 1, 2)
+    x_base, nx = lattice_box(xs.min() + low, xs.max() + high, 1, 2)
+    y_base, ny = lattice_box(ys.min() + low, ys.max() + high, 1, 2)
     if nx * ny == 0 or nx * ny > GRID_MAX_VERTICES:
         return False
     table = _gradient_table2(seed, x_base, y_base, nx, ny)
@@ -1171,15 +1160,15 @@ def _noise3_grid(
 
     Each rotated coordinate is a per-column term plus a per-row term, added in that order as
     the scalar kernels do. Returns False, leaving ``out`` unwritten, when the lattice box of the
-    points is too large for the tables (see :func:`_lattice_box`).
+    points is too large for the tables (see :func:`~worldgen.noise._grid.lattice_box`).
     """
     row_low, row_high = rows.min(), rows.max()
     # The rotated coordinates' extremes: rounding is monotonic, so the extreme sums are the
     # sums of extremes, and every cell the grid touches lies in the box. The second lattice
     # reaches two cells past the base, the first one.
-    x_base, nx = _lattice_box(xr_columns.min() + row_low, xr_columns.max() + row_high, 0, 2)
-    y_base, ny = _lattice_box(yr_columns.min() + row_low, yr_columns.max() + row_high, 0, 2)
-    z_base, nz = _lattice_box(zr_columns.min() + row_low, zr_columns.max() + row_high, 0, 2)
+    x_base, nx = lattice_box(xr_columns.min() + row_low, xr_columns.max() + row_high, 0, 2)
+    y_base, ny = lattice_box(yr_columns.min() + row_low, yr_columns.max() + row_high, 0, 2)
+    z_base, nz = lattice_box(zr_columns.min() + row_low, zr_columns.max() + row_high, 0, 2)
     if nx * ny * nz == 0 or nx * ny * nz > GRID_MAX_VERTICES:
         return False
     first = _gradient_table3(seed, x_base, y_base, z_base, nx, ny, nz)
@@ -1317,17 +1306,10 @@ def _noise3_improve_xz_grid(
     The rotation's (x, z) terms are computed once per column, then each y adds its own term,
     as :func:`noise3_improve_xz_kernel` computes them.
     """
+    xr_columns, yr_columns, zr_columns = improve_xz_columns(
+        xs, zs, ROTATE3_ORTHOGONALIZER_XZ, ROOT3OVER3
+    )
     columns = zs.size * xs.size
-    xr_columns = np.empty(columns)
-    yr_columns = np.empty(columns)
-    zr_columns = np.empty(columns)
-    for k in range(zs.size):
-        for i in range(xs.size):
-            xz = xs[i] + zs[k]
-            s2 = xz * ROTATE3_ORTHOGONALIZER_XZ
-            xr_columns[k * xs.size + i] = xs[i] + s2
-            yr_columns[k * xs.size + i] = xz * -ROOT3OVER3
-            zr_columns[k * xs.size + i] = zs[k] + s2
     rows = ys * ROOT3OVER3
     return _noise3_grid(
         seed, xr_columns, yr_columns, zr_columns, rows, out.reshape((ys.size, columns))
