@@ -9,12 +9,15 @@ run fails instead of being skipped.
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import os
 import shutil
 import signal
 import socket
 import subprocess
 import time
+import types
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -117,3 +120,15 @@ def redis_url(request: pytest.FixtureRequest) -> str:
 def key_prefix() -> str:
     """A prefix unique to the test, so tests sharing a Redis never see each other's keys."""
     return f"test:{uuid.uuid4().hex}:"
+
+
+@functools.cache
+def load_script(name: str) -> types.ModuleType:
+    """The module ``scripts/<name>.py`` (the scripts are not a package), loaded once."""
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

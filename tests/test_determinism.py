@@ -3,31 +3,19 @@
 from __future__ import annotations
 
 import concurrent.futures
-import importlib.util
 import json
 import pathlib
 import random
 import subprocess
 import sys
-import types
 
 import pytest
+from conftest import load_script
 
 from worldgen import GENERATOR_VERSION, World, presets
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GOLDENS = json.loads((ROOT / "tests" / "data" / "goldens.json").read_text())
-
-
-def _load_goldens_script() -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "update_goldens", ROOT / "scripts" / "update_goldens.py"
-    )
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_goldens_were_made_with_this_generator_version() -> None:
@@ -55,7 +43,7 @@ def test_chunk_matches_its_golden_digest(key: str) -> None:
 
 
 def test_goldens_cover_every_preset_and_chunk() -> None:
-    assert _load_goldens_script().compute()["chunks"].keys() == GOLDENS["chunks"].keys()
+    assert load_script("update_goldens").compute()["chunks"].keys() == GOLDENS["chunks"].keys()
 
 
 _CHUNKS = [(cx, cy, cz) for cx in (-2, 5) for cy in (-1, 0, 1) for cz in (-3, 4)]
@@ -102,7 +90,7 @@ def test_every_format_matches_its_golden_digest(name: str) -> None:
     key, _, encoding = name.rpartition(".")
     preset, seed, coords = key.split("/")
     fmt, _, quantized = encoding.partition("+")
-    digest = _load_goldens_script().encoded_digest(
+    digest = load_script("update_goldens").encoded_digest(
         preset, int(seed), tuple(map(int, coords.split(","))), fmt, quantized == "q"
     )
     assert digest == GOLDENS["encoded"][name], (
@@ -114,4 +102,6 @@ def test_every_format_matches_its_golden_digest(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(GOLDENS["maps"]))
 def test_map_matches_its_golden_digest(name: str) -> None:
     preset, seed = name.split("/")
-    assert _load_goldens_script().map_pixels_digest(int(seed), preset) == GOLDENS["maps"][name]
+    assert (
+        load_script("update_goldens").map_pixels_digest(int(seed), preset) == GOLDENS["maps"][name]
+    )

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import pathlib
 import tempfile
-import types
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 import schemathesis
+from conftest import load_script
 from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import positive_data_acceptance
@@ -23,19 +22,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXAMPLES_PER_OPERATION = 30
 
 
-def _writer() -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "write_openapi", ROOT / "scripts" / "write_openapi.py"
-    )
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_committed_contract_matches_the_app() -> None:
-    writer = _writer()
+    writer = load_script("write_openapi")
     committed = (ROOT / "openapi" / "openapi.json").read_text()
     assert committed == writer.render(writer.contract()), (
         "openapi/openapi.json is out of date: run scripts/write_openapi.py and commit it"
