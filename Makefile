@@ -5,15 +5,24 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-dev
+RUN_STAMP := $(VENV)/.installed-server
 NODE_STAMP := tests/node_modules/.installed
 
 .PHONY: run fleet test lint format bench clean
 
+# the library and the HTTP service (the `server` extra)
+$(RUN_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[server]'
+	touch $@
+
+# everything the tests and benchmarks use (the `dev` extra includes `server`)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
-	touch $@
+	touch $@ $(RUN_STAMP)
 
 # the Khronos glTF-Validator, pinned by tests/package-lock.json
 $(NODE_STAMP): tests/package.json tests/package-lock.json
@@ -21,7 +30,7 @@ $(NODE_STAMP): tests/package.json tests/package-lock.json
 	touch $@
 
 ## run: install and serve http://127.0.0.1:8000 on the embedded disk cache
-run: $(STAMP)
+run: $(RUN_STAMP)
 	$(VENV)/bin/worldgen serve
 
 ## fleet: Redis, two replicas and (when installed) nginx, as real processes on this machine

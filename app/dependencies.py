@@ -8,9 +8,9 @@ from typing import Annotated
 from fastapi import Path, Query, Request
 
 from app.settings import Settings
-from worldgen import map as worldmap
-from worldgen.noise._api import SEED_MAX, SEED_MIN
+from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
+from worldgen.terrain import topdown
 
 SeedPath = Annotated[
     int,
@@ -88,14 +88,14 @@ async def map_query(
     z: Annotated[int, Query(description="Block z of the centre.", examples=[0])] = 0,
     size: Annotated[
         int,
-        Query(description=f"Pixels per side, 1..{worldmap.MAX_SIZE}.", examples=[256]),
+        Query(description=f"Pixels per side, 1..{topdown.MAX_SIZE}.", examples=[256]),
     ] = 256,
     scale: Annotated[
         int,
         Query(
             description=(
-                f"Blocks per pixel, 1..{worldmap.MAX_SCALE}; size * scale at most "
-                f"{worldmap.MAX_EXTENT} blocks."
+                f"Blocks per pixel, 1..{topdown.MAX_SCALE}; size * scale at most "
+                f"{topdown.MAX_EXTENT} blocks."
             ),
             examples=[1],
         ),

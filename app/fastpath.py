@@ -23,9 +23,9 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 from app.negotiation import choose_encoding, none_match
 from app.routes import chunks
 from app.routes.chunks import CHUNK_PATH, IMMUTABLE, server_timing
-from worldgen.compression import IDENTITY
 from worldgen.errors import WorldgenError
-from worldgen.noise._api import SEED_MAX, SEED_MIN
+from worldgen.formats.compression import IDENTITY
+from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkRequest, ChunkService
 
 _CHUNK_URL = re.compile(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from worldgen import compression
+from worldgen.formats import compression
 
 
 def _opaque(tag: str) -> str:

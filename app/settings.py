@@ -12,8 +12,8 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-from worldgen.pregen import default_cache_dir
 from worldgen.service import usable_cores
+from worldgen.store.disk import default_cache_dir
 
 
 class Settings(BaseSettings):

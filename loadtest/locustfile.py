@@ -3,7 +3,7 @@
     pip install locust
     locust -f loadtest/locustfile.py --host http://127.0.0.1:8000
 
-Each user walks with momentum (``worldgen.loadtest.Player``) and fetches the chunks that enter
+Each user walks with momentum (``worldgen.tools.loadtest.Player``) and fetches the chunks that enter
 its view: GLB for every chunk in view, voxels near it, with ``If-None-Match`` for chunks it
 fetched before (a 304 counts as a success).
 """
@@ -14,7 +14,7 @@ import itertools
 
 from locust import HttpUser, between, task
 
-from worldgen.loadtest import STEP_SECONDS, LoadTest, Player
+from worldgen.tools.loadtest import STEP_SECONDS, LoadTest, Player
 
 _players = itertools.count()
 """Gives each user its own seeded walk."""

@@ -97,7 +97,7 @@ def main() -> int:
                 "WORLDGEN_REDIS_URL": redis_url,
                 "WORLDGEN_CACHE_DIR": str(root / f"cache-{index}"),
             }
-            command = [sys.executable, "-m", "worldgen.cli", "serve", "--port", str(port)]
+            command = [sys.executable, "-m", "worldgen.tools.cli", "serve", "--port", str(port)]
             process = subprocess.Popen([*command, "--workers", "1"], env=env)
             processes.append(process)
             replicas.append((f"http://127.0.0.1:{port}", process))

@@ -13,9 +13,9 @@ import io
 import json
 import pathlib
 
-from worldgen import GENERATOR_VERSION, World, presets
-from worldgen import map as worldmap
+from worldgen import GENERATOR_VERSION, World
 from worldgen.formats.chunk import encode_chunk, get_format
+from worldgen.terrain import presets, topdown
 
 GOLDEN_SEEDS = (42, -7)
 GOLDEN_CHUNKS = (
@@ -56,7 +56,7 @@ def map_pixels_digest(seed: int, preset: str) -> str:
     Pillow was built with, the pixels only on us."""
     from PIL import Image
 
-    png = worldmap.render_map(World(seed, preset), *MAP_ARGS)
+    png = topdown.render_map(World(seed, preset), *MAP_ARGS)
     with Image.open(io.BytesIO(png)) as image:
         return hashlib.sha256(image.tobytes()).hexdigest()
 

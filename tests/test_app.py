@@ -17,10 +17,11 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.settings import Settings
-from worldgen import World, materials, presets
-from worldgen.batchstream import MEDIA_TYPE, read_frames
+from worldgen import World
 from worldgen.formats import voxels
+from worldgen.formats.batchstream import MEDIA_TYPE, read_frames
 from worldgen.formats.chunk import FORMATS
+from worldgen.terrain import materials, presets
 
 CHUNK = "/v1/worlds/42/chunks/3/0/-7"
 
@@ -117,7 +118,7 @@ def test_revalidation_answers_304_without_touching_store_or_generator(
 def test_etag_is_known_before_generation(client: TestClient) -> None:
     # A client holding the ETag (from another replica, or from the key function) revalidates
     # a chunk this server never generated: 304, and nothing is looked up or generated.
-    from worldgen.keys import chunk_key
+    from worldgen.service.keys import chunk_key
 
     etag = chunk_key(
         config_digest=presets.get("default").digest(),
@@ -405,14 +406,14 @@ def test_readiness_waits_for_warm_up(tmp_path: Path) -> None:
 
 
 def test_map_png_is_cached_and_revalidated(client: TestClient) -> None:
-    from worldgen import map as worldmap
+    from worldgen.terrain import topdown
 
     response = client.get(
         "/v1/worlds/42/map.png", params={"x": 100, "z": -50, "size": 64, "scale": 2}
     )
     assert response.status_code == 200
     assert response.headers["content-type"] == "image/png"
-    assert response.content == worldmap.render_map(World(42, "default"), 100, -50, 64, 2)
+    assert response.content == topdown.render_map(World(42, "default"), 100, -50, 64, 2)
     assert response.headers["x-cache"] == "miss"
     again = client.get("/v1/worlds/42/map.png", params={"x": 100, "z": -50, "size": 64, "scale": 2})
     assert again.headers["x-cache"] == "memory"

@@ -10,8 +10,9 @@ import pytest
 import trimesh
 from gltf_validator import validate
 
-from worldgen import World, materials
+from worldgen import World
 from worldgen.formats.gltf import encode_glb
+from worldgen.terrain import materials
 
 N = 32
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from worldgen.pregen import PregenJob, default_y_range, open_store, spiral
 from worldgen.service import ChunkService
 from worldgen.terrain import World
+from worldgen.tools.pregen import PregenJob, default_y_range, open_store, spiral
 
 COMMANDS = ("serve", "chunk", "pregen", "map", "loadtest", "warmup")
 TIMEOUT_SECONDS = 120  # a cold numba cache compiles for ~60 s
@@ -25,7 +25,7 @@ TIMEOUT_SECONDS = 120  # a cold numba cache compiles for ~60 s
 
 def worldgen(*args: str) -> subprocess.CompletedProcess[bytes]:
     return subprocess.run(
-        [sys.executable, "-m", "worldgen.cli", *args],
+        [sys.executable, "-m", "worldgen.tools.cli", *args],
         capture_output=True,
         timeout=TIMEOUT_SECONDS,
         check=False,
@@ -41,7 +41,7 @@ def test_every_command_has_help(command: str) -> None:
 
 def test_import_does_not_load_the_service() -> None:
     code = (
-        "import sys, worldgen.cli; "
+        "import sys, worldgen.tools.cli; "
         "print([m for m in ('fastapi', 'pydantic', 'uvicorn', 'app', 'httpx') if m in sys.modules])"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, check=True)
@@ -132,7 +132,7 @@ def summary_line(stderr: bytes) -> str:
 
 def pregen(store: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "worldgen.cli", "pregen", "11", "--center", "2,-3",
+        sys.executable, "-m", "worldgen.tools.cli", "pregen", "11", "--center", "2,-3",
         "--radius", "3", "--y-range=-1:1", "--format", "voxels", "--workers", "2",
         "--store", f"disk:{store}", *extra,
     ]  # fmt: skip
@@ -194,7 +194,7 @@ def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
 
 
 def test_token_bucket_limits_the_rate() -> None:
-    from worldgen.pregen import TokenBucket
+    from worldgen.tools.pregen import TokenBucket
 
     async def take(n: int) -> float:
         bucket = TokenBucket(50.0)

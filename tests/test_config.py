@@ -7,8 +7,9 @@ import json
 
 import pytest
 
-from worldgen import WorldConfig, presets
+from worldgen import WorldConfig
 from worldgen.errors import InvalidConfig, UnknownPreset
+from worldgen.terrain import presets
 from worldgen.terrain.config import NoiseLayer, Spline
 
 

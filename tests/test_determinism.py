@@ -12,7 +12,8 @@ import sys
 import pytest
 from conftest import load_script
 
-from worldgen import GENERATOR_VERSION, World, presets
+from worldgen import GENERATOR_VERSION, World
+from worldgen.terrain import presets
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GOLDENS = json.loads((ROOT / "tests" / "data" / "goldens.json").read_text())

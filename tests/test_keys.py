@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.keys import chunk_key
+from worldgen.service.keys import chunk_key
 from worldgen.version import GENERATOR_VERSION
 
 DIGEST = "9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08"  # sha256("test")

@@ -19,12 +19,12 @@ import httpx
 import pytest
 
 from worldgen.errors import InvalidArgumentValue
-from worldgen.loadtest import LoadTest, Player, Results
+from worldgen.tools.loadtest import LoadTest, Player, Results
 
 READY_TIMEOUT_SECONDS = 180.0  # the warm-up compiles every kernel in a fresh checkout (~60 s)
 STOP_TIMEOUT_SECONDS = 20.0
 POLL_SECONDS = 0.1
-LOADTEST = (sys.executable, "-m", "worldgen.cli", "loadtest")
+LOADTEST = (sys.executable, "-m", "worldgen.tools.cli", "loadtest")
 
 
 class ServerProcess:
@@ -53,7 +53,7 @@ class ServerProcess:
         env.pop("WORLDGEN_REDIS_URL", None)
         if self.redis_url is not None:
             env["WORLDGEN_REDIS_URL"] = self.redis_url
-        command = [sys.executable, "-m", "worldgen.cli", "serve", "--host", "127.0.0.1"]
+        command = [sys.executable, "-m", "worldgen.tools.cli", "serve", "--host", "127.0.0.1"]
         with self.log.open("wb") as log:
             self.process = subprocess.Popen(
                 [*command, "--port", str(self.port), "--workers", "1"],

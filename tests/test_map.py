@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from worldgen import World, materials
+from worldgen import World
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.map import (
+from worldgen.terrain import materials
+from worldgen.terrain.topdown import (
     MAX_EXTENT,
     MAX_SCALE,
     MAX_SIZE,

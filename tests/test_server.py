@@ -14,8 +14,8 @@ import uvicorn
 
 from app.main import create_app
 from app.settings import Settings
-from worldgen.batchstream import read_frames
-from worldgen.client import ApiError, WorldgenClient
+from worldgen.formats.batchstream import read_frames
+from worldgen.tools.client import ApiError, WorldgenClient
 
 
 def _free_port() -> int:

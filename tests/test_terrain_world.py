@@ -7,8 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from worldgen import World, materials, presets
+from worldgen import World
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, UnknownPreset
+from worldgen.terrain import materials, presets
 
 N = 32
 

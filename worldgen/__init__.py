@@ -6,8 +6,19 @@ holds the noise functions. The library never imports FastAPI or pydantic; the HT
 up front (or loads it from numba's on-disk cache).
 """
 
-from worldgen._warmup import warmup
-from worldgen.terrain import Chunk, World, WorldConfig
+from worldgen import _warmup
+
+# Importing a module registers its kernels' warm-up tasks (nothing is compiled here): these
+# four and the top-down map are the ones the terrain does not import already.
+from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s  # noqa: F401
+from worldgen.terrain import Chunk, World, WorldConfig, topdown  # noqa: F401
 from worldgen.version import GENERATOR_VERSION, __version__
+
+
+def warmup() -> None:
+    """Compile (or load from numba's cache) every kernel the library registers: the noise
+    families, fractals, marching cubes, chunk generation and the top-down map."""
+    _warmup.run()
+
 
 __all__ = ["GENERATOR_VERSION", "Chunk", "World", "WorldConfig", "__version__", "warmup"]

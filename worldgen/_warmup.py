@@ -1,27 +1,18 @@
-"""Explicit compilation of every numba kernel the service uses.
+"""The registry of warm-up tasks: explicit compilation of every numba kernel the library uses.
 
-Nothing is compiled at import. Modules register a task here (registering costs nothing);
-:func:`warmup` imports every module that registers and runs the tasks, so the first request a
-server answers never pays for compilation. With numba's on-disk cache a warm-up after the first
-only loads machine code.
+Nothing is compiled at import. A module that defines kernels registers a task here when it is
+imported (registering costs nothing); :func:`worldgen.warmup` imports every such module and
+calls :func:`run`, so the first request a server answers never pays for compilation. With
+numba's on-disk cache a warm-up after the first only loads machine code.
+
+This module sits at the bottom of the library and names no other module: the package's face
+(``worldgen/__init__.py``) imports the modules that register.
 """
 
 from __future__ import annotations
 
-import importlib
 import threading
 from collections.abc import Callable
-
-# Modules whose import registers warm-up tasks; later layers append theirs.
-_MODULES = (
-    "worldgen.noise.opensimplex",
-    "worldgen.noise.opensimplex2f",
-    "worldgen.noise.opensimplex2s",
-    "worldgen.noise.fractal",
-    "worldgen.mesh.marching_cubes",
-    "worldgen.terrain.world",
-    "worldgen.map",
-)
 
 _tasks: list[Callable[[], None]] = []
 _lock = threading.Lock()
@@ -33,10 +24,8 @@ def register(task: Callable[[], None]) -> Callable[[], None]:
     return task
 
 
-def warmup() -> None:
-    """Compile (or load from numba's cache) every kernel the library registers."""
+def run() -> None:
+    """Run every registered task, once per call, one caller at a time."""
     with _lock:
-        for name in _MODULES:
-            importlib.import_module(name)
         for task in list(_tasks):
             task()

@@ -13,11 +13,11 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt
 from app.dependencies import SeedPath, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE, problem_of
 from app.settings import Settings
-from worldgen import presets
-from worldgen.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.errors import WorldgenError
+from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkService
+from worldgen.terrain import presets
 
 router = APIRouter(tags=["chunks"])
 
@@ -51,7 +51,9 @@ class BatchRequest(BaseModel):
 
 BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {
-        "description": "A frame stream (worldgen.batchstream): a frame per chunk, then the end.",
+        "description": (
+            "A frame stream (worldgen.formats.batchstream): a frame per chunk, then the end."
+        ),
         "content": {MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}},
     },
     404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},

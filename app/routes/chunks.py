@@ -17,8 +17,8 @@ from app.dependencies import (
 )
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
-from worldgen.compression import IDENTITY
 from worldgen.formats.chunk import FORMATS
+from worldgen.formats.compression import IDENTITY
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService, MapRequest, PreparedRequest
 
 router = APIRouter(tags=["chunks"])

@@ -9,9 +9,11 @@ from fastapi import APIRouter, Depends, Path
 from app.dependencies import get_service, get_settings
 from app.errors import PROBLEM_RESPONSE
 from app.settings import Settings
-from worldgen import GENERATOR_VERSION, __version__, compression, materials, presets
+from worldgen import GENERATOR_VERSION, __version__
+from worldgen.formats import compression
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkService
+from worldgen.terrain import materials, presets
 from worldgen.terrain.config import CHUNK_SIZES, WORLD_XZ_LIMIT
 
 router = APIRouter(tags=["reference"])

@@ -25,10 +25,9 @@ import time
 
 import numpy as np
 
-from worldgen import materials
 from worldgen.errors import InvalidArgumentType, UnknownFormat
 from worldgen.formats import gltf, voxels
-from worldgen.terrain import Chunk, World
+from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
 

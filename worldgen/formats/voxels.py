@@ -1,6 +1,6 @@
 """Voxel encodings of a chunk's materials: raw bytes, ``.npy`` and palette + run-length.
 
-All three carry the (N, N, N) uint8 material ids of ``worldgen.materials`` in C order
+All three carry the (N, N, N) uint8 material ids of ``worldgen.terrain.materials`` in C order
 [y][z][x]: byte ``(y * N + z) * N + x`` is voxel (x, y, z) relative to the chunk origin.
 
 **raw**: exactly N^3 bytes, nothing else.

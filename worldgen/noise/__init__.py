@@ -8,3 +8,7 @@
 Every evaluator takes ``(seed, x, y[, z[, w]])``: the seed a signed 64-bit int, the coordinates
 Python numbers or numpy arrays that broadcast against each other.
 """
+
+from worldgen.noise.seeds import SEED_MAX, SEED_MIN, check_seed
+
+__all__ = ["SEED_MAX", "SEED_MIN", "check_seed"]

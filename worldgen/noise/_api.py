@@ -22,35 +22,12 @@ import numpy.typing as npt
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-
-SEED_MIN = -(2**63)
-SEED_MAX = 2**63 - 1
+from worldgen.noise.seeds import check_seed
 
 _COORDINATE_NAMES = ("x", "y", "z", "w")
 _NUMBA_TYPES = {np.dtype(np.float32): "float32", np.dtype(np.float64): "float64"}
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def check_seed(seed: object) -> int:
-    """Return ``seed`` as a Python int, or raise if it is not an int in the signed 64-bit range.
-
-    Floats, bools, None and strings raise ``InvalidArgumentType`` (a ``TypeError``); ints outside
-    [-2**63, 2**63 - 1] raise ``InvalidArgumentValue`` (a ``ValueError``). Nothing is wrapped or
-    truncated.
-    """
-    if isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer):
-        raise InvalidArgumentType(
-            f"seed must be an int in [{SEED_MIN}, {SEED_MAX}], got {type(seed).__name__} {seed!r}",
-            parameter="seed",
-        )
-    value = int(seed)
-    if not SEED_MIN <= value <= SEED_MAX:
-        raise InvalidArgumentValue(
-            f"seed must be an int in [{SEED_MIN}, {SEED_MAX}] (signed 64-bit), got {value}",
-            parameter="seed",
-        )
-    return value
 
 
 def as_coordinates(values: tuple[object, ...]) -> tuple[list[npt.NDArray[np.float64]], bool]:

@@ -35,7 +35,8 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.noise._api import as_coordinates, check_seed
+from worldgen.noise._api import as_coordinates
+from worldgen.noise.seeds import check_seed
 
 Evaluator = Callable[..., Any]
 """A public evaluator of this package (it carries its scalar numba kernel as ``.kernel``)."""

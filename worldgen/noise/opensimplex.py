@@ -36,7 +36,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType
-from worldgen.noise._api import as_coordinates, check_seed
+from worldgen.noise._api import as_coordinates
+from worldgen.noise.seeds import check_seed
 
 # Skew and unskew factors of the simplectic lattices, to the digits the reference uses.
 STRETCH_2D = -0.211324865405187  # (1 / sqrt(2 + 1) - 1) / 2

@@ -1,11 +1,11 @@
 """The chunk store protocol, the stored value and the counters every store keeps.
 
-A store maps a key (a string from :func:`worldgen.keys.chunk_key`) to a :class:`StoredValue`:
-the encoded chunk's bytes plus the metadata the HTTP service sends with them. The protocol is
-asynchronous because the service is: a memory hit is a coroutine that never suspends (about a
-microsecond), a Redis call awaits the network, and a disk store decides per call whether a
-worker thread is worth its cost (see :mod:`worldgen.store.disk`). Callers outside an event loop
-(the CLI, scripts) drive a store with ``asyncio.run``.
+A store maps a key (a string, from :func:`worldgen.service.keys.chunk_key` in the service) to a
+:class:`StoredValue`: the encoded chunk's bytes plus the metadata the HTTP service sends with
+them. The protocol is asynchronous because the service is: a memory hit is a coroutine that
+never suspends (about a microsecond), a Redis call awaits the network, and a disk store decides
+per call whether a worker thread is worth its cost (see :mod:`worldgen.store.disk`). Callers
+outside an event loop (the CLI, scripts) drive a store with ``asyncio.run``.
 
 Every method but ``stats`` may raise :class:`worldgen.errors.StoreError` when the backend fails
 (a connection refused, a timeout, a damaged database); a corrupt entry is not a failure: the
@@ -35,8 +35,8 @@ class StoredValue:
     content_type : str
         Its media type, e.g. ``model/gltf-binary``; ASCII, at most 255 bytes.
     etag : str
-        The strong ETag of its key, quotes included (:func:`worldgen.keys.chunk_key`); ASCII, at
-        most 255 bytes.
+        The strong ETag of its key, quotes included (:func:`worldgen.service.keys.chunk_key`);
+        ASCII, at most 255 bytes.
     generation_ms : float
         How long generating and encoding took, in milliseconds.
     created_at : float

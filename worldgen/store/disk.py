@@ -35,6 +35,7 @@ import os
 import sqlite3
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
 import diskcache
@@ -60,6 +61,13 @@ _BACKEND_ERRORS = (sqlite3.Error, OSError, diskcache.Timeout)
 read-only file system, a lock held past the timeout."""
 
 T = TypeVar("T")
+
+
+def default_cache_dir() -> Path:
+    """The disk cache the server uses by default: ``$XDG_CACHE_HOME/worldgen`` or
+    ``~/.cache/worldgen``."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "worldgen"
 
 
 class DiskStore:

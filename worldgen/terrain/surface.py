@@ -14,8 +14,7 @@ import math
 import numba
 import numpy as np
 
-from worldgen import materials
-from worldgen.terrain import params
+from worldgen.terrain import materials, params
 
 
 @numba.njit(cache=True, nogil=True)

@@ -22,11 +22,12 @@ from typing import TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from worldgen import _warmup, materials, presets
+from worldgen import _warmup
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType
 from worldgen.mesh import Mesh, marching_cubes_with_halo
-from worldgen.noise._api import check_seed
+from worldgen.noise import check_seed
 from worldgen.terrain import density as density_field
+from worldgen.terrain import materials, presets
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.params import PackedWorld, pack
 from worldgen.terrain.surface import assign_materials
@@ -61,7 +62,7 @@ class Chunk:
     origin : (x, y, z) world coordinates of its minimum corner, ``coords * size``.
     size : N, voxels per axis.
     density : (N+1, N+1, N+1) float32, [y, z, x], world points [origin, origin + N].
-    materials : (N, N, N) uint8, [y, z, x], palette ids of ``worldgen.materials``.
+    materials : (N, N, N) uint8, [y, z, x], palette ids of ``worldgen.terrain.materials``.
     density_halo : (N+3, N+3, N+3) float32, world points [origin - 1, origin + N + 1]; what the
         mesher needs for central-difference normals.
     materials_halo : (N+2, N+2, N+2) uint8, voxels [origin - 1, origin + N].
@@ -126,7 +127,7 @@ class Chunk:
 class World:
     """A world: a config and a seed. Cheap to create; chunks are generated on demand.
 
-    ``World(seed, preset="default")`` uses a preset of ``worldgen.presets``;
+    ``World(seed, preset="default")`` uses a preset of ``worldgen.terrain.presets``;
     ``World.from_config(config, seed)`` any validated ``WorldConfig``.
     """
 

@@ -32,9 +32,9 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from worldgen import _warmup, materials
+from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.terrain import World, params
+from worldgen.terrain import World, materials, params
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 from worldgen.terrain.density import column_fields, lattice_density
 from worldgen.terrain.surface import surface_material

@@ -4,28 +4,28 @@ Run ``worldgen COMMAND --help`` for each command's options. Bad input (a library
 ``InvalidRequest``) prints one line on stderr and exits with status 2, like argparse's own
 usage errors; an interrupted ``pregen`` exits with 130 (128 + SIGINT), as shells do.
 
-Importing this module imports neither the HTTP service nor uvicorn: ``serve`` imports them
-when it runs.
+The library's own commands are defined here; other packages add theirs through the
+``worldgen.commands`` entry point group (a function that takes the sub-command parsers): that
+is how the HTTP service in ``app`` adds ``serve`` without the library importing it. Importing
+this module imports neither the HTTP service nor uvicorn.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
-import os
 import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from worldgen.errors import InvalidRequest
 
 if TYPE_CHECKING:
-    from worldgen.pregen import PregenJob, PregenSummary
+    from worldgen.tools.pregen import PregenJob, PregenSummary
 
 EXIT_USAGE = 2
 """Bad input: argparse's status for usage errors, used for library input errors too."""
@@ -36,45 +36,8 @@ EXIT_INTERRUPTED = 128 + signal.SIGINT
 
 Handler = Callable[[argparse.Namespace], int]
 
-
-GRACEFUL_SHUTDOWN_SECONDS = 30
-"""On SIGTERM, in-flight requests get this long to finish (a batch of 256 cold chunks takes a
-few seconds) before connections are closed."""
-
-
-# --- serve --------------------------------------------------------------------------------
-
-
-def _serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from app.settings import Settings
-
-    # Flags override WORLDGEN_* variables; uvicorn's worker processes re-read the environment
-    # when they call the factory, so the overrides go there.
-    for name in ("host", "port", "workers"):
-        value = getattr(args, name)
-        if value is not None:
-            os.environ[f"WORLDGEN_{name.upper()}"] = str(value)
-    settings = Settings()
-    with contextlib.ExitStack() as cleanup:
-        if settings.workers > 1 and "PROMETHEUS_MULTIPROC_DIR" not in os.environ:
-            # Each worker process writes its metrics here and /metrics adds them all up,
-            # whichever worker answers the scrape; removed when the server stops.
-            metrics_dir = cleanup.enter_context(
-                tempfile.TemporaryDirectory(prefix="worldgen-metrics-")
-            )
-            os.environ["PROMETHEUS_MULTIPROC_DIR"] = metrics_dir
-        uvicorn.run(
-            "app.main:create_app",
-            factory=True,
-            host=settings.host,
-            port=settings.port,
-            workers=settings.workers,
-            log_level=settings.log_level,
-            timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_SECONDS,
-        )
-    return 0
+COMMAND_GROUP = "worldgen.commands"
+"""Entry point group of commands added by other packages (``app.serve:add_command``)."""
 
 
 # --- chunk --------------------------------------------------------------------------------
@@ -107,7 +70,7 @@ def _write(data: bytes, output: Path | None) -> None:
 
 
 def _pregen(args: argparse.Namespace) -> int:
-    from worldgen import pregen
+    from worldgen.tools import pregen
 
     job = pregen.PregenJob(
         seed=args.seed,
@@ -125,8 +88,8 @@ def _pregen(args: argparse.Namespace) -> int:
 
 
 async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary:
-    from worldgen.pregen import Pregenerator, open_store
     from worldgen.service import ChunkService
+    from worldgen.tools.pregen import Pregenerator, open_store
 
     if args.rate is not None and args.rate <= 0:
         raise InvalidRequest(f"--rate must be positive, got {args.rate}", parameter="rate")
@@ -143,8 +106,8 @@ async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary
 
 
 def _map(args: argparse.Namespace) -> int:
-    from worldgen.map import render_map
     from worldgen.terrain import World
+    from worldgen.terrain.topdown import render_map
 
     png = render_map(World(args.seed, args.preset), args.x, args.z, args.size, args.scale)
     args.output.write_bytes(png)
@@ -155,7 +118,7 @@ def _map(args: argparse.Namespace) -> int:
 
 
 def _loadtest(args: argparse.Namespace) -> int:
-    from worldgen import loadtest
+    from worldgen.tools import loadtest
 
     test = loadtest.LoadTest(
         url=args.url,
@@ -176,7 +139,7 @@ def _loadtest(args: argparse.Namespace) -> int:
 
 def _warmup(args: argparse.Namespace) -> int:
     import worldgen
-    import worldgen.map  # registers the map kernels with the warm-up
+    import worldgen.terrain.topdown  # registers the map kernels with the warm-up
 
     started = time.perf_counter()
     worldgen.warmup()
@@ -198,17 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    serve = commands.add_parser(
-        "serve",
-        help="run the HTTP service",
-        description="Run the HTTP service under uvicorn. Defaults come from WORLDGEN_* "
-        "environment variables (127.0.0.1:8000, one worker process per core, the embedded "
-        "disk cache); flags override them.",
-    )
-    serve.add_argument("--host", help="address to listen on (WORLDGEN_HOST)")
-    serve.add_argument("--port", type=int, help="TCP port (WORLDGEN_PORT)")
-    serve.add_argument("--workers", type=int, help="worker processes (WORLDGEN_WORKERS)")
-    serve.set_defaults(handler=_serve)
+    for command in entry_points(group=COMMAND_GROUP):
+        command.load()(commands)
 
     chunk = commands.add_parser(
         "chunk",

@@ -31,110 +31,34 @@ import concurrent.futures
 import dataclasses
 import functools
 import logging
-import os
 import time
 from collections.abc import Callable, Mapping
 
-from worldgen import compression
-from worldgen import map as worldmap
-from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, StoreError
-from worldgen.formats.chunk import Format, check_options, encode_chunk, get_format
-from worldgen.keys import ChunkKey, OptionValue, chunk_key, map_key
-from worldgen.noise._api import check_seed
+from worldgen.errors import Overloaded, StoreError
+from worldgen.formats import compression
+from worldgen.formats.chunk import encode_chunk
+from worldgen.service.cores import usable_cores
+from worldgen.service.request import (
+    ChunkRequest,
+    ChunkResult,
+    MapRequest,
+    PreparedMap,
+    PreparedRequest,
+    prepare_chunk,
+    prepare_map,
+)
 from worldgen.store.base import StoredValue
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
-from worldgen.terrain import World
+from worldgen.terrain import topdown
 
 log = logging.getLogger("worldgen.service")
 
-PREPARED_CACHE_SIZE = 16384
-"""Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
-WORLD_CACHE_SIZE = 256
-"""Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms)."""
 DEFAULT_QUEUE_PER_WORKER = 32
 """Queued generations per worker before overload: about 50 ms of work each at ~1.5 ms a chunk."""
 OVERLOAD_RETRY_SECONDS = 1.0
 MAP_RETRY_SECONDS = 5.0
 """A map renders in seconds: ask to come back after about one."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ChunkRequest:
-    """What a client asks for: one chunk of one world in one format.
-
-    ``encoding`` is a content coding of :mod:`worldgen.compression` (``identity``, ``gzip``,
-    and ``br``/``zstd`` when installed); bodies are stored already encoded.
-    """
-
-    seed: int
-    cx: int
-    cy: int
-    cz: int
-    fmt: str = "glb"
-    preset: str = "default"
-    quantize: bool = False
-    encoding: str = compression.IDENTITY
-
-
-@dataclasses.dataclass(frozen=True)
-class MapRequest:
-    """A top-down picture of a world (``worldgen.map.render_map``), centred on block (x, z)."""
-
-    seed: int
-    x: int
-    z: int
-    size: int
-    scale: int = 1
-    preset: str = "default"
-
-
-@dataclasses.dataclass(frozen=True)
-class PreparedMap:
-    """A validated map request with its world and key."""
-
-    request: MapRequest
-    world: World
-    key: ChunkKey
-
-    @property
-    def etag(self) -> str:
-        """The map's strong ETag."""
-        return self.key.etag
-
-
-@dataclasses.dataclass(frozen=True)
-class PreparedRequest:
-    """A validated request with its world, format, key and ETag; made without any I/O."""
-
-    request: ChunkRequest
-    world: World
-    format: Format
-    coords: tuple[int, int, int]
-    key: ChunkKey
-
-    @property
-    def etag(self) -> str:
-        """The strong ETag of the body (the hash of its key)."""
-        return self.key.etag
-
-
-@dataclasses.dataclass(frozen=True)
-class ChunkResult:
-    """The body and what the service reports about it.
-
-    cache : which tier answered (``memory``, ``disk``, ``redis``) or ``miss`` (generated).
-    timings : milliseconds of ``generate``, ``mesh``, ``encode`` and ``compress`` on a miss
-        this request waited for; empty on a hit.
-    """
-
-    data: bytes
-    content_type: str
-    etag: str
-    encoding: str
-    cache: Answer
-    generation_ms: float
-    timings: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
@@ -201,14 +125,8 @@ class ChunkService:
     # --- requests -------------------------------------------------------------------------
 
     def prepare(self, request: ChunkRequest) -> PreparedRequest:
-        """Validate ``request`` and compute its key and ETag, without touching any store.
-
-        Raises library errors naming the parameter: ``UnknownFormat``, ``UnknownPreset``,
-        ``ChunkOutOfBounds``, ``InvalidArgumentType`` or ``InvalidArgumentValue``. Results
-        are cached (a request is a frozen value): a hot chunk's revalidation costs a lookup.
-        """
-        _check_field_types(request)
-        return _prepare(request)
+        """:func:`worldgen.service.request.prepare_chunk`: validated, keyed, no I/O."""
+        return prepare_chunk(request)
 
     async def get(self, request: ChunkRequest) -> ChunkResult:
         """``fetch(prepare(request))``."""
@@ -237,14 +155,8 @@ class ChunkService:
         return await asyncio.shield(task)
 
     def prepare_map(self, request: MapRequest) -> PreparedMap:
-        """Validate a map request (``worldgen.map.check_map_args``) and compute its key."""
-        # Types first: the world cache would take 1.0 or True for the seed 1.
-        world = _world(check_seed(request.seed), _check_preset_name(request.preset))
-        x, z, size, scale = worldmap.check_map_args(
-            request.x, request.z, request.size, request.scale
-        )
-        key = map_key(config_digest=world.digest, seed=world.seed, x=x, z=z, size=size, scale=scale)
-        return PreparedMap(request=request, world=world, key=key)
+        """:func:`worldgen.service.request.prepare_map`."""
+        return prepare_map(request)
 
     async def fetch_map(self, prepared: PreparedMap) -> ChunkResult:
         """The map's PNG from the store, or rendered (one map at a time per process) and stored.
@@ -270,7 +182,7 @@ class ChunkService:
         started = time.perf_counter()
         data = await asyncio.get_running_loop().run_in_executor(
             self._map_pool,
-            worldmap.render_map,
+            topdown.render_map,
             prepared.world,
             request.x,
             request.z,
@@ -382,66 +294,6 @@ def _map_result(prepared: PreparedMap, value: StoredValue, answered_by: Answer) 
         answered_by,
         value.generation_ms,
     )
-
-
-def _check_preset_name(preset: object) -> str:
-    if not isinstance(preset, str):
-        raise InvalidArgumentType(f"preset must be a string, got {preset!r}", parameter="preset")
-    return preset
-
-
-def _check_field_types(request: ChunkRequest) -> None:
-    """Reject wrongly typed fields before the cache: ``1.0 == 1 == True`` would otherwise
-    find the entry of a valid request."""
-    for name in ("seed", "cx", "cy", "cz"):
-        value = getattr(request, name)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InvalidArgumentType(
-                f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
-            )
-    for name, kind in (("fmt", str), ("preset", str), ("encoding", str), ("quantize", bool)):
-        if not isinstance(getattr(request, name), kind):
-            parameter = "format" if name == "fmt" else name
-            raise InvalidArgumentType(
-                f"{parameter} must be a {kind.__name__}, got {getattr(request, name)!r}",
-                parameter=parameter,
-            )
-
-
-@functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
-def _prepare(request: ChunkRequest) -> PreparedRequest:
-    fmt = get_format(request.fmt)
-    world = _world(request.seed, request.preset)
-    coords = world.check_chunk(request.cx, request.cy, request.cz)
-    options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
-    if request.encoding != compression.IDENTITY:
-        if request.encoding not in compression.available_encodings():
-            raise InvalidArgumentValue(
-                f"unknown content encoding {request.encoding!r}", parameter="encoding"
-            )
-        options["encoding"] = request.encoding
-    key = chunk_key(
-        config_digest=world.digest,
-        seed=world.seed,
-        chunk_size=world.chunk_size,
-        coords=coords,
-        fmt=fmt.name,
-        options=options,
-    )
-    return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
-
-
-def usable_cores() -> int:
-    """Cores this process may run on (its CPU affinity, which container limits set)."""
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-@functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
-def _world(seed: int, preset: str) -> World:
-    return World(seed, preset)
 
 
 def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]:

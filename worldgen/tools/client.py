@@ -11,7 +11,7 @@
 The client remembers each chunk's ETag and body and revalidates with ``If-None-Match``, so a
 chunk asked for twice costs one 304 the second time. Errors raise :class:`ApiError` carrying
 the server's problem document. The batch stream format and its reference decoder are in
-:mod:`worldgen.batchstream`.
+:mod:`worldgen.formats.batchstream`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import httpx
 import numpy as np
 import numpy.typing as npt
 
-from worldgen.batchstream import Frame, read_frames
+from worldgen.formats.batchstream import Frame, read_frames
 from worldgen.formats.voxels import decode_raw
 
 DEFAULT_TIMEOUT_SECONDS = 30.0

@@ -121,7 +121,7 @@ def chunk_key(
 
 
 def map_key(*, config_digest: str, seed: int, x: int, z: int, size: int, scale: int) -> ChunkKey:
-    """The key and ETag of a top-down map picture (``worldgen.map``), centred on (x, z).
+    """The key and ETag of a top-down map picture (``worldgen.terrain.topdown``), centred on (x, z).
 
     Layout: ``wg:v<GENERATOR_VERSION>:<config digest>:<seed>:map:<x>,<z>:<size>:<scale>``; the
     ``map`` field keeps map keys apart from chunk keys (whose field there is a chunk size).

@@ -17,17 +17,16 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
-import os
 import sys
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import TextIO
 
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
+from worldgen.store.disk import default_cache_dir
 from worldgen.terrain import World
 
 IN_FLIGHT_PER_WORKER = 2
@@ -38,13 +37,6 @@ BAR_WIDTH = 30
 """Characters of the progress bar."""
 MAX_RADIUS = 4096
 """Largest radius in chunks: ~50 M columns, far more than anyone pre-generates."""
-
-
-def default_cache_dir() -> Path:
-    """The disk cache the server uses by default: ``$XDG_CACHE_HOME/worldgen`` or
-    ``~/.cache/worldgen``."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "worldgen"
 
 
 def open_store(spec: str | None) -> TieredStore:

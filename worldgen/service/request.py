@@ -1,0 +1,176 @@
+"""Request types and their validation: what a client asks for, checked and keyed without I/O.
+
+``prepare_chunk`` and ``prepare_map`` turn a request into a prepared one (its world, format,
+key and ETag) or raise a library error naming the parameter. Both are pure and cached, so a hot
+chunk's revalidation costs a dictionary lookup.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping
+
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.formats import compression
+from worldgen.formats.chunk import Format, check_options, get_format
+from worldgen.noise import check_seed
+from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
+from worldgen.store.tiered import Answer
+from worldgen.terrain import World, topdown
+
+PREPARED_CACHE_SIZE = 16384
+"""Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
+WORLD_CACHE_SIZE = 256
+"""Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkRequest:
+    """What a client asks for: one chunk of one world in one format.
+
+    ``encoding`` is a content coding of :mod:`worldgen.formats.compression` (``identity``, ``gzip``,
+    and ``br``/``zstd`` when installed); bodies are stored already encoded.
+    """
+
+    seed: int
+    cx: int
+    cy: int
+    cz: int
+    fmt: str = "glb"
+    preset: str = "default"
+    quantize: bool = False
+    encoding: str = compression.IDENTITY
+
+
+@dataclasses.dataclass(frozen=True)
+class MapRequest:
+    """A top-down picture of a world (``worldgen.terrain.topdown.render_map``), centred on
+    block (x, z)."""
+
+    seed: int
+    x: int
+    z: int
+    size: int
+    scale: int = 1
+    preset: str = "default"
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedMap:
+    """A validated map request with its world and key."""
+
+    request: MapRequest
+    world: World
+    key: ChunkKey
+
+    @property
+    def etag(self) -> str:
+        """The map's strong ETag."""
+        return self.key.etag
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedRequest:
+    """A validated request with its world, format, key and ETag; made without any I/O."""
+
+    request: ChunkRequest
+    world: World
+    format: Format
+    coords: tuple[int, int, int]
+    key: ChunkKey
+
+    @property
+    def etag(self) -> str:
+        """The strong ETag of the body (the hash of its key)."""
+        return self.key.etag
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkResult:
+    """The body and what the service reports about it.
+
+    cache : which tier answered (``memory``, ``disk``, ``redis``) or ``miss`` (generated).
+    timings : milliseconds of ``generate``, ``mesh``, ``encode`` and ``compress`` on a miss
+        this request waited for; empty on a hit.
+    """
+
+    data: bytes
+    content_type: str
+    etag: str
+    encoding: str
+    cache: Answer
+    generation_ms: float
+    timings: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+def prepare_map(request: MapRequest) -> PreparedMap:
+    """Validate a map request (``worldgen.terrain.topdown.check_map_args``) and compute its key."""
+    # Types first: the world cache would take 1.0 or True for the seed 1.
+    world = _world(check_seed(request.seed), _check_preset_name(request.preset))
+    x, z, size, scale = topdown.check_map_args(request.x, request.z, request.size, request.scale)
+    key = map_key(config_digest=world.digest, seed=world.seed, x=x, z=z, size=size, scale=scale)
+    return PreparedMap(request=request, world=world, key=key)
+
+
+def prepare_chunk(request: ChunkRequest) -> PreparedRequest:
+    """Validate ``request`` and compute its key and ETag, without touching any store.
+
+    Raises library errors naming the parameter: ``UnknownFormat``, ``UnknownPreset``,
+    ``ChunkOutOfBounds``, ``InvalidArgumentType`` or ``InvalidArgumentValue``. Results
+    are cached (a request is a frozen value).
+    """
+    _check_field_types(request)
+    return _prepare(request)
+
+
+def _check_preset_name(preset: object) -> str:
+    if not isinstance(preset, str):
+        raise InvalidArgumentType(f"preset must be a string, got {preset!r}", parameter="preset")
+    return preset
+
+
+def _check_field_types(request: ChunkRequest) -> None:
+    """Reject wrongly typed fields before the cache: ``1.0 == 1 == True`` would otherwise
+    find the entry of a valid request."""
+    for name in ("seed", "cx", "cy", "cz"):
+        value = getattr(request, name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InvalidArgumentType(
+                f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
+            )
+    for name, kind in (("fmt", str), ("preset", str), ("encoding", str), ("quantize", bool)):
+        if not isinstance(getattr(request, name), kind):
+            parameter = "format" if name == "fmt" else name
+            raise InvalidArgumentType(
+                f"{parameter} must be a {kind.__name__}, got {getattr(request, name)!r}",
+                parameter=parameter,
+            )
+
+
+@functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
+def _prepare(request: ChunkRequest) -> PreparedRequest:
+    fmt = get_format(request.fmt)
+    world = _world(request.seed, request.preset)
+    coords = world.check_chunk(request.cx, request.cy, request.cz)
+    options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
+    if request.encoding != compression.IDENTITY:
+        if request.encoding not in compression.available_encodings():
+            raise InvalidArgumentValue(
+                f"unknown content encoding {request.encoding!r}", parameter="encoding"
+            )
+        options["encoding"] = request.encoding
+    key = chunk_key(
+        config_digest=world.digest,
+        seed=world.seed,
+        chunk_size=world.chunk_size,
+        coords=coords,
+        fmt=fmt.name,
+        options=options,
+    )
+    return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
+
+
+@functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
+def _world(seed: int, preset: str) -> World:
+    return World(seed, preset)
