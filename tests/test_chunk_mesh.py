@@ -11,10 +11,11 @@ import trimesh
 from gltf_validator import validate
 
 from worldgen import World
-from worldgen.formats.gltf import encode_glb
+from worldgen.formats.gltf import POSITION_STEP, encode_glb
 from worldgen.terrain import materials
 
 N = 32
+FLOAT32_EXACT = 2**15  # below this |world coordinate|, float32 keeps one POSITION_STEP
 
 
 @pytest.fixture(scope="module")
@@ -139,3 +140,47 @@ def test_terrain_glbs_pass_the_validator_and_load_in_trimesh(world: World, tmp_p
             assert np.allclose(node_transform[:3, 3], chunk.origin)
     for report in validate(paths):
         assert (report["errors"], report["warnings"]) == (0, 0), report
+
+
+def _world_block(
+    world: World, corner: tuple[int, int, int], rounding: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 2x2x2 chunks from ``corner`` welded in world coordinates: (P, 3) points, (F, 3) ids.
+
+    ``rounding`` says how a client turns chunk-local float32 positions into world points:
+    ``float64`` (exact), ``float32`` (a GPU adding the node translation) or ``quantized``
+    (KHR_mesh_quantization steps, then the translation). Equal points are one vertex.
+    """
+    points, triangles, offset = [], [], 0
+    for step in itertools.product((0, 1), repeat=3):
+        chunk = world.chunk(*(c + d for c, d in zip(corner, step, strict=True)))
+        mesh = chunk.mesh()
+        local = mesh.positions.astype(np.float64)
+        if rounding == "quantized":
+            local = np.rint(local / POSITION_STEP) * POSITION_STEP
+        if rounding == "float32":
+            assert max(map(abs, chunk.origin)) + N < FLOAT32_EXACT
+            points.append((mesh.positions + np.array(chunk.origin, np.float32)).astype(float))
+        else:
+            points.append(local + np.array(chunk.origin, np.float64))
+        triangles.append(mesh.indices.astype(np.int64) + offset)
+        offset += mesh.vertex_count
+    unique, inverse = np.unique(np.concatenate(points), axis=0, return_inverse=True)
+    return unique, inverse.reshape(-1)[np.concatenate(triangles)]
+
+
+@pytest.mark.parametrize("corner", [(0, -1, 0), (2, -1, 3), (5, -1, -6)])
+@pytest.mark.parametrize("rounding", ["float64", "float32", "quantized"])
+def test_welded_block_has_no_zero_area_or_over_shared_edges(
+    world: World, corner: tuple[int, int, int], rounding: str
+) -> None:
+    # Before the clearance, vertices a float32 step off a grid point merged with the point
+    # in float32 world coordinates (dozens per block here) and after quantization (hundreds).
+    points, triangles = _world_block(world, corner, rounding)
+    assert len(triangles) > 10_000
+    corners = points[triangles]
+    doubled_area = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    assert np.linalg.norm(doubled_area, axis=1).min() > 0
+    edges = np.sort(triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert uses.max() == 2  # welded across the seams, and never more than two

@@ -10,7 +10,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import Mesh, marching_cubes, marching_cubes_with_halo
+from worldgen.mesh import GRID_CLEARANCE, Mesh, marching_cubes, marching_cubes_with_halo
 
 CHUNK = 8  # voxels per chunk axis in the seam tests: small, and enough for several crossings
 MAX_WAVENUMBER = 0.3  # radians per sample per axis: smooth enough that gradients agree locally
@@ -83,7 +83,9 @@ def test_vertices_match_skimage(density: np.ndarray) -> None:
     reference = verts[:, [2, 0, 1]]  # skimage's (axis 0, 1, 2) = (y, z, x) -> (x, y, z)
     assert mesh.vertex_count == len(reference)
     distance, _ = cKDTree(reference).query(mesh.positions)
-    assert distance.max() < 1e-5
+    # Equal but where the clearance moved a vertex off a grid point (at most that far).
+    assert np.median(distance) < 1e-6
+    assert distance.max() <= GRID_CLEARANCE + 1e-6
 
 
 @pytest.mark.parametrize(
@@ -129,19 +131,30 @@ def test_manifold_and_no_zero_area(seed: int, kind: str) -> None:
 def test_samples_at_level_are_air() -> None:
     """One solid sample among samples exactly at the level: a closed octahedron around it.
 
-    Its six vertices would land on the six air samples; each moves one float32 step into its
-    edge (towards the solid sample at 1): to the smallest float32 above 0, or the one below 2.
+    Its six vertices would land on the six air samples; each moves GRID_CLEARANCE into its
+    edge (towards the solid sample at 1).
     """
     density = np.zeros((3, 3, 3), dtype=np.float32)
     density[1, 1, 1] = 1.0
     mesh = marching_cubes(density)
     assert (mesh.vertex_count, mesh.triangle_count) == (6, 8)
     moved = np.sort(mesh.positions[mesh.positions != 1])
-    above_zero = np.nextafter(np.float32(0), np.float32(1))
-    below_two = np.nextafter(np.float32(2), np.float32(1))
-    np.testing.assert_array_equal(moved, [above_zero] * 3 + [below_two] * 3)
+    np.testing.assert_array_equal(moved, [GRID_CLEARANCE] * 3 + [2 - GRID_CLEARANCE] * 3)
     assert np.all(edge_use(mesh) == 2)
     assert marching_cubes(np.zeros((4, 4, 4), dtype=np.float32)).is_empty
+
+
+def test_vertices_keep_the_clearance_from_grid_points() -> None:
+    """Samples at and within float32 rounding of the level: every fraction stays in range."""
+    rng = np.random.default_rng(11)
+    density = rng.integers(-1, 2, (10, 10, 10)).astype(np.float32)
+    density *= rng.choice(np.array([1, 1e-7, 1e-30], np.float32), density.shape)
+    mesh = marching_cubes(density)
+    fraction = mesh.positions.astype(np.float64) % 1.0
+    inside = fraction[fraction != 0]
+    assert len(inside) == mesh.vertex_count  # one coordinate strictly inside the edge
+    assert inside.min() >= GRID_CLEARANCE
+    assert inside.max() <= 1 - GRID_CLEARANCE
 
 
 def test_no_vertex_on_a_grid_point() -> None:

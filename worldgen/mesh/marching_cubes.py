@@ -9,12 +9,17 @@ Conventions
   that uses the edge (the mesh is welded; vertex ``v`` is the ``v``-th crossed edge in
   ``[y, z, x]`` order, x-edge before y-edge before z-edge at each sample).
 - The vertex sits at ``lower + t`` along its edge, ``t = (level - d_lower) / (d_upper -
-  d_lower)`` computed in float64 from the two samples, always lower sample first, then rounded
-  to float32. **A vertex never lies on a grid point**: where the rounded coordinate equals an
-  end of its edge (a sample exactly at the level gives ``t = 0`` or ``1``; a sample within
-  float32 rounding of it does too), it moves one float32 step into the edge. Vertices on
-  distinct edges are then distinct points, and no three of them in a cube are collinear, so
-  **no triangle has zero area**, whatever the input.
+  d_lower)`` computed in float64 from the two samples, always lower sample first, clamped to
+  ``[GRID_CLEARANCE, 1 - GRID_CLEARANCE]`` and then rounded to float32. **A vertex keeps at
+  least** :data:`GRID_CLEARANCE` **from every grid point**, a power of two that is also the
+  GLB's quantization step: a sample exactly at the level (``t = 0`` or ``1``) or within that
+  distance of it moves the vertex to the clearance. The clearance survives what a client does
+  to the vertex: adding an integer chunk origin (exact in float64 for any world coordinate)
+  and rounding to multiples of the quantization step (``lower + k * step`` with ``1 <= k <=
+  1/step - 1``). Vertices on distinct edges are then distinct points strictly inside their
+  edges, in chunk and in world coordinates, quantized or not; no line meets the insides of
+  three edges of a cube, so **no triangle has zero area and no edge is shared by more than
+  two triangles**, whatever the input.
 - Normals are the negated density gradient (central differences; one-sided on the array's
   border), interpolated along the edge with ``t`` and normalised, so they point from solid into
   air. Where that gradient vanishes, the normal is the edge's direction from solid to air.
@@ -52,6 +57,13 @@ _X, _Y, _Z = 0, 1, 2  # axis numbers, as in the edge table
 _AXIS_DIMENSION = (2, 0, 1)  # array dimension of axis x, y, z: arrays are [y, z, x]
 _CENTRAL_WEIGHT = 0.5  # a central difference spans two sample spacings
 
+GRID_CLEARANCE = 2.0**-9
+"""Least distance, in grid units, from a vertex to the ends of its edge. A power of two, so
+``origin + lower + k * GRID_CLEARANCE`` is exact in float64 and in float32 chunk-local
+coordinates (N <= 127 needs 7 + 9 bits); equal to the GLB's quantization step
+(``worldgen.formats.gltf.POSITION_STEP``), so quantized vertices keep at least one step too.
+It moves a vertex by less than 2 mm for 1 m voxels."""
+
 
 @numba.njit(cache=True, nogil=True)
 def _difference(density: np.ndarray, y: int, z: int, x: int, axis: int) -> float:
@@ -85,15 +97,10 @@ def _interpolated_difference(
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _edge_coordinate(lower: int, t: float) -> np.float32:
-    """float32 coordinate ``lower + t`` along an edge, moved one step inside if it hits an end."""
-    low, high = np.float32(lower), np.float32(lower + 1)
-    coordinate = np.float32(lower + t)
-    if coordinate <= low:
-        return np.nextafter(low, high)
-    if coordinate >= high:
-        return np.nextafter(high, low)
-    return coordinate
+def _edge_fraction(lower: float, upper: float, level: float) -> float:
+    """Where the level lies between two samples, kept ``GRID_CLEARANCE`` from either end."""
+    t = (level - lower) / (upper - lower)
+    return min(max(t, GRID_CLEARANCE), 1.0 - GRID_CLEARANCE)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -193,12 +200,12 @@ def _write_vertex(
     ay, az, ax = y + halo, z + halo, x + halo
     by, bz, bx = ay + (axis == _Y), az + (axis == _Z), ax + (axis == _X)
     lower, upper = np.float64(density[ay, az, ax]), np.float64(density[by, bz, bx])
-    t = (level - lower) / (upper - lower)
+    t = _edge_fraction(lower, upper, level)
     positions[vertex, _X] = x
     positions[vertex, _Y] = y
     positions[vertex, _Z] = z
     start = x if axis == _X else (y if axis == _Y else z)
-    positions[vertex, axis] = _edge_coordinate(start, t)
+    positions[vertex, axis] = np.float32(start + t)
     # Normal: minus the gradient interpolated along the edge, normalised.
     gx = _interpolated_difference(density, (ay, az, ax), (by, bz, bx), _X, t)
     gy = _interpolated_difference(density, (ay, az, ax), (by, bz, bx), _Y, t)
