@@ -1,4 +1,5 @@
-"""GLB encoding: Khronos glTF-Validator, trimesh and pygltflib load-back, layout, index types."""
+"""GLB encoding: Khronos glTF-Validator, trimesh and pygltflib load-back, layout, index types,
+materials and parts, EXT_meshopt_compression."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 import struct
 from typing import Any
 
+import meshopt
 import numpy as np
 import numpy.typing as npt
 import pygltflib
@@ -16,7 +18,7 @@ import trimesh
 from gltf_validator import validate
 
 from worldgen.errors import InvalidArgumentValue
-from worldgen.formats.gltf import POSITION_STEP, encode_glb
+from worldgen.formats.gltf import POSITION_STEP, Group, Material, Part, encode_glb
 from worldgen.mesh import Mesh, marching_cubes
 from worldgen.version import GENERATOR_VERSION
 
@@ -58,15 +60,36 @@ def without_extras(mesh: Mesh) -> Mesh:
     return dataclasses.replace(mesh, materials=None, colors=None)
 
 
-VARIANTS: dict[str, tuple[Mesh, bool]] = {
-    "plain": (ball_mesh(), False),
-    "plain bare": (without_extras(ball_mesh()), False),
-    "quantized": (ball_mesh(), True),
-    "quantized bare": (without_extras(ball_mesh()), True),
-    "empty": (Mesh.empty(), False),
-    "empty quantized": (Mesh.empty(), True),
-    "uint16 limit": (index_boundary_mesh(UINT16_LIMIT - 1), False),
-    "uint32 from limit": (index_boundary_mesh(UINT16_LIMIT), False),
+ROCK = Material("rock", (0.2, 0.2, 0.2, 1.0), 0.9)
+SEA = Material("sea", (0.03, 0.1, 0.45, 0.7), 0.1, transparent=True)
+
+
+def parted_ball() -> list[Group]:
+    """The ball (no colours) as one vertex set: the lower half rock, the upper half sea."""
+    mesh = dataclasses.replace(ball_mesh(), colors=None)
+    upper = mesh.positions[mesh.indices].mean(axis=1)[:, 1] > 7.5
+    order = np.argsort(upper, kind="stable")
+    sorted_mesh = dataclasses.replace(mesh, indices=mesh.indices[order])
+    lower = int((~upper).sum())
+    return [Group(sorted_mesh, (Part(ROCK, lower), Part(SEA, mesh.triangle_count - lower)))]
+
+
+Content = Mesh | list[Group]
+VARIANTS: dict[str, tuple[Content, bool, str]] = {
+    "plain": (ball_mesh(), False, "none"),
+    "plain bare": (without_extras(ball_mesh()), False, "none"),
+    "quantized": (ball_mesh(), True, "none"),
+    "quantized bare": (without_extras(ball_mesh()), True, "none"),
+    "meshopt": (ball_mesh(), True, "meshopt"),
+    "meshopt bare": (without_extras(ball_mesh()), False, "meshopt"),
+    "parts": (parted_ball(), False, "none"),
+    "parts quantized": (parted_ball(), True, "none"),
+    "parts meshopt": (parted_ball(), True, "meshopt"),
+    "empty": (Mesh.empty(), False, "none"),
+    "empty quantized": (Mesh.empty(), True, "none"),
+    "empty meshopt": (Mesh.empty(), True, "meshopt"),
+    "uint16 limit": (index_boundary_mesh(UINT16_LIMIT - 1), False, "none"),
+    "uint32 from limit": (index_boundary_mesh(UINT16_LIMIT), False, "none"),
 }
 
 
@@ -75,9 +98,9 @@ def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any
     """One validator run over every variant (Node starts once)."""
     folder = tmp_path_factory.mktemp("glb")
     files = {}
-    for name, (mesh, quantize) in VARIANTS.items():
+    for name, (content, quantize, compression) in VARIANTS.items():
         files[name] = folder / f"{name.replace(' ', '_')}.glb"
-        files[name].write_bytes(encode_glb(mesh, ORIGIN, quantize=quantize))
+        files[name].write_bytes(encode_glb(content, ORIGIN, quantize, compression))
     return dict(zip(files, validate(list(files.values())), strict=True))
 
 
@@ -122,7 +145,8 @@ def accessor_data(gltf: pygltflib.GLTF2, index: int) -> npt.NDArray[Any]:
     item = np.dtype(dtype[accessor.componentType])
     stride = view.byteStride or item.itemsize * width
     blob = gltf.binary_blob()[view.byteOffset : view.byteOffset + view.byteLength]
-    rows = np.frombuffer(blob, dtype=np.uint8)[: accessor.count * stride]
+    start = accessor.byteOffset or 0
+    rows = np.frombuffer(blob, dtype=np.uint8)[start : start + accessor.count * stride]
     rows = rows.reshape(accessor.count, stride)[:, : item.itemsize * width]
     return np.ascontiguousarray(rows).view(item).reshape(accessor.count, width)
 
@@ -204,7 +228,91 @@ def test_origin_needs_three_coordinates() -> None:
 
 
 def test_only_expected_infos(reports: dict[str, dict[str, Any]]) -> None:
-    """The one info is NODE_EMPTY, for the meshless node of a sky chunk."""
+    """NODE_EMPTY for the meshless node of a sky chunk; under meshopt, the validator (which
+    does not know EXT_meshopt_compression) calls it unsupported and its buffer unused."""
     codes = {name: {m["code"] for m in report["messages"]} for name, report in reports.items()}
-    assert codes["empty"] == {"NODE_EMPTY"}
-    assert set().union(*codes.values()) == {"NODE_EMPTY"}
+    for name, found in codes.items():
+        if name.startswith("empty"):
+            assert found == {"NODE_EMPTY"}
+        elif "meshopt" in name:
+            assert found == {"UNSUPPORTED_EXTENSION", "UNUSED_OBJECT"}
+        else:
+            assert found == set()
+
+
+def test_parts_are_primitives_sharing_one_vertex_set() -> None:
+    groups = parted_ball()
+    document = glb_json(encode_glb(groups, ORIGIN))
+    rock, sea = document["meshes"][0]["primitives"]
+    assert rock["attributes"] == sea["attributes"]
+    assert set(rock["attributes"]) == {"POSITION", "NORMAL", "_MATERIAL"}
+    assert document["materials"] == [ROCK.to_json(), SEA.to_json()]
+    assert (rock["material"], sea["material"]) == (0, 1)
+    assert document["materials"][1]["alphaMode"] == "BLEND"
+    assert "alphaMode" not in document["materials"][0]  # OPAQUE, the default
+    first, second = (document["accessors"][p["indices"]] for p in (rock, sea))
+    assert first["bufferView"] == second["bufferView"]
+    assert second["byteOffset"] == groups[0].parts[0].triangles * 3 * 2  # uint16
+    assert first["count"] + second["count"] == groups[0].mesh.indices.size
+
+
+@pytest.mark.parametrize("quantize", [False, True])
+def test_trimesh_and_pygltflib_read_the_parts(quantize: bool) -> None:
+    groups = parted_ball()
+    glb = encode_glb(groups, ORIGIN, quantize=quantize)
+    scene = trimesh.load(io.BytesIO(glb), file_type="glb", process=False)
+    assert isinstance(scene, trimesh.Scene)
+    faces = sorted(len(g.faces) for g in scene.geometry.values())
+    assert faces == sorted(p.triangles for p in groups[0].parts)
+    gltf = pygltflib.GLTF2.load_from_bytes(glb)
+    assert [m.name for m in gltf.materials] == ["rock", "sea"]
+    primitive = gltf.meshes[0].primitives[1]
+    indices = accessor_data(gltf, primitive.indices).reshape(-1, 3)
+    np.testing.assert_array_equal(indices, groups[0].mesh.indices[groups[0].parts[0].triangles :])
+
+
+def views(glb: bytes) -> tuple[dict[str, Any], bytes]:
+    """A GLB's JSON and its BIN chunk."""
+    document = glb_json(glb)
+    start = 20 + struct.unpack_from("<I", glb, 12)[0]
+    return document, glb[start + 8 :]
+
+
+@pytest.mark.parametrize("content", [ball_mesh(), parted_ball()], ids=["mesh", "parts"])
+def test_meshopt_decodes_to_the_quantized_layout(content: Content) -> None:
+    """Every compressed view, decoded by meshoptimizer, is the quantized GLB's view: bytes
+    equal for positions and materials, normals within the octahedral filter's error,
+    triangles equal up to the rotation the index codec may apply."""
+    packed, packed_bin = views(encode_glb(content, ORIGIN, compression="meshopt"))
+    plain, plain_bin = views(encode_glb(content, ORIGIN, quantize=True))
+    assert packed["extensionsRequired"] == ["KHR_mesh_quantization", "EXT_meshopt_compression"]
+    assert packed["buffers"][1]["extensions"] == {"EXT_meshopt_compression": {"fallback": True}}
+    assert packed["buffers"][1]["byteLength"] == plain["buffers"][0]["byteLength"]
+    assert packed["buffers"][0]["byteLength"] == len(packed_bin)
+    for view, reference in zip(packed["bufferViews"], plain["bufferViews"], strict=True):
+        extension = view["extensions"]["EXT_meshopt_compression"]
+        assert (view["buffer"], extension["buffer"]) == (1, 0)
+        assert (view["byteOffset"], view["byteLength"]) == (
+            reference["byteOffset"],
+            reference["byteLength"],
+        )
+        start = extension["byteOffset"]
+        data = packed_bin[start : start + extension["byteLength"]]
+        expected = plain_bin[view["byteOffset"] : view["byteOffset"] + view["byteLength"]]
+        stride, count, mode = extension["byteStride"], extension["count"], extension["mode"]
+        if mode == "TRIANGLES":
+            assert data[0] == 0xE1  # index codec, version 1 (EXT reads versions 0 and 1)
+            decoded = meshopt.decode_index_buffer(data, count, stride).astype(np.int64)
+            wanted = np.frombuffer(expected, dtype=f"<u{stride}").astype(np.int64)
+            assert sorted(map(tuple, np.sort(decoded.reshape(-1, 3), axis=1))) == sorted(
+                map(tuple, np.sort(wanted.reshape(-1, 3), axis=1))
+            )
+            continue
+        assert data[0] == 0xA0  # vertex codec, version 0: what EXT_meshopt_compression reads
+        rows = meshopt.decode_vertex_buffer(data, count, stride, extension.get("filter"))
+        if extension.get("filter") == "OCTAHEDRAL":
+            normals = rows.view(np.int8)[:, :3] / 127
+            reference_normals = np.frombuffer(expected, dtype=np.int8).reshape(count, 4)[:, :3]
+            np.testing.assert_allclose(normals, reference_normals / 127, atol=0.03)
+        else:
+            assert rows.tobytes() == expected

@@ -10,7 +10,14 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import GRID_CLEARANCE, Mesh, marching_cubes, marching_cubes_with_halo
+from worldgen.mesh import (
+    GRID_CLEARANCE,
+    SURFACE_HEIGHT,
+    Mesh,
+    marching_cubes,
+    marching_cubes_with_halo,
+    water_surface,
+)
 
 CHUNK = 8  # voxels per chunk axis in the seam tests: small, and enough for several crossings
 MAX_WAVENUMBER = 0.3  # radians per sample per axis: smooth enough that gradients agree locally
@@ -324,3 +331,33 @@ def test_bad_density_raises(density: np.ndarray, error: type[Exception]) -> None
 def test_materials_shape_is_checked() -> None:
     with pytest.raises(InvalidArgumentValue, match="materials"):
         marching_cubes_with_halo(np.zeros((5, 5, 5)), materials=np.zeros((5, 5, 5), np.uint8))
+
+
+def test_water_cell_is_the_documented_example() -> None:
+    liquid = np.zeros((2, 2, 2), dtype=bool)
+    liquid[0, 0, 0] = True
+    mesh = water_surface(liquid, ~liquid, 7)
+    np.testing.assert_array_equal(
+        mesh.positions, [[0, 0.5, 0], [1, 0.5, 0], [0, 0.5, 1], [1, 0.5, 1]]
+    )
+    np.testing.assert_array_equal(mesh.indices, [[0, 3, 1], [0, 2, 3]])
+    assert np.all(face_normals(mesh) == [0, 1, 0])  # counter-clockwise seen from above
+    assert np.all(mesh.materials == 7)
+
+
+def test_water_under_a_roof_or_below_water_has_no_surface() -> None:
+    level = np.zeros((4, 5, 5), dtype=bool)
+    level[:2] = True  # water in levels 0 and 1
+    air = ~level
+    roofed = air.copy()
+    roofed[2] = False  # rock right above the water
+    assert water_surface(level, roofed, 7).is_empty
+    mesh = water_surface(level, air, 7)
+    assert np.all(mesh.positions[:, 1] == 1 + SURFACE_HEIGHT)  # only the top level
+    assert mesh.triangle_count == 2 * 4 * 4
+    assert edge_use(mesh).max() == 2
+
+
+def test_water_shapes_are_checked() -> None:
+    with pytest.raises(InvalidArgumentValue, match="shape"):
+        water_surface(np.zeros((3, 3, 3), bool), np.zeros((3, 3, 2), bool), 7)

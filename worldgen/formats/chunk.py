@@ -3,13 +3,17 @@
 ========  ==========================  ============================================================
 name      content type                body
 ========  ==========================  ============================================================
-glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.formats.gltf`); option
-                                      ``quantize`` (KHR_mesh_quantization)
+glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.formats.gltf`): one
+                                      primitive per material, then water
+                                      (:mod:`worldgen.formats.chunk_mesh`); options ``quantize``
+                                      (KHR_mesh_quantization) and ``compression`` (``none`` or
+                                      ``meshopt``: EXT_meshopt_compression, implies quantize)
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
 json      application/json            metadata: origin, size, material counts, emptiness, mesh
-                                      size, byte sizes of the other encodings, generator version
+                                      size, triangles per GLB primitive, byte sizes of the other
+                                      encodings, generator version
 ========  ==========================  ============================================================
 
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
@@ -25,8 +29,8 @@ import time
 
 import numpy as np
 
-from worldgen.errors import InvalidArgumentType, UnknownFormat
-from worldgen.formats import gltf, voxels
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
+from worldgen.formats import chunk_mesh, gltf, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -44,7 +48,7 @@ class Format:
 FORMATS: dict[str, Format] = {
     f.name: f
     for f in (
-        Format("glb", "model/gltf-binary", options=("quantize",), needs_mesh=True),
+        Format("glb", "model/gltf-binary", options=("quantize", "compression"), needs_mesh=True),
         Format("voxels", "application/octet-stream"),
         Format("rle", "application/octet-stream"),
         Format("npy", "application/x-npy"),
@@ -72,21 +76,32 @@ def get_format(name: object) -> Format:
     return FORMATS[name]
 
 
-def check_options(fmt: Format, quantize: object) -> dict[str, bool]:
+def check_options(
+    fmt: Format, quantize: object, compression: object = "none"
+) -> dict[str, bool | str]:
     """The format's options as a canonical mapping (part of the cache key).
 
-    ``quantize`` must be a bool; it is only an option of ``glb`` and is ignored (left out of
-    the mapping) for the other formats, which have no variants.
+    ``quantize`` must be a bool and ``compression`` one of ``gltf.COMPRESSIONS``; both are
+    options of ``glb`` only and are ignored (left out of the mapping) for the other formats,
+    which have no variants. ``compression="meshopt"`` implies quantization, so its mapping has
+    ``quantize`` true whatever was asked: the two spellings are one body and one key.
     """
     if not isinstance(quantize, bool):
         raise InvalidArgumentType(
             f"quantize must be true or false, got {quantize!r}", parameter="quantize"
         )
-    return {"quantize": quantize} if "quantize" in fmt.options else {}
+    if not isinstance(compression, str) or compression not in gltf.COMPRESSIONS:
+        raise InvalidArgumentValue(
+            f"compression must be one of {', '.join(gltf.COMPRESSIONS)}, got {compression!r}",
+            parameter="compression",
+        )
+    if "quantize" not in fmt.options:
+        return {}
+    return {"quantize": quantize or compression == "meshopt", "compression": compression}
 
 
 def encode_chunk(
-    world: World, chunk: Chunk, fmt: Format, *, quantize: bool = False
+    world: World, chunk: Chunk, fmt: Format, *, quantize: bool = False, compression: str = "none"
 ) -> EncodedChunk:
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately."""
     started = time.perf_counter()
@@ -94,7 +109,8 @@ def encode_chunk(
     meshed = time.perf_counter()
     if fmt.name == "glb":
         assert mesh is not None
-        data = gltf.encode_glb(mesh, chunk.origin, quantize=quantize)
+        groups = chunk_mesh.chunk_groups(chunk, mesh)
+        data = gltf.encode_glb(groups, chunk.origin, quantize=quantize, compression=compression)
     elif fmt.name == "voxels":
         data = voxels.encode_raw(chunk.materials)
     elif fmt.name == "rle":
@@ -116,6 +132,7 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
     ids = chunk.materials
     counts = np.bincount(ids.ravel(), minlength=256)
     mesh = chunk.mesh()
+    groups = chunk_mesh.chunk_groups(chunk, mesh)
     document = {
         "generator_version": GENERATOR_VERSION,
         "preset": world.config.name,
@@ -128,11 +145,13 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
         "empty": chunk.is_empty,
         "uniform": bool((ids == ids.flat[0]).all()),
         "mesh": {"vertices": mesh.vertex_count, "triangles": mesh.triangle_count},
+        "primitives": chunk_mesh.part_triangles(groups),
         "bytes": {
             "voxels": ids.size,
             "rle": len(voxels.encode_rle(ids)),
-            "glb": len(gltf.encode_glb(mesh, chunk.origin)),
-            "glb_quantized": len(gltf.encode_glb(mesh, chunk.origin, quantize=True)),
+            "glb": len(gltf.encode_glb(groups, chunk.origin)),
+            "glb_quantized": len(gltf.encode_glb(groups, chunk.origin, quantize=True)),
+            "glb_meshopt": len(gltf.encode_glb(groups, chunk.origin, compression="meshopt")),
         },
     }
     return json.dumps(document, separators=(",", ":")).encode()

@@ -1,4 +1,4 @@
-"""glTF 2.0 binary (GLB) encoding of a chunk mesh, written directly from numpy arrays.
+"""glTF 2.0 binary (GLB) encoding of chunk meshes, written directly from numpy arrays.
 
 A GLB is a 12-byte header, a JSON chunk and a BIN chunk, all little-endian::
 
@@ -6,18 +6,40 @@ A GLB is a 12-byte header, a JSON chunk and a BIN chunk, all little-endian::
     <json length>  4A 53 4F 4E  {"accessors":...}    "JSON", padded with spaces to 4 bytes
     <bin length>   42 49 4E 00  <vertex and index data>  "BIN\\0", padded with zeros
 
-The scene has one node whose ``translation`` is the chunk origin in world units; the mesh keeps
-chunk-local positions. The primitive has POSITION (with min and max), NORMAL, COLOR_0 and
-``_MATERIAL`` (when the mesh has colours and materials; a mesh without them simply has no such
-attribute) and indices, uint16 below 65,536 vertices and uint32 from there. Each attribute has
-its own buffer view, every element starting on a 4-byte boundary as the specification requires
-(so a one-byte material takes four). A mesh with no triangles gives a node with no mesh and no
-BIN chunk, which is still a valid GLB (a sky chunk).
+The scene has one node whose ``translation`` is the chunk origin in world units; its one mesh
+keeps chunk-local positions. The mesh is a list of :class:`Group`: each group is one set of
+vertices (one accessor per attribute) and one index buffer view, cut into consecutive
+:class:`Part` ranges of triangles, one glTF primitive each with its own material (``None``: no
+material, the glTF default). Attributes, in this order of buffer views per group:
+
+==========  ==============================  ============================  ==================
+attribute   plain                           quantized                     stride (bytes)
+==========  ==============================  ============================  ==================
+POSITION    float32 x, y, z (min and max)   uint16 x, y, z in steps of    12 / 8 (6 + 2 pad)
+                                            POSITION_STEP (min and max)
+NORMAL      float32 x, y, z                 normalised int8 x, y, z       12 / 4 (3 + 1 pad)
+COLOR_0     normalised uint8 RGBA           the same                      4 (if the mesh has
+                                                                          colours)
+_MATERIAL   uint8 material id               the same                      4 (1 + 3 pad)
+indices     uint16 (group < 65,536          the same                      2 / 4, no stride
+            vertices) or uint32
+==========  ==============================  ============================  ==================
+
+Every element starts on a 4-byte boundary as the specification requires (so a one-byte
+material takes four). A part's indices accessor starts at the part's first triangle within the
+group's index view. A mesh with no triangles gives a node with no mesh and no BIN chunk, which
+is still a valid GLB (a sky chunk).
 
 ``quantize=True`` uses KHR_mesh_quantization (required): positions become uint16 counts of
-:data:`POSITION_STEP` grid units, restored by the node's uniform ``scale``, and normals
-normalised int8. Because the step is a power of two, quantised positions are exact multiples
-of it and chunk seams stay exact.
+:data:`POSITION_STEP` grid units, restored by the node's uniform ``scale``. Because the step is
+a power of two, quantised positions are exact multiples of it and chunk seams stay exact.
+
+``compression="meshopt"`` writes EXT_meshopt_compression (required) over the quantized layout:
+the BIN chunk (buffer 0) holds each buffer view compressed (vertex codec version 0 per
+attribute, normals through the OCTAHEDRAL filter; the index codec for the triangles), one after
+the other on 4-byte boundaries; the buffer views point into buffer 1, a fallback buffer with no
+data (``"fallback": true``) of the uncompressed size, as the extension specifies, so a decoder
+writes each view where the plain layout would have it.
 
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
@@ -25,6 +47,7 @@ and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator versi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import struct
@@ -35,14 +58,19 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import Mesh
+from worldgen.formats import meshopt_codec
+from worldgen.mesh import GRID_CLEARANCE, Mesh
 from worldgen.version import GENERATOR_VERSION
 
 GENERATOR = f"worldgen (generator {GENERATOR_VERSION})"
 QUANTIZATION_EXTENSION = "KHR_mesh_quantization"
+MESHOPT_EXTENSION = "EXT_meshopt_compression"
+COMPRESSIONS = ("none", "meshopt")
+"""Values of ``compression``: none, or EXT_meshopt_compression (which implies quantization)."""
 
-POSITION_STEP = 2.0**-9
-"""Grid units per step of a quantised position: 1/512. A power of two keeps dequantised
+POSITION_STEP = GRID_CLEARANCE
+"""Grid units per step of a quantised position: 1/512, the mesher's clearance from grid
+points, so no quantized vertex lands on a grid point. A power of two keeps dequantised
 positions exact; 1/1024 would overflow uint16 at N = 64 (64 * 1024 = 65,536), 1/512 fits
 chunks up to N = 127 and is finer than anyone sees (2 mm for 1 m voxels)."""
 NORMAL_SCALE = 127  # normalised int8: -127..127 maps to -1..1
@@ -60,18 +88,85 @@ ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 TRIANGLES = 4
 
 
-def encode_glb(mesh: Mesh, origin: Sequence[float], quantize: bool = False) -> bytes:
-    """Encode ``mesh`` as GLB bytes, placed at ``origin``.
+@dataclasses.dataclass(frozen=True)
+class Material:
+    """A glTF metallic-roughness material.
+
+    base_color : linear RGBA factors in 0..1 (glTF's ``baseColorFactor``, not sRGB).
+    roughness : ``roughnessFactor``; metals are never written (``metallicFactor`` 0).
+    transparent : ``alphaMode`` BLEND and double-sided (a water surface seen from below too).
+    """
+
+    name: str
+    base_color: tuple[float, float, float, float]
+    roughness: float
+    transparent: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        """The glTF ``materials`` entry."""
+        entry: dict[str, Any] = {
+            "name": self.name,
+            "pbrMetallicRoughness": {
+                "baseColorFactor": list(self.base_color),
+                "metallicFactor": 0.0,
+                "roughnessFactor": self.roughness,
+            },
+        }
+        if self.transparent:
+            entry.update(alphaMode="BLEND", doubleSided=True)
+        return entry
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """``triangles`` consecutive triangles of a group, drawn with ``material``: one primitive."""
+
+    material: Material | None
+    triangles: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """One vertex set with its parts; the parts' triangle counts add up to the mesh's."""
+
+    mesh: Mesh
+    parts: tuple[Part, ...]
+
+    def __post_init__(self) -> None:
+        if sum(part.triangles for part in self.parts) != self.mesh.triangle_count:
+            raise InvalidArgumentValue(
+                f"the parts hold {sum(p.triangles for p in self.parts)} triangles, the mesh "
+                f"{self.mesh.triangle_count}",
+                parameter="parts",
+            )
+
+    @classmethod
+    def whole(cls, mesh: Mesh, material: Material | None = None) -> Group:
+        """All of ``mesh`` as one part."""
+        return cls(mesh, (Part(material, mesh.triangle_count),))
+
+
+def encode_glb(
+    content: Mesh | Sequence[Group],
+    origin: Sequence[float],
+    quantize: bool = False,
+    compression: str = "none",
+) -> bytes:
+    """Encode a mesh, or groups of parts with materials, as GLB bytes placed at ``origin``.
 
     Parameters
     ----------
-    mesh : Mesh
-        Chunk-local positions (grid units), unit normals, optional materials and colours.
+    content : Mesh or sequence of Group
+        Chunk-local positions (grid units), unit normals, optional materials and colours. A
+        bare Mesh is one group of one part without material.
     origin : sequence of 3 real numbers
         (x, y, z) of the chunk's first sample in world units: the node's translation.
     quantize : bool
         Write KHR_mesh_quantization: uint16 positions in steps of :data:`POSITION_STEP` with
         a node scale, and normalised int8 normals.
+    compression : "none" or "meshopt"
+        "meshopt" writes EXT_meshopt_compression over the quantized layout (whatever
+        ``quantize`` says).
 
     Returns
     -------
@@ -79,6 +174,15 @@ def encode_glb(mesh: Mesh, origin: Sequence[float], quantize: bool = False) -> b
         A glTF 2.0 binary file.
     """
     translation = _as_origin(origin)
+    if compression not in COMPRESSIONS:
+        raise InvalidArgumentValue(
+            f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}",
+            parameter="compression",
+        )
+    meshopt = compression == "meshopt"
+    quantize = quantize or meshopt
+    groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
+    groups = [g for g in groups if not g.mesh.is_empty]
     node: dict[str, Any] = {"translation": translation}
     document: dict[str, Any] = {
         "asset": {"generator": GENERATOR, "version": "2.0"},
@@ -86,19 +190,54 @@ def encode_glb(mesh: Mesh, origin: Sequence[float], quantize: bool = False) -> b
         "scene": 0,
         "scenes": [{"nodes": [0]}],
     }
-    if mesh.is_empty:
+    if not groups:
         return _glb(document, b"")
-    writer = _BufferWriter()
+    extensions = [QUANTIZATION_EXTENSION] * quantize + [MESHOPT_EXTENSION] * meshopt
+    if extensions:
+        document["extensionsRequired"] = extensions
+        document["extensionsUsed"] = extensions
     if quantize:
-        document["extensionsRequired"] = [QUANTIZATION_EXTENSION]
-        document["extensionsUsed"] = [QUANTIZATION_EXTENSION]
         node["scale"] = [POSITION_STEP] * 3
-        positions = _quantized_positions(mesh.positions)
+    writer = _BufferWriter(meshopt)
+    materials: list[Material] = []
+    primitives = []
+    for group in groups:
+        attributes = _write_attributes(writer, group.mesh, quantize)
+        first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
+        for number, part in enumerate(p for p in group.parts if p.triangles):
+            primitive: dict[str, Any] = {
+                "attributes": attributes,
+                "indices": first_accessor + number,
+                "mode": TRIANGLES,
+            }
+            if part.material is not None:
+                if part.material not in materials:
+                    materials.append(part.material)
+                primitive["material"] = materials.index(part.material)
+            primitives.append(primitive)
+    node["mesh"] = 0
+    document["meshes"] = [{"primitives": primitives}]
+    if materials:
+        document["materials"] = [m.to_json() for m in materials]
+    document["accessors"] = writer.accessors
+    document["bufferViews"] = writer.buffer_views
+    binary = b"".join(writer.blobs)
+    document["buffers"] = [{"byteLength": len(binary)}]
+    if meshopt:
+        document["buffers"].append(
+            {"byteLength": writer.offset, "extensions": {MESHOPT_EXTENSION: {"fallback": True}}}
+        )
+    return _glb(document, binary)
+
+
+def _write_attributes(writer: _BufferWriter, mesh: Mesh, quantize: bool) -> dict[str, int]:
+    """Add the vertex attributes of ``mesh``; return the primitive's ``attributes``."""
+    if quantize:
         attributes = {
-            "POSITION": writer.vertices(positions, UNSIGNED_SHORT, "VEC3", with_bounds=True),
-            "NORMAL": writer.vertices(
-                _quantized_normals(mesh.normals), BYTE, "VEC3", normalized=True
+            "POSITION": writer.vertices(
+                _quantized_positions(mesh.positions), UNSIGNED_SHORT, "VEC3", with_bounds=True
             ),
+            "NORMAL": writer.normals(mesh.normals),
         }
     else:
         attributes = {
@@ -109,26 +248,23 @@ def encode_glb(mesh: Mesh, origin: Sequence[float], quantize: bool = False) -> b
         attributes["COLOR_0"] = writer.vertices(mesh.colors, UNSIGNED_BYTE, "VEC4", normalized=True)
     if mesh.materials is not None:
         attributes["_MATERIAL"] = writer.vertices(mesh.materials[:, None], UNSIGNED_BYTE, "SCALAR")
-    node["mesh"] = 0
-    indices = writer.indices(mesh.indices, mesh.vertex_count)
-    document["meshes"] = [
-        {"primitives": [{"attributes": attributes, "indices": indices, "mode": TRIANGLES}]}
-    ]
-    document["accessors"] = writer.accessors
-    document["bufferViews"] = writer.buffer_views
-    binary = b"".join(writer.blobs)
-    document["buffers"] = [{"byteLength": len(binary)}]
-    return _glb(document, binary)
+    return attributes
 
 
 class _BufferWriter:
-    """Collects buffer views (one per attribute) and accessors for one binary buffer."""
+    """Collects buffer views (one per attribute) and accessors for one binary buffer.
 
-    def __init__(self) -> None:
+    With ``meshopt``, ``blobs`` hold the compressed views and ``offset`` counts the fallback
+    buffer's (uncompressed) bytes, where the views' own offsets point.
+    """
+
+    def __init__(self, meshopt: bool) -> None:
+        self.meshopt = meshopt
         self.accessors: list[dict[str, Any]] = []
         self.buffer_views: list[dict[str, Any]] = []
         self.blobs: list[bytes] = []
         self.offset = 0
+        self.compressed_offset = 0
 
     def vertices(
         self,
@@ -143,42 +279,105 @@ class _BufferWriter:
         count, width = values.shape
         element = values.dtype.itemsize * width
         stride = -(-element // ALIGNMENT) * ALIGNMENT
-        if stride == element:
-            data = np.ascontiguousarray(values).tobytes()
-        else:
-            padded = np.zeros((count, stride), dtype=np.uint8)
-            padded[:, :element] = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
-            data = padded.tobytes()
-        view: dict[str, Any] = {"byteStride": stride, "target": ARRAY_BUFFER}
+        rows = np.zeros((count, stride), dtype=np.uint8)
+        rows[:, :element] = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
         accessor: dict[str, Any] = {"componentType": component_type, "count": count, "type": kind}
         if normalized:
             accessor["normalized"] = True
         if with_bounds:
             accessor["min"] = [_json_number(v) for v in values.min(axis=0)]
             accessor["max"] = [_json_number(v) for v in values.max(axis=0)]
-        return self._add(data, view, accessor)
+        return self._add_vertices(rows, accessor)
 
-    def indices(self, triangles: npt.NDArray[np.uint32], vertex_count: int) -> int:
-        """Add the (F, 3) triangle indices, as uint16 when they fit; return their accessor."""
+    def normals(self, normals: npt.NDArray[np.float32]) -> int:
+        """Add (V, 3) unit normals as normalised int8 (octahedral-filtered under meshopt)."""
+        accessor = {"componentType": BYTE, "count": len(normals), "type": "VEC3"}
+        accessor["normalized"] = True
+        if self.meshopt:
+            rows = meshopt_codec.octahedral_normals(normals)
+            return self._add_vertices(rows, accessor, "OCTAHEDRAL")
+        rows = np.zeros((len(normals), ALIGNMENT), dtype=np.int8)
+        rows[:, :3] = _quantized_normals(normals)
+        return self._add_vertices(rows.view(np.uint8), accessor)
+
+    def indices(
+        self, triangles: npt.NDArray[np.uint32], vertex_count: int, parts: Sequence[Part]
+    ) -> int:
+        """Add the (F, 3) triangles as one view, uint16 when they fit, and one accessor per
+        non-empty part; return the first part's accessor."""
         small = vertex_count < UINT16_VERTEX_LIMIT
         values = triangles.astype(np.uint16) if small else triangles
-        accessor = {
-            "componentType": UNSIGNED_SHORT if small else UNSIGNED_INT,
-            "count": triangles.size,
-            "type": "SCALAR",
-        }
-        return self._add(values.tobytes(), {"target": ELEMENT_ARRAY_BUFFER}, accessor)
+        view: dict[str, Any] = {"target": ELEMENT_ARRAY_BUFFER}
+        if self.meshopt:
+            encoded = meshopt_codec.encode_triangles(values)
+            self._compressed(view, encoded, values.itemsize, values.size, "TRIANGLES")
+        self._view(values.tobytes(), view)
+        first = len(self.accessors)
+        start = 0
+        for part in parts:
+            if part.triangles:
+                accessor = {
+                    "bufferView": len(self.buffer_views) - 1,
+                    "byteOffset": start * 3 * values.itemsize,
+                    "componentType": UNSIGNED_SHORT if small else UNSIGNED_INT,
+                    "count": part.triangles * 3,
+                    "type": "SCALAR",
+                }
+                self.accessors.append(accessor)
+            start += part.triangles
+        return first
 
-    def _add(self, data: bytes, view: dict[str, Any], accessor: dict[str, Any]) -> int:
-        """Append ``data`` as a new buffer view (padded to 4 bytes) read by ``accessor``."""
-        view.update(buffer=0, byteOffset=self.offset, byteLength=len(data))
-        accessor["bufferView"] = len(self.buffer_views)
-        padding = -len(data) % ALIGNMENT
-        self.blobs.append(data + b"\0" * padding)
-        self.offset += len(data) + padding
-        self.buffer_views.append(view)
+    def _add_vertices(
+        self, rows: npt.NDArray[np.uint8], accessor: dict[str, Any], filter_name: str = "NONE"
+    ) -> int:
+        """Add (V, stride) rows as a vertex buffer view read by ``accessor``."""
+        count, stride = rows.shape
+        view: dict[str, Any] = {"byteStride": stride, "target": ARRAY_BUFFER}
+        if self.meshopt:
+            encoded = meshopt_codec.encode_attributes(rows)
+            self._compressed(view, encoded, stride, count, "ATTRIBUTES", filter_name)
+        accessor["bufferView"] = self._view(rows.tobytes(), view)
         self.accessors.append(accessor)
         return len(self.accessors) - 1
+
+    def _compressed(
+        self,
+        view: dict[str, Any],
+        encoded: bytes,
+        stride: int,
+        count: int,
+        mode: str,
+        filter_name: str = "NONE",
+    ) -> None:
+        """Put ``encoded`` into the BIN chunk and describe it in ``view``'s extension."""
+        extension: dict[str, Any] = {
+            "buffer": 0,
+            "byteOffset": self.compressed_offset,
+            "byteLength": len(encoded),
+            "byteStride": stride,
+            "count": count,
+            "mode": mode,
+        }
+        if filter_name != "NONE":
+            extension["filter"] = filter_name
+        view["extensions"] = {MESHOPT_EXTENSION: extension}
+        padding = -len(encoded) % ALIGNMENT
+        self.blobs.append(encoded + b"\0" * padding)
+        self.compressed_offset += len(encoded) + padding
+
+    def _view(self, data: bytes, view: dict[str, Any]) -> int:
+        """Append ``data`` as a new buffer view (padded to 4 bytes); return its index.
+
+        Under meshopt the data only sizes the fallback buffer: the BIN chunk holds it
+        compressed (see :meth:`_compressed`).
+        """
+        view.update(buffer=1 if self.meshopt else 0, byteOffset=self.offset, byteLength=len(data))
+        padding = -len(data) % ALIGNMENT
+        if not self.meshopt:
+            self.blobs.append(data + b"\0" * padding)
+        self.offset += len(data) + padding
+        self.buffer_views.append(view)
+        return len(self.buffer_views) - 1
 
 
 def _glb(document: dict[str, Any], binary: bytes) -> bytes:

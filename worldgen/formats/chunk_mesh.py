@@ -1,0 +1,178 @@
+"""A terrain chunk as GLB content: one primitive per palette material, then the water surface.
+
+- **Terrain**: ``chunk.mesh()`` (marching cubes, each vertex with the material of its edge's
+  solid sample). A triangle takes the material most of its three vertices have (all three
+  different: its first vertex's); triangles are sorted by material id, stably, so each
+  material's triangles form one part. The per-vertex ``_MATERIAL`` stays as the mesher gave
+  it (clients that blend materials use it); ``COLOR_0`` is left out, because glTF multiplies
+  it with ``baseColorFactor`` and the material already carries the colour.
+- **Water**: :func:`worldgen.mesh.water_surface` over the chunk's points 0..N, water below
+  air, in a transparent material (alpha blend, double-sided), last so engines that draw in
+  order draw it over the ground.
+- **One vertex set** (:data:`SHARED_VERTICES`): every part indexes the same accessors, water
+  vertices after the terrain's; triangles are put in meshoptimizer's strip-friendly cache order
+  per part and vertices in order of first use, which the codecs and GPUs both like.
+
+Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
+linear (glTF factors are linear), opaque for ground.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import numpy.typing as npt
+
+from worldgen.formats import meshopt_codec
+from worldgen.formats.gltf import Group, Material, Part
+from worldgen.mesh import Mesh, water_surface
+from worldgen.terrain import Chunk, materials
+
+SHARED_VERTICES = True
+"""One vertex set for all parts rather than one per part: bench/mesh.py measures both; shared
+is smaller under meshopt (one set of accessors in the JSON, no vertex repeated on material
+borders) and as small in the plain layouts."""
+GROUND_ROUGHNESS = 0.9
+"""Rock, soil and snow are matte; 1.0 would remove even the broad highlight of wet ground."""
+WATER_ROUGHNESS = 0.1
+"""A calm water surface: sharp reflections."""
+WATER_ALPHA = 0.7
+"""Water's opacity: the sea floor shows through the shallows, as on the map."""
+_SRGB_KNEE, _SRGB_SLOPE, _SRGB_OFFSET, _SRGB_GAMMA = 0.04045, 12.92, 0.055, 2.4  # IEC 61966-2-1
+_BYTE = 255.0  # palette colours are bytes
+_DIGITS = 4  # decimals of a colour factor in the JSON: finer than an 8-bit colour step
+
+
+def linear_color(
+    srgb: tuple[int, int, int], alpha: float = 1.0
+) -> tuple[float, float, float, float]:
+    """An sRGB byte colour as linear RGBA factors (rounded to :data:`_DIGITS` decimals)."""
+    channels = np.array(srgb, dtype=np.float64) / _BYTE
+    linear = np.where(
+        channels <= _SRGB_KNEE,
+        channels / _SRGB_SLOPE,
+        ((channels + _SRGB_OFFSET) / (1 + _SRGB_OFFSET)) ** _SRGB_GAMMA,
+    )
+    red, green, blue = (round(float(c), _DIGITS) for c in linear)
+    return red, green, blue, alpha
+
+
+def _material(material_id: int) -> Material:
+    entry = materials.PALETTE[material_id]
+    if material_id == materials.WATER:
+        return Material(
+            entry.name, linear_color(entry.color, WATER_ALPHA), WATER_ROUGHNESS, transparent=True
+        )
+    return Material(entry.name, linear_color(entry.color), GROUND_ROUGHNESS)
+
+
+MATERIALS = {m.id: _material(m.id) for m in materials.PALETTE if m.id != materials.AIR}
+"""The glTF material of each palette id (but air)."""
+
+
+def triangle_materials(mesh: Mesh) -> npt.NDArray[np.uint8]:
+    """(F,) uint8: each triangle's material, the one most of its vertices have, else its first
+    vertex's."""
+    assert mesh.materials is not None
+    corner = mesh.materials[mesh.indices]
+    first, second, third = corner[:, 0], corner[:, 1], corner[:, 2]
+    return np.where((second == third) & (first != second), second, first)
+
+
+def water_mesh(chunk: Chunk) -> Mesh:
+    """The chunk's open water surface (points 0..N of ``materials_halo``)."""
+    points = chunk.materials_halo[1:, 1:, 1:]
+    return water_surface(points == materials.WATER, points == materials.AIR, materials.WATER)
+
+
+def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES) -> list[Group]:
+    """The chunk's GLB content: terrain parts by material id, then water (see the module).
+
+    ``terrain`` is ``chunk.mesh()``, passed in so a caller that has it meshes only once.
+    """
+    water = water_mesh(chunk)
+    assert terrain.materials is not None
+    assert water.materials is not None
+    order = np.argsort(triangle_materials(terrain), kind="stable")
+    ids = np.concatenate([triangle_materials(terrain)[order], water.materials[water.indices[:, 0]]])
+    pieces = [
+        dataclasses.replace(terrain, indices=terrain.indices[order], colors=None),
+        water,
+    ]
+    if shared:
+        combined = _concatenate(pieces)
+        return [_reordered(combined, ids)]
+    groups = []
+    for piece in pieces:
+        start = 0
+        piece_ids = ids[: piece.triangle_count]
+        ids = ids[piece.triangle_count :]
+        for material_id, count in _runs(piece_ids):
+            part = _submesh(piece, start, count)
+            groups.append(_reordered(part, np.full(count, material_id, dtype=np.uint8)))
+            start += count
+    return groups
+
+
+def part_triangles(groups: list[Group]) -> dict[str, int]:
+    """Triangles per material name, in the order of the primitives."""
+    counts: dict[str, int] = {}
+    for group in groups:
+        for part in group.parts:
+            assert part.material is not None
+            counts[part.material.name] = counts.get(part.material.name, 0) + part.triangles
+    return counts
+
+
+def _runs(ids: npt.NDArray[np.uint8]) -> list[tuple[int, int]]:
+    """(value, length) of each run of equal consecutive values in ``ids``."""
+    if not len(ids):
+        return []
+    starts = np.concatenate([[0], np.nonzero(ids[1:] != ids[:-1])[0] + 1])
+    lengths = np.diff(np.concatenate([starts, [len(ids)]]))
+    return [(int(ids[s]), int(n)) for s, n in zip(starts, lengths, strict=True)]
+
+
+def _reordered(mesh: Mesh, triangle_ids: npt.NDArray[np.uint8]) -> Group:
+    """``mesh`` (triangles sorted by id) as a group, in meshoptimizer's order."""
+    if mesh.is_empty:
+        return Group(mesh, ())
+    runs = _runs(triangle_ids)
+    indices, order = meshopt_codec.reorder(mesh.indices, mesh.vertex_count, [c for _, c in runs])
+    assert mesh.materials is not None
+    reordered = Mesh(
+        positions=mesh.positions[order],
+        normals=mesh.normals[order],
+        indices=indices,
+        materials=mesh.materials[order],
+    )
+    return Group(reordered, tuple(Part(MATERIALS[i], c) for i, c in runs))
+
+
+def _concatenate(meshes: list[Mesh]) -> Mesh:
+    """One mesh of ``meshes`` (with materials, without colours), indices shifted."""
+    offsets = np.cumsum([0] + [m.vertex_count for m in meshes])[:-1]
+    materials_ = [m.materials for m in meshes]
+    assert all(m is not None for m in materials_)
+    return Mesh(
+        positions=np.concatenate([m.positions for m in meshes]),
+        normals=np.concatenate([m.normals for m in meshes]),
+        indices=np.concatenate(
+            [m.indices + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]
+        ).astype(np.uint32),
+        materials=np.concatenate([m for m in materials_ if m is not None]),
+    )
+
+
+def _submesh(mesh: Mesh, start: int, count: int) -> Mesh:
+    """Triangles ``start:start + count`` of ``mesh`` with only the vertices they use."""
+    triangles = mesh.indices[start : start + count]
+    used, inverse = np.unique(triangles, return_inverse=True)
+    assert mesh.materials is not None
+    return Mesh(
+        positions=mesh.positions[used],
+        normals=mesh.normals[used],
+        indices=inverse.reshape(-1, 3).astype(np.uint32),
+        materials=mesh.materials[used],
+    )
