@@ -15,32 +15,34 @@ from worldgen.errors import InvalidArgumentValue
 
 IDENTITY = "identity"
 
-GZIP_LEVEL = 6
-"""zlib's default: most of level 9's ratio at a fraction of its time."""
-BROTLI_QUALITY = 5
-"""Brotli's speed/ratio knee for dynamic content (11 is for static assets: ~50x slower)."""
-ZSTD_LEVEL = 3
-"""zstd's default level."""
+DEFAULT_LEVELS = {"gzip": 6, "br": 5, "zstd": 3}
+"""Level of each coding for bodies of no listed format: zlib's default (most of level 9's
+ratio at a fraction of its time), brotli's speed/ratio knee for dynamic content, zstd's
+default."""
+FORMAT_LEVELS: dict[str, dict[str, int]] = {}
+"""Levels per format where another level pays for itself (measured by ``bench/mesh.py``: a
+body is compressed once and served many times, so a level pays while its extra milliseconds
+stay small against generating the chunk and it saves bytes)."""
 
 
-def _gzip(data: bytes) -> bytes:
-    return gzip.compress(data, compresslevel=GZIP_LEVEL, mtime=0)
+def _gzip(data: bytes, level: int) -> bytes:
+    return gzip.compress(data, compresslevel=level, mtime=0)
 
 
-def _brotli(data: bytes) -> bytes:
+def _brotli(data: bytes, level: int) -> bytes:
     import brotli
 
-    return bytes(brotli.compress(data, quality=BROTLI_QUALITY))
+    return bytes(brotli.compress(data, quality=level))
 
 
-def _zstd(data: bytes) -> bytes:
+def _zstd(data: bytes, level: int) -> bytes:
     import zstandard
 
-    return zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+    return zstandard.ZstdCompressor(level=level).compress(data)
 
 
-def _available() -> dict[str, Callable[[bytes], bytes]]:
-    encoders: dict[str, Callable[[bytes], bytes]] = {"gzip": _gzip}
+def _available() -> dict[str, Callable[[bytes, int], bytes]]:
+    encoders: dict[str, Callable[[bytes, int], bytes]] = {"gzip": _gzip}
     if importlib.util.find_spec("brotli") is not None:
         encoders["br"] = _brotli
     if importlib.util.find_spec("zstandard") is not None:
@@ -48,8 +50,14 @@ def _available() -> dict[str, Callable[[bytes], bytes]]:
     return encoders
 
 
-ENCODERS = _available()
-"""Content-coding name -> compressor, for the libraries installed here."""
+LEVEL_ENCODERS = _available()
+"""Content-coding name -> compressor taking a level, for the libraries installed here."""
+
+
+def level(encoding: str, fmt: str | None = None) -> int:
+    """The level ``encoding`` uses for bodies of format ``fmt``."""
+    return FORMAT_LEVELS.get(fmt or "", {}).get(encoding, DEFAULT_LEVELS[encoding])
+
 
 PREFERENCE = ("zstd", "br", "gzip")
 """Among encodings a client accepts equally, the one served (fastest to decode first)."""
@@ -57,18 +65,20 @@ PREFERENCE = ("zstd", "br", "gzip")
 
 def available_encodings() -> tuple[str, ...]:
     """The content codings this process can produce, in order of preference."""
-    return tuple(name for name in PREFERENCE if name in ENCODERS)
+    return tuple(name for name in PREFERENCE if name in LEVEL_ENCODERS)
 
 
-def compress(data: bytes, encoding: str) -> bytes:
-    """``data`` encoded with ``encoding`` (``identity`` returns it unchanged)."""
+def compress(data: bytes, encoding: str, fmt: str | None = None) -> bytes:
+    """``data`` (a body of format ``fmt``) encoded with ``encoding`` at its level for that
+    format (``identity`` returns it unchanged)."""
     if encoding == IDENTITY:
         return data
     try:
-        return ENCODERS[encoding](data)
+        encoder = LEVEL_ENCODERS[encoding]
     except KeyError:
         raise InvalidArgumentValue(
             f"content encoding {encoding!r} is not available here; "
             f"available: {', '.join((IDENTITY, *available_encodings()))}",
             parameter="encoding",
         ) from None
+    return encoder(data, level(encoding, fmt))
