@@ -340,7 +340,7 @@ def test_water_cell_is_the_documented_example() -> None:
     np.testing.assert_array_equal(
         mesh.positions, [[0, 0.5, 0], [1, 0.5, 0], [0, 0.5, 1], [1, 0.5, 1]]
     )
-    np.testing.assert_array_equal(mesh.indices, [[0, 3, 1], [0, 2, 3]])
+    np.testing.assert_array_equal(mesh.indices, [[0, 2, 1], [1, 2, 3]])
     assert np.all(face_normals(mesh) == [0, 1, 0])  # counter-clockwise seen from above
     assert np.all(mesh.materials == 7)
 

@@ -10,8 +10,9 @@
   air, in a transparent material (alpha blend, double-sided), last so engines that draw in
   order draw it over the ground.
 - **One vertex set** (:data:`SHARED_VERTICES`): every part indexes the same accessors, water
-  vertices after the terrain's; triangles are put in meshoptimizer's strip-friendly cache order
-  per part and vertices in order of first use, which the codecs and GPUs both like.
+  vertices after the terrain's. Terrain triangles are put in meshoptimizer's strip-friendly
+  cache order per part and its vertices in order of first use, which the codecs and GPUs both
+  like; the water grid is already in such an order (see :mod:`worldgen.mesh.water`).
 
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
 linear (glTF factors are linear), opaque for ground.
@@ -92,34 +93,29 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
     ``terrain`` is ``chunk.mesh()``, passed in so a caller that has it meshes only once.
     """
     water = water_mesh(chunk)
-    assert terrain.materials is not None
-    assert water.materials is not None
-    order = np.argsort(triangle_materials(terrain), kind="stable")
-    ids = np.concatenate([triangle_materials(terrain)[order], water.materials[water.indices[:, 0]]])
-    pieces = [
-        dataclasses.replace(terrain, indices=terrain.indices[order], colors=None),
-        water,
-    ]
+    terrain_ids = triangle_materials(terrain)
+    order = np.argsort(terrain_ids, kind="stable")
+    runs = _runs(terrain_ids[order])
+    sorted_terrain = dataclasses.replace(terrain, indices=terrain.indices[order], colors=None)
+    water_parts = [Part(MATERIALS[materials.WATER], water.triangle_count)]
     if shared:
-        combined = _concatenate(pieces)
-        return [_reordered(combined, ids)]
+        ground = _reordered(sorted_terrain, [count for _, count in runs])
+        parts = [Part(MATERIALS[i], count) for i, count in runs] + water_parts
+        return [Group(_concatenate([ground, water]), tuple(parts))]
     groups = []
-    for piece in pieces:
-        start = 0
-        piece_ids = ids[: piece.triangle_count]
-        ids = ids[piece.triangle_count :]
-        for material_id, count in _runs(piece_ids):
-            part = _submesh(piece, start, count)
-            groups.append(_reordered(part, np.full(count, material_id, dtype=np.uint8)))
-            start += count
-    return groups
+    start = 0
+    for material_id, count in runs:
+        part = _reordered(_submesh(sorted_terrain, start, count), [count])
+        groups.append(Group(part, (Part(MATERIALS[material_id], count),)))
+        start += count
+    return [*groups, Group(water, tuple(water_parts))]
 
 
 def part_triangles(groups: list[Group]) -> dict[str, int]:
     """Triangles per material name, in the order of the primitives."""
     counts: dict[str, int] = {}
     for group in groups:
-        for part in group.parts:
+        for part in (p for p in group.parts if p.triangles):
             assert part.material is not None
             counts[part.material.name] = counts.get(part.material.name, 0) + part.triangles
     return counts
@@ -134,20 +130,18 @@ def _runs(ids: npt.NDArray[np.uint8]) -> list[tuple[int, int]]:
     return [(int(ids[s]), int(n)) for s, n in zip(starts, lengths, strict=True)]
 
 
-def _reordered(mesh: Mesh, triangle_ids: npt.NDArray[np.uint8]) -> Group:
-    """``mesh`` (triangles sorted by id) as a group, in meshoptimizer's order."""
+def _reordered(mesh: Mesh, part_sizes: list[int]) -> Mesh:
+    """``mesh`` in meshoptimizer's order, each part's triangles kept together."""
     if mesh.is_empty:
-        return Group(mesh, ())
-    runs = _runs(triangle_ids)
-    indices, order = meshopt_codec.reorder(mesh.indices, mesh.vertex_count, [c for _, c in runs])
+        return mesh
+    indices, order = meshopt_codec.reorder(mesh.indices, mesh.vertex_count, part_sizes)
     assert mesh.materials is not None
-    reordered = Mesh(
+    return Mesh(
         positions=mesh.positions[order],
         normals=mesh.normals[order],
         indices=indices,
         materials=mesh.materials[order],
     )
-    return Group(reordered, tuple(Part(MATERIALS[i], c) for i, c in runs))
 
 
 def _concatenate(meshes: list[Mesh]) -> Mesh:

@@ -19,10 +19,20 @@ DEFAULT_LEVELS = {"gzip": 6, "br": 5, "zstd": 3}
 """Level of each coding for bodies of no listed format: zlib's default (most of level 9's
 ratio at a fraction of its time), brotli's speed/ratio knee for dynamic content, zstd's
 default."""
-FORMAT_LEVELS: dict[str, dict[str, int]] = {}
-"""Levels per format where another level pays for itself (measured by ``bench/mesh.py``: a
-body is compressed once and served many times, so a level pays while its extra milliseconds
-stay small against generating the chunk and it saves bytes)."""
+_VOXEL_LEVELS = {"gzip": 9, "zstd": 15}
+FORMAT_LEVELS: dict[str, dict[str, int]] = {
+    "glb": {"zstd": 15},
+    "voxels": _VOXEL_LEVELS,
+    "npy": _VOXEL_LEVELS,
+    "rle": {"zstd": 19},
+}
+"""Levels per format where another level pays for itself. A body is compressed once, when
+generated, and served many times, so a level pays when it saves bytes for a few CPU ms per
+chunk (generating and meshing one costs ~1.5 ms). Measured by ``bench/mesh.py`` on nine
+default surface chunks, CPU per chunk: zstd 15 makes plain and quantized GLBs 17-23 % smaller
+than zstd 3 (4-9 ms), meshopt GLBs 3 % (1 ms), and voxels 32 % (1.2 ms); gzip 9 makes voxels
+10 % smaller than 6 (2 ms; GLBs gain nothing); zstd 19 makes RLE 6 % smaller (0.3 ms). Brotli
+5 stays: 6 is no smaller, 9 and 11 cost 10-200 ms for 1-10 %."""
 
 
 def _gzip(data: bytes, level: int) -> bytes:

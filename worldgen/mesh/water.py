@@ -12,16 +12,18 @@ Conventions
   surface there. The quad reaches the corners that are not (a shore: under the terrain, which
   hides it where the ground rises above the water), so there is no gap at the shoreline.
 - Vertices sit at the cells' corners (integer x and z), one per corner in use, numbered in
-  ``[y, z, x]`` order; quads split along the (x, z) -> (x + 1, z + 1) diagonal into two
-  triangles, counter-clockwise seen from above. Cells of neighbouring chunks meet at the same
-  corner points with the same values, so the water is seamless across chunks and no edge has
-  more than two triangles. Normals are +y.
+  ``[y, z, x]`` order; quads, in ``[y, z, x]`` order of their cells, split along the
+  (x + 1, z) -> (x, z + 1) diagonal into two triangles, counter-clockwise seen from above.
+  Consecutive triangles of a row share an edge, the order meshoptimizer's index codec packs
+  best (measured: 1.04 bytes per water triangle, its own cache optimizer gives no better).
+  Cells of neighbouring chunks meet at the same corner points with the same values, so the
+  water is seamless across chunks and no edge has more than two triangles. Normals are +y.
 
 A level with no sample at the surface gives no triangles: water under a roof of rock, or a
 chunk without water, has no water mesh.
 
 Example: a 1x1 cell at level 0 with one liquid corner gives 4 vertices at y = 0.5 and the
-triangles (0, 3, 1) and (0, 2, 3) over the corners (0, 0), (1, 0), (0, 1), (1, 1) in (x, z).
+triangles (0, 2, 1) and (1, 2, 3) over the corners (0, 0), (1, 0), (0, 1), (1, 1) in (x, z).
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ def water_surface(
     cy, cz, cx = np.nonzero(cells)
     a, b = ids[cy, cz, cx], ids[cy, cz, cx + 1]
     c, d = ids[cy, cz + 1, cx + 1], ids[cy, cz + 1, cx]
-    triangles = np.stack([np.stack([a, c, b], 1), np.stack([a, d, c], 1)], axis=1)
+    triangles = np.stack([np.stack([a, d, b], 1), np.stack([b, d, c], 1)], axis=1)
     normals = np.tile(np.array(_UP, dtype=np.float32), (len(positions), 1))
     return Mesh(
         positions=positions,
