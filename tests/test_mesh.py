@@ -337,9 +337,7 @@ def test_water_cell_is_the_documented_example() -> None:
     liquid = np.zeros((2, 2, 2), dtype=bool)
     liquid[0, 0, 0] = True
     mesh = water_surface(liquid, ~liquid, 7)
-    np.testing.assert_array_equal(
-        mesh.positions, [[0, 0.5, 0], [1, 0.5, 0], [0, 0.5, 1], [1, 0.5, 1]]
-    )
+    np.testing.assert_array_equal(mesh.positions, [[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1]])
     np.testing.assert_array_equal(mesh.indices, [[0, 2, 1], [1, 2, 3]])
     assert np.all(face_normals(mesh) == [0, 1, 0])  # counter-clockwise seen from above
     assert np.all(mesh.materials == 7)

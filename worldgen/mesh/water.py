@@ -6,11 +6,13 @@ Conventions
   (N+1)^3 points 0..N of a chunk (its own points and the first plane of each neighbour).
 - A sample ``[y, z, x]`` (y < N) is **at the surface** when it is liquid and the sample above
   it, ``[y + 1, z, x]``, is open (air). The surface of level ``y`` is the plane
-  ``y + SURFACE_HEIGHT``, halfway to the open sample, as marching cubes would put it.
+  ``y + SURFACE_HEIGHT`` through the liquid samples themselves.
 - The chunk owns the cells ``[x, x + 1] x [z, z + 1]`` for x, z in 0..N-1 and levels y in
   0..N-1; a cell of a level gets a quad when **any of its four corner columns** is at the
-  surface there. The quad reaches the corners that are not (a shore: under the terrain, which
-  hides it where the ground rises above the water), so there is no gap at the shoreline.
+  surface there. The quad reaches the corners that are not (a shore): such a corner is a solid
+  sample, inside the ground, and marching cubes crosses the cell edge between it and a liquid
+  corner, so the ground surface meets the water plane along the edge and the shoreline has no
+  gap and no water over dry ground.
 - Vertices sit at the cells' corners (integer x and z), one per corner in use, numbered in
   ``[y, z, x]`` order; quads, in ``[y, z, x]`` order of their cells, split along the
   (x + 1, z) -> (x, z + 1) diagonal into two triangles, counter-clockwise seen from above.
@@ -22,7 +24,7 @@ Conventions
 A level with no sample at the surface gives no triangles: water under a roof of rock, or a
 chunk without water, has no water mesh.
 
-Example: a 1x1 cell at level 0 with one liquid corner gives 4 vertices at y = 0.5 and the
+Example: a 1x1 cell at level 0 with one liquid corner gives 4 vertices at y = 0 and the
 triangles (0, 2, 1) and (1, 2, 3) over the corners (0, 0), (1, 0), (0, 1), (1, 1) in (x, z).
 """
 
@@ -34,9 +36,12 @@ import numpy.typing as npt
 from worldgen.errors import InvalidArgumentValue
 from worldgen.mesh.types import Mesh
 
-SURFACE_HEIGHT = 0.5
-"""Height of the surface above its liquid sample, in grid units: halfway to the open sample
-above (a multiple of every quantization step, so quantized water stays flat and exact)."""
+SURFACE_HEIGHT = 0.0
+"""Height of the surface above its liquid samples, in grid units. At the samples, not halfway
+to the open sample above: there a shore corner's solid sample is inside the ground, so the
+ground hides the quad's end; halfway up, the ground can lie below the plane at a solid sample
+(its surface crossing lower on the edge above), and water would end in the air over the beach
+(seen in a three.js render). Exact in every quantization step."""
 _UP = (0.0, 1.0, 0.0)  # the surface's normal
 _MAX_MATERIAL = 255  # material ids are bytes
 
