@@ -11,20 +11,24 @@ import argparse
 import os
 import shutil
 import signal
-import socket
-import subprocess
 import sys
 import tempfile
-import time
-import urllib.request
 from pathlib import Path
 
-READY_TIMEOUT_SECONDS = 180.0  # a first warm-up compiles every kernel
-POLL_SECONDS = 0.2
+from worldgen.tools.servers import (
+    LOOPBACK,
+    ServerProcess,
+    free_port,
+    http_ready,
+    redis_process,
+    worldgen_process,
+)
+
 REDIS_OPTIONS = (
-    *("--bind", "127.0.0.1", "--save", "", "--appendonly", "no"),
     *("--maxmemory", "256mb", "--maxmemory-policy", "allkeys-lru"),  # a cache: bounded, LRU
 )
+NGINX_READY_TIMEOUT_SECONDS = 10.0
+"""nginx starts in milliseconds; the replicas behind it are ready already."""
 NGINX_CONFIG = """
 worker_processes 1;
 daemon off;
@@ -53,69 +57,52 @@ http {{
 """
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
-def wait_ready(url: str, process: subprocess.Popen[bytes]) -> None:
-    deadline = time.monotonic() + READY_TIMEOUT_SECONDS
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise RuntimeError(f"{url}: the process exited with {process.returncode}")
-        try:
-            with urllib.request.urlopen(f"{url}/readyz", timeout=1) as response:
-                if response.status == 200:
-                    return
-        except OSError:
-            pass
-        time.sleep(POLL_SECONDS)
-    raise RuntimeError(f"{url} did not get ready in {READY_TIMEOUT_SECONDS:.0f} s")
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replicas", type=int, default=2)
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="worldgen-fleet-"))
-    processes: list[subprocess.Popen[bytes]] = []
+    started: list[ServerProcess] = []
     try:
-        redis_port = free_port()
-        processes.append(
-            subprocess.Popen(
-                ["redis-server", "--port", str(redis_port), "--dir", str(root), *REDIS_OPTIONS],
-                stdout=subprocess.DEVNULL,
-            )
+        redis = redis_process(
+            "redis-server", free_port(), root, *REDIS_OPTIONS, log=root / "redis.log"
         )
-        redis_url = f"redis://127.0.0.1:{redis_port}/0"
+        started.append(redis)
+        redis.start()
+        redis_url = f"{redis.url}/0"
         replicas = []
         for index in range(args.replicas):
-            port = free_port()
             env = {
                 **os.environ,
                 "WORLDGEN_REDIS_URL": redis_url,
                 "WORLDGEN_CACHE_DIR": str(root / f"cache-{index}"),
             }
-            command = [sys.executable, "-m", "worldgen.tools.cli", "serve", "--port", str(port)]
-            process = subprocess.Popen([*command, "--workers", "1"], env=env)
-            processes.append(process)
-            replicas.append((f"http://127.0.0.1:{port}", process))
-        for url, process in replicas:
-            wait_ready(url, process)
+            replica = worldgen_process(free_port(), env)
+            started.append(replica)
+            replicas.append(replica)
+            replica.launch()  # all warm up at once
+        for replica in replicas:
+            replica.wait_ready()
         print(f"redis:    {redis_url}")
-        for url, _ in replicas:
-            print(f"replica:  {url}")
+        for replica in replicas:
+            print(f"replica:  {replica.url}")
         nginx = shutil.which("nginx")
         if nginx is None:
             print("nginx:    not installed, no load balancer (apt-get install nginx)")
         else:
             port = free_port()
-            servers = "\n".join(f"        server {url[len('http://') :]};" for url, _ in replicas)
+            servers = "\n".join(f"        server {LOOPBACK}:{r.port};" for r in replicas)
             config = root / "nginx.conf"
             config.write_text(NGINX_CONFIG.format(root=root, servers=servers, port=port))
-            processes.append(subprocess.Popen([nginx, "-c", str(config), "-p", str(root)]))
-            print(f"balancer: http://127.0.0.1:{port}")
+            balancer = ServerProcess(
+                "nginx",
+                [nginx, "-c", str(config), "-p", str(root)],
+                port,
+                http_ready(port, "/healthz"),
+            )
+            started.append(balancer)
+            balancer.start(timeout=NGINX_READY_TIMEOUT_SECONDS)
+            print(f"balancer: {balancer.url}")
         print("Ctrl-C stops the fleet.")
         signal.signal(signal.SIGTERM, signal.default_int_handler)
         while True:
@@ -123,13 +110,8 @@ def main() -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        for process in reversed(processes):
-            process.terminate()
-        for process in processes:
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
+        for server in reversed(started):
+            server.stop()
         shutil.rmtree(root, ignore_errors=True)
     return 0
 

@@ -1,10 +1,14 @@
-"""Shared fixtures: a private Redis server for the store tests.
+"""Shared fixtures: a private Redis server for the store tests; ``worldgen serve`` processes.
 
 The Redis tests run against a real ``redis-server``: a private one on a free loopback port (no
 persistence, its own temporary directory) when the binary exists, which the tests may kill,
 pause and restart; or the server at ``WORLDGEN_TEST_REDIS_URL`` for tests that only need a
 Redis. The machine's shared Redis is never used. Under ``CI=true`` a Redis test that cannot
 run fails instead of being skipped.
+
+The load and fleet tests run ``worldgen serve`` as a real process (:func:`worldgen_server`).
+Both kinds of server are started and stopped by :mod:`worldgen.tools.servers`, as in the
+benchmarks and ``make fleet``.
 """
 
 from __future__ import annotations
@@ -14,9 +18,6 @@ import importlib.util
 import os
 import shutil
 import signal
-import socket
-import subprocess
-import time
 import types
 import uuid
 from collections.abc import Iterator
@@ -24,9 +25,16 @@ from pathlib import Path
 
 import pytest
 
+from worldgen.tools.servers import (
+    ServerProcess,
+    clean_environment,
+    free_port,
+    redis_process,
+    worldgen_process,
+)
+
 REDIS_BINARY = os.environ.get("WORLDGEN_TEST_REDIS_SERVER", "/usr/bin/redis-server")
 REDIS_START_TIMEOUT_SECONDS = 10.0  # a cold start takes ~10 ms; a loaded CI box, far longer
-_POLL_SECONDS = 0.01
 
 
 def unavailable(reason: str) -> None:
@@ -40,59 +48,28 @@ class RedisServer:
     """A private redis-server process on 127.0.0.1 that a test may kill, pause and restart."""
 
     def __init__(self, binary: str, directory: Path) -> None:
-        self.binary = binary
-        self.directory = directory
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            self.port = probe.getsockname()[1]
-        self.process: subprocess.Popen[bytes] | None = None
+        self.server = redis_process(binary, free_port(), directory, log=directory / "redis.log")
+        self.port = self.server.port
 
     @property
     def url(self) -> str:
-        return f"redis://127.0.0.1:{self.port}/0"
+        return f"{self.server.url}/0"
 
     def start(self) -> None:
         """Start the server (again, on the same port) and wait until it answers PING."""
-        self.process = subprocess.Popen(
-            [
-                self.binary,
-                *("--port", str(self.port), "--bind", "127.0.0.1"),
-                *("--save", "", "--appendonly", "no", "--dir", str(self.directory)),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        deadline = time.monotonic() + REDIS_START_TIMEOUT_SECONDS
-        while not self._answers_ping():
-            if time.monotonic() > deadline or self.process.poll() is not None:
-                self.kill()
-                raise RuntimeError(f"redis-server did not start on port {self.port}")
-            time.sleep(_POLL_SECONDS)
+        self.server.start(timeout=REDIS_START_TIMEOUT_SECONDS)
 
     def kill(self) -> None:
         """Kill the server at once (SIGKILL works on a paused process too)."""
-        if self.process is not None:
-            self.process.kill()
-            self.process.wait()
-            self.process = None
+        self.server.kill()
 
     def pause(self) -> None:
         """Freeze the server (SIGSTOP): connections stay open, nothing is answered."""
-        assert self.process is not None
-        self.process.send_signal(signal.SIGSTOP)
+        self.server.signal(signal.SIGSTOP)
 
     def resume(self) -> None:
         """Let a paused server continue (SIGCONT)."""
-        assert self.process is not None
-        self.process.send_signal(signal.SIGCONT)
-
-    def _answers_ping(self) -> bool:
-        try:
-            with socket.create_connection(("127.0.0.1", self.port), timeout=0.5) as connection:
-                connection.sendall(b"PING\r\n")
-                return connection.recv(7) == b"+PONG\r\n"
-        except OSError:
-            return False
+        self.server.signal(signal.SIGCONT)
 
 
 @pytest.fixture
@@ -120,6 +97,20 @@ def redis_url(request: pytest.FixtureRequest) -> str:
 def key_prefix() -> str:
     """A prefix unique to the test, so tests sharing a Redis never see each other's keys."""
     return f"test:{uuid.uuid4().hex}:"
+
+
+def worldgen_server(directory: Path, *, redis_url: str | None = None) -> ServerProcess:
+    """``worldgen serve --workers 1`` on a free port with its own disk cache in ``directory``
+    (and the Redis at ``redis_url``), warming up, its log in ``directory/server.log``; not
+    started. No ``WORLDGEN_*`` variable of the test's environment reaches it."""
+    settings = {
+        "WORLDGEN_CACHE_DIR": str(directory / "cache"),
+        "WORLDGEN_WARMUP": "true",
+        "WORLDGEN_LOG_LEVEL": "warning",
+    }
+    if redis_url is not None:
+        settings["WORLDGEN_REDIS_URL"] = redis_url
+    return worldgen_process(free_port(), clean_environment(settings), log=directory / "server.log")
 
 
 @functools.cache

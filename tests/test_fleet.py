@@ -14,8 +14,9 @@ from pathlib import Path
 
 import httpx
 import pytest
-from conftest import RedisServer
-from test_loadtest import ServerProcess
+from conftest import RedisServer, worldgen_server
+
+from worldgen.tools.servers import ServerProcess
 
 pytestmark = pytest.mark.slow
 
@@ -33,9 +34,11 @@ def fleet(redis_server: RedisServer, tmp_path: Path) -> Iterator[list[ServerProc
         for name in ("a", "b"):
             directory = tmp_path / name
             directory.mkdir()
-            replica = ServerProcess(directory, redis_url=redis_server.url)
+            replica = worldgen_server(directory, redis_url=redis_server.url)
             replicas.append(replica)
-            replica.start()
+            replica.launch()  # both warm up at once
+        for replica in replicas:
+            replica.wait_ready()
         yield replicas
     finally:
         for replica in replicas:

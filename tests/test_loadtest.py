@@ -1,100 +1,26 @@
-"""The load test against a real ``worldgen serve`` process; its players and its report.
-
-``ServerProcess`` (also used by ``test_fleet``) starts ``worldgen serve --workers 1`` on a free
-port with its own disk cache and waits for ``/readyz``.
-"""
+"""The load test against a real ``worldgen serve`` process; its players and its report."""
 
 from __future__ import annotations
 
-import os
-import signal
-import socket
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import httpx
 import pytest
+from conftest import worldgen_server
 
 from worldgen.errors import InvalidArgumentValue
 from worldgen.tools.loadtest import LoadTest, Player, Results
+from worldgen.tools.servers import ServerProcess
 
-READY_TIMEOUT_SECONDS = 180.0  # the warm-up compiles every kernel in a fresh checkout (~60 s)
-STOP_TIMEOUT_SECONDS = 20.0
-POLL_SECONDS = 0.1
 LOADTEST = (sys.executable, "-m", "worldgen.tools.cli", "loadtest")
-
-
-class ServerProcess:
-    """``worldgen serve --workers 1`` on 127.0.0.1 with its own cache dir (and maybe Redis)."""
-
-    def __init__(self, directory: Path, *, redis_url: str | None = None) -> None:
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            self.port = probe.getsockname()[1]
-        self.directory = directory
-        self.redis_url = redis_url
-        self.log = directory / "server.log"
-        self.process: subprocess.Popen[bytes] | None = None
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self) -> None:
-        env = {
-            **os.environ,
-            "WORLDGEN_CACHE_DIR": str(self.directory / "cache"),
-            "WORLDGEN_WARMUP": "true",
-            "WORLDGEN_LOG_LEVEL": "warning",
-        }
-        env.pop("WORLDGEN_REDIS_URL", None)
-        if self.redis_url is not None:
-            env["WORLDGEN_REDIS_URL"] = self.redis_url
-        command = [sys.executable, "-m", "worldgen.tools.cli", "serve", "--host", "127.0.0.1"]
-        with self.log.open("wb") as log:
-            self.process = subprocess.Popen(
-                [*command, "--port", str(self.port), "--workers", "1"],
-                env=env,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-            )
-        deadline = time.monotonic() + READY_TIMEOUT_SECONDS
-        while not self._ready():
-            if self.process.poll() is not None or time.monotonic() > deadline:
-                self.stop()
-                raise RuntimeError(f"server did not get ready:\n{self.log.read_text()}")
-            time.sleep(POLL_SECONDS)
-
-    def _ready(self) -> bool:
-        try:
-            return httpx.get(f"{self.url}/readyz", timeout=1.0).status_code == 200
-        except httpx.HTTPError:
-            return False
-
-    def stop(self) -> None:
-        """SIGTERM (uvicorn's graceful shutdown), then SIGKILL if it hangs."""
-        if self.process is None:
-            return
-        self.process.send_signal(signal.SIGTERM)
-        try:
-            self.process.wait(timeout=STOP_TIMEOUT_SECONDS)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        self.process = None
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
-    process = ServerProcess(tmp_path_factory.mktemp("server"))
-    process.start()
-    try:
+    with worldgen_server(tmp_path_factory.mktemp("server")) as process:
         yield process
-    finally:
-        process.stop()
 
 
 @pytest.mark.slow

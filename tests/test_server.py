@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -16,20 +15,14 @@ from app.main import create_app
 from app.settings import Settings
 from worldgen.formats.batchstream import read_frames
 from worldgen.tools.client import ApiError, WorldgenClient
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
+from worldgen.tools.servers import free_port
 
 
 class ServerThread:
     """A uvicorn server running the app in a background thread."""
 
     def __init__(self, cache_dir: Path) -> None:
-        self.port = _free_port()
+        self.port = free_port()
         settings = Settings(cache_dir=cache_dir, port=self.port, warmup=False)
         config = uvicorn.Config(
             create_app(settings),

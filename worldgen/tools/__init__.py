@@ -5,4 +5,5 @@
 - :mod:`worldgen.tools.pregen`: pre-generation of a region into a store.
 - :mod:`worldgen.tools.loadtest`: simulated players against a running server.
 - :mod:`worldgen.tools.client`: a small HTTP client of the service.
+- :mod:`worldgen.tools.servers`: server processes on loopback (tests, benchmarks, ``make fleet``).
 """
