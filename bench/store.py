@@ -22,17 +22,17 @@ import asyncio
 import contextlib
 import functools
 import shutil
-import socket
 import statistics
-import subprocess
 import tempfile
 import time
 from collections.abc import Awaitable, Callable, Iterator
+from pathlib import Path
 
 import worldgen
 from worldgen import World
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.tools.servers import free_port, redis_process
 
 REPEATS = 2000
 PAYLOADS = {
@@ -43,7 +43,6 @@ TARGETS_US = {"memory": 20.0, "disk": 300.0, "redis": 1000.0}
 GENERATED_CHUNKS = 50
 GENERATED_FORMATS = {"glb 100 KB": "glb", "voxels 32 KB": "voxels"}
 REDIS_BINARY = "/usr/bin/redis-server"
-REDIS_START_SECONDS = 10.0
 
 
 async def median_us(
@@ -97,41 +96,10 @@ def redis_url() -> Iterator[str]:
         return
     if shutil.which(REDIS_BINARY) is None:
         raise SystemExit(f"no {REDIS_BINARY}; set WORLDGEN_BENCH_REDIS_URL")
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
     with tempfile.TemporaryDirectory() as directory:
-        server = subprocess.Popen(
-            [
-                REDIS_BINARY,
-                "--port",
-                str(port),
-                "--bind",
-                "127.0.0.1",
-                "--save",
-                "",
-                "--appendonly",
-                "no",
-                "--dir",
-                directory,
-            ],
-            stdout=subprocess.DEVNULL,
-        )
-        try:
-            deadline = time.monotonic() + REDIS_START_SECONDS
-            while True:
-                with (
-                    contextlib.suppress(OSError),
-                    socket.create_connection(("127.0.0.1", port), 0.5),
-                ):
-                    break
-                if time.monotonic() > deadline:
-                    raise SystemExit("redis-server did not start")
-                time.sleep(0.01)
-            yield f"redis://127.0.0.1:{port}/0"
-        finally:
-            server.kill()
-            server.wait()
+        root = Path(directory)
+        with redis_process(REDIS_BINARY, free_port(), root, log=root / "redis.log") as server:
+            yield f"{server.url}/0"
 
 
 def generation_us(fmt: str) -> float:
