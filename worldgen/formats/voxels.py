@@ -60,7 +60,7 @@ def _check_materials(materials: npt.NDArray[np.uint8]) -> int:
             f"materials must be an (N, N, N) uint8 array, got {materials.shape} {materials.dtype}",
             parameter="materials",
         )
-    size = materials.shape[0]
+    size = int(materials.shape[0])
     if size not in _CHUNK_SIZES:
         raise InvalidArgumentValue(
             f"chunk size must be one of {_CHUNK_SIZES}, got {size}", parameter="materials"

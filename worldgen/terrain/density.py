@@ -28,32 +28,43 @@ All arithmetic is float64 (no fastmath, fixed order); the fine grid is stored as
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from worldgen.noise.fractal import fbm2_kernel, fbm3_kernel, ridged2_kernel
 from worldgen.noise.opensimplex2s import noise2_kernel, noise3_improve_xz_kernel
 from worldgen.terrain import params
 
+Floats = npt.NDArray[np.float64]
+"""The kernels' float64 arrays (the packed parameters of ``params``, lattices, columns)."""
+Ints = npt.NDArray[np.int64]
+"""The kernels' int64 arrays (layer seeds, spline point counts, cell indices)."""
+Fractal2 = Callable[..., float]
+"""A 2D octave sum of :mod:`worldgen.noise.fractal` (``fbm2_kernel``, ``ridged2_kernel``)."""
+
 
 @numba.njit(cache=True, nogil=True)
-def spline_value(splines, counts, index, x):
+def spline_value(splines: Floats, counts: Ints, index: int, x: float) -> float:
     """Piecewise-linear spline ``index`` at ``x``, constant beyond its end points."""
     xs = splines[index, 0]
     ys = splines[index, 1]
     n = counts[index]
     if x <= xs[0]:
-        return ys[0]
+        return float(ys[0])
     for i in range(1, n):
         if x < xs[i]:
             t = (x - xs[i - 1]) / (xs[i] - xs[i - 1])
-            return ys[i - 1] + t * (ys[i] - ys[i - 1])
-    return ys[n - 1]
+            return float(ys[i - 1] + t * (ys[i] - ys[i - 1]))
+    return float(ys[n - 1])
 
 
 @numba.njit(cache=True, nogil=True)
-def _fractal2(fractal, layers, seeds, index, x, z):
+def _fractal2(
+    fractal: Fractal2, layers: Floats, seeds: Ints, index: int, x: float, z: float
+) -> float:
     """``fractal`` (a 2D octave sum of :mod:`worldgen.noise.fractal`) of layer ``index`` at
     column (x, z) over OpenSimplex2S ``noise2``; 0 for a layer that is off."""
     octaves = int(layers[index, params.OCTAVES])
@@ -72,38 +83,42 @@ def _fractal2(fractal, layers, seeds, index, x, z):
 
 
 @numba.njit(cache=True, nogil=True)
-def layer2(layers, seeds, index, x, z):
+def layer2(layers: Floats, seeds: Ints, index: int, x: float, z: float) -> float:
     """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
     return _fractal2(fbm2_kernel, layers, seeds, index, x, z)
 
 
 @numba.njit(cache=True, nogil=True)
-def ridged_layer2(layers, seeds, index, x, z):
+def ridged_layer2(layers: Floats, seeds: Ints, index: int, x: float, z: float) -> float:
     """Ridged noise of layer ``index`` at column (x, z), in [0, 1]; 0 for a layer that is off."""
     return _fractal2(ridged2_kernel, layers, seeds, index, x, z)
 
 
 @numba.njit(cache=True, nogil=True)
-def layer3(layers, seeds, index, x, y, z):
+def layer3(layers: Floats, seeds: Ints, index: int, x: float, y: float, z: float) -> float:
     """fBm of layer ``index`` at (x, y, z) (Y up), in [-1, 1]; 0 for a layer that is off."""
     octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
     frequency = layers[index, params.FREQUENCY]
-    return fbm3_kernel(
-        noise3_improve_xz_kernel,
-        seeds[index],
-        x * frequency,
-        y * frequency,
-        z * frequency,
-        octaves,
-        layers[index, params.LACUNARITY],
-        layers[index, params.GAIN],
+    return float(
+        fbm3_kernel(
+            noise3_improve_xz_kernel,
+            seeds[index],
+            x * frequency,
+            y * frequency,
+            z * frequency,
+            octaves,
+            layers[index, params.LACUNARITY],
+            layers[index, params.GAIN],
+        )
     )
 
 
 @numba.njit(cache=True, nogil=True)
-def column_fields(layers, seeds, splines, counts, scalars, x, z):
+def column_fields(
+    layers: Floats, seeds: Ints, splines: Floats, counts: Ints, scalars: Floats, x: float, z: float
+) -> tuple[float, float, float]:
     """Surface height, overhang amplitude and cave ceiling (all in blocks) of column (x, z)."""
     continentalness = layer2(layers, seeds, params.CONTINENTALNESS, x, z)
     erosion = layer2(layers, seeds, params.EROSION, x, z)
@@ -129,12 +144,22 @@ def column_fields(layers, seeds, splines, counts, scalars, x, z):
 
 
 @numba.njit(cache=True, nogil=True)
-def _clamp(value, limit):
+def _clamp(value: float, limit: float) -> float:
     return min(max(value, -limit), limit)
 
 
 @numba.njit(cache=True, nogil=True)
-def lattice_density(layers, seeds, scalars, x, y, z, height, amplitude, ceiling):
+def lattice_density(
+    layers: Floats,
+    seeds: Ints,
+    scalars: Floats,
+    x: float,
+    y: float,
+    z: float,
+    height: float,
+    amplitude: float,
+    ceiling: float,
+) -> tuple[float, float]:
     """(terrain, final) density at lattice point (x, y, z), each clamped to [-L, L]."""
     limit = scalars[params.DENSITY_LIMIT]
     base = height - y
@@ -171,7 +196,18 @@ def lattice_density(layers, seeds, scalars, x, y, z, height, amplitude, ceiling)
 
 
 @numba.njit(cache=True, nogil=True)
-def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell):
+def column_grid(
+    layers: Floats,
+    seeds: Ints,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    x0: int,
+    z0: int,
+    nx: int,
+    nz: int,
+    cell: int,
+) -> tuple[Floats, Floats, Floats]:
     """Column fields on the coarse lattice columns X = x0 + i*cell, Z = z0 + k*cell.
 
     Returns three (nz, nx) float64 arrays: height, overhang amplitude, cave ceiling.
@@ -191,7 +227,20 @@ def column_grid(layers, seeds, splines, counts, scalars, x0, z0, nx, nz, cell):
 
 
 @numba.njit(cache=True, nogil=True)
-def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, amplitude, ceiling):
+def lattice_grid(
+    layers: Floats,
+    seeds: Ints,
+    scalars: Floats,
+    x0: int,
+    y0: int,
+    z0: int,
+    ny: int,
+    cell: int,
+    cell_y: int,
+    height: Floats,
+    amplitude: Floats,
+    ceiling: Floats,
+) -> tuple[Floats, Floats]:
     """Terrain and final density on the coarse 3D lattice.
 
     Lattice point (j, k, i) is world (x0 + i*cell, y0 + j*cell_y, z0 + k*cell); the column
@@ -222,7 +271,7 @@ def lattice_grid(layers, seeds, scalars, x0, y0, z0, ny, cell, cell_y, height, a
 
 
 @numba.njit(cache=True, nogil=True)
-def _axis_cells(start, count, lattice_start, cell):
+def _axis_cells(start: int, count: int, lattice_start: int, cell: int) -> tuple[Ints, Floats]:
     """Lattice cell index (relative to ``lattice_start``) and fraction of points start + i."""
     cells = np.empty(count, dtype=np.int64)  # every element written below
     fractions = np.empty(count, dtype=np.float64)
@@ -235,7 +284,14 @@ def _axis_cells(start, count, lattice_start, cell):
 
 
 @numba.njit(cache=True, nogil=True)
-def interpolate(lattice, lattice_origin, cell, cell_y, origin, shape):
+def interpolate(
+    lattice: Floats,
+    lattice_origin: tuple[int, int, int],
+    cell: int,
+    cell_y: int,
+    origin: tuple[int, int, int],
+    shape: tuple[int, int, int],
+) -> npt.NDArray[np.float32]:
     """Trilinear interpolation of a coarse lattice onto integer points, as float32.
 
     lattice : (LY, LZ, LX) float64, point (j, k, i) at world

@@ -13,12 +13,20 @@ import math
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from worldgen.terrain import materials, params
 
+Densities = npt.NDArray[np.float32]
+"""Final or terrain density on integer points, (ny, nz, nx) float32, [y, z, x]."""
+Scalars = npt.NDArray[np.float64]
+"""The packed scalar parameters of a world (``params``), float64."""
+
 
 @numba.njit(cache=True, nogil=True)
-def _open_air_depth(density, terrain, j, k, i, dirt_depth):
+def _open_air_depth(
+    density: Densities, terrain: Densities, j: int, k: int, i: int, dirt_depth: int
+) -> int:
     """Solid voxels between (j, k, i) and open air above, or -1 if none within dirt_depth.
 
     Cave air (density <= 0 where the terrain density is > 0) ends the scan: it is not open air.
@@ -30,7 +38,7 @@ def _open_air_depth(density, terrain, j, k, i, dirt_depth):
 
 
 @numba.njit(cache=True, nogil=True)
-def _normal_y(density, j, k, i):
+def _normal_y(density: Densities, j: int, k: int, i: int) -> float:
     """Vertical component of the outward normal -grad(d)/|grad(d)| (1 where flat or undefined)."""
     gx = float(density[j, k, i + 1]) - float(density[j, k, i - 1])
     gy = float(density[j + 1, k, i]) - float(density[j - 1, k, i])
@@ -40,7 +48,7 @@ def _normal_y(density, j, k, i):
 
 
 @numba.njit(cache=True, nogil=True)
-def surface_material(depth, y, normal_y, scalars):
+def surface_material(depth: int, y: float, normal_y: float, scalars: Scalars) -> int:
     """Material of a solid voxel ``depth`` blocks below open air (the rules, in order).
 
     Height bands (snow, sea floor, beach) are judged at the top of the voxel's column of
@@ -62,7 +70,14 @@ def surface_material(depth, y, normal_y, scalars):
 
 
 @numba.njit(cache=True, nogil=True)
-def assign_materials(density, terrain, fine_origin, voxel_origin, size, scalars):
+def assign_materials(
+    density: Densities,
+    terrain: Densities,
+    fine_origin: tuple[int, int, int],
+    voxel_origin: tuple[int, int, int],
+    size: int,
+    scalars: Scalars,
+) -> npt.NDArray[np.uint8]:
     """Material ids of the voxels in a cube of ``size`` voxels per axis.
 
     density, terrain : (ny, nz, nx) float32 final and terrain density on integer points,

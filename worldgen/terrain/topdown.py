@@ -134,9 +134,21 @@ def sample_blocks(center: int, size: int, scale: int, cell: int) -> npt.NDArray[
 
 # --- the kernel ---------------------------------------------------------------------------
 
+Floats = npt.NDArray[np.float64]
+Ints = npt.NDArray[np.int64]
+Packed = tuple[Floats, Ints, Floats, Ints, Floats]
+"""A world's packed parameters: layers, seeds, splines, spline counts, scalars (``params``)."""
+Cache = tuple[Floats, Ints, Floats, Ints]
+"""columns, column_tags, values, value_tags (see :func:`_column`)."""
+Geometry = tuple[int, int, int]
+"""cell (blocks between lattice columns), cell_y (between lattice levels), level0 (the
+lowest lattice level held)."""
+
 
 @numba.njit(cache=True, nogil=True)
-def _column(packed, lat_x, lat_z, xs, zs, cell, cache):
+def _column(
+    packed: Packed, lat_x: Ints, lat_z: Ints, xs: int, zs: int, cell: int, cache: Cache
+) -> int:
     """Ring row of lattice column slots (xs, zs), its fields (height, amplitude, ceiling) cached.
 
     ``cache`` is (columns, column_tags, values, value_tags): columns (RING, mx, 3) float64,
@@ -157,7 +169,16 @@ def _column(packed, lat_x, lat_z, xs, zs, cell, cache):
 
 
 @numba.njit(cache=True, nogil=True)
-def _fill_lattice(packed, lat_x, lat_z, xs, zs, level, geometry, cache):
+def _fill_lattice(
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    xs: int,
+    zs: int,
+    level: int,
+    geometry: Geometry,
+    cache: Cache,
+) -> None:
     """Evaluate lattice point (xs, zs, level) into the cache (the slow path of ``_lattice``)."""
     cell, cell_y, level0 = geometry
     columns, values, value_tags = cache[0], cache[2], cache[3]
@@ -179,13 +200,23 @@ def _fill_lattice(packed, lat_x, lat_z, xs, zs, level, geometry, cache):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _lerp(a, b, f):
+def _lerp(a: float, b: float, f: float) -> float:
     """``a + f * (b - a)``: the one interpolation step of ``density.interpolate``."""
     return a + f * (b - a)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _trilinear(values, r0, r1, xs, j, which, fx, fz, fy):
+def _trilinear(
+    values: Floats,
+    r0: int,
+    r1: int,
+    xs: int,
+    j: int,
+    which: int,
+    fx: float,
+    fz: float,
+    fy: float,
+) -> float:
     """Density ``which`` of lattice cell (xs, rings r0/r1, level j) at fractions (fx, fz, fy).
 
     Along x, then z, then y, as ``density.interpolate`` does it.
@@ -204,7 +235,18 @@ def _trilinear(values, r0, r1, xs, j, which, fx, fz, fy):
 
 
 @numba.njit(cache=True, nogil=True)
-def _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache):
+def _point(
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    xs: int,
+    fx: float,
+    zs: int,
+    fz: float,
+    y: int,
+    geometry: Geometry,
+    cache: Cache,
+) -> tuple[np.float32, np.float32]:
     """float32 (final, terrain) density at integer height y of a column, as a chunk has it.
 
     The column lies in lattice cell (xs, zs) (slots) at fractions (fx, fz). The eight corners
@@ -231,8 +273,17 @@ def _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache):
 
 @numba.njit(cache=True, nogil=True)
 def _top_of_column(
-    packed, lat_x, lat_z, x_slots, x_fracs, z_slots, z_fracs, world_y, geometry, cache
-):
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    x_slots: Ints,
+    x_fracs: Floats,
+    z_slots: Ints,
+    z_fracs: Floats,
+    world_y: tuple[int, int],
+    geometry: Geometry,
+    cache: Cache,
+) -> tuple[int, int, int]:
     """(height, material, water depth) of one column.
 
     x_slots, x_fracs, z_slots, z_fracs : (3,) lattice slots and fractions of the column's
@@ -287,8 +338,17 @@ def _top_of_column(
 
 @numba.njit(cache=True, nogil=True)
 def _surface_kernel(
-    packed, lat_x, lat_z, x_slots, x_fracs, z_slots, z_fracs, world_y, geometry, cache
-):
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    x_slots: Ints,
+    x_fracs: Floats,
+    z_slots: Ints,
+    z_fracs: Floats,
+    world_y: tuple[int, int],
+    geometry: Geometry,
+    cache: Cache,
+) -> tuple[Ints, npt.NDArray[np.uint8], Ints]:
     """Top of every column of a tile; slots and fractions are (3, n) for offsets -1, 0, +1.
 
     Returns height (nz, nx) int64, material (nz, nx) uint8, water depth (nz, nx) int64.
@@ -423,7 +483,7 @@ def colorize(surface: Surface, scale: int) -> npt.NDArray[np.uint8]:
         0.0,
     )[..., None]
     water = materials.COLOR_TABLE[materials.WATER].astype(np.float64)
-    pixels = ground * (1.0 - opacity) + water * opacity
+    pixels: npt.NDArray[np.float64] = ground * (1.0 - opacity) + water * opacity
     return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
 
 
