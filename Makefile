@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-dev
 RUN_STAMP := $(VENV)/.installed-server
 NODE_STAMP := tests/node_modules/.installed
 
-.PHONY: run fleet test lint format bench clean
+.PHONY: run fleet test test-fast lint format bench clean
 
 # the library and the HTTP service (the `server` extra)
 $(RUN_STAMP): pyproject.toml
@@ -37,9 +37,13 @@ run: $(RUN_STAMP)
 fleet: $(STAMP)
 	$(PY) scripts/fleet.py
 
-## test: install everything and run lint, types and the whole test suite
+## test: install everything and run lint, types and the whole test suite (what CI runs)
 test: $(STAMP) $(NODE_STAMP) lint
 	$(PY) -m pytest
+
+## test-fast: the same without the tests marked slow (real servers, a fresh venv): the edit loop
+test-fast: $(STAMP) $(NODE_STAMP) lint
+	$(PY) -m pytest -m "not slow"
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
