@@ -158,6 +158,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.readiness = Readiness()
     app.state.metrics = Metrics()
+    app.state.batch_slots = batch.BatchSlots(settings.batch_max_concurrent)
     errors.install(app)
     for router in (chunks.router, batch.router, meta.router, health.router):
         app.include_router(router)

@@ -57,6 +57,13 @@ class Settings(BaseSettings):
         description="Queued generations before 503 (default: 32 per thread).",
     )
     batch_max_chunks: int = Field(256, ge=1, le=4096, description="Most chunks in one batch.")
+    batch_max_concurrent: int = Field(
+        8,
+        ge=1,
+        le=1024,
+        description="Batches one process streams at once (503 beyond). Each keeps two chunks "
+        "per generation thread in flight, so 8 use at most half of the default queue.",
+    )
     cors_origins: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="Origins allowed by CORS, comma-separated (empty: off)."
     )

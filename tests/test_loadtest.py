@@ -1,7 +1,8 @@
 """The load test against a real ``worldgen serve`` process; its players and its report.
 
-``ServerProcess`` (also used by ``test_fleet``) starts ``worldgen serve --workers 1`` on a free
-port with its own disk cache and waits for ``/readyz``.
+``ServerProcess`` (also used by ``test_fleet``, ``test_batch`` and ``test_faults``) starts
+``worldgen serve`` (one worker unless told) on a free port with its own disk cache and waits for
+``/readyz``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import httpx
@@ -28,14 +29,24 @@ LOADTEST = (sys.executable, "-m", "worldgen.tools.cli", "loadtest")
 
 
 class ServerProcess:
-    """``worldgen serve --workers 1`` on 127.0.0.1 with its own cache dir (and maybe Redis)."""
+    """``worldgen serve`` on 127.0.0.1 with its own cache dir (and maybe Redis); ``environment``
+    adds ``WORLDGEN_*`` settings."""
 
-    def __init__(self, directory: Path, *, redis_url: str | None = None) -> None:
+    def __init__(
+        self,
+        directory: Path,
+        *,
+        redis_url: str | None = None,
+        workers: int = 1,
+        environment: Mapping[str, str] | None = None,
+    ) -> None:
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             self.port = probe.getsockname()[1]
         self.directory = directory
         self.redis_url = redis_url
+        self.workers = workers
+        self.environment = dict(environment or {})
         self.log = directory / "server.log"
         self.process: subprocess.Popen[bytes] | None = None
 
@@ -49,6 +60,7 @@ class ServerProcess:
             "WORLDGEN_CACHE_DIR": str(self.directory / "cache"),
             "WORLDGEN_WARMUP": "true",
             "WORLDGEN_LOG_LEVEL": "warning",
+            **self.environment,
         }
         env.pop("WORLDGEN_REDIS_URL", None)
         if self.redis_url is not None:
@@ -56,7 +68,7 @@ class ServerProcess:
         command = [sys.executable, "-m", "worldgen.tools.cli", "serve", "--host", "127.0.0.1"]
         with self.log.open("wb") as log:
             self.process = subprocess.Popen(
-                [*command, "--port", str(self.port), "--workers", "1"],
+                [*command, "--port", str(self.port), "--workers", str(self.workers)],
                 env=env,
                 stdout=log,
                 stderr=subprocess.STDOUT,

@@ -1,29 +1,52 @@
-"""``POST /v1/worlds/{seed}/batch``: many chunks, streamed in frames as they complete."""
+"""``POST /v1/worlds/{seed}/batch``: many chunks, streamed in frames as they complete.
+
+Memory stays bounded whatever the client's pace:
+
+- **A window of work**: at most ``window`` chunks of one batch are being fetched, or fetched and
+  waiting to be sent. A new chunk is started only after a frame has gone to the socket, and
+  sending waits while the client does not read (uvicorn's flow control), so a client that reads
+  slowly slows its own batch down instead of making the server hold the whole batch.
+- **A cap on batches**: one process streams at most ``batch_max_concurrent`` batches at once;
+  beyond that a batch is refused with 503 and ``Retry-After`` before anything is generated.
+  With the defaults the batches' windows together use at most half of the generation queue,
+  so plain chunk requests still get in.
+- **A bounded body**: a body holding more coordinate lists than a batch may is refused (413)
+  before it is parsed into Python objects (``BatchRoute``); the model bounds the list too.
+"""
 
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable, Iterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import StreamingResponse
+from fastapi.routing import APIRoute
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt
+from starlette.types import Receive, Scope, Send
 
 from app.dependencies import SeedPath, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE, problem_of
 from app.settings import Settings
-from worldgen.errors import WorldgenError
+from worldgen.errors import Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
-from worldgen.service import ChunkRequest, ChunkService
+from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.terrain import presets
-
-router = APIRouter(tags=["chunks"])
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without
 filling the shared queue (other clients' requests still get in)."""
+MAX_BATCH_CHUNKS = 4096
+"""The most chunks any batch may list: the upper bound of the ``batch_max_chunks`` setting."""
+FORMAT_MAX_LENGTH = 16
+PRESET_MAX_LENGTH = 64
+BRACKETS_OUTSIDE_CHUNKS = 1 + FORMAT_MAX_LENGTH + PRESET_MAX_LENGTH
+"""``[`` bytes a valid body may hold besides one per chunk: the list's own, and any inside the
+format and preset strings (no other field is a list or a long string)."""
+BATCH_RETRY_SECONDS = 2.0
+"""Retry-After of a batch refused for the cap: a cold batch of 256 chunks takes a few seconds."""
 
 
 class BatchRequest(BaseModel):
@@ -39,14 +62,95 @@ class BatchRequest(BaseModel):
     )
 
     format: str = Field(
-        "glb", description="Output format: " + ", ".join(FORMATS) + ".", max_length=16
+        "glb",
+        description="Output format: " + ", ".join(FORMATS) + ".",
+        max_length=FORMAT_MAX_LENGTH,
     )
-    preset: str = Field("default", description="World preset.", max_length=64)
+    preset: str = Field("default", description="World preset.", max_length=PRESET_MAX_LENGTH)
     quantize: StrictBool = Field(False, description="glb only: KHR_mesh_quantization.")
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
         description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
         min_length=1,
+        max_length=MAX_BATCH_CHUNKS,
     )
+
+
+class _BoundedBatchBody(Request):
+    """A request whose JSON body is refused (413) before parsing when it holds more ``[`` bytes
+    than a valid batch of ``batch_max_chunks`` chunks can: a 1 MiB body of 130,000 coordinates
+    would otherwise become half a million Python objects on the event loop (~60 ms) before
+    the limit is checked. Counting the bytes takes well under a millisecond."""
+
+    async def json(self) -> Any:
+        settings: Settings = self.app.state.settings
+        body = await self.body()
+        most = settings.batch_max_chunks + BRACKETS_OUTSIDE_CHUNKS
+        if body.count(b"[") > most:
+            raise HTTPException(
+                413,
+                f"a batch holds at most {settings.batch_max_chunks} chunks; this body has more "
+                f"than {most} '[' characters",
+            )
+        return await super().json()
+
+
+class BatchRoute(APIRoute):
+    """The batch route's class (FastAPI's custom-route hook): its handler sees the request as a
+    ``_BoundedBatchBody``."""
+
+    def get_route_handler(self) -> Callable[[Request], Any]:
+        handler = super().get_route_handler()
+
+        async def bounded(request: Request) -> Response:
+            response: Response = await handler(_BoundedBatchBody(request.scope, request.receive))
+            return response
+
+        return bounded
+
+
+class BatchSlots:
+    """The batches this process streams at once; single-threaded (the event loop's)."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.active = 0
+
+    def take(self) -> None:
+        """Count one more batch, or raise ``Overloaded`` (503, Retry-After) at the limit."""
+        if self.active >= self.limit:
+            raise Overloaded(
+                f"{self.active} batches are being streamed (limit {self.limit}); retry shortly",
+                retry_after=BATCH_RETRY_SECONDS,
+            )
+        self.active += 1
+
+    def give_back(self) -> None:
+        """The batch ended (sent, failed or abandoned by its client)."""
+        self.active -= 1
+
+
+async def get_batch_slots(request: Request) -> BatchSlots:
+    """The process's batch slots (made by ``create_app``)."""
+    slots: BatchSlots = request.app.state.batch_slots
+    return slots
+
+
+class _SlotStream(StreamingResponse):
+    """A streaming response that gives its batch slot back however it ends."""
+
+    def __init__(self, content: AsyncIterator[bytes], slots: BatchSlots) -> None:
+        # Frames go out as chunks complete: ask proxies (nginx) not to buffer them.
+        super().__init__(content, media_type=MEDIA_TYPE, headers={"X-Accel-Buffering": "no"})
+        self._slots = slots
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._slots.give_back()
+
+
+router = APIRouter(tags=["chunks"], route_class=BatchRoute)
 
 
 BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
@@ -59,40 +163,61 @@ BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
     404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
     413: {"description": "Too many chunks, or a body too large.", **PROBLEM_RESPONSE},
     422: {"description": "Malformed body or seed.", **PROBLEM_RESPONSE},
+    503: {
+        "description": "Too many batches at once, or the generation queue is full "
+        "(see Retry-After).",
+        **PROBLEM_RESPONSE,
+    },
 }
 
 
-async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> AsyncIterator[bytes]:
-    limit = asyncio.Semaphore(service.workers * CONCURRENCY_PER_WORKER)
+async def _frame(
+    service: ChunkService, seed: int, batch: BatchRequest, coords: tuple[int, int, int]
+) -> tuple[bool, bytes]:
+    """One chunk's frame, and whether it holds the chunk (else its problem document)."""
+    header: dict[str, object] = {"chunk": list(coords)}
+    try:
+        request = ChunkRequest(seed, *coords, batch.format, batch.preset, batch.quantize)
+        result: ChunkResult = await service.get(request)
+    except WorldgenError as error:
+        problem = problem_of(error)
+        return False, encode_frame({**header, "status": problem["status"], "problem": problem})
+    header.update(
+        status=200, etag=result.etag, content_type=result.content_type, cache=result.cache
+    )
+    return True, encode_frame(header, result.data)
 
-    async def one(coords: tuple[int, int, int]) -> tuple[bool, bytes]:
-        async with limit:
-            header: dict[str, object] = {"chunk": list(coords)}
-            try:
-                request = ChunkRequest(seed, *coords, batch.format, batch.preset, batch.quantize)
-                result = await service.get(request)
-            except WorldgenError as error:
-                problem = problem_of(error)
-                return False, encode_frame(
-                    {**header, "status": problem["status"], "problem": problem}
-                )
-            header.update(
-                status=200, etag=result.etag, content_type=result.content_type, cache=result.cache
-            )
-            return True, encode_frame(header, result.data)
+
+async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> AsyncIterator[bytes]:
+    """The stream: the magic, a frame per chunk in the order they complete, the end frame.
+
+    At most ``window`` chunks are started and not yet sent; the next starts after a send.
+    """
+    window = service.workers * CONCURRENCY_PER_WORKER
+    waiting: Iterator[tuple[int, int, int]] = iter(batch.chunks)
+    running: set[asyncio.Task[tuple[bool, bytes]]] = set()
+
+    def start_next() -> None:
+        coords = next(waiting, None)
+        if coords is not None:
+            running.add(asyncio.create_task(_frame(service, seed, batch, coords)))
 
     yield MAGIC
-    tasks = [asyncio.create_task(one(coords)) for coords in batch.chunks]
     errors = 0
     try:
-        for finished in asyncio.as_completed(tasks):
-            ok, frame = await finished
-            errors += not ok
-            yield frame
-        yield encode_frame({"end": True, "chunks": len(tasks), "errors": errors})
+        for _ in range(window):
+            start_next()
+        while running:
+            done, running = await asyncio.wait(running, return_when=asyncio.FIRST_COMPLETED)
+            for task in done:
+                ok, frame = task.result()
+                errors += not ok
+                yield frame
+                start_next()
+        yield encode_frame({"end": True, "chunks": len(batch.chunks), "errors": errors})
     finally:
-        for task in tasks:
-            task.cancel()
+        for task in running:
+            task.cancel()  # generations go on (shielded in the service); their waits end
 
 
 @router.post(
@@ -101,7 +226,7 @@ async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> Asyn
     description=(
         "Fetches every listed chunk and streams each as soon as it is ready, in a "
         "length-prefixed frame; a chunk that fails gets a frame with its problem document and "
-        "the batch goes on."
+        "the batch goes on. Chunks are fetched only a few ahead of what the client has read."
     ),
     responses=BATCH_RESPONSES,
     response_class=StreamingResponse,
@@ -111,6 +236,7 @@ async def post_batch(
     batch: BatchRequest,
     service: Annotated[ChunkService, Depends(get_service)],
     settings: Annotated[Settings, Depends(get_settings)],
+    slots: Annotated[BatchSlots, Depends(get_batch_slots)],
 ) -> StreamingResponse:
     if len(batch.chunks) > settings.batch_max_chunks:
         raise HTTPException(
@@ -119,7 +245,5 @@ async def post_batch(
         )
     get_format(batch.format)  # unknown format or preset: the whole batch is a 404
     presets.get(batch.preset)
-    # Frames go out as chunks complete: ask proxies (nginx) not to buffer them.
-    return StreamingResponse(
-        _frames(service, seed, batch), media_type=MEDIA_TYPE, headers={"X-Accel-Buffering": "no"}
-    )
+    slots.take()
+    return _SlotStream(_frames(service, seed, batch), slots)
