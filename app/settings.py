@@ -15,6 +15,15 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 from worldgen.service import usable_cores
 from worldgen.store.disk import default_cache_dir
 
+MAX_WORKERS = 64
+"""Worker processes at most: each holds its own memory tier and warm-up; a bigger host is
+better used by more replicas than by more processes behind one port."""
+
+
+def default_workers() -> int:
+    """One worker process per usable core (affinity and CPU quota), at most ``MAX_WORKERS``."""
+    return min(usable_cores(), MAX_WORKERS)
+
 
 class Settings(BaseSettings):
     """Every knob of the service; each maps to ``WORLDGEN_<NAME>`` (e.g. ``WORLDGEN_PORT``)."""
@@ -24,16 +33,22 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Address to listen on.")
     port: int = Field(8000, ge=1, le=65535, description="TCP port to listen on.")
     workers: int = Field(
-        default_factory=usable_cores,
+        default_factory=default_workers,
         ge=1,
-        le=64,
-        description="Server worker processes (they share the disk cache).",
+        le=MAX_WORKERS,
+        description="Server worker processes (default: the usable cores, after any cgroup CPU "
+        f"quota, at most {MAX_WORKERS}). They share the disk cache; each has its own memory "
+        "tier, so memory_cache_mb is taken once per worker.",
     )
     cache_dir: Path = Field(
         default_factory=default_cache_dir, description="Directory of the embedded disk cache."
     )
     memory_cache_mb: int = Field(
-        256, ge=0, le=65536, description="Memory cache per process, MiB (0: off)."
+        256,
+        ge=0,
+        le=65536,
+        description="Memory cache per worker process, MiB (0: off); the server holds up to "
+        "workers times this.",
     )
     disk_cache_mb: int = Field(
         2048, ge=0, le=1048576, description="Disk cache bound, MiB (0: off)."
