@@ -16,6 +16,10 @@ x-replica: &replica
     redis:
       condition: service_healthy
   restart: unless-stopped
+  # On `docker compose stop` a replica gets SIGTERM, finishes its in-flight requests (up to
+  # app/serve.py's GRACEFUL_SHUTDOWN_SECONDS, 30 s), then writes its pending background
+  # writes to Redis and disk; Docker's default of 10 s before SIGKILL would cut both short.
+  stop_grace_period: 45s
 
 services:
   redis:

@@ -84,3 +84,28 @@ def test_nginx_balances_every_replica() -> None:
     for directive in ("proxy_next_upstream error timeout", "keepalive ", "gzip off;"):
         assert directive in config
     assert config.count("{") == config.count("}")
+
+
+SHUTDOWN_FLUSH_SECONDS = 10
+"""After the graceful timeout, what a replica may still need: its background writes (each
+bounded by its tier's deadline, about 1.5 s, written concurrently) and closing the stores."""
+DURATION_UNITS = {"h": 3600.0, "m": 60.0, "s": 1.0, "ms": 1e-3, "us": 1e-6}
+
+
+def _seconds(duration: str) -> float:
+    """A compose duration such as ``1m30s`` in seconds."""
+    parts = re.findall(r"(\d+(?:\.\d+)?)(h|ms|us|m|s)", duration)
+    assert "".join(number + unit for number, unit in parts) == duration, duration
+    return sum(float(number) * DURATION_UNITS[unit] for number, unit in parts)
+
+
+def test_replicas_get_time_to_finish_and_flush_before_sigkill() -> None:
+    from app.serve import GRACEFUL_SHUTDOWN_SECONDS
+
+    yaml = pytest.importorskip("yaml")
+    compose = yaml.safe_load((DOCKER / "compose.yaml").read_text())
+    replicas = [s for s in compose["services"].values() if "build" in s]
+    assert replicas
+    for replica in replicas:
+        grace = _seconds(str(replica["stop_grace_period"]))
+        assert grace >= GRACEFUL_SHUTDOWN_SECONDS + SHUTDOWN_FLUSH_SECONDS
