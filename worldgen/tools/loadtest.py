@@ -62,6 +62,8 @@ class Results:
     statuses: Counter[int] = dataclasses.field(default_factory=Counter)
     cache: Counter[str] = dataclasses.field(default_factory=Counter)
     failures: Counter[str] = dataclasses.field(default_factory=Counter)
+    unhinted_503s: int = 0
+    """503 answers without ``Retry-After``: a client cannot tell when to come back."""
     elapsed_seconds: float = 0.0
 
     @property
@@ -102,6 +104,8 @@ class Results:
                 else ""
             ),
         ]
+        if self.unhinted_503s:
+            lines.append(f"503s without Retry-After: {self.unhinted_503s}")
         return "\n".join(lines)
 
 
@@ -193,6 +197,8 @@ async def _request(client: httpx.AsyncClient, player: Player, path: str, results
             return
         results.latencies_ms.append((time.perf_counter() - started) * 1000.0)
     results.statuses[response.status_code] += 1
+    if response.status_code == 503 and "Retry-After" not in response.headers:
+        results.unhinted_503s += 1
     if response.status_code == 200:
         results.cache[response.headers.get("X-Cache", "none")] += 1
         if "ETag" in response.headers:

@@ -1,0 +1,559 @@
+"""Faults under load: a real two-worker ``worldgen serve`` on a private Redis, under
+``worldgen loadtest`` players, while the tiers and the processes under it fail.
+
+One scenario runs once for the module (``scenario``), one phase per fault, each with its own
+players in a fresh part of a fresh world (so they miss every cache tier and reach Redis and
+the generation queue), and the tests below assert on what each phase recorded:
+
+=================  ===========================================================================
+phase              fault
+=================  ===========================================================================
+``baseline``       none
+``redis stall``    Redis frozen with SIGSTOP for ``STALL_SECONDS``: connections stay open and
+                   nothing answers, the worst way for a tier to fail
+``after stall``    Redis resumed (SIGCONT); players go on until every breaker seen closed
+``disk locked``    another process holds the disk cache's SQLite write lock for the phase (as
+                   a long transaction or a stalled fsync would): every write waits for the
+                   busy timeout and fails. Chosen because it needs no privilege: a full,
+                   size-limited volume needs a mount (CAP_SYS_ADMIN), and a read-only
+                   directory does not stop root, which the tests may run as
+``slow batches``   ``SLOW_BATCHES`` clients each ask a 256-chunk batch and read nothing
+``worker killed``  one of the two workers SIGKILLed at the phase's start
+=================  ===========================================================================
+
+Beside the players, during every phase, a checker fetches chunks the players ask for and
+compares each body with the library's bytes for that chunk, and a watcher polls ``/readyz``
+and ``/metrics`` on ``PINNED_CONNECTIONS`` keep-alive connections (each stays with one worker
+process, so it sees that worker's breakers and counters) and reads each worker's RSS.
+
+The p50/p99 and error counts of every phase are printed as a table (the closing note of the
+reliability issue quotes it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import json
+import os
+import random
+import re
+import signal
+import socket
+import sqlite3
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from conftest import REDIS_BINARY, RedisServer, unavailable
+from test_loadtest import ServerProcess
+
+from worldgen import World
+from worldgen.formats.chunk import encode_chunk, get_format
+from worldgen.store.breaker import DEFAULT_COOLDOWN_SECONDS, DEFAULT_FAILURE_THRESHOLD
+from worldgen.tools import loadtest
+from worldgen.tools.loadtest import LoadTest, Player, Results
+
+pytestmark = [pytest.mark.faults, pytest.mark.slow]
+
+WORKERS = 2
+PLAYERS = 4
+"""Players per phase: each asks 54 chunks on arrival, 216 cold chunks at once in all: both
+workers' queues busy for a few hundred milliseconds on two cores, never full (see below)."""
+RADIUS = 1
+BASELINE_SECONDS = 3.0
+STALL_SECONDS = 5.0
+"""Redis frozen this long: more than three of its 1.5 s call deadlines."""
+PHASE_SECONDS = 4.0
+"""Load per phase of the other faults."""
+RECOVERY_SECONDS = DEFAULT_COOLDOWN_SECONDS + 1.0
+"""Load after Redis resumes: a breaker that opened during the stall probes (and closes) at the
+first Redis call one cool-down after it opened, so by the end of this every breaker is closed."""
+REPLACEMENT_TIMEOUT_SECONDS = 60.0
+"""A killed worker's replacement loads every kernel from numba's cache before it is ready."""
+SLOW_BATCHES = 8
+"""Slow batch clients: the per-process cap, so none may be refused whichever worker each meets."""
+SLOW_BATCH_CHUNKS = 256
+RECEIVE_BUFFER_BYTES = 4096
+PINNED_CONNECTIONS = 4
+"""Watcher connections: with two workers, both are almost surely among them."""
+POLL_SECONDS = 0.1
+CHECK_SECONDS = 0.05
+"""Pause between two checked chunks (the checker should sample, not add load)."""
+REQUEST_TIMEOUT_SECONDS = 30.0
+MEMORY_CACHE_MB = 64
+"""Each worker's memory tier, small enough that the run fills it and memory must stay put."""
+QUEUE_LIMIT = 64
+"""Each worker's generation queue: more than the players' requests in flight (4 each), the
+checker's one and every slow batch's window (2 per generation thread) all at one worker, so
+the queue cannot fill, and a 503 without a fault would be a bug."""
+WORKER_RSS_BOUND_MIB = 450.0
+"""RSS of each worker at any moment: ~280 MiB once warm (numba, numpy, the kernels), the full
+memory tier, the generation and write-behind buffers and a window of each slow batch. Without
+the batch window, eight slow batches alone added 500 MiB."""
+REDIS_STALL_P99_TARGET_MS = 250.0
+"""The issue's target: the Redis breaker opens fast enough that a stall costs little latency.
+Asserted as what the stall adds to the baseline's p99 under the same load, which on a quiet
+machine is tens of milliseconds (cold generation of the players' first views)."""
+FAILURES_BEFORE_OPEN_BOUND = DEFAULT_FAILURE_THRESHOLD + PLAYERS * (
+    loadtest.REQUESTS_IN_FLIGHT_PER_PLAYER
+)
+"""Redis errors a worker may count before its breaker shows open: the threshold, plus calls
+already started when Redis froze (at most every player's requests in flight, all at one
+worker) that fail after the threshold was reached."""
+PROBE_ERRORS_PER_COOLDOWN = 1
+"""While open, a breaker lets one probe through per cool-down."""
+
+
+@dataclasses.dataclass
+class Observation:
+    """What one watcher connection saw at one moment."""
+
+    at: float
+    readyz: int | None  # None: the connection failed (its worker was killed)
+    warmup: str
+    redis: str
+    disk: str
+    redis_errors: float
+
+
+@dataclasses.dataclass
+class Phase:
+    """What one phase recorded."""
+
+    name: str
+    results: Results = dataclasses.field(default_factory=Results)
+    checked: int = 0
+    wrong: list[str] = dataclasses.field(default_factory=list)
+    checker_503s: list[dict[str, str]] = dataclasses.field(default_factory=list)
+    observations: dict[int, list[Observation]] = dataclasses.field(default_factory=dict)
+    rss_mib: dict[int, float] = dataclasses.field(default_factory=dict)
+    batch_statuses: list[int] = dataclasses.field(default_factory=list)
+    started: float = 0.0
+    ended: float = 0.0
+
+    def row(self) -> str:
+        r = self.results
+        failures = sum(r.failures.values())
+        seen = [o for observations in self.observations.values() for o in observations]
+        redis = "/".join(sorted({o.redis for o in seen if o.redis}))
+        disk = "/".join(sorted({o.disk for o in seen if o.disk}))
+        rss = max(self.rss_mib.values(), default=0.0)
+        return (
+            f"| {self.name} | {r.requests} | {r.elapsed_seconds:.1f} | {r.percentile(50):.0f} | "
+            f"{r.percentile(99):.0f} | {r.errors} | {r.statuses.get(503, 0)} | {failures} | "
+            f"{self.checked} | {len(self.wrong)} | {rss:.0f} | {redis} · {disk} |"
+        )
+
+
+@dataclasses.dataclass
+class Scenario:
+    """Every phase, and the worker processes before and after the kill."""
+
+    phases: dict[str, Phase]
+    workers_before_kill: list[int]
+    killed: int
+    workers_after_kill: list[int]
+    replacement_ready: bool
+
+    def table(self) -> str:
+        head = (
+            "| phase | requests | s | p50 ms | p99 ms | errors | 503 | no answer | checked | "
+            "wrong | worker RSS max MiB | breakers seen (redis · disk) |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+        )
+        return "\n".join([head, *(phase.row() for phase in self.phases.values())])
+
+
+# --- processes ------------------------------------------------------------------------------
+
+
+def worker_pids(master: int) -> list[int]:
+    """The uvicorn worker processes of ``master`` (its spawned children; not the tracker)."""
+    children: list[int] = []
+    for task in Path(f"/proc/{master}/task").iterdir():
+        with contextlib.suppress(OSError):
+            children += [int(pid) for pid in (task / "children").read_text().split()]
+    workers = []
+    for pid in children:
+        with contextlib.suppress(OSError):
+            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                workers.append(pid)
+    return sorted(workers)
+
+
+def rss_mib(pid: int) -> float | None:
+    """Resident memory of ``pid`` in MiB, or None once it is gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    found = re.search(r"^VmRSS:\s+(\d+) kB", status, flags=re.MULTILINE)
+    return int(found.group(1)) / 1024 if found else None
+
+
+# --- the library's bytes --------------------------------------------------------------------
+
+CHUNK_PATH = re.compile(r"^/v1/worlds/(-?\d+)/chunks/(-?\d+)/(-?\d+)/(-?\d+)\.(\w+)$")
+
+
+@dataclasses.dataclass
+class Reference:
+    """The library's bytes of chunk paths, computed once each."""
+
+    worlds: dict[int, World] = dataclasses.field(default_factory=dict)
+    known: dict[str, bytes] = dataclasses.field(default_factory=dict)
+
+    def of(self, path: str) -> bytes:
+        if path not in self.known:
+            found = CHUNK_PATH.match(path)
+            assert found is not None, path
+            seed, cx, cy, cz = (int(part) for part in found.groups()[:4])
+            world = self.worlds.setdefault(seed, World(seed, "default"))
+            chunk = world.chunk(cx, cy, cz)
+            self.known[path] = encode_chunk(world, chunk, get_format(found.group(5))).data
+        return self.known[path]
+
+
+# --- the phase's companions -----------------------------------------------------------------
+
+
+async def check_bytes(
+    url: str, paths: list[str], reference: Reference, phase: Phase, stop: asyncio.Event
+) -> None:
+    """Fetch random chunks of ``paths`` until ``stop``; compare each 200 with the library."""
+    rng = random.Random(phase.name)
+    async with httpx.AsyncClient(base_url=url, timeout=REQUEST_TIMEOUT_SECONDS) as client:
+        while not stop.is_set():
+            path = rng.choice(paths)
+            try:
+                response = await client.get(path, headers={"Accept-Encoding": "identity"})
+            except httpx.HTTPError:
+                response = None  # a killed worker's connection; the players count those
+            if response is None:
+                pass
+            elif response.status_code == 200:
+                expected = await asyncio.to_thread(reference.of, path)
+                phase.checked += 1
+                if response.content != expected:
+                    phase.wrong.append(path)
+            elif response.status_code == 503:
+                phase.checker_503s.append(
+                    {
+                        "retry-after": response.headers.get("Retry-After", ""),
+                        "type": response.json().get("type", ""),
+                    }
+                )
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(stop.wait(), CHECK_SECONDS)
+
+
+async def observe(client: httpx.AsyncClient) -> Observation:
+    """``/readyz`` and the Redis error count of the worker behind ``client``'s connection."""
+    at = time.monotonic()
+    try:
+        ready = await client.get("/readyz")
+        metrics = await client.get("/metrics")
+    except httpx.HTTPError:
+        return Observation(at, None, "", "", "", 0.0)
+    body = ready.json()
+    found = re.search(
+        r'^worldgen_store_errors_total\{tier="redis"\} (\S+)$', metrics.text, flags=re.MULTILINE
+    )
+    errors = float(found.group(1)) if found else 0.0
+    tiers = body["tiers"]
+    return Observation(
+        at, ready.status_code, body["warmup"], str(tiers["redis"]), str(tiers["disk"]), errors
+    )
+
+
+async def watch(
+    url: str, master: int, phase: Phase, stop: asyncio.Event, *, pinned: list[httpx.AsyncClient]
+) -> None:
+    """Poll readiness, breakers and worker memory until ``stop``."""
+    while not stop.is_set():
+        seen = await asyncio.gather(*(observe(client) for client in pinned))
+        for index, observation in enumerate(seen):
+            phase.observations.setdefault(index, []).append(observation)
+        for pid in worker_pids(master):
+            rss = rss_mib(pid)
+            if rss is not None:
+                phase.rss_mib[pid] = max(phase.rss_mib.get(pid, 0.0), rss)
+        with contextlib.suppress(asyncio.TimeoutError):
+            await asyncio.wait_for(stop.wait(), POLL_SECONDS)
+
+
+def first_views(test: LoadTest) -> list[str]:
+    """Every chunk the players of ``test`` ask for where they start."""
+    return sorted({path for i in range(test.players) for path in Player(test, i).view()})
+
+
+async def run_phase(
+    server: ServerProcess,
+    phase: Phase,
+    seconds: float,
+    world_seed: int,
+    reference: Reference,
+    pinned: list[httpx.AsyncClient],
+) -> None:
+    """Players for ``seconds`` in a fresh world, with the checker and the watcher beside."""
+    assert server.process is not None
+    test = LoadTest(server.url, PLAYERS, seconds, radius=RADIUS, seed=world_seed)
+    stop = asyncio.Event()
+    companions = [
+        asyncio.create_task(check_bytes(server.url, first_views(test), reference, phase, stop)),
+        asyncio.create_task(watch(server.url, server.process.pid, phase, stop, pinned=pinned)),
+    ]
+    phase.started = time.monotonic()
+    try:
+        phase.results = await loadtest.run(test)
+    finally:
+        phase.ended = time.monotonic()
+        stop.set()
+        await asyncio.gather(*companions)
+
+
+# --- faults ---------------------------------------------------------------------------------
+
+
+def open_slow_batch(port: int, seed: int) -> tuple[socket.socket, int]:
+    """Send a 256-chunk batch and read only its status line."""
+    chunks = [[x, 0, z] for x in range(16) for z in range(16)]
+    body = json.dumps({"format": "glb", "chunks": chunks}).encode()
+    connection = socket.socket()
+    connection.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+    connection.settimeout(REQUEST_TIMEOUT_SECONDS)
+    connection.connect(("127.0.0.1", port))
+    connection.sendall(
+        f"POST /v1/worlds/{seed}/batch HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n".encode()
+        + body
+    )
+    status_line = connection.recv(64).split(b"\r\n", 1)[0]
+    return connection, int(status_line.split()[1])
+
+
+@contextlib.asynccontextmanager
+async def disk_write_lock(cache_dir: Path) -> AsyncIterator[None]:
+    """Hold the disk cache's SQLite write lock from this process (WAL: readers go on)."""
+    database = sqlite3.connect(
+        cache_dir / "cache.db", timeout=REQUEST_TIMEOUT_SECONDS, check_same_thread=False
+    )
+    try:
+        await asyncio.to_thread(database.execute, "BEGIN EXCLUSIVE")
+        yield
+    finally:
+        database.rollback()
+        database.close()
+
+
+async def wait_for(condition: Callable[[], Awaitable[bool]], timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if await condition():
+            return True
+        await asyncio.sleep(POLL_SECONDS)
+    return False
+
+
+def every_worker_ready(url: str) -> Callable[[], Awaitable[bool]]:
+    """A check that ``/readyz`` is 200 on several new connections (so from every worker)."""
+
+    async def check() -> bool:
+        async with httpx.AsyncClient(base_url=url, timeout=REQUEST_TIMEOUT_SECONDS) as client:
+            for _ in range(2 * PINNED_CONNECTIONS):
+                answer = await client.get("/readyz", headers={"Connection": "close"})
+                if answer.status_code != 200:
+                    return False
+        return True
+
+    return check
+
+
+async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
+    """Every phase in turn; the kill last, so the replacement's warm-up skews no other phase."""
+    assert server.process is not None
+    master = server.process.pid
+    reference = Reference()
+    await asyncio.to_thread(reference.of, "/v1/worlds/1/chunks/0/0/0.glb")  # load the kernels
+    phases = {
+        name: Phase(name)
+        for name in (
+            "baseline",
+            "redis stall",
+            "after stall",
+            "disk locked",
+            "slow batches",
+            "worker killed",
+        )
+    }
+    pinned = [
+        httpx.AsyncClient(
+            base_url=server.url,
+            timeout=REQUEST_TIMEOUT_SECONDS,
+            limits=httpx.Limits(max_connections=1),
+        )
+        for _ in range(PINNED_CONNECTIONS)
+    ]
+    try:
+        # ServerProcess saw one worker ready; the other may still be loading its kernels.
+        assert await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
+        await run_phase(server, phases["baseline"], BASELINE_SECONDS, 11, reference, pinned)
+
+        redis.pause()
+        try:
+            await run_phase(server, phases["redis stall"], STALL_SECONDS, 12, reference, pinned)
+        finally:
+            redis.resume()
+        # Players go on (each miss asks Redis): every breaker's next probe closes it.
+        await run_phase(server, phases["after stall"], RECOVERY_SECONDS, 13, reference, pinned)
+
+        async with disk_write_lock(server.directory / "cache"):
+            await run_phase(server, phases["disk locked"], PHASE_SECONDS, 14, reference, pinned)
+
+        slow = [
+            await asyncio.to_thread(open_slow_batch, server.port, 1000 + i)
+            for i in range(SLOW_BATCHES)
+        ]
+        try:
+            phases["slow batches"].batch_statuses = [status for _, status in slow]
+            await run_phase(server, phases["slow batches"], PHASE_SECONDS, 15, reference, pinned)
+        finally:
+            for connection, _ in slow:
+                connection.close()
+
+        before = worker_pids(master)
+        killed = before[0]
+        os.kill(killed, signal.SIGKILL)
+        await run_phase(server, phases["worker killed"], PHASE_SECONDS, 16, reference, pinned)
+
+        async def replaced() -> bool:
+            now = worker_pids(master)
+            return len(now) == WORKERS and killed not in now
+
+        await wait_for(replaced, REPLACEMENT_TIMEOUT_SECONDS)
+        after = worker_pids(master)
+
+        ready = await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
+    finally:
+        for client in pinned:
+            await client.aclose()
+    return Scenario(phases, before, killed, after, ready)
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Scenario]:
+    if not Path(REDIS_BINARY).exists():
+        unavailable(f"no redis-server binary at {REDIS_BINARY}")
+    redis = RedisServer(REDIS_BINARY, tmp_path_factory.mktemp("faults-redis"))
+    redis.start()
+    server = ServerProcess(
+        tmp_path_factory.mktemp("faults-server"),
+        redis_url=redis.url,
+        workers=WORKERS,
+        environment={
+            "WORLDGEN_MEMORY_CACHE_MB": str(MEMORY_CACHE_MB),
+            "WORLDGEN_QUEUE_LIMIT": str(QUEUE_LIMIT),
+        },
+    )
+    try:
+        server.start()
+        yield asyncio.run(play(server, redis))
+    finally:
+        server.stop()
+        redis.kill()
+
+
+# --- what must hold -------------------------------------------------------------------------
+
+
+def test_report(scenario: Scenario, capsys: pytest.CaptureFixture[str]) -> None:
+    with capsys.disabled():
+        print(f"\nfaults under load ({PLAYERS} players, {WORKERS} workers):\n{scenario.table()}")
+    assert all(phase.results.requests > 0 for phase in scenario.phases.values())
+
+
+def test_no_wrong_bytes_ever(scenario: Scenario) -> None:
+    for phase in scenario.phases.values():
+        assert phase.checked > 0, phase.name
+        assert phase.wrong == [], phase.name
+
+
+def test_worker_memory_stays_bounded(scenario: Scenario) -> None:
+    for phase in scenario.phases.values():
+        assert phase.rss_mib, phase.name
+        assert max(phase.rss_mib.values()) < WORKER_RSS_BOUND_MIB, (phase.name, phase.rss_mib)
+
+
+def test_every_503_is_an_overload_with_retry_after(scenario: Scenario) -> None:
+    for phase in scenario.phases.values():
+        assert phase.results.unhinted_503s == 0, phase.name
+        for refusal in phase.checker_503s:
+            assert refusal["type"] == "urn:worldgen:problem:overloaded", phase.name
+            assert int(refusal["retry-after"]) >= 1, phase.name
+
+
+def test_no_503_without_overload(scenario: Scenario) -> None:
+    # Without a fault, and with slow batch readers held to their window, nothing is refused.
+    for name in ("baseline", "slow batches"):
+        phase = scenario.phases[name]
+        assert phase.results.statuses.get(503, 0) == 0, name
+        assert not phase.checker_503s, name
+    assert scenario.phases["slow batches"].batch_statuses == [200] * SLOW_BATCHES
+
+
+def test_no_errors_but_from_the_killed_worker(scenario: Scenario) -> None:
+    # A tier failing costs hit rate, never a request: 503 (overloaded) at most.
+    for name, phase in scenario.phases.items():
+        statuses = {s for s in phase.results.statuses if s >= 400 and s != 503}
+        assert statuses == set(), name
+        if name != "worker killed":
+            assert not phase.results.failures, (name, phase.results.failures)
+
+
+def test_readyz_stays_200(scenario: Scenario) -> None:
+    for name, phase in scenario.phases.items():
+        for observation in (o for seen in phase.observations.values() for o in seen):
+            if name == "worker killed" and (
+                observation.readyz is None or observation.warmup != "done"
+            ):
+                continue  # the killed worker's connection, or its replacement warming up
+            assert observation.readyz == 200, (name, observation)
+
+
+def test_killed_worker_is_replaced(scenario: Scenario) -> None:
+    assert len(scenario.workers_before_kill) == WORKERS
+    assert scenario.killed not in scenario.workers_after_kill
+    assert len(scenario.workers_after_kill) == WORKERS
+    assert scenario.replacement_ready
+
+
+def test_redis_breaker_opens_within_its_failures_and_closes_after_a_probe(
+    scenario: Scenario,
+) -> None:
+    stall, after = scenario.phases["redis stall"], scenario.phases["after stall"]
+    watched = 0
+    for index, seen in stall.observations.items():
+        opened = next((o for o in seen if o.redis == "open"), None)
+        if opened is None:
+            continue  # this connection's worker got no Redis call (rare): nothing to judge
+        watched += 1
+        assert opened.redis_errors <= FAILURES_BEFORE_OPEN_BOUND, opened
+        later = after.observations[index]
+        assert later[-1].redis == "closed", later[-1]
+        # Open until Redis resumed: from then on no error but one probe per cool-down.
+        settled = [o for o in seen if o.at >= opened.at + STALL_SECONDS / 2]
+        if settled:
+            cooldowns = (settled[-1].at - settled[0].at) / DEFAULT_COOLDOWN_SECONDS
+            added = settled[-1].redis_errors - settled[0].redis_errors
+            assert added <= PROBE_ERRORS_PER_COOLDOWN * (int(cooldowns) + 1), settled
+    assert watched > 0
+
+
+def test_redis_stall_costs_little_latency(scenario: Scenario) -> None:
+    baseline = scenario.phases["baseline"].results.percentile(99)
+    stall = scenario.phases["redis stall"].results.percentile(99)
+    assert stall - baseline < REDIS_STALL_P99_TARGET_MS, (stall, baseline)
