@@ -167,6 +167,27 @@ class Scenario:
         )
         return "\n".join([head, *(phase.row() for phase in self.phases.values())])
 
+    def breakers(self) -> str:
+        """Per watched worker: when its Redis breaker opened and closed, and its errors."""
+        stall, after = self.phases["redis stall"], self.phases["after stall"]
+        lines = []
+        for index, seen in stall.observations.items():
+            opened = next((o for o in seen if o.redis == "open"), None)
+            closed = next((o for o in after.observations[index] if o.redis == "closed"), None)
+            if opened is None:
+                lines.append(f"connection {index}: Redis breaker never seen open")
+                continue
+            lines.append(
+                f"connection {index}: open {opened.at - stall.started:.1f} s into the stall "
+                f"after {opened.redis_errors:.0f} Redis errors; "
+                + (
+                    f"closed {closed.at - after.started:.1f} s after Redis resumed"
+                    if closed is not None
+                    else "not closed after Redis resumed"
+                )
+            )
+        return "\n".join(lines)
+
 
 # --- processes ------------------------------------------------------------------------------
 
@@ -473,6 +494,7 @@ def scenario(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Scenario]:
 def test_report(scenario: Scenario, capsys: pytest.CaptureFixture[str]) -> None:
     with capsys.disabled():
         print(f"\nfaults under load ({PLAYERS} players, {WORKERS} workers):\n{scenario.table()}")
+        print(scenario.breakers())
     assert all(phase.results.requests > 0 for phase in scenario.phases.values())
 
 
