@@ -20,7 +20,7 @@ import shutil
 import signal
 import types
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import pytest
@@ -99,18 +99,28 @@ def key_prefix() -> str:
     return f"test:{uuid.uuid4().hex}:"
 
 
-def worldgen_server(directory: Path, *, redis_url: str | None = None) -> ServerProcess:
-    """``worldgen serve --workers 1`` on a free port with its own disk cache in ``directory``
-    (and the Redis at ``redis_url``), warming up, its log in ``directory/server.log``; not
-    started. No ``WORLDGEN_*`` variable of the test's environment reaches it."""
-    settings = {
+def worldgen_server(
+    directory: Path,
+    *,
+    redis_url: str | None = None,
+    workers: int = 1,
+    settings: Mapping[str, str] | None = None,
+) -> ServerProcess:
+    """``worldgen serve --workers N`` on a free port with its own disk cache in
+    ``directory/cache`` (and the Redis at ``redis_url``), warming up, its log in
+    ``directory/server.log``; not started. ``settings`` adds ``WORLDGEN_*`` variables; no
+    ``WORLDGEN_*`` variable of the test's environment reaches it."""
+    environment = {
         "WORLDGEN_CACHE_DIR": str(directory / "cache"),
         "WORLDGEN_WARMUP": "true",
         "WORLDGEN_LOG_LEVEL": "warning",
+        **(settings or {}),
     }
     if redis_url is not None:
-        settings["WORLDGEN_REDIS_URL"] = redis_url
-    return worldgen_process(free_port(), clean_environment(settings), log=directory / "server.log")
+        environment["WORLDGEN_REDIS_URL"] = redis_url
+    return worldgen_process(
+        free_port(), clean_environment(environment), workers=workers, log=directory / "server.log"
+    )
 
 
 @functools.cache
