@@ -180,6 +180,8 @@ def served(world: World, coords: Sequence[tuple[int, int, int]]) -> None:
         for key, value in row.items():
             totals[key] = totals.get(key, 0.0) + value
         _served_row(",".join(map(str, c)), row)
+    for key in ("ms plain", "ms quantized", "ms meshopt"):
+        totals[key] /= len(coords)  # the "all" row shows mean milliseconds per chunk
     _served_row("all", totals)
     print(TARGETS_SERVED + "; sep: meshopt with one vertex set per material, B/tri")
 

@@ -66,12 +66,12 @@ def reorder(
 
 def encode_attributes(rows: npt.NDArray[np.uint8]) -> bytes:
     """(V, S) uint8 rows of one vertex attribute (S a multiple of 4) in the vertex codec."""
-    return meshopt.encode_gltf_buffer(rows, "ATTRIBUTES", version=VERTEX_CODEC_VERSION)
+    return bytes(meshopt.encode_gltf_buffer(rows, "ATTRIBUTES", version=VERTEX_CODEC_VERSION))
 
 
 def encode_triangles(indices: npt.NDArray[np.uint16] | npt.NDArray[np.uint32]) -> bytes:
     """A triangle list's indices (uint16 or uint32, a multiple of 3) in the index codec."""
-    return meshopt.encode_gltf_buffer(indices.ravel(), "TRIANGLES")
+    return bytes(meshopt.encode_gltf_buffer(indices.ravel(), "TRIANGLES"))
 
 
 def octahedral_normals(normals: npt.NDArray[np.float32]) -> npt.NDArray[np.uint8]:

@@ -301,9 +301,15 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
     started = time.perf_counter()
     request = prepared.request
     chunk = prepared.world.chunk(*prepared.coords)
-    encoded = encode_chunk(prepared.world, chunk, prepared.format, quantize=request.quantize)
+    encoded = encode_chunk(
+        prepared.world,
+        chunk,
+        prepared.format,
+        quantize=request.quantize,
+        compression=request.compression,
+    )
     compressed_at = time.perf_counter()
-    data = compression.compress(encoded.data, request.encoding)
+    data = compression.compress(encoded.data, request.encoding, prepared.format.name)
     finished = time.perf_counter()
     timings = {
         "generate": chunk.generation_ms,

@@ -41,6 +41,7 @@ class ChunkRequest:
     preset: str = "default"
     quantize: bool = False
     encoding: str = compression.IDENTITY
+    compression: str = "none"  # glb only: "meshopt" for EXT_meshopt_compression
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,7 +140,13 @@ def _check_field_types(request: ChunkRequest) -> None:
             raise InvalidArgumentType(
                 f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
             )
-    for name, kind in (("fmt", str), ("preset", str), ("encoding", str), ("quantize", bool)):
+    for name, kind in (
+        ("fmt", str),
+        ("preset", str),
+        ("encoding", str),
+        ("quantize", bool),
+        ("compression", str),
+    ):
         if not isinstance(getattr(request, name), kind):
             parameter = "format" if name == "fmt" else name
             raise InvalidArgumentType(
@@ -153,7 +160,9 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
     fmt = get_format(request.fmt)
     world = _world(request.seed, request.preset)
     coords = world.check_chunk(request.cx, request.cy, request.cz)
-    options: dict[str, OptionValue] = dict(check_options(fmt, request.quantize))
+    options: dict[str, OptionValue] = dict(
+        check_options(fmt, request.quantize, request.compression)
+    )
     if request.encoding != compression.IDENTITY:
         if request.encoding not in compression.available_encodings():
             raise InvalidArgumentValue(
