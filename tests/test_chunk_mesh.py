@@ -349,3 +349,16 @@ def test_ground_materials_are_the_palette_in_linear_rgb() -> None:
     water = MATERIALS[materials.WATER]
     assert water.transparent
     assert water.base_color[3] < 1
+
+
+@pytest.mark.parametrize("variant", ["plain", "quantized"])
+def test_trimesh_reads_the_served_primitives(
+    world: World, glb_files: dict[tuple[str, str], Any], variant: str
+) -> None:
+    chunk = world.chunk(*CONTENT["terrain+water"])
+    groups = chunk_groups(chunk, chunk.mesh())
+    scene: Any = trimesh.load(glb_files["terrain+water", variant], file_type="glb", process=False)
+    faces = sorted(len(geometry.faces) for geometry in scene.geometry.values())
+    assert faces == sorted(part.triangles for part in groups[0].parts)
+    transform = scene.graph.get(scene.graph.nodes_geometry[0])[0]
+    np.testing.assert_allclose(transform[:3, 3], chunk.origin)
