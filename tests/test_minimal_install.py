@@ -9,6 +9,8 @@ import subprocess
 import venv
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 INSTALL_TIMEOUT_SECONDS = 600  # resolving and installing numba, numpy, trimesh from pip's cache
 WEB_STACK = (
@@ -40,6 +42,7 @@ print("ok", len(mesh.indices), len(glb))
 """
 
 
+@pytest.mark.slow
 def test_the_bare_library_installs_generates_meshes_and_encodes(tmp_path: Path) -> None:
     environment = tmp_path / "venv"
     venv.create(environment, with_pip=True)
