@@ -38,7 +38,6 @@ def test_loadtest_command_has_no_errors(server: ServerProcess) -> None:
     assert requests >= 3 * 9 * 3  # each player fetched at least its first view
 
 
-@pytest.mark.slow
 def test_loadtest_fails_on_errors() -> None:
     # Nothing listens on port 9 (discard) of loopback: every request fails.
     result = subprocess.run(
