@@ -27,7 +27,9 @@ REPEATS = 3
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=(httpbench.__doc__ or "").split("\n", 1)[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m bench.httpbench", description=(httpbench.__doc__ or "").split("\n", 1)[0]
+    )
     parser.add_argument("--workers", type=int, default=1, help="uvicorn worker processes")
     parser.add_argument(
         "--threads", type=int, default=os.cpu_count() or 1, help="generation threads per worker"
