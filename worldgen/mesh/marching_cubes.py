@@ -76,10 +76,10 @@ def _difference(density: np.ndarray, y: int, z: int, x: int, axis: int) -> float
     high = index + 1 if index < density.shape[_AXIS_DIMENSION[axis]] - 1 else index
     weight = _CENTRAL_WEIGHT if high - low == 2 else 1.0
     if axis == _X:
-        return (np.float64(density[y, z, high]) - density[y, z, low]) * weight
+        return float((np.float64(density[y, z, high]) - density[y, z, low]) * weight)
     if axis == _Y:
-        return (np.float64(density[high, z, x]) - density[low, z, x]) * weight
-    return (np.float64(density[y, high, x]) - density[y, low, x]) * weight
+        return float((np.float64(density[high, z, x]) - density[low, z, x]) * weight)
+    return float((np.float64(density[y, high, x]) - density[y, low, x]) * weight)
 
 
 @numba.njit(cache=True, nogil=True)
