@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import Path, Query, Request
 
@@ -52,6 +52,7 @@ class ChunkQuery:
 
     preset: str
     quantize: bool
+    compression: str = "none"
 
 
 async def chunk_query(
@@ -67,9 +68,17 @@ async def chunk_query(
         bool,
         Query(description="glb only: KHR_mesh_quantization (integer positions, int8 normals)."),
     ] = False,
+    compression: Annotated[
+        Literal["none", "meshopt"],
+        Query(
+            description="glb only: `meshopt` writes EXT_meshopt_compression (required) over "
+            "KHR_mesh_quantization (implied): about a quarter of the quantized bytes; clients "
+            "need a meshopt decoder (three.js: GLTFLoader.setMeshoptDecoder)."
+        ),
+    ] = "none",
 ) -> ChunkQuery:
     """The chunk endpoints' query parameters, grouped."""
-    return ChunkQuery(preset, quantize)
+    return ChunkQuery(preset, quantize, compression)
 
 
 @dataclasses.dataclass(frozen=True)

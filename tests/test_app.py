@@ -69,6 +69,9 @@ def test_bodies_are_the_library_encodings(client: TestClient) -> None:
     quantized = client.get(f"{CHUNK}.glb", params={"quantize": "true"}).content
     assert quantized != glb
     assert b"KHR_mesh_quantization" in quantized
+    packed = client.get(f"{CHUNK}.glb", params={"compression": "meshopt"}).content
+    assert b"EXT_meshopt_compression" in packed
+    assert len(packed) < len(quantized) / 3
     document = client.get(f"{CHUNK}.json").json()
     assert document["origin"] == [96, 0, -224]
     assert sum(document["materials"].values()) == 32**3
@@ -198,6 +201,12 @@ def test_compressed_hits_pay_no_compression(client: TestClient) -> None:
         ("/v1/worlds/9223372036854775808/chunks/0/0/0.glb", 422, "invalid-parameter", "seed"),
         ("/v1/worlds/-9223372036854775809/chunks/0/0/0.glb", 422, "invalid-parameter", "seed"),
         ("/v1/worlds/42/chunks/0/0/0.glb?quantize=maybe", 422, "invalid-parameter", "quantize"),
+        (
+            "/v1/worlds/42/chunks/0/0/0.glb?compression=draco",
+            422,
+            "invalid-parameter",
+            "compression",
+        ),
         ("/v1/worlds/42/chunks/0/0/0.gif", 404, "unknown-format", "format"),
         ("/v1/worlds/42/chunks/0/0/0.glb?preset=mars", 404, "unknown-preset", "preset"),
         ("/v1/presets/mars", 404, "unknown-preset", "preset"),

@@ -107,7 +107,9 @@ async def get_chunk(
     """Serve one chunk (GET), or only its headers (HEAD)."""
     encoding = choose_encoding(request.headers.get("accept-encoding"))
     prepared = service.prepare(
-        ChunkRequest(seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding)
+        ChunkRequest(
+            seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding, query.compression
+        )
     )
     headers = _cache_headers(prepared)
     if none_match(request.headers.get("if-none-match"), prepared.etag):
