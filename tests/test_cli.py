@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
+from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.service import ChunkService
 from worldgen.terrain import World
 from worldgen.tools.pregen import PregenJob, default_y_range, open_store, spiral
@@ -64,6 +65,14 @@ def test_chunk_to_file(tmp_path: Path, fmt: str, magic: bytes) -> None:
     result = worldgen("chunk", "42", "0", "0", "0", "--format", fmt, "-o", str(out))
     assert result.returncode == 0
     assert out.read_bytes().startswith(magic)
+
+
+def test_chunk_glb_with_meshopt_is_the_library_bytes() -> None:
+    result = worldgen("chunk", "42", "3", "0", "-7", "--format", "glb", "--compression", "meshopt")
+    world = World(42, "default")
+    fmt = get_format("glb")
+    expected = encode_chunk(world, world.chunk(3, 0, -7), fmt, compression="meshopt").data
+    assert result.stdout == expected
 
 
 def test_chunk_voxels_are_the_library_bytes() -> None:

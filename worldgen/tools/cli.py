@@ -53,7 +53,10 @@ def _chunk(args: argparse.Namespace) -> int:
     if args.format in EXPORT_FORMATS:
         data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
     else:
-        data = encode_chunk(world, chunk, get_format(args.format), quantize=args.quantize).data
+        fmt = get_format(args.format)
+        data = encode_chunk(
+            world, chunk, fmt, quantize=args.quantize, compression=args.compression
+        ).data
     _write(data, args.output)
     return 0
 
@@ -180,6 +183,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_preset(chunk)
     chunk.add_argument("--quantize", action="store_true", help="KHR_mesh_quantization (glb)")
+    chunk.add_argument(
+        "--compression",
+        choices=("none", "meshopt"),
+        default="none",
+        help="EXT_meshopt_compression over KHR_mesh_quantization (glb)",
+    )
     chunk.add_argument("-o", "--output", type=Path, help="output file (default: stdout)")
     chunk.set_defaults(handler=_chunk)
 
