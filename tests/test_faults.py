@@ -18,13 +18,14 @@ phase              fault
                    size-limited volume needs a mount (CAP_SYS_ADMIN), and a read-only
                    directory does not stop root, which the tests may run as
 ``slow batches``   ``SLOW_BATCHES`` clients each ask a 256-chunk batch and read nothing
-``worker killed``  one of the two workers SIGKILLed at the phase's start
+``worker killed``  one of the two workers SIGKILLed half a second into the phase, with
+                   requests in flight
 =================  ===========================================================================
 
 Beside the players, during every phase, a checker fetches chunks the players ask for and
 compares each body with the library's bytes for that chunk, and a watcher polls ``/readyz``
-and ``/metrics`` on ``PINNED_CONNECTIONS`` keep-alive connections (each stays with one worker
-process, so it sees that worker's breakers and counters) and reads each worker's RSS.
+and ``/metrics`` on one keep-alive connection per worker process (found by the socket's owner
+in ``/proc``), so it sees each worker's breakers and counters, and reads each worker's RSS.
 
 The p50/p99 and error counts of every phase are printed as a table (the closing note of the
 reliability issue quotes it).
@@ -35,6 +36,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import itertools
 import json
 import os
 import random
@@ -43,8 +45,9 @@ import signal
 import socket
 import sqlite3
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
+from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine, Iterator
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -72,14 +75,16 @@ PHASE_SECONDS = 4.0
 RECOVERY_SECONDS = DEFAULT_COOLDOWN_SECONDS + 1.0
 """Load after Redis resumes: a breaker that opened during the stall probes (and closes) at the
 first Redis call one cool-down after it opened, so by the end of this every breaker is closed."""
+KILL_AFTER_SECONDS = 0.5
+"""Into the phase, so the killed worker has the players' requests in flight."""
 REPLACEMENT_TIMEOUT_SECONDS = 60.0
 """A killed worker's replacement loads every kernel from numba's cache before it is ready."""
 SLOW_BATCHES = 8
 """Slow batch clients: the per-process cap, so none may be refused whichever worker each meets."""
 SLOW_BATCH_CHUNKS = 256
 RECEIVE_BUFFER_BYTES = 4096
-PINNED_CONNECTIONS = 4
-"""Watcher connections: with two workers, both are almost surely among them."""
+PIN_ATTEMPTS = 64
+"""Connections tried to find one to each worker (the kernel picks which worker accepts)."""
 POLL_SECONDS = 0.1
 CHECK_SECONDS = 0.05
 """Pause between two checked chunks (the checker should sample, not add load)."""
@@ -104,6 +109,8 @@ FAILURES_BEFORE_OPEN_BOUND = DEFAULT_FAILURE_THRESHOLD + PLAYERS * (
 """Redis errors a worker may count before its breaker shows open: the threshold, plus calls
 already started when Redis froze (at most every player's requests in flight, all at one
 worker) that fail after the threshold was reached."""
+PROBE_SEED = 77
+"""The world of the chunks asked on each watcher connection after the stall."""
 PROBE_ERRORS_PER_COOLDOWN = 1
 """While open, a breaker lets one probe through per cool-down."""
 
@@ -154,6 +161,8 @@ class Scenario:
     """Every phase, and the worker processes before and after the kill."""
 
     phases: dict[str, Phase]
+    watched: list[int]
+    """The worker behind each watcher connection (until the kill)."""
     workers_before_kill: list[int]
     killed: int
     workers_after_kill: list[int]
@@ -174,11 +183,12 @@ class Scenario:
         for index, seen in stall.observations.items():
             opened = next((o for o in seen if o.redis == "open"), None)
             closed = next((o for o in after.observations[index] if o.redis == "closed"), None)
+            worker = f"worker {self.watched[index]}"
             if opened is None:
-                lines.append(f"connection {index}: Redis breaker never seen open")
+                lines.append(f"{worker}: Redis breaker never seen open")
                 continue
             lines.append(
-                f"connection {index}: open {opened.at - stall.started:.1f} s into the stall "
+                f"{worker}: open {opened.at - stall.started:.1f} s into the stall "
                 f"after {opened.redis_errors:.0f} Redis errors; "
                 + (
                     f"closed {closed.at - after.started:.1f} s after Redis resumed"
@@ -204,6 +214,52 @@ def worker_pids(master: int) -> list[int]:
             if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
                 workers.append(pid)
     return sorted(workers)
+
+
+def worker_of(connection: httpx.Response, workers: list[int]) -> int | None:
+    """Which of ``workers`` holds the server side of the connection ``connection`` came on:
+    the socket whose inode ``/proc/net/tcp`` lists for that pair of ports."""
+    stream = connection.extensions["network_stream"]
+    client_port = stream.get_extra_info("client_addr")[1]
+    server_port = stream.get_extra_info("server_addr")[1]
+    wanted = f":{server_port:04X} "
+    inode = None
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if f"{fields[1]} ".endswith(wanted) and fields[2].endswith(f":{client_port:04X}"):
+            inode = fields[9]
+    if inode is None:
+        return None
+    for pid in workers:
+        with contextlib.suppress(OSError):
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                with contextlib.suppress(OSError):
+                    if os.readlink(fd) == f"socket:[{inode}]":
+                        return pid
+    return None
+
+
+async def pin_workers(url: str, master: int) -> tuple[list[httpx.AsyncClient], list[int]]:
+    """One keep-alive client per worker process (as many as ``PIN_ATTEMPTS`` tries find), and
+    the worker each is connected to."""
+    workers = worker_pids(master)
+    pinned: dict[int, httpx.AsyncClient] = {}
+    for _ in range(PIN_ATTEMPTS):
+        client = httpx.AsyncClient(
+            base_url=url,
+            timeout=REQUEST_TIMEOUT_SECONDS,
+            limits=httpx.Limits(max_connections=1),
+        )
+        async with client.stream("GET", "/healthz") as response:
+            worker = worker_of(response, workers)
+            await response.aread()
+        if worker is None or worker in pinned:
+            await client.aclose()
+        else:
+            pinned[worker] = client
+        if len(pinned) == len(workers):
+            break
+    return list(pinned.values()), list(pinned)
 
 
 def rss_mib(pid: int) -> float | None:
@@ -319,8 +375,11 @@ async def run_phase(
     world_seed: int,
     reference: Reference,
     pinned: list[httpx.AsyncClient],
+    *,
+    beside: Callable[[asyncio.Event], Coroutine[Any, Any, None]] | None = None,
 ) -> None:
-    """Players for ``seconds`` in a fresh world, with the checker and the watcher beside."""
+    """Players for ``seconds`` in a fresh world, with the checker, the watcher and ``beside``
+    (if given) running until they are done."""
     assert server.process is not None
     test = LoadTest(server.url, PLAYERS, seconds, radius=RADIUS, seed=world_seed)
     stop = asyncio.Event()
@@ -328,6 +387,8 @@ async def run_phase(
         asyncio.create_task(check_bytes(server.url, first_views(test), reference, phase, stop)),
         asyncio.create_task(watch(server.url, server.process.pid, phase, stop, pinned=pinned)),
     ]
+    if beside is not None:
+        companions.append(asyncio.create_task(beside(stop)))
     phase.started = time.monotonic()
     try:
         phase.results = await loadtest.run(test)
@@ -385,7 +446,7 @@ def every_worker_ready(url: str) -> Callable[[], Awaitable[bool]]:
 
     async def check() -> bool:
         async with httpx.AsyncClient(base_url=url, timeout=REQUEST_TIMEOUT_SECONDS) as client:
-            for _ in range(2 * PINNED_CONNECTIONS):
+            for _ in range(4 * WORKERS):
                 answer = await client.get("/readyz", headers={"Connection": "close"})
                 if answer.status_code != 200:
                     return False
@@ -411,17 +472,10 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
             "worker killed",
         )
     }
-    pinned = [
-        httpx.AsyncClient(
-            base_url=server.url,
-            timeout=REQUEST_TIMEOUT_SECONDS,
-            limits=httpx.Limits(max_connections=1),
-        )
-        for _ in range(PINNED_CONNECTIONS)
-    ]
+    # ServerProcess saw one worker ready; the other may still be loading its kernels.
+    assert await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
+    pinned, watched = await pin_workers(server.url, master)
     try:
-        # ServerProcess saw one worker ready; the other may still be loading its kernels.
-        assert await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
         await run_phase(server, phases["baseline"], BASELINE_SECONDS, 11, reference, pinned)
 
         redis.pause()
@@ -429,8 +483,26 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
             await run_phase(server, phases["redis stall"], STALL_SECONDS, 12, reference, pinned)
         finally:
             redis.resume()
-        # Players go on (each miss asks Redis): every breaker's next probe closes it.
-        await run_phase(server, phases["after stall"], RECOVERY_SECONDS, 13, reference, pinned)
+        # Players go on, and each worker gets misses of its own (the players' connections may
+        # all have gone to one worker): each miss asks Redis, so the next probe closes it.
+        recovery = phases["after stall"]
+
+        async def miss_on_every_worker(stop: asyncio.Event) -> None:
+            for x in itertools.count():
+                for z, client in enumerate(pinned):
+                    path = f"/v1/worlds/{PROBE_SEED}/chunks/{x}/0/{z}.voxels"
+                    response = await client.get(path)
+                    recovery.checked += 1
+                    if response.content != await asyncio.to_thread(reference.of, path):
+                        recovery.wrong.append(path)
+                with contextlib.suppress(asyncio.TimeoutError):
+                    await asyncio.wait_for(stop.wait(), POLL_SECONDS)
+                if stop.is_set():
+                    return
+
+        await run_phase(
+            server, recovery, RECOVERY_SECONDS, 13, reference, pinned, beside=miss_on_every_worker
+        )
 
         async with disk_write_lock(server.directory / "cache"):
             await run_phase(server, phases["disk locked"], PHASE_SECONDS, 14, reference, pinned)
@@ -448,8 +520,14 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
 
         before = worker_pids(master)
         killed = before[0]
-        os.kill(killed, signal.SIGKILL)
+
+        async def kill() -> None:
+            await asyncio.sleep(KILL_AFTER_SECONDS)
+            os.kill(killed, signal.SIGKILL)
+
+        killing = asyncio.create_task(kill())
         await run_phase(server, phases["worker killed"], PHASE_SECONDS, 16, reference, pinned)
+        await killing
 
         async def replaced() -> bool:
             now = worker_pids(master)
@@ -462,7 +540,7 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
     finally:
         for client in pinned:
             await client.aclose()
-    return Scenario(phases, before, killed, after, ready)
+    return Scenario(phases, watched, before, killed, after, ready)
 
 
 @pytest.fixture(scope="module")
@@ -573,6 +651,10 @@ def test_redis_breaker_opens_within_its_failures_and_closes_after_a_probe(
             added = settled[-1].redis_errors - settled[0].redis_errors
             assert added <= PROBE_ERRORS_PER_COOLDOWN * (int(cooldowns) + 1), settled
     assert watched > 0
+
+
+def test_every_worker_is_watched(scenario: Scenario) -> None:
+    assert sorted(scenario.watched) == scenario.workers_before_kill
 
 
 def test_redis_stall_costs_little_latency(scenario: Scenario) -> None:
