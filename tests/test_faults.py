@@ -81,7 +81,8 @@ REPLACEMENT_TIMEOUT_SECONDS = 60.0
 """A killed worker's replacement loads every kernel from numba's cache before it is ready."""
 SLOW_BATCHES = 8
 """Slow batch clients: the per-process cap, so none may be refused whichever worker each meets."""
-SLOW_BATCH_CHUNKS = 256
+SLOW_BATCH_PRESET = "caves"
+"""Its GLBs at cy = -1 are 70 to 150 KB: the biggest chunks a client can ask."""
 RECEIVE_BUFFER_BYTES = 4096
 PIN_ATTEMPTS = 64
 """Connections tried to find one to each worker (the kernel picks which worker accepts)."""
@@ -402,9 +403,9 @@ async def run_phase(
 
 
 def open_slow_batch(port: int, seed: int) -> tuple[socket.socket, int]:
-    """Send a 256-chunk batch and read only its status line."""
-    chunks = [[x, 0, z] for x in range(16) for z in range(16)]
-    body = json.dumps({"format": "glb", "chunks": chunks}).encode()
+    """Send a 256-chunk batch of big chunks and read only its status line."""
+    chunks = [[x, -1, z] for x in range(16) for z in range(16)]
+    body = json.dumps({"format": "glb", "preset": SLOW_BATCH_PRESET, "chunks": chunks}).encode()
     connection = socket.socket()
     connection.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
     connection.settimeout(REQUEST_TIMEOUT_SECONDS)
