@@ -8,6 +8,7 @@ the generation queue), and the tests below assert on what each phase recorded:
 =================  ===========================================================================
 phase              fault
 =================  ===========================================================================
+``warm-up``        none (a fresh worker's first load is slower than the rest)
 ``baseline``       none
 ``redis stall``    Redis frozen with SIGSTOP for ``STALL_SECONDS``: connections stay open and
                    nothing answers, the worst way for a tier to fail
@@ -465,6 +466,7 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
     phases = {
         name: Phase(name)
         for name in (
+            "warm-up",
             "baseline",
             "redis stall",
             "after stall",
@@ -477,6 +479,9 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
     assert await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
     pinned, watched = await pin_workers(server.url, master)
     try:
+        # The first load a fresh worker sees is slower (first calls, memory growing): the
+        # baseline that the stall is compared with comes after it.
+        await run_phase(server, phases["warm-up"], BASELINE_SECONDS, 10, reference, pinned)
         await run_phase(server, phases["baseline"], BASELINE_SECONDS, 11, reference, pinned)
 
         redis.pause()
@@ -599,7 +604,7 @@ def test_every_503_is_an_overload_with_retry_after(scenario: Scenario) -> None:
 
 def test_no_503_without_overload(scenario: Scenario) -> None:
     # Without a fault, and with slow batch readers held to their window, nothing is refused.
-    for name in ("baseline", "slow batches"):
+    for name in ("warm-up", "baseline", "slow batches"):
         phase = scenario.phases[name]
         assert phase.results.statuses.get(503, 0) == 0, name
         assert not phase.checker_503s, name
