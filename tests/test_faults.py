@@ -97,10 +97,10 @@ QUEUE_LIMIT = 64
 """Each worker's generation queue: more than the players' requests in flight (4 each), the
 checker's one and every slow batch's window (2 per generation thread) all at one worker, so
 the queue cannot fill, and a 503 without a fault would be a bug."""
-WORKER_RSS_BOUND_MIB = 450.0
-"""RSS of each worker at any moment: ~280 MiB once warm (numba, numpy, the kernels), the full
-memory tier, the generation and write-behind buffers and a window of each slow batch. Without
-the batch window, eight slow batches alone added 500 MiB."""
+WORKER_RSS_BOUND_MIB = 400.0
+"""RSS of each worker at any moment: ~285 MiB once warm (numba, numpy, the kernels), the full
+64 MiB memory tier, and ~50 MiB for generation and write-behind buffers, each slow batch's
+window and allocator slack. Measured: at most 360 MiB; without the batch window, 427 MiB."""
 REDIS_STALL_P99_TARGET_MS = 250.0
 """The issue's target: the Redis breaker opens fast enough that a stall costs little latency.
 Asserted as what the stall adds to the baseline's p99 under the same load, which on a quiet
