@@ -85,8 +85,9 @@ SLOW_BATCHES = 8
 SLOW_BATCH_PRESET = "caves"
 """Its GLBs at cy = -1 are 70 to 150 KB: the biggest chunks a client can ask."""
 RECEIVE_BUFFER_BYTES = 4096
-PIN_ATTEMPTS = 64
-"""Connections tried to find one to each worker (the kernel picks which worker accepts)."""
+PIN_TIMEOUT_SECONDS = 60.0
+"""How long to keep opening connections until one reaches each worker (the kernel picks which
+worker accepts; a worker that is still starting accepts none)."""
 POLL_SECONDS = 0.1
 CHECK_SECONDS = 0.05
 """Pause between two checked chunks (the checker should sample, not add load)."""
@@ -141,6 +142,7 @@ class Phase:
     observations: dict[int, list[Observation]] = dataclasses.field(default_factory=dict)
     rss_mib: dict[int, float] = dataclasses.field(default_factory=dict)
     batch_statuses: list[int] = dataclasses.field(default_factory=list)
+    workers_seen: set[int] = dataclasses.field(default_factory=set)
     started: float = 0.0
     ended: float = 0.0
 
@@ -242,11 +244,12 @@ def worker_of(connection: httpx.Response, workers: list[int]) -> int | None:
 
 
 async def pin_workers(url: str, master: int) -> tuple[list[httpx.AsyncClient], list[int]]:
-    """One keep-alive client per worker process (as many as ``PIN_ATTEMPTS`` tries find), and
-    the worker each is connected to."""
+    """One keep-alive client per worker process (those found within ``PIN_TIMEOUT_SECONDS``),
+    and the worker each is connected to."""
     workers = worker_pids(master)
     pinned: dict[int, httpx.AsyncClient] = {}
-    for _ in range(PIN_ATTEMPTS):
+    deadline = time.monotonic() + PIN_TIMEOUT_SECONDS
+    while len(pinned) < len(workers) and time.monotonic() < deadline:
         client = httpx.AsyncClient(
             base_url=url,
             timeout=REQUEST_TIMEOUT_SECONDS,
@@ -257,11 +260,16 @@ async def pin_workers(url: str, master: int) -> tuple[list[httpx.AsyncClient], l
             await response.aread()
         if worker is None or worker in pinned:
             await client.aclose()
+            await asyncio.sleep(POLL_SECONDS)
         else:
             pinned[worker] = client
-        if len(pinned) == len(workers):
-            break
     return list(pinned.values()), list(pinned)
+
+
+async def all_ready(pinned: list[httpx.AsyncClient]) -> bool:
+    """Whether ``/readyz`` is 200 on every pinned connection (so in every worker)."""
+    answers = [await client.get("/readyz") for client in pinned]
+    return all(answer.status_code == 200 for answer in answers)
 
 
 def rss_mib(pid: int) -> float | None:
@@ -358,6 +366,7 @@ async def watch(
         for index, observation in enumerate(seen):
             phase.observations.setdefault(index, []).append(observation)
         for pid in worker_pids(master):
+            phase.workers_seen.add(pid)
             rss = rss_mib(pid)
             if rss is not None:
                 phase.rss_mib[pid] = max(phase.rss_mib.get(pid, 0.0), rss)
@@ -443,20 +452,6 @@ async def wait_for(condition: Callable[[], Awaitable[bool]], timeout: float) -> 
     return False
 
 
-def every_worker_ready(url: str) -> Callable[[], Awaitable[bool]]:
-    """A check that ``/readyz`` is 200 on several new connections (so from every worker)."""
-
-    async def check() -> bool:
-        async with httpx.AsyncClient(base_url=url, timeout=REQUEST_TIMEOUT_SECONDS) as client:
-            for _ in range(4 * WORKERS):
-                answer = await client.get("/readyz", headers={"Connection": "close"})
-                if answer.status_code != 200:
-                    return False
-        return True
-
-    return check
-
-
 async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
     """Every phase in turn; the kill last, so the replacement's warm-up skews no other phase."""
     assert server.process is not None
@@ -475,10 +470,10 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
             "worker killed",
         )
     }
-    # ServerProcess saw one worker ready; the other may still be loading its kernels.
-    assert await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
     pinned, watched = await pin_workers(server.url, master)
     try:
+        # ServerProcess saw one worker ready; the other may still be loading its kernels.
+        assert await wait_for(lambda: all_ready(pinned), REPLACEMENT_TIMEOUT_SECONDS)
         # The first load a fresh worker sees is slower (first calls, memory growing): the
         # baseline that the stall is compared with comes after it.
         await run_phase(server, phases["warm-up"], BASELINE_SECONDS, 10, reference, pinned)
@@ -542,7 +537,14 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
         await wait_for(replaced, REPLACEMENT_TIMEOUT_SECONDS)
         after = worker_pids(master)
 
-        ready = await wait_for(every_worker_ready(server.url), REPLACEMENT_TIMEOUT_SECONDS)
+        fresh, _ = await pin_workers(server.url, master)
+        try:
+            ready = len(fresh) == WORKERS and await wait_for(
+                lambda: all_ready(fresh), REPLACEMENT_TIMEOUT_SECONDS
+            )
+        finally:
+            for client in fresh:
+                await client.aclose()
     finally:
         for client in pinned:
             await client.aclose()
@@ -627,7 +629,16 @@ def test_readyz_stays_200(scenario: Scenario) -> None:
                 observation.readyz is None or observation.warmup != "done"
             ):
                 continue  # the killed worker's connection, or its replacement warming up
-            assert observation.readyz == 200, (name, observation)
+            # A worker uvicorn restarted (its health check timed out) shows in workers_seen.
+            assert observation.readyz == 200, (name, observation, phase.workers_seen)
+
+
+def test_no_other_fault_costs_a_worker(scenario: Scenario) -> None:
+    # A worker whose event loop stalls past uvicorn's health check would be killed and
+    # restarted: no fault before the kill may do that.
+    for name, phase in scenario.phases.items():
+        if name != "worker killed":
+            assert phase.workers_seen == set(scenario.workers_before_kill), name
 
 
 def test_killed_worker_is_replaced(scenario: Scenario) -> None:
