@@ -18,13 +18,14 @@ from pathlib import Path
 
 import httpx
 import pytest
+from conftest import worldgen_server
 from fastapi.testclient import TestClient
-from test_loadtest import ServerProcess
 
 from app.main import MAX_BODY_BYTES, create_app
 from app.routes.batch import MAX_BATCH_CHUNKS
 from app.settings import Settings
 from worldgen.formats.batchstream import read_frames
+from worldgen.tools.servers import ServerProcess
 
 SLOW_BATCHES = 8
 """Concurrent slow batches: the default cap, and what the issue measured (133 -> 533 MiB)."""
@@ -102,9 +103,9 @@ def _grid(count: int) -> list[list[int]]:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
-    process = ServerProcess(
+    process = worldgen_server(
         tmp_path_factory.mktemp("batch-server"),
-        environment={"WORLDGEN_GENERATION_THREADS": "2", "WORLDGEN_DISK_CACHE_MB": "0"},
+        settings={"WORLDGEN_GENERATION_THREADS": "2", "WORLDGEN_DISK_CACHE_MB": "0"},
     )
     process.start()
     try:
@@ -115,8 +116,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
 
 @pytest.mark.slow
 def test_slow_readers_cost_a_window_not_their_batches(server: ServerProcess) -> None:
-    assert server.process is not None
-    pid = server.process.pid
+    pid = server.pid
     chunks = _grid(CHUNKS_PER_BATCH)
     before = _rss_mib(pid)
     opened = [_open_slow_batch(server.port, seed, chunks) for seed in range(1, SLOW_BATCHES + 1)]

@@ -52,14 +52,14 @@ from typing import Any
 
 import httpx
 import pytest
-from conftest import REDIS_BINARY, RedisServer, unavailable
-from test_loadtest import ServerProcess
+from conftest import REDIS_BINARY, RedisServer, unavailable, worldgen_server
 
 from worldgen import World
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.store.breaker import DEFAULT_COOLDOWN_SECONDS, DEFAULT_FAILURE_THRESHOLD
 from worldgen.tools import loadtest
 from worldgen.tools.loadtest import LoadTest, Player, Results
+from worldgen.tools.servers import ServerProcess
 
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
 
@@ -391,12 +391,11 @@ async def run_phase(
 ) -> None:
     """Players for ``seconds`` in a fresh world, with the checker, the watcher and ``beside``
     (if given) running until they are done."""
-    assert server.process is not None
     test = LoadTest(server.url, PLAYERS, seconds, radius=RADIUS, seed=world_seed)
     stop = asyncio.Event()
     companions = [
         asyncio.create_task(check_bytes(server.url, first_views(test), reference, phase, stop)),
-        asyncio.create_task(watch(server.url, server.process.pid, phase, stop, pinned=pinned)),
+        asyncio.create_task(watch(server.url, server.pid, phase, stop, pinned=pinned)),
     ]
     if beside is not None:
         companions.append(asyncio.create_task(beside(stop)))
@@ -452,10 +451,9 @@ async def wait_for(condition: Callable[[], Awaitable[bool]], timeout: float) -> 
     return False
 
 
-async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
+async def play(server: ServerProcess, cache_dir: Path, redis: RedisServer) -> Scenario:
     """Every phase in turn; the kill last, so the replacement's warm-up skews no other phase."""
-    assert server.process is not None
-    master = server.process.pid
+    master = server.pid
     reference = Reference()
     await asyncio.to_thread(reference.of, "/v1/worlds/1/chunks/0/0/0.glb")  # load the kernels
     phases = {
@@ -505,7 +503,7 @@ async def play(server: ServerProcess, redis: RedisServer) -> Scenario:
             server, recovery, RECOVERY_SECONDS, 13, reference, pinned, beside=miss_on_every_worker
         )
 
-        async with disk_write_lock(server.directory / "cache"):
+        async with disk_write_lock(cache_dir):
             await run_phase(server, phases["disk locked"], PHASE_SECONDS, 14, reference, pinned)
 
         slow = [
@@ -557,18 +555,19 @@ def scenario(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Scenario]:
         unavailable(f"no redis-server binary at {REDIS_BINARY}")
     redis = RedisServer(REDIS_BINARY, tmp_path_factory.mktemp("faults-redis"))
     redis.start()
-    server = ServerProcess(
-        tmp_path_factory.mktemp("faults-server"),
+    directory = tmp_path_factory.mktemp("faults-server")
+    server = worldgen_server(
+        directory,
         redis_url=redis.url,
         workers=WORKERS,
-        environment={
+        settings={
             "WORLDGEN_MEMORY_CACHE_MB": str(MEMORY_CACHE_MB),
             "WORLDGEN_QUEUE_LIMIT": str(QUEUE_LIMIT),
         },
     )
     try:
         server.start()
-        yield asyncio.run(play(server, redis))
+        yield asyncio.run(play(server, directory / "cache", redis))
     finally:
         server.stop()
         redis.kill()

@@ -10,7 +10,14 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import Mesh, marching_cubes, marching_cubes_with_halo
+from worldgen.mesh import (
+    GRID_CLEARANCE,
+    SURFACE_HEIGHT,
+    Mesh,
+    marching_cubes,
+    marching_cubes_with_halo,
+    water_surface,
+)
 
 CHUNK = 8  # voxels per chunk axis in the seam tests: small, and enough for several crossings
 MAX_WAVENUMBER = 0.3  # radians per sample per axis: smooth enough that gradients agree locally
@@ -83,7 +90,9 @@ def test_vertices_match_skimage(density: np.ndarray) -> None:
     reference = verts[:, [2, 0, 1]]  # skimage's (axis 0, 1, 2) = (y, z, x) -> (x, y, z)
     assert mesh.vertex_count == len(reference)
     distance, _ = cKDTree(reference).query(mesh.positions)
-    assert distance.max() < 1e-5
+    # Equal but where the clearance moved a vertex off a grid point (at most that far).
+    assert np.median(distance) < 1e-6
+    assert distance.max() <= GRID_CLEARANCE + 1e-6
 
 
 @pytest.mark.parametrize(
@@ -129,19 +138,30 @@ def test_manifold_and_no_zero_area(seed: int, kind: str) -> None:
 def test_samples_at_level_are_air() -> None:
     """One solid sample among samples exactly at the level: a closed octahedron around it.
 
-    Its six vertices would land on the six air samples; each moves one float32 step into its
-    edge (towards the solid sample at 1): to the smallest float32 above 0, or the one below 2.
+    Its six vertices would land on the six air samples; each moves GRID_CLEARANCE into its
+    edge (towards the solid sample at 1).
     """
     density = np.zeros((3, 3, 3), dtype=np.float32)
     density[1, 1, 1] = 1.0
     mesh = marching_cubes(density)
     assert (mesh.vertex_count, mesh.triangle_count) == (6, 8)
     moved = np.sort(mesh.positions[mesh.positions != 1])
-    above_zero = np.nextafter(np.float32(0), np.float32(1))
-    below_two = np.nextafter(np.float32(2), np.float32(1))
-    np.testing.assert_array_equal(moved, [above_zero] * 3 + [below_two] * 3)
+    np.testing.assert_array_equal(moved, [GRID_CLEARANCE] * 3 + [2 - GRID_CLEARANCE] * 3)
     assert np.all(edge_use(mesh) == 2)
     assert marching_cubes(np.zeros((4, 4, 4), dtype=np.float32)).is_empty
+
+
+def test_vertices_keep_the_clearance_from_grid_points() -> None:
+    """Samples at and within float32 rounding of the level: every fraction stays in range."""
+    rng = np.random.default_rng(11)
+    density = rng.integers(-1, 2, (10, 10, 10)).astype(np.float32)
+    density *= rng.choice(np.array([1, 1e-7, 1e-30], np.float32), density.shape)
+    mesh = marching_cubes(density)
+    fraction = mesh.positions.astype(np.float64) % 1.0
+    inside = fraction[fraction != 0]
+    assert len(inside) == mesh.vertex_count  # one coordinate strictly inside the edge
+    assert inside.min() >= GRID_CLEARANCE
+    assert inside.max() <= 1 - GRID_CLEARANCE
 
 
 def test_no_vertex_on_a_grid_point() -> None:
@@ -311,3 +331,31 @@ def test_bad_density_raises(density: np.ndarray, error: type[Exception]) -> None
 def test_materials_shape_is_checked() -> None:
     with pytest.raises(InvalidArgumentValue, match="materials"):
         marching_cubes_with_halo(np.zeros((5, 5, 5)), materials=np.zeros((5, 5, 5), np.uint8))
+
+
+def test_water_cell_is_the_documented_example() -> None:
+    liquid = np.zeros((2, 2, 2), dtype=bool)
+    liquid[0, 0, 0] = True
+    mesh = water_surface(liquid, ~liquid, 7)
+    np.testing.assert_array_equal(mesh.positions, [[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1]])
+    np.testing.assert_array_equal(mesh.indices, [[0, 2, 1], [1, 2, 3]])
+    assert np.all(face_normals(mesh) == [0, 1, 0])  # counter-clockwise seen from above
+    assert np.all(mesh.materials == 7)
+
+
+def test_water_under_a_roof_or_below_water_has_no_surface() -> None:
+    level = np.zeros((4, 5, 5), dtype=bool)
+    level[:2] = True  # water in levels 0 and 1
+    air = ~level
+    roofed = air.copy()
+    roofed[2] = False  # rock right above the water
+    assert water_surface(level, roofed, 7).is_empty
+    mesh = water_surface(level, air, 7)
+    assert np.all(mesh.positions[:, 1] == 1 + SURFACE_HEIGHT)  # only the top level
+    assert mesh.triangle_count == 2 * 4 * 4
+    assert edge_use(mesh).max() == 2
+
+
+def test_water_shapes_are_checked() -> None:
+    with pytest.raises(InvalidArgumentValue, match="shape"):
+        water_surface(np.zeros((3, 3, 3), bool), np.zeros((3, 3, 2), bool), 7)
