@@ -284,6 +284,18 @@ def test_batch_streams_frames_with_per_chunk_errors(client: TestClient) -> None:
     assert good.header["etag"] == single.headers["etag"]
 
 
+def test_batch_of_meshopt_glbs_is_the_single_chunk_bodies(client: TestClient) -> None:
+    body = {"format": "glb", "compression": "meshopt", "chunks": [[3, 0, -7]]}
+    frame = next(iter(read_frames([_batch(client, body).content])))
+    single = client.get(
+        f"{CHUNK}.glb",
+        params={"compression": "meshopt"},
+        headers={"Accept-Encoding": "identity"},
+    )
+    assert b"EXT_meshopt_compression" in single.content
+    assert (frame.payload, frame.header["etag"]) == (single.content, single.headers["etag"])
+
+
 def test_batch_frames_survive_any_split_of_the_stream(client: TestClient) -> None:
     content = _batch(client, {"format": "voxels", "chunks": [[0, 0, 0], [0, 1, 0]]}).content
     pieces = [content[i : i + 7] for i in range(0, len(content), 7)]

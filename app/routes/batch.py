@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator, Callable, Iterator
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import StreamingResponse
@@ -68,6 +68,9 @@ class BatchRequest(BaseModel):
     )
     preset: str = Field("default", description="World preset.", max_length=PRESET_MAX_LENGTH)
     quantize: StrictBool = Field(False, description="glb only: KHR_mesh_quantization.")
+    compression: Literal["none", "meshopt"] = Field(
+        "none", description="glb only: EXT_meshopt_compression (implies quantize)."
+    )
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
         description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
         min_length=1,
@@ -177,7 +180,9 @@ async def _frame(
     """One chunk's frame, and whether it holds the chunk (else its problem document)."""
     header: dict[str, object] = {"chunk": list(coords)}
     try:
-        request = ChunkRequest(seed, *coords, batch.format, batch.preset, batch.quantize)
+        request = ChunkRequest(
+            seed, *coords, batch.format, batch.preset, batch.quantize, compression=batch.compression
+        )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:
         problem = problem_of(error)
