@@ -1,4 +1,8 @@
-"""The circuit breaker's state machine, on a fake clock, and its log lines."""
+"""The circuit breaker's state machine, on a fake clock, and its log lines.
+
+Every call is admitted with a permit (``allow``) and reported with it: only the permit of the
+current probe moves the breaker out of open or half-open.
+"""
 
 from __future__ import annotations
 
@@ -33,36 +37,53 @@ def breaker(clock: FakeClock) -> CircuitBreaker:
     )
 
 
+def fail(breaker: CircuitBreaker) -> None:
+    """One call admitted now that fails."""
+    permit = breaker.allow()
+    assert permit is not None
+    breaker.record_failure(FAILURE, permit)
+
+
+def succeed(breaker: CircuitBreaker) -> None:
+    """One call admitted now that succeeds."""
+    permit = breaker.allow()
+    assert permit is not None
+    breaker.record_success(permit)
+
+
 def open_it(breaker: CircuitBreaker) -> None:
     for _ in range(THRESHOLD):
-        breaker.record_failure(FAILURE)
+        fail(breaker)
 
 
 def test_opens_after_k_consecutive_failures_only(breaker: CircuitBreaker) -> None:
-    breaker.record_failure(FAILURE)
-    breaker.record_failure(FAILURE)
-    breaker.record_success()  # resets the count
-    breaker.record_failure(FAILURE)
-    breaker.record_failure(FAILURE)
+    fail(breaker)
+    fail(breaker)
+    succeed(breaker)  # resets the count
+    fail(breaker)
+    fail(breaker)
     assert breaker.state is BreakerState.CLOSED
-    breaker.record_failure(FAILURE)
+    fail(breaker)
     assert breaker.state is BreakerState.OPEN
-    assert not breaker.allow()
+    assert breaker.allow() is None
     assert breaker.stats() == {
         "breaker_state": "open",
         "breaker_opens": 1,
         "breaker_rejections": 1,
+        "breaker_failures": 5,
     }
 
 
 def test_one_probe_after_the_cooldown(breaker: CircuitBreaker, clock: FakeClock) -> None:
     open_it(breaker)
     clock.now += COOLDOWN - 0.01
-    assert not breaker.allow()
+    assert breaker.allow() is None
     clock.now += 0.01
-    assert breaker.allow()
+    permit = breaker.allow()
+    assert permit is not None
+    assert permit.probe
     assert breaker.state is BreakerState.HALF_OPEN
-    assert not breaker.allow()  # the probe is in flight
+    assert breaker.allow() is None  # the probe is in flight
 
 
 @pytest.mark.parametrize(
@@ -74,35 +95,69 @@ def test_probe_outcome_decides(
 ) -> None:
     open_it(breaker)
     clock.now += COOLDOWN
-    assert breaker.allow()
+    probe = breaker.allow()
+    assert probe is not None
     if probe_succeeds:
-        breaker.record_success()
+        breaker.record_success(probe)
     else:
-        breaker.record_failure(FAILURE)  # one failure is enough in half-open
+        breaker.record_failure(FAILURE, probe)  # one failure is enough in half-open
     assert breaker.state is final_state
-    assert breaker.allow() is probe_succeeds
+    assert (breaker.allow() is not None) is probe_succeeds
 
 
 def test_a_probe_that_never_reports_is_replaced(breaker: CircuitBreaker, clock: FakeClock) -> None:
     open_it(breaker)
     clock.now += COOLDOWN
-    assert breaker.allow()
+    lost = breaker.allow()
     clock.now += COOLDOWN
-    assert breaker.allow()
+    replacement = breaker.allow()
+    assert lost is not None
+    assert replacement is not None
+    breaker.record_success(lost)  # the replaced probe reports late: it decides nothing
+    assert breaker.state is BreakerState.HALF_OPEN
+    breaker.record_success(replacement)
+    assert breaker.state is BreakerState.CLOSED
+
+
+def test_a_late_success_does_not_close_an_open_breaker(breaker: CircuitBreaker) -> None:
+    slow = breaker.allow()  # admitted while closed, answers after the circuit opened
+    assert slow is not None
+    open_it(breaker)
+    breaker.record_success(slow)
+    assert breaker.state is BreakerState.OPEN
+    assert breaker.allow() is None
+
+
+def test_a_late_failure_neither_reopens_nor_counts_after_recovery(
+    breaker: CircuitBreaker, clock: FakeClock
+) -> None:
+    stragglers = [breaker.allow() for _ in range(THRESHOLD)]  # admitted before the outage
+    open_it(breaker)
+    clock.now += COOLDOWN
+    succeed(breaker)  # the probe closes it
+    for permit in stragglers:  # they time out only now
+        assert permit is not None
+        breaker.record_failure(FAILURE, permit)
+    assert breaker.state is BreakerState.CLOSED
+    fail(breaker)
+    fail(breaker)
+    assert breaker.state is BreakerState.CLOSED  # two fresh failures, not five
+    assert breaker.stats()["breaker_failures"] == 2 * THRESHOLD + 2
 
 
 def test_logs_once_per_change_of_state(
     breaker: CircuitBreaker, clock: FakeClock, caplog: pytest.LogCaptureFixture
 ) -> None:
     with caplog.at_level(logging.INFO, logger="worldgen.store"):
+        late = breaker.allow()
         open_it(breaker)
-        breaker.record_failure(FAILURE)  # already open: no new line
+        assert late is not None
+        breaker.record_failure(FAILURE, late)  # already open: no new line
         for _ in range(3):
             breaker.allow()  # refused: no line
         clock.now += COOLDOWN
-        breaker.allow()
-        breaker.record_success()
-        breaker.record_success()
+        succeed(breaker)
+        succeed(breaker)
     assert [(r.levelno, r.getMessage().split(" (")[0]) for r in caplog.records] == [
         (logging.WARNING, "store tier redis: circuit open"),
         (logging.INFO, "store tier redis: circuit half_open"),

@@ -5,7 +5,7 @@ format and :mod:`worldgen.store.tiered` for how tiers degrade.
 """
 
 from worldgen.store.base import ChunkStore, Stats, StoredValue
-from worldgen.store.breaker import BreakerState, CircuitBreaker
+from worldgen.store.breaker import BreakerState, CircuitBreaker, Permit
 from worldgen.store.disk import DiskStore
 from worldgen.store.memory import MemoryStore
 from worldgen.store.redis import RedisStore
@@ -18,6 +18,7 @@ __all__ = [
     "DiskStore",
     "Lookup",
     "MemoryStore",
+    "Permit",
     "RedisStore",
     "Stats",
     "StoredValue",

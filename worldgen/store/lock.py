@@ -90,12 +90,13 @@ class FleetLock:
         await self._client.aclose()
 
     async def _call(self, command: Callable[[], Awaitable[object]]) -> object:
-        if not self.breaker.allow():
+        permit = self.breaker.allow()
+        if permit is None:
             raise StoreError("fleet lock bypassed while Redis keeps failing")
         try:
             result = await asyncio.wait_for(command(), self._deadline)
         except (redis.exceptions.RedisError, OSError, TimeoutError) as error:
-            self.breaker.record_failure(error)
+            self.breaker.record_failure(error, permit)
             raise StoreError(f"fleet lock unavailable: {error!r}") from error
-        self.breaker.record_success()
+        self.breaker.record_success(permit)
         return result

@@ -196,12 +196,13 @@ async def _guarded(
 ) -> tuple[bool, T | None]:
     """Run ``operation`` on the tier behind its breaker: (True, result), or (False, None) if
     the breaker refused or the tier failed."""
-    if not tier.breaker.allow():
+    permit = tier.breaker.allow()
+    if permit is None:
         return False, None
     try:
         result = await operation(tier.store)
     except StoreError as error:
-        tier.breaker.record_failure(error)
+        tier.breaker.record_failure(error, permit)
         return False, None
-    tier.breaker.record_success()
+    tier.breaker.record_success(permit)
     return True, result
