@@ -7,17 +7,22 @@ import hashlib
 import multiprocessing
 import os
 import signal
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
+import diskcache
 import pytest
 
-from worldgen.errors import StoreError
-from worldgen.store import DiskStore, MemoryStore, StoredValue, TieredStore
+from worldgen.errors import StoreBusy, StoreError
+from worldgen.store import BreakerState, DiskStore, MemoryStore, StoredValue, TieredStore
 
 pytestmark = pytest.mark.anyio
 SMALL_FILES = 1024  # min_file_size that puts the test's 20 KB values into separate files
 VALUE_BYTES = 20_000
+T = TypeVar("T")
 
 
 def payload_of(key: str) -> bytes:
@@ -168,3 +173,69 @@ async def test_a_writer_killed_mid_write_leaves_entries_absent_or_intact(tmp_pat
     assert all(v is None or v == value_of(f"k{i}") for i, v in found.items())
     assert sum(v is not None for v in found.values()) > 30
     assert (stats["corrupt"], stats["errors"]) == (0, 0)
+
+
+# --- a busy disk is not a broken one --------------------------------------------------------
+
+BUSY_WRITE_SECONDS = 0.004
+"""Extra time each write takes on the busy disk (a device shared with heavy writers)."""
+BURST = 512
+"""Write-behind puts in the burst: as many as the tiered store keeps in the background."""
+
+
+class BusyDisk(DiskStore):
+    """A real DiskStore whose every call on its writer thread takes 4 ms longer."""
+
+    def _on_cache(self, operation: Callable[[diskcache.Cache], T]) -> T:
+        if threading.current_thread() is not threading.main_thread():
+            time.sleep(BUSY_WRITE_SECONDS)
+        return super()._on_cache(operation)
+
+
+async def test_a_burst_of_write_behind_puts_on_a_busy_disk_is_written_whole(
+    tmp_path: Path,
+) -> None:
+    # 512 writes of 4 ms queue for 2 s: longer than a write's deadline, though none is slow.
+    disk = BusyDisk(tmp_path)
+    tiered = TieredStore(memory=MemoryStore(), disk=disk)
+    for index in range(BURST):
+        await tiered.put(f"k{index}", value_of(f"k{index}"), behind=True)
+    await tiered.flush()
+    stats = tiered.stats()["disk"]
+    assert (stats["errors"], stats["puts"]) == (0, BURST)
+    assert tiered.breaker("disk", "read").state is BreakerState.CLOSED
+    assert tiered.breaker("disk", "write").state is BreakerState.CLOSED
+    await tiered.close()
+    reopened = DiskStore(tmp_path)
+    last = f"k{BURST - 1}"
+    assert [await reopened.get(key) for key in ("k0", last)] == [value_of("k0"), value_of(last)]
+    await reopened.close()
+
+
+async def test_a_full_write_queue_refuses_puts_as_busy_and_counts_them(tmp_path: Path) -> None:
+    disk = BusyDisk(tmp_path, max_queued_writes=4)
+    outcomes = await asyncio.gather(
+        *(disk.put(f"k{index}", value_of(f"k{index}")) for index in range(10)),
+        return_exceptions=True,
+    )
+    refused = [outcome for outcome in outcomes if isinstance(outcome, StoreBusy)]
+    assert len(refused) == 6
+    assert outcomes[:4] == [None] * 4
+    stats = disk.stats()
+    assert (stats["puts"], stats["busy"], stats["errors"]) == (4, 6, 0)
+    tiered = TieredStore(disk=disk, failure_threshold=1)
+    await asyncio.gather(*(tiered.put(f"t{index}", value_of("t")) for index in range(10)))
+    assert tiered.breaker("disk", "write").state is BreakerState.CLOSED  # busy is not broken
+    await tiered.close()
+
+
+async def test_a_queued_write_whose_caller_goes_away_is_still_written(tmp_path: Path) -> None:
+    disk = BusyDisk(tmp_path)
+    writes = [asyncio.create_task(disk.put(f"k{i}", value_of(f"k{i}"))) for i in range(3)]
+    await asyncio.sleep(0)  # all three are queued on the writer thread
+    writes[2].cancel()
+    await asyncio.gather(*writes[:2])
+    await disk.close()  # finishes the writer's queue
+    reopened = DiskStore(tmp_path)
+    assert await reopened.get("k2") == value_of("k2")
+    await reopened.close()

@@ -1,8 +1,10 @@
-"""TieredStore: who answers, promotion, write-through, and degradation past failing tiers."""
+"""TieredStore: who answers, promotion, write-through, and degradation past failing tiers.
+
+The breakers run on a fake clock: a test moves time past the cool-down instead of sleeping.
+"""
 
 from __future__ import annotations
 
-import asyncio
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -10,13 +12,34 @@ from pathlib import Path
 import pytest
 from conftest import RedisServer
 
-from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store import (
+    BreakerState,
+    ChunkStore,
+    DiskStore,
+    MemoryStore,
+    RedisStore,
+    StoredValue,
+    TieredStore,
+)
 
 pytestmark = pytest.mark.anyio
 VALUE = StoredValue(b"\x01" * 50_000, "model/gltf-binary", '"e"', 2.5, created_at=0.0)
 FAST_TIMEOUT = 0.2  # seconds, for Redis calls in the failure tests
-COOLDOWN = 0.3  # seconds before a probe, short so recovery is observed quickly
+COOLDOWN = 5.0  # seconds before a probe, on the fake clock
 THRESHOLD = 2
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def clock() -> FakeClock:
+    return FakeClock()
 
 
 @pytest.fixture
@@ -34,13 +57,14 @@ def tiers(tmp_path: Path, redis_server: RedisServer) -> dict[str, ChunkStore]:
 
 
 @pytest.fixture
-async def tiered(tiers: dict[str, ChunkStore]) -> AsyncIterator[TieredStore]:
+async def tiered(tiers: dict[str, ChunkStore], clock: FakeClock) -> AsyncIterator[TieredStore]:
     store = TieredStore(
         memory=tiers["memory"],
         disk=tiers["disk"],
         redis=tiers["redis"],
         failure_threshold=THRESHOLD,
         cooldown_seconds=COOLDOWN,
+        clock=clock,
     )
     yield store
     await store.close()
@@ -79,7 +103,9 @@ async def test_a_slower_hit_is_promoted_into_the_faster_tiers(
     assert present == [answers[0] != "miss"] * 3
 
 
-async def test_redis_killed_then_restarted(tiered: TieredStore, redis_server: RedisServer) -> None:
+async def test_redis_killed_then_restarted(
+    tiered: TieredStore, redis_server: RedisServer, clock: FakeClock
+) -> None:
     await tiered.put("k", VALUE)
     redis_server.kill()
     started = time.monotonic()
@@ -89,11 +115,18 @@ async def test_redis_killed_then_restarted(tiered: TieredStore, redis_server: Re
         assert (await tiered.lookup(f"absent{index}")).answered_by == "miss"
     assert time.monotonic() - started < 2.0
     redis_stats = tiered.stats()["redis"]
-    assert redis_stats["breaker_state"] == "open"
-    assert redis_stats["errors"] == THRESHOLD  # once open, Redis is no longer called
+    assert (redis_stats["read_breaker_state"], redis_stats["write_breaker_state"]) == (
+        "open",
+        "open",
+    )
+    # once open, Redis is no longer called: THRESHOLD failed reads and THRESHOLD failed writes
+    assert redis_stats["errors"] == 2 * THRESHOLD
     redis_server.start()
-    await asyncio.sleep(COOLDOWN)
-    await tiered.put("after", VALUE)  # the probe: succeeds and closes the breaker
+    clock.now += COOLDOWN
+    await tiered.put("after", VALUE)  # the write probe: succeeds and closes the write breaker
+    assert tiered.breaker("redis", "write").state is BreakerState.CLOSED
+    assert tiered.breaker("redis", "read").state is BreakerState.OPEN  # reads probe for themselves
+    assert (await tiered.lookup("absent")).answered_by == "miss"  # the read probe
     assert tiered.stats()["redis"]["breaker_state"] == "closed"
     assert tiered.stats()["redis"]["puts"] == 2
 
@@ -112,7 +145,7 @@ async def test_a_stalled_redis_costs_at_most_threshold_timeouts(
         redis_server.resume()
     assert elapsed < (THRESHOLD + 1) * 4 * FAST_TIMEOUT
     assert tiered.stats()["redis"]["breaker_state"] == "open"
-    assert tiered.stats()["redis"]["breaker_rejections"] == 6 - THRESHOLD
+    assert tiered.stats()["redis"]["read_breaker_rejections"] == 6 - THRESHOLD
 
 
 async def test_only_memory_is_a_valid_stack() -> None:

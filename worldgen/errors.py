@@ -13,7 +13,8 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
     │   └── UnknownFormat              (also a LookupError) no output format of that name
     ├── Overloaded                     the generation queue is full; retry later
     └── StoreError                     a cache tier failed (the service degrades past it)
-        └── CorruptEntry               a stored value failed its checksum
+        ├── CorruptEntry               a stored value failed its checksum
+        └── StoreBusy                  a tier's write queue is full: busy, not broken
 
 Library errors that are also built-in types (``TypeError``, ``ValueError``, ``LookupError``) let
 callers that know nothing of this tree catch them the usual way.
@@ -75,3 +76,8 @@ class StoreError(WorldgenError):
 
 class CorruptEntry(StoreError):
     """A stored value failed its integrity check; it is deleted and regenerated."""
+
+
+class StoreBusy(StoreError):
+    """A tier refused a write because its queue is full: it is busy, not broken, so the
+    tiered store skips the write without counting a failure against the tier."""

@@ -19,9 +19,23 @@ blocks readers. diskcache's settings, and why:
 
 Threads: a get or contains runs on the caller's thread (the event loop). It takes 20 to 60 us
 plus the checksum, less than the 107 us a hop to a worker thread was measured to cost. A put
-or delete is a write that may wait for the lock, so it runs on a private writer thread,
-awaited with a deadline. Open one ``DiskStore`` per process (the database is opened lazily on
-first use, so one made before a fork is safe as long as it was not used).
+or delete is a write that may wait for the lock, so it runs on a private writer thread. Open
+one ``DiskStore`` per process (the database is opened lazily on first use, so one made before
+a fork is safe as long as it was not used).
+
+The writer's queue, so that a busy disk is not taken for a broken one:
+
+- It is bounded: at most ``max_queued_writes`` writes wait or run at once. A write beyond
+  that is refused at once with ``StoreBusy`` and counted in ``busy``; the tiered store skips
+  it without counting a failure (a cache may drop a write; a caller that must not, such as
+  pre-generation, sees the refusal). The default lets a full burst of the tiered store's
+  background writes through.
+- A write's deadline runs from when the writer thread starts it, not from when it was queued:
+  time spent behind other writes is not the disk failing. Waiting in the queue is bounded by
+  the queue's length times the deadline.
+- A queued write is never cancelled: once accepted it runs, even if its caller goes away or
+  stops waiting after the deadline (the expired deadline counts as an error; the write's own
+  outcome is then dropped).
 """
 
 from __future__ import annotations
@@ -29,18 +43,17 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
-import functools
 import logging
 import os
 import sqlite3
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import diskcache
 
-from worldgen.errors import CorruptEntry, StoreError
+from worldgen.errors import CorruptEntry, StoreBusy, StoreError
 from worldgen.store.base import Stats, StoreCounters, StoredValue
 from worldgen.store.integrity import decode_envelope, encode_envelope
 
@@ -53,7 +66,12 @@ DEFAULT_MIN_FILE_SIZE = 2**20
 DEFAULT_SQLITE_TIMEOUT = 0.5
 """Seconds to wait for another process's write lock; writes take well under a millisecond."""
 WRITE_DEADLINE_MARGIN_SECONDS = 1.0
-"""Beyond the busy timeout, time allowed for the write itself before the caller gives up."""
+"""Beyond the busy timeout, time allowed for the write itself (once started) before the
+caller gives up on it."""
+DEFAULT_MAX_QUEUED_WRITES = 512
+"""Writes waiting or running on the writer thread before more are refused as busy: as many as
+the tiered store keeps in the background (``MAX_BACKGROUND_WRITES``), so a full burst of
+write-behind puts is queued, not dropped; about 50 MB of typical chunks at most."""
 _EVICTION_POLICY = "least-recently-stored"
 
 _BACKEND_ERRORS = (sqlite3.Error, OSError, diskcache.Timeout)
@@ -83,6 +101,8 @@ class DiskStore:
         Envelopes of at least this many bytes are kept in separate files.
     sqlite_timeout : float
         SQLite busy timeout in seconds.
+    max_queued_writes : int
+        Writes waiting or running on the writer thread before more are refused (``StoreBusy``).
     """
 
     def __init__(
@@ -92,7 +112,10 @@ class DiskStore:
         size_limit: int = DEFAULT_SIZE_LIMIT,
         min_file_size: int = DEFAULT_MIN_FILE_SIZE,
         sqlite_timeout: float = DEFAULT_SQLITE_TIMEOUT,
+        max_queued_writes: int = DEFAULT_MAX_QUEUED_WRITES,
     ) -> None:
+        if max_queued_writes < 1:
+            raise ValueError(f"max_queued_writes must be at least 1, got {max_queued_writes}")
         self.directory = os.fspath(directory)
         self.size_limit = size_limit
         self._settings = {
@@ -111,6 +134,10 @@ class DiskStore:
             max_workers=1, thread_name_prefix="worldgen-disk-store"
         )
         self._counters = StoreCounters()
+        self.max_queued_writes = max_queued_writes
+        self._queued = 0  # writes accepted and not yet finished, under _queue_lock
+        self._queue_lock = threading.Lock()
+        self._busy = 0
 
     async def get(self, key: str) -> StoredValue | None:
         """Return the verified value under ``key``; None if absent or corrupt (then deleted)."""
@@ -147,8 +174,15 @@ class DiskStore:
         return bool(self._read(lambda cache: key in cache))
 
     def stats(self) -> Stats:
-        """Counters, ``size_limit`` and, once the database is open and readable, ``volume``."""
-        stats: Stats = {**self._counters.as_stats(), "size_limit": self.size_limit}
+        """Counters, ``size_limit``, the writer's queue (``write_queue`` now, ``busy``: writes
+        refused when it was full) and, once the database is open and readable, ``volume``."""
+        stats: Stats = {
+            **self._counters.as_stats(),
+            "size_limit": self.size_limit,
+            "write_queue": self._queued,
+            "max_queued_writes": self.max_queued_writes,
+            "busy": self._busy,
+        }
         if self._cache is not None:
             # a failing database shows in ``errors``; stats must not raise
             with contextlib.suppress(*_BACKEND_ERRORS):
@@ -182,18 +216,46 @@ class DiskStore:
             raise
 
     async def _write(self, operation: Callable[[diskcache.Cache], T]) -> T:
+        """Queue ``operation`` on the writer thread and await it, with a deadline from its start.
+
+        Raises ``StoreBusy`` at once when the queue is full, ``StoreError`` when the write
+        fails or runs past its deadline. Neither the deadline nor the caller's cancellation
+        cancels an accepted write.
+        """
+        with self._queue_lock:
+            if self._queued >= self.max_queued_writes:
+                self._busy += 1
+                raise StoreBusy(
+                    f"disk store {self.directory}: {self._queued} writes queued "
+                    f"(limit {self.max_queued_writes}); write skipped"
+                )
+            self._queued += 1
         loop = asyncio.get_running_loop()
+        started: asyncio.Future[None] = loop.create_future()
+
+        def run() -> T:
+            with contextlib.suppress(RuntimeError):  # the loop may be gone: write all the same
+                loop.call_soon_threadsafe(_resolve, started)
+            try:
+                return self._on_cache(operation)
+            finally:
+                with self._queue_lock:
+                    self._queued -= 1
+
+        future = loop.run_in_executor(self._writer, run)
+        future.add_done_callback(_retrieve)  # a write nobody awaits any more still finishes
         deadline = self._sqlite_timeout + WRITE_DEADLINE_MARGIN_SECONDS
-        future = loop.run_in_executor(self._writer, functools.partial(self._on_cache, operation))
         try:
-            return await asyncio.wait_for(future, deadline)
+            await asyncio.shield(started)
+            async with asyncio.timeout(deadline):
+                return await asyncio.shield(future)
         except StoreError:
             self._counters.errors += 1
             raise
         except TimeoutError as error:
             self._counters.errors += 1
             raise StoreError(
-                f"disk store {self.directory}: write took over {deadline} s"
+                f"disk store {self.directory}: a write took over {deadline} s once started"
             ) from error
 
     async def _discard(self, key: str, error: CorruptEntry) -> None:
@@ -210,3 +272,14 @@ class DiskStore:
                     self.directory, timeout=self._sqlite_timeout, **self._settings
                 )
             return self._cache
+
+
+def _resolve(started: asyncio.Future[None]) -> None:
+    if not started.done():
+        started.set_result(None)
+
+
+def _retrieve(future: asyncio.Future[Any]) -> None:
+    """Mark the outcome of a write as seen: its caller reports it, or has gone away."""
+    if not future.cancelled():
+        future.exception()
