@@ -28,7 +28,7 @@ from app.metrics import Metrics
 from app.routes import batch, chunks, health, meta
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
-from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
 from worldgen.store.lock import FleetLock
 
 log = logging.getLogger("app")
@@ -57,23 +57,19 @@ def build_service(
     settings: Settings, metrics: Metrics
 ) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
     """The facade over the tiers the settings ask for, and its local tiers (for probing)."""
-    memory = MemoryStore(settings.memory_cache_mb * MIB) if settings.memory_cache_mb else None
-    disk = (
-        DiskStore(settings.cache_dir, size_limit=settings.disk_cache_mb * MIB)
-        if settings.disk_cache_mb
-        else None
-    )
-    redis = None
-    lock = None
-    if settings.redis_url:
-        redis = RedisStore(
-            settings.redis_url,
-            key_prefix=settings.redis_key_prefix,
-            ttl_seconds=settings.redis_ttl_seconds,
+    store = build_store(
+        TierOptions(
+            memory_bytes=settings.memory_cache_mb * MIB,
+            disk_dir=settings.cache_dir if settings.disk_cache_mb else None,
+            disk_bytes=settings.disk_cache_mb * MIB,
+            redis_url=settings.redis_url or None,
+            redis_key_prefix=settings.redis_key_prefix,
+            redis_ttl_seconds=settings.redis_ttl_seconds,
         )
-        if settings.fleet_lock:
-            lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
-    store = TieredStore(memory=memory, disk=disk, redis=redis)
+    )
+    lock = None
+    if settings.redis_url and settings.fleet_lock:
+        lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
     # Worker processes share the cores: by default each gets its share of generation threads.
     threads = settings.generation_threads or max(1, usable_cores() // settings.workers)
     service = ChunkService(
@@ -83,7 +79,11 @@ def build_service(
         fleet_lock=lock,
         on_generated=metrics.observe_stages,
     )
-    local = [tier for tier in (memory, disk) if tier is not None]
+    local = [
+        tier
+        for tier in map(store.tier, store.tier_names)
+        if isinstance(tier, MemoryStore | DiskStore)
+    ]
     return service, local
 
 

@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import worldgen
 from worldgen.service import ChunkRequest, ChunkService
-from worldgen.store import DiskStore, MemoryStore, TieredStore
+from worldgen.store import TierOptions, build_store
 
 if TYPE_CHECKING:
     from starlette.applications import Starlette
@@ -695,10 +695,10 @@ async def facade_walk(
 
 def build_facade(threads: int, disk_dir: Path | None) -> ChunkService:
     """The facade over memory (and disk when ``disk_dir``), as ``app.main.build_service``."""
-    disk = DiskStore(disk_dir, size_limit=DISK_CACHE_BYTES) if disk_dir is not None else None
-    return ChunkService(
-        TieredStore(memory=MemoryStore(MEMORY_CACHE_BYTES), disk=disk), workers=threads
+    options = TierOptions(
+        memory_bytes=MEMORY_CACHE_BYTES, disk_dir=disk_dir, disk_bytes=DISK_CACHE_BYTES
     )
+    return ChunkService(build_store(options), workers=threads)
 
 
 def facade_process(

@@ -32,7 +32,7 @@ from collections.abc import Awaitable, Callable, Iterator
 import worldgen
 from worldgen import World
 from worldgen.formats.chunk import encode_chunk, get_format
-from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store import ChunkStore, StoredValue, TieredStore, TierOptions, build_store
 
 REPEATS = 2000
 PAYLOADS = {
@@ -64,11 +64,11 @@ async def nothing() -> None:
 
 
 async def bench_payload(
-    label: str, data: bytes, tiers: dict[str, ChunkStore]
+    label: str, data: bytes, tiered: TieredStore
 ) -> list[tuple[str, str, str, float]]:
     key = f"bench:{label}"
     value = StoredValue(data, "application/octet-stream", '"bench"', 1.0)
-    tiered = TieredStore(**tiers)  # type: ignore[arg-type]
+    tiers: dict[str, ChunkStore] = {name: tiered.tier(name) for name in tiered.tier_names}
     await tiered.put(key, value)
     rows = []
     for name, store in tiers.items():
@@ -148,16 +148,13 @@ def generation_us(fmt: str) -> float:
 
 
 async def main(url: str, directory: str) -> None:
-    tiers: dict[str, ChunkStore] = {
-        "memory": MemoryStore(),
-        "disk": DiskStore(directory),
-        "redis": RedisStore(url, key_prefix="worldgen-bench:"),
-    }
+    tiered = build_store(
+        TierOptions(disk_dir=directory, redis_url=url, redis_key_prefix="worldgen-bench:")
+    )
     rows = []
     for label, data in PAYLOADS.items():
-        rows += await bench_payload(label, data, tiers)
-    for store in tiers.values():
-        await store.close()
+        rows += await bench_payload(label, data, tiered)
+    await tiered.close()
     worldgen.warmup()
     generated = {label: generation_us(fmt) for label, fmt in GENERATED_FORMATS.items()}
     print("| payload | tier | path | median us | target us | met | x faster than generating |")

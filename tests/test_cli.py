@@ -7,20 +7,35 @@ import io
 import json
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
+import diskcache
 import pytest
 from PIL import Image
 
 from worldgen.service import ChunkService
+from worldgen.store import DiskStore, MemoryStore, TieredStore
 from worldgen.terrain import World
-from worldgen.tools.pregen import PregenJob, default_y_range, open_store, spiral
+from worldgen.tools.pregen import (
+    Pregenerator,
+    PregenJob,
+    PregenSummary,
+    default_y_range,
+    open_store,
+    pregen_service,
+    spiral,
+)
 
 COMMANDS = ("serve", "chunk", "pregen", "map", "loadtest", "warmup")
 TIMEOUT_SECONDS = 120  # a cold numba cache compiles for ~60 s
+T = TypeVar("T")
 
 
 def worldgen(*args: str) -> subprocess.CompletedProcess[bytes]:
@@ -191,6 +206,40 @@ def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
     assert resumed.returncode == 0
     assert f"{stored} skipped" in summary_line(resumed.stderr)
     assert asyncio.run(stored_and_valid(tmp_path)) == (total, total)
+
+
+def test_pregen_into_an_unreachable_redis_fails_every_chunk() -> None:
+    args = [*pregen(Path("unused"))[:-2], "--store", "redis://127.0.0.1:1/0", "--y-range=0:0"]
+    result = subprocess.run(args, capture_output=True, timeout=TIMEOUT_SECONDS)
+    total = len(list(spiral(3)))
+    assert result.returncode == 1
+    assert summary_line(result.stderr).startswith(
+        f"done: 0 generated, 0 skipped (already stored), {total} failed"
+    )
+
+
+class FailingDisk(DiskStore):
+    """A real DiskStore on a disk whose every write fails, as a full or read-only one does."""
+
+    def _on_cache(self, operation: Callable[[diskcache.Cache], T]) -> T:
+        if threading.current_thread() is not threading.main_thread():
+            raise sqlite3.OperationalError("database or disk is full")
+        return super()._on_cache(operation)
+
+
+def test_pregen_counts_a_chunk_the_target_tier_did_not_store_as_failed(tmp_path: Path) -> None:
+    job = PregenJob(seed=11, center=(2, -3), radius=1, y_range=(0, 0), fmt="voxels")
+
+    async def run() -> PregenSummary:
+        store = TieredStore(memory=MemoryStore(), disk=FailingDisk(tmp_path))
+        service = pregen_service(store, workers=1)
+        try:
+            return await Pregenerator(service, stream=io.StringIO()).run(job)
+        finally:
+            await service.close()
+
+    summary = asyncio.run(run())
+    assert (summary.generated, summary.failed) == (0, job.count())
 
 
 def test_token_bucket_limits_the_rate() -> None:

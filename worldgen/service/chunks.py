@@ -91,6 +91,10 @@ class ChunkService:
         How long to wait for another replica's generation, and how often to look.
     on_generated : callable or None
         Called with each generation's stage times (ms), once per generation (metrics).
+    write_through : bool
+        Write every generated chunk to every tier before ``fetch`` returns, and raise
+        ``StoreError`` if a tier did not store it (pre-generation, whose job is the storing).
+        By default the slower tiers are written behind: a request waits for memory only.
     """
 
     def __init__(
@@ -103,6 +107,7 @@ class ChunkService:
         lock_wait_seconds: float = 2.0,
         lock_poll_seconds: float = 0.02,
         on_generated: Callable[[Mapping[str, float]], None] | None = None,
+        write_through: bool = False,
     ) -> None:
         self.store = store
         self.workers = workers or usable_cores()
@@ -111,6 +116,7 @@ class ChunkService:
         self.lock_wait_seconds = lock_wait_seconds
         self.lock_poll_seconds = lock_poll_seconds
         self.on_generated = on_generated
+        self.write_through = write_through
         self.counters = ServiceCounters()
         self._pool = concurrent.futures.ThreadPoolExecutor(
             max_workers=self.workers, thread_name_prefix="worldgen-generate"
@@ -226,8 +232,15 @@ class ChunkService:
             self.counters.generations += 1
             if self.on_generated is not None:
                 self.on_generated(timings)  # once per generation, however many requests wait
-            # The slower tiers are written behind: a cold request waits for memory only.
-            await self.store.put(key, value, behind=True)
+            if self.write_through:
+                missed = await self.store.put_through(key, value)
+                if missed:
+                    raise StoreError(
+                        f"chunk {prepared.coords} generated but not stored in {', '.join(missed)}"
+                    )
+            else:
+                # The slower tiers are written behind: a cold request waits for memory only.
+                await self.store.put(key, value, behind=True)
             return _result(prepared, value, "miss", timings)
         finally:
             if token is not None and self.fleet_lock is not None:

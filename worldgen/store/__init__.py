@@ -6,6 +6,7 @@ format and :mod:`worldgen.store.tiered` for how tiers degrade.
 
 from worldgen.store.base import ChunkStore, Stats, StoredValue
 from worldgen.store.breaker import BreakerState, CircuitBreaker, Permit
+from worldgen.store.build import TierOptions, build_store
 from worldgen.store.disk import DiskStore
 from worldgen.store.memory import MemoryStore
 from worldgen.store.redis import RedisStore
@@ -22,5 +23,7 @@ __all__ = [
     "RedisStore",
     "Stats",
     "StoredValue",
+    "TierOptions",
     "TieredStore",
+    "build_store",
 ]

@@ -88,12 +88,11 @@ def _pregen(args: argparse.Namespace) -> int:
 
 
 async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary:
-    from worldgen.service import ChunkService
-    from worldgen.tools.pregen import Pregenerator, open_store
+    from worldgen.tools.pregen import Pregenerator, open_store, pregen_service
 
     if args.rate is not None and args.rate <= 0:
         raise InvalidRequest(f"--rate must be positive, got {args.rate}", parameter="rate")
-    service = ChunkService(open_store(args.store), workers=args.workers)
+    service = pregen_service(open_store(args.store), workers=args.workers)
     try:
         runner = Pregenerator(service, rate=args.rate)
         asyncio.get_running_loop().add_signal_handler(signal.SIGINT, runner.stop)

@@ -6,6 +6,10 @@ close together in time and the area players see first is ready first. Every chun
 through :class:`worldgen.service.ChunkService`, so the keys, bytes and ETags are exactly those
 the server would store and serve.
 
+Honest: a chunk counts as generated only once every tier of the target store holds it
+(:func:`pregen_service` writes through); a put that fails or is skipped (a tier's breaker
+open, its queue full) counts the chunk as failed, and the command exits non-zero.
+
 Resumable: a chunk the store already holds (a valid, checksummed entry) is skipped and
 counted. Interruptible: ``stop()`` (the CLI wires SIGINT to it) stops scheduling; chunks
 already generating finish and are stored whole (stores write whole values), so no entry is
@@ -25,7 +29,7 @@ from typing import TextIO
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
-from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
+from worldgen.store import TieredStore, TierOptions, build_store
 from worldgen.store.disk import default_cache_dir
 from worldgen.terrain import World
 
@@ -39,23 +43,35 @@ MAX_RADIUS = 4096
 """Largest radius in chunks: ~50 M columns, far more than anyone pre-generates."""
 
 
-def open_store(spec: str | None) -> TieredStore:
-    """A tiered store (a small memory tier in front) of ``spec``.
+def store_options(spec: str | None) -> TierOptions:
+    """The tiers of ``spec`` (a memory tier in front), for :func:`open_store`.
 
     ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, ``memory`` (for tests),
     or None for the default disk cache.
     """
     if spec is None:
-        return TieredStore(memory=MemoryStore(), disk=DiskStore(default_cache_dir()))
+        return TierOptions(disk_dir=default_cache_dir())
     if spec.startswith("disk:") and len(spec) > len("disk:"):
-        return TieredStore(memory=MemoryStore(), disk=DiskStore(spec[len("disk:") :]))
+        return TierOptions(disk_dir=spec[len("disk:") :])
     if spec.startswith(("redis://", "rediss://")):
-        return TieredStore(memory=MemoryStore(), redis=RedisStore(spec))
+        return TierOptions(redis_url=spec)
     if spec == "memory":
-        return TieredStore(memory=MemoryStore())
+        return TierOptions()
     raise InvalidArgumentValue(
         f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB or memory", parameter="store"
     )
+
+
+def open_store(spec: str | None) -> TieredStore:
+    """The tiered store of ``spec`` (see :func:`store_options`)."""
+    return build_store(store_options(spec))
+
+
+def pregen_service(store: TieredStore, *, workers: int | None = None) -> ChunkService:
+    """The service pre-generation runs on: every chunk is written through to every tier of
+    ``store`` before it counts, and one that a tier did not store (failed, busy or bypassed)
+    counts as failed."""
+    return ChunkService(store, workers=workers, write_through=True)
 
 
 def spiral(radius: int) -> Iterator[tuple[int, int]]:
