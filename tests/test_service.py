@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import gzip
 import json
-from collections.abc import AsyncIterator
+import logging
+from collections.abc import AsyncIterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import redis.asyncio
 from conftest import RedisServer
 
 from worldgen import World
@@ -23,8 +26,16 @@ from worldgen.errors import (
     UnknownPreset,
 )
 from worldgen.formats import voxels
-from worldgen.service import ChunkRequest, ChunkService
-from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
+from worldgen.service import ChunkRequest, ChunkService, prepare_chunk
+from worldgen.service.request import PREPARED_CACHE_SIZE, WORLD_CACHE_SIZE
+from worldgen.store import (
+    ChunkStore,
+    DiskStore,
+    MemoryStore,
+    RedisStore,
+    StoredValue,
+    TieredStore,
+)
 from worldgen.store.lock import FleetLock
 
 pytestmark = pytest.mark.anyio
@@ -251,3 +262,149 @@ async def test_a_stalled_redis_costs_the_fleet_lock_a_few_timeouts_only(
     finally:
         redis_server.resume()
         await service.close()
+
+
+# --- single flight across the store lookup ----------------------------------------------
+
+
+class SlowLink:
+    """A real store behind a link the test controls: while a direction is held, its calls
+    wait until the test lets them through (a remote tier 20 ms away, without the clock)."""
+
+    def __init__(self, inner: ChunkStore) -> None:
+        self.inner = inner
+        self.held = {"get": False, "put": False}
+        self._parked: dict[str, list[asyncio.Future[None]]] = {"get": [], "put": []}
+        self.get_parked = asyncio.Event()
+
+    def let_through(self, direction: str, *, keep_holding: bool = True) -> None:
+        """Release the calls waiting now; later ones wait too unless ``keep_holding`` is off."""
+        self.held[direction] = keep_holding
+        for parked in self._parked[direction]:
+            parked.set_result(None)
+        self._parked[direction].clear()
+
+    async def _wait(self, direction: str) -> None:
+        if self.held[direction]:
+            parked = asyncio.get_running_loop().create_future()
+            self._parked[direction].append(parked)
+            if direction == "get":
+                self.get_parked.set()
+            await parked
+
+    async def get(self, key: str) -> StoredValue | None:
+        await self._wait("get")
+        return await self.inner.get(key)
+
+    async def put(self, key: str, value: StoredValue) -> None:
+        await self._wait("put")
+        await self.inner.put(key, value)
+
+    async def delete(self, key: str) -> bool:
+        return await self.inner.delete(key)
+
+    async def contains(self, key: str) -> bool:
+        return await self.inner.contains(key)
+
+    def stats(self) -> Mapping[str, object]:
+        return self.inner.stats()
+
+    async def close(self) -> None:
+        await self.inner.close()
+
+
+async def test_a_generation_that_ends_during_a_slow_lookup_is_not_repeated(
+    redis_url: str, key_prefix: str
+) -> None:
+    remote = SlowLink(RedisStore(redis_url, key_prefix=key_prefix))
+    service = ChunkService(TieredStore(memory=MemoryStore(), redis=remote), workers=1)
+    request = ChunkRequest(seed=15, cx=1, cy=0, cz=1, fmt="voxels")
+    remote.held = {"get": True, "put": True}
+    first = asyncio.create_task(service.get(request))
+    await remote.get_parked.wait()
+    remote.get_parked.clear()
+    remote.let_through("get")  # the first request misses Redis and starts generating ...
+    second = asyncio.create_task(service.get(request))  # ... as the second one looks it up
+    first_result = await first  # generated and in memory; Redis has it only later
+    remote.let_through("get", keep_holding=False)  # the second's Redis lookup misses now
+    second_result = await second
+    remote.let_through("put", keep_holding=False)
+    await service.close()
+    assert service.counters.generations == 1
+    assert second_result.data == first_result.data
+
+
+async def test_the_fleet_lock_is_held_until_the_shared_tier_has_the_chunk(
+    redis_url: str, key_prefix: str
+) -> None:
+    remote = SlowLink(RedisStore(redis_url, key_prefix=key_prefix))
+    lock = FleetLock(redis_url, prefix=key_prefix + "lock:")
+    service = ChunkService(
+        TieredStore(memory=MemoryStore(), redis=remote), workers=1, fleet_lock=lock
+    )
+    request = ChunkRequest(seed=16, cx=0, cy=0, cz=2, fmt="voxels")
+    key = service.prepare(request).key.key
+    raw = redis.asyncio.Redis.from_url(redis_url)
+    try:
+        remote.held["put"] = True
+        assert (await service.get(request)).cache == "miss"  # memory has it, Redis not yet
+        assert await raw.exists(key_prefix + "lock:" + key) == 1  # so another replica waits
+        remote.let_through("put", keep_holding=False)
+        await service.drain()
+        assert await raw.exists(key_prefix + "lock:" + key) == 0
+        assert await raw.exists(key_prefix + key) == 1
+    finally:
+        remote.let_through("put", keep_holding=False)
+        await raw.aclose()
+        await service.close()
+
+
+# --- failures nobody waits for, and what prepared requests keep alive ---------------------
+
+
+class BrokenTier(MemoryStore):
+    """A memory tier with a bug: every put raises an exception that is no library error."""
+
+    async def put(self, key: str, value: StoredValue) -> None:
+        raise RuntimeError("tier bug")
+
+
+async def test_a_failed_generation_with_no_caller_left_is_logged_once(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    service = ChunkService(TieredStore(memory=BrokenTier()), workers=1)
+    waiting = asyncio.create_task(service.get(ChunkRequest(seed=17, cx=0, cy=0, cz=0)))
+    await asyncio.sleep(0)  # the generation has started
+    waiting.cancel()
+    with caplog.at_level(logging.ERROR, logger="worldgen.service"):
+        await service.drain()
+    await service.close()
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1
+    assert errors[0].exc_info is not None
+    assert isinstance(errors[0].exc_info[1], RuntimeError)
+
+
+async def test_a_failed_generation_is_raised_to_its_callers_not_logged(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    service = ChunkService(TieredStore(memory=BrokenTier()), workers=1)
+    with caplog.at_level(logging.ERROR, logger="worldgen.service"):
+        outcomes = await asyncio.gather(
+            *(service.get(ChunkRequest(seed=17, cx=1, cy=0, cz=0)) for _ in range(2)),
+            return_exceptions=True,
+        )
+    await service.close()
+    assert [type(outcome) for outcome in outcomes] == [RuntimeError, RuntimeError]
+    assert not [r for r in caplog.records if r.levelno >= logging.ERROR]
+
+
+def test_prepared_requests_keep_no_more_worlds_alive_than_the_world_cache() -> None:
+    first_seed = 10_000_000  # seeds no other test uses
+    seeds = range(first_seed, first_seed + 2 * WORLD_CACHE_SIZE)
+    prepared = [prepare_chunk(ChunkRequest(seed=seed, cx=0, cy=0, cz=0)) for seed in seeds]
+    assert len(prepared) < PREPARED_CACHE_SIZE  # every one of them stays cached
+    del prepared
+    gc.collect()
+    alive = sum(isinstance(o, World) and o.seed >= first_seed for o in gc.get_objects())
+    assert alive <= WORLD_CACHE_SIZE

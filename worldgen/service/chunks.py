@@ -10,8 +10,14 @@ The path of a request::
                        -> generate, mesh, encode, compress -> store put
 
 Single flight: concurrent requests for one key in this process share one generation; the
-others await its result. Generation runs as a task of its own, so a caller that goes away
-(a client disconnecting) does not cancel it: the result is still stored for the next one.
+others await its result. A request joins a generation in flight before it asks the store and
+again after the store missed, and the store asks its fastest tier once more after a miss in
+the slower ones, so a generation that finished during a slow (Redis) lookup is found, not
+repeated: a generation is in the in-flight table until its value is in the fastest tier.
+Generation runs as a task of its own, so a caller that goes away (a client disconnecting)
+does not cancel it: the result is still stored for the next one. A generation that fails with
+an unexpected exception (not a library error) after its last caller left is logged once; its
+callers, while there are any, get the exception instead.
 
 Bounded work: at most ``queue_limit`` generations are queued or running; beyond that
 ``fetch`` raises ``Overloaded`` at once (the HTTP service answers 503 with Retry-After)
@@ -21,7 +27,9 @@ the numba kernels release the GIL, so the threads use every core.
 Fleet lock (optional): before generating, a replica takes a Redis lock on the key. If another
 replica holds it, this one polls the store for that replica's result for at most
 ``lock_wait_seconds``, then generates locally (the holder may have died). A Redis outage
-skips the lock: it saves work and is never needed for correctness.
+skips the lock: it saves work and is never needed for correctness. The lock is held until
+the shared tier has the value (released in the background once the write-behind to Redis is
+done), so a replica that takes the lock next finds the chunk instead of generating it again.
 """
 
 from __future__ import annotations
@@ -32,9 +40,9 @@ import dataclasses
 import functools
 import logging
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Awaitable, Callable, Mapping
 
-from worldgen.errors import Overloaded, StoreError
+from worldgen.errors import Overloaded, StoreError, WorldgenError
 from worldgen.formats import compression
 from worldgen.formats.chunk import encode_chunk
 from worldgen.service.cores import usable_cores
@@ -122,6 +130,8 @@ class ChunkService:
             max_workers=self.workers, thread_name_prefix="worldgen-generate"
         )
         self._inflight: dict[str, asyncio.Task[ChunkResult]] = {}
+        self._callers: dict[str, int] = {}  # callers awaiting each generation in flight
+        self._releases: set[asyncio.Task[None]] = set()  # fleet locks held for a slow put
         self._pending = 0
         self._map_pool = concurrent.futures.ThreadPoolExecutor(
             max_workers=1, thread_name_prefix="worldgen-map"
@@ -140,10 +150,13 @@ class ChunkService:
 
     async def fetch(self, prepared: PreparedRequest) -> ChunkResult:
         """The chunk's body from the store, or generated (once) and stored."""
-        lookup = await self.store.lookup(prepared.key.key)
-        if lookup.value is not None:
-            return _result(prepared, lookup.value, lookup.answered_by)
-        task = self._inflight.get(prepared.key.key)
+        key = prepared.key.key
+        task = self._inflight.get(key)
+        if task is None:
+            lookup = await self.store.lookup(key)
+            if lookup.value is not None:
+                return _result(prepared, lookup.value, lookup.answered_by)
+            task = self._inflight.get(key)  # started while the store was asked
         if task is None:
             if self._pending >= self.queue_limit:
                 self.counters.overloaded += 1
@@ -154,11 +167,17 @@ class ChunkService:
                 )
             self._pending += 1
             task = asyncio.create_task(self._produce(prepared))
-            self._inflight[prepared.key.key] = task
-            task.add_done_callback(functools.partial(self._finished, prepared.key.key))
+            self._inflight[key] = task
+            task.add_done_callback(functools.partial(self._finished, key))
         else:
             self.counters.joined += 1
-        return await asyncio.shield(task)
+        self._callers[key] = self._callers.get(key, 0) + 1
+        try:
+            return await asyncio.shield(task)
+        finally:
+            self._callers[key] -= 1
+            if not self._callers[key]:
+                del self._callers[key]
 
     def prepare_map(self, request: MapRequest) -> PreparedMap:
         """:func:`worldgen.service.request.prepare_map`."""
@@ -206,9 +225,16 @@ class ChunkService:
         return await self.store.contains(prepared.key.key)
 
     def _finished(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
+        """Done callback of a generation; runs before its callers wake, so ``_callers`` still
+        counts every caller that will see the outcome."""
         self._pending -= 1
         del self._inflight[key]
-        _retrieve_exception(task)
+        if task.cancelled():
+            return
+        error = task.exception()
+        if error is None or isinstance(error, WorldgenError) or self._callers.get(key):
+            return  # a library error is an answer; a caller left re-raises it
+        log.error("generation of %s failed with no caller left", key, exc_info=error)
 
     # --- generation -----------------------------------------------------------------------
 
@@ -226,6 +252,7 @@ class ChunkService:
                     waited = await self._await_other_replica(prepared)
                     if waited is not None:
                         return waited
+        release_now = token is not None
         try:
             loop = asyncio.get_running_loop()
             value, timings = await loop.run_in_executor(self._pool, _generate, prepared)
@@ -239,15 +266,36 @@ class ChunkService:
                         f"chunk {prepared.coords} generated but not stored in {', '.join(missed)}"
                     )
             else:
-                # The slower tiers are written behind: a cold request waits for memory only.
-                await self.store.put(key, value, behind=True)
+                # The slower tiers are written behind: a cold request waits for memory only;
+                # a fleet lock is held until they (the shared tier among them) have it.
+                slower = await self.store.put_behind(key, value)
+                if token is not None:
+                    self._release_after(slower, key, token)
+                    release_now = False
             return _result(prepared, value, "miss", timings)
         finally:
-            if token is not None and self.fleet_lock is not None:
-                try:
-                    await self.fleet_lock.release(key, token)
-                except StoreError:
-                    self.counters.lock_errors += 1  # it expires on its own
+            if release_now and token is not None:
+                await self._release(key, token)
+
+    def _release_after(self, written: Awaitable[object], key: str, token: str) -> None:
+        """Release the fleet lock of ``key`` in the background once ``written`` is done."""
+
+        async def release() -> None:
+            try:
+                await written
+            finally:
+                await self._release(key, token)
+
+        task = asyncio.create_task(release())
+        self._releases.add(task)
+        task.add_done_callback(self._releases.discard)
+
+    async def _release(self, key: str, token: str) -> None:
+        assert self.fleet_lock is not None
+        try:
+            await self.fleet_lock.release(key, token)
+        except StoreError:
+            self.counters.lock_errors += 1  # it expires on its own
 
     async def _await_other_replica(self, prepared: PreparedRequest) -> ChunkResult | None:
         """Poll the store while another replica generates; None when it took too long."""
@@ -279,11 +327,19 @@ class ChunkService:
             "store": self.store.stats(),
         }
 
+    async def drain(self) -> None:
+        """Wait until the generations, map renders and fleet-lock releases in flight now (and
+        any they start) have finished; their outcomes go to their callers, not here."""
+        while pending := [
+            *self._inflight.values(),
+            *self._releases,
+            *([self._map_render] if self._map_render and not self._map_render.done() else []),
+        ]:
+            await asyncio.gather(*pending, return_exceptions=True)
+
     async def close(self) -> None:
         """Let running generations finish, then close the pools, the lock and the store."""
-        pending = [*self._inflight.values(), *([self._map_render] if self._map_render else [])]
-        if pending:
-            await asyncio.gather(*pending, return_exceptions=True)
+        await self.drain()
         for pool in (self._pool, self._map_pool):
             await asyncio.to_thread(pool.shutdown, wait=True)
         if self.fleet_lock is not None:

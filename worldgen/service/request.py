@@ -22,7 +22,9 @@ from worldgen.terrain import World, topdown
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
 WORLD_CACHE_SIZE = 256
-"""Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms)."""
+"""Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms).
+A prepared request holds no world of its own (it looks its world up here), so this bounds the
+worlds alive however many prepared requests are cached."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,13 +74,18 @@ class PreparedMap:
 
 @dataclasses.dataclass(frozen=True)
 class PreparedRequest:
-    """A validated request with its world, format, key and ETag; made without any I/O."""
+    """A validated request with its format, key and ETag; made without any I/O."""
 
     request: ChunkRequest
-    world: World
     format: Format
     coords: tuple[int, int, int]
     key: ChunkKey
+
+    @property
+    def world(self) -> World:
+        """The request's world, from the world cache (rebuilt if it was evicted): not held
+        here, so the prepared cache cannot keep more than ``WORLD_CACHE_SIZE`` worlds alive."""
+        return _world(self.request.seed, self.request.preset)
 
     @property
     def etag(self) -> str:
@@ -168,7 +175,7 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
         fmt=fmt.name,
         options=options,
     )
-    return PreparedRequest(request=request, world=world, format=fmt, coords=coords, key=key)
+    return PreparedRequest(request=request, format=fmt, coords=coords, key=key)
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)

@@ -135,6 +135,10 @@ class TieredStore:
 
         ``count=False`` leaves the ``answered`` statistics alone (for polling loops, which
         would otherwise report each look as a miss).
+
+        After a miss in the slower tiers the fastest tier is asked once more: a value stored
+        while they were asked (this process's own generation, finished in the meantime) is
+        found there, so a caller never generates what was just generated.
         """
         for index, tier in enumerate(self._tiers):
             found, value = await _guarded(tier, "read", lambda store: store.get(key))
@@ -142,6 +146,12 @@ class TieredStore:
                 await self._promote(key, value, self._tiers[:index])
                 self._answers[tier.name] += count
                 return Lookup(value, tier.name)
+        if len(self._tiers) > 1:
+            fastest = self._tiers[0]
+            found, value = await _guarded(fastest, "read", lambda store: store.get(key))
+            if found and value is not None:
+                self._answers[fastest.name] += count
+                return Lookup(value, fastest.name)
         self._answers["miss"] += count
         return Lookup(None, "miss")
 
@@ -291,5 +301,8 @@ def _detach(pending: Awaitable[object]) -> None:
 def _retrieve(future: asyncio.Future[object]) -> None:
     """Log, once, what went wrong in a background write that nobody awaits: not a tier
     failure (those are a breaker's business) but a bug."""
-    if not future.cancelled() and (error := future.exception()) is not None:
+    if future.cancelled():
+        return
+    error = future.exception()
+    if error is not None and not isinstance(error, asyncio.CancelledError):
         logger.error("background tier write failed", exc_info=error)
