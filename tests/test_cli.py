@@ -11,7 +11,6 @@ import sqlite3
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -183,7 +182,8 @@ async def stored_and_valid(store: Path) -> tuple[int, int]:
 
 
 @pytest.mark.slow
-def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_pregen_ctrl_c_or_sigterm_stops_cleanly_and_resumes(tmp_path: Path, stop: int) -> None:
     # One chunk per second: the run is surely in the middle when interrupted.
     process = subprocess.Popen(
         pregen(tmp_path, "--rate", "8"), stderr=subprocess.PIPE, env=os.environ.copy()
@@ -193,7 +193,7 @@ def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
         for line in process.stderr:
             if b"(generated " in line and int(line.split(b"(generated ")[1].split(b",")[0]) >= 3:
                 break
-        process.send_signal(signal.SIGINT)
+        process.send_signal(stop)
         _, rest = process.communicate(timeout=TIMEOUT_SECONDS)
     finally:
         process.kill()
@@ -242,18 +242,33 @@ def test_pregen_counts_a_chunk_the_target_tier_did_not_store_as_failed(tmp_path:
     assert (summary.generated, summary.failed) == (0, job.count())
 
 
-def test_token_bucket_limits_the_rate() -> None:
+class FakeTime:
+    """A clock that moves only when the code under test sleeps on it."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def clock(self) -> float:
+        return self.now
+
+    async def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.mark.parametrize(("rate", "taken", "seconds"), [(50.0, 100, 1.0), (0.5, 3, 4.0)])
+def test_token_bucket_limits_the_rate(rate: float, taken: int, seconds: float) -> None:
     from worldgen.tools.pregen import TokenBucket
 
-    async def take(n: int) -> float:
-        bucket = TokenBucket(50.0)
-        started = time.monotonic()
-        for _ in range(n):
+    async def take() -> float:
+        time_ = FakeTime()
+        bucket = TokenBucket(rate, clock=time_.clock, sleep=time_.sleep)
+        for _ in range(taken):
             await bucket.acquire()
-        return time.monotonic() - started
+        return time_.now
 
-    # A burst of 50, then 50 more at 50 per second: about one second.
-    assert 0.9 < asyncio.run(take(100)) < 1.5
+    # 50/s: a burst of 50, then 50 more at 50 per second. 0.5/s: a burst of one token, then
+    # one every two seconds.
+    assert asyncio.run(take()) == pytest.approx(seconds)
 
 
 @pytest.mark.parametrize("radius", [0, 1, 2, 5, 13])

@@ -103,7 +103,7 @@ async def test_a_caller_that_goes_away_does_not_cancel_generation(service: Chunk
     waiting.cancel()
     with pytest.raises(asyncio.CancelledError):
         await waiting
-    await asyncio.sleep(0.5)
+    await service.drain()  # the generation goes on without its caller
     assert (await service.get(request)).cache == "memory"
     assert service.counters.generations == 1
 

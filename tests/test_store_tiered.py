@@ -5,6 +5,7 @@ The breakers run on a fake clock: a test moves time past the cool-down instead o
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -156,3 +157,47 @@ async def test_only_memory_is_a_valid_stack() -> None:
     assert await store.delete("k")
     assert not await store.delete("k")
     assert store.tier_names == ("memory",)
+
+
+STALL_SECONDS = 1.0
+"""How long Redis stays frozen: several socket timeouts, well short of a breaker cool-down."""
+PLAYERS = 16
+"""Concurrent lookups in flight, as many as the fault run's players."""
+PLAYER_PAUSE_SECONDS = 0.01
+"""Between one player's lookups (a player asks for chunks, it does not spin)."""
+STALL_P99_SECONDS = 0.25
+"""The issue's bound on p99 latency while Redis is stalled."""
+
+
+async def test_a_redis_stall_opens_the_read_breaker_before_p99_suffers(
+    redis_server: RedisServer,
+) -> None:
+    # The store's default timeouts, as the server runs it.
+    store = TieredStore(memory=MemoryStore(), redis=RedisStore(redis_server.url))
+    await store.put("warm", VALUE)  # pooled connections exist before the stall
+    latencies: list[float] = []
+    opened_at: list[float] = []
+
+    async def player(index: int, until: float) -> None:
+        count = 0
+        while (started := time.monotonic()) < until:
+            await store.lookup(f"absent-{index}-{count}")
+            latencies.append(time.monotonic() - started)
+            if store.breaker("redis").state is BreakerState.OPEN and not opened_at:
+                opened_at.append(time.monotonic())
+            count += 1
+            await asyncio.sleep(PLAYER_PAUSE_SECONDS)
+
+    redis_server.pause()
+    paused_at = time.monotonic()
+    try:
+        until = paused_at + STALL_SECONDS
+        await asyncio.gather(*(player(index, until) for index in range(PLAYERS)))
+    finally:
+        redis_server.resume()
+    await store.close()
+    latencies.sort()
+    p99 = latencies[int(0.99 * len(latencies))]
+    assert opened_at, "the read breaker never opened during the stall"
+    assert opened_at[0] - paused_at < STALL_P99_SECONDS
+    assert p99 < STALL_P99_SECONDS

@@ -24,8 +24,10 @@ from worldgen.store.breaker import CircuitBreaker
 DEFAULT_TTL_SECONDS = 10.0
 """Longer than any generation takes (milliseconds), short enough that a dead holder's chunk
 waits little: waiters also give up after their own, shorter bound."""
-DEFAULT_TIMEOUT_SECONDS = 0.25
-"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond."""
+DEFAULT_TIMEOUT_SECONDS = 0.1
+"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond. A
+miss during a Redis stall waits for this on top of its lookup's timeout, so it is as short as
+the store's (``worldgen.store.redis.DEFAULT_SOCKET_TIMEOUT``)."""
 
 _RELEASE = """
 if redis.call('get', KEYS[1]) == ARGV[1] then

@@ -28,13 +28,18 @@ from worldgen.store.integrity import decode_envelope, encode_envelope
 
 logger = logging.getLogger("worldgen.store")
 
-DEFAULT_SOCKET_TIMEOUT = 0.5
-"""Seconds to wait for a reply: a 100 KB GET on a LAN takes about a millisecond, so half a second
-means the server is stalled, not busy."""
-DEFAULT_CONNECT_TIMEOUT = 0.5
-"""Seconds to establish a connection; a refused connection fails at once anyway."""
-DEFAULT_POOL_TIMEOUT = 0.5
-"""Seconds to wait for a free pooled connection before failing the call."""
+DEFAULT_SOCKET_TIMEOUT = 0.1
+"""Seconds to wait for a reply: a 100 KB GET on a LAN takes about a millisecond, so a tenth of
+a second means the server is stalled, not busy. It is also what every request in flight when
+Redis stalls waits before its lookup fails (the read breaker opens on the third such failure,
+so later requests skip Redis): 100 ms keeps those requests' latency, and so p99 during a
+stall, well under 250 ms; at 0.5 s a 1 s stall measured p99 520 ms."""
+DEFAULT_CONNECT_TIMEOUT = 0.1
+"""Seconds to establish a connection: a loopback or LAN handshake takes well under a
+millisecond, and a refused connection fails at once anyway."""
+DEFAULT_POOL_TIMEOUT = 0.1
+"""Seconds to wait for a free pooled connection before failing the call: as long as a
+reply may take, since a connection is busy for at most that long."""
 DEFAULT_MAX_CONNECTIONS = 32
 """Connections per process; more concurrent calls wait for one (up to ``pool_timeout``)."""
 

@@ -95,7 +95,7 @@ async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary
     service = pregen_service(open_store(args.store), workers=args.workers)
     try:
         runner = Pregenerator(service, rate=args.rate)
-        asyncio.get_running_loop().add_signal_handler(signal.SIGINT, runner.stop)
+        runner.stop_on_signals()
         return await runner.run(job)
     finally:
         await service.close()

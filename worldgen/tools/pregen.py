@@ -11,9 +11,9 @@ Honest: a chunk counts as generated only once every tier of the target store hol
 open, its queue full) counts the chunk as failed, and the command exits non-zero.
 
 Resumable: a chunk the store already holds (a valid, checksummed entry) is skipped and
-counted. Interruptible: ``stop()`` (the CLI wires SIGINT to it) stops scheduling; chunks
-already generating finish and are stored whole (stores write whole values), so no entry is
-ever half written.
+counted. Interruptible: ``stop()`` (``stop_on_signals`` wires SIGINT and SIGTERM to it, so
+Ctrl-C and a process manager's stop are alike) stops scheduling; chunks already generating
+finish and are stored whole (stores write whole values), so no entry is ever half written.
 """
 
 from __future__ import annotations
@@ -21,9 +21,10 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+import signal
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from typing import TextIO
 
 from worldgen.errors import InvalidArgumentValue
@@ -41,6 +42,8 @@ BAR_WIDTH = 30
 """Characters of the progress bar."""
 MAX_RADIUS = 4096
 """Largest radius in chunks: ~50 M columns, far more than anyone pre-generates."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+"""Signals that stop a run cleanly: Ctrl-C, and what ``docker stop`` or systemd send."""
 
 
 def store_options(spec: str | None) -> TierOptions:
@@ -131,24 +134,37 @@ def parse_range(text: str, name: str) -> tuple[int, int]:
 
 
 class TokenBucket:
-    """At most ``rate`` acquisitions per second on average, bursts of up to ``rate`` (>= 1)."""
+    """At most ``rate`` acquisitions per second on average, bursts of up to ``rate`` (>= 1).
 
-    def __init__(self, rate: float) -> None:
+    Kept as the time the next token is due (the generic cell rate algorithm): an acquisition
+    reserves its slot at once, then sleeps until it is due, so there is no refill loop whose
+    tiny float steps could stop advancing the clock. ``clock`` (monotonic seconds) and
+    ``sleep`` are injectable: tests pass a fake clock whose sleep advances it.
+    """
+
+    def __init__(
+        self,
+        rate: float,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], Awaitable[None]] = asyncio.sleep,
+    ) -> None:
         self.rate = rate
         self.capacity = max(1.0, rate)
-        self.tokens = self.capacity
-        self.stamp = time.monotonic()
+        self._interval = 1.0 / rate
+        self._burst = (self.capacity - 1.0) * self._interval  # how far ahead a burst may run
+        self._clock = clock
+        self._sleep = sleep
+        self._due = clock()  # when the next token is due, without any burst
 
     async def acquire(self) -> None:
         """Wait until a token is available and take it."""
-        while True:
-            now = time.monotonic()
-            self.tokens = min(self.capacity, self.tokens + (now - self.stamp) * self.rate)
-            self.stamp = now
-            if self.tokens >= 1.0:
-                self.tokens -= 1.0
-                return
-            await asyncio.sleep((1.0 - self.tokens) / self.rate)
+        now = self._clock()
+        due = max(self._due, now)
+        self._due = due + self._interval
+        wait = due - self._burst - now
+        if wait > 0:
+            await self._sleep(wait)
 
 
 @dataclasses.dataclass
@@ -281,6 +297,12 @@ class Pregenerator:
     def stop(self) -> None:
         """Schedule no more chunks; those generating finish and are stored."""
         self._stop.set()
+
+    def stop_on_signals(self) -> None:
+        """Call ``stop`` on any of ``STOP_SIGNALS`` (on the running loop, Unix only)."""
+        loop = asyncio.get_running_loop()
+        for number in STOP_SIGNALS:
+            loop.add_signal_handler(number, self.stop)
 
     async def run(self, job: PregenJob) -> PregenSummary:
         """Visit every chunk of ``job``; validation errors are raised before any work."""
