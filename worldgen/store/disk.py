@@ -31,8 +31,10 @@ The writer's queue, so that a busy disk is not taken for a broken one:
   pre-generation, sees the refusal). The default lets a full burst of the tiered store's
   background writes through.
 - A write's deadline runs from when the writer thread starts it, not from when it was queued:
-  time spent behind other writes is not the disk failing. Waiting in the queue is bounded by
-  the queue's length times the deadline.
+  time spent behind other writes is not the disk failing. Waiting in the queue is not timed;
+  the queue's bound limits it. A write that hangs (a stuck network mount) holds up the writes
+  queued behind it; its own caller fails at the deadline, and once the queue is full further
+  writes are refused as busy, so memory stays bounded and reads go on.
 - A queued write is never cancelled: once accepted it runs, even if its caller goes away or
   stops waiting after the deadline (the expired deadline counts as an error; the write's own
   outcome is then dropped).
