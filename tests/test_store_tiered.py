@@ -6,6 +6,7 @@ The breakers run on a fake clock: a test moves time past the cool-down instead o
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -21,6 +22,8 @@ from worldgen.store import (
     RedisStore,
     StoredValue,
     TieredStore,
+    TierOptions,
+    build_store,
 )
 
 pytestmark = pytest.mark.anyio
@@ -201,3 +204,25 @@ async def test_a_redis_stall_opens_the_read_breaker_before_p99_suffers(
     assert opened_at, "the read breaker never opened during the stall"
     assert opened_at[0] - paused_at < STALL_P99_SECONDS
     assert p99 < STALL_P99_SECONDS
+
+
+@pytest.mark.parametrize(
+    ("options", "names"),
+    [
+        (TierOptions(), ("memory",)),
+        (TierOptions(memory_bytes=0, disk_dir="d"), ("disk",)),
+        (TierOptions(disk_dir="d", redis_url="redis://127.0.0.1:1/0"), ("memory", "disk", "redis")),
+    ],
+)
+async def test_build_store_stacks_the_tiers_the_options_ask_for(
+    tmp_path: Path, options: TierOptions, names: tuple[str, ...]
+) -> None:
+    if options.disk_dir is not None:
+        options = dataclasses.replace(options, disk_dir=tmp_path, disk_bytes=123_456)
+    store = build_store(options)
+    assert store.tier_names == names
+    if "disk" in names:
+        disk = store.tier("disk")
+        assert isinstance(disk, DiskStore)
+        assert disk.size_limit == 123_456
+    await store.close()
