@@ -283,6 +283,8 @@ class ChunkService:
         async def release() -> None:
             try:
                 await written
+            except Exception:  # a tier's bug, not its failure (the breakers take those)
+                log.exception("writing %s behind failed", key)
             finally:
                 await self._release(key, token)
 
