@@ -94,7 +94,8 @@ def test_losing_redis_degrades_to_the_local_caches(
     assert warm.status_code == 200
     redis_server.kill()
     for replica in (a, b):
-        for path in (chunk(303, 0, 0), chunk(303, 1, 1), chunk(303, 2, 2, "glb")):
+        # three misses on each replica: reads have a breaker of their own, opened by three
+        for path in (chunk(303, 0, 0), chunk(303, 1, 1), chunk(303, 2, 2, "glb"), chunk(303, 3, 3)):
             response = httpx.get(replica.url + path, timeout=REQUEST_TIMEOUT_SECONDS)
             assert response.status_code == 200
         ready = httpx.get(replica.url + "/readyz", timeout=REQUEST_TIMEOUT_SECONDS)

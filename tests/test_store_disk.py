@@ -192,6 +192,7 @@ class BusyDisk(DiskStore):
         return super()._on_cache(operation)
 
 
+@pytest.mark.slow
 async def test_a_burst_of_write_behind_puts_on_a_busy_disk_is_written_whole(
     tmp_path: Path,
 ) -> None:

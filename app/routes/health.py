@@ -29,7 +29,7 @@ async def readyz(request: Request) -> JSONResponse:
     state = request.app.state.readiness
     service = request.app.state.service
     tiers: dict[str, Any] = {
-        name: service.store.breaker(name).state.value for name in service.store.tier_names
+        name: service.store.breaker_state(name).value for name in service.store.tier_names
     }
     body = {
         "ready": state.ready,

@@ -233,7 +233,7 @@ class ChunkService:
             return
         error = task.exception()
         if error is None or isinstance(error, WorldgenError) or self._callers.get(key):
-            return  # a library error is an answer; a caller left re-raises it
+            return  # a library error is an answer; a caller still waiting re-raises it
         log.error("generation of %s failed with no caller left", key, exc_info=error)
 
     # --- generation -----------------------------------------------------------------------
@@ -293,7 +293,8 @@ class ChunkService:
         task.add_done_callback(self._releases.discard)
 
     async def _release(self, key: str, token: str) -> None:
-        assert self.fleet_lock is not None
+        if self.fleet_lock is None:
+            return  # only a service with a fleet lock holds tokens
         try:
             await self.fleet_lock.release(key, token)
         except StoreError:

@@ -126,6 +126,11 @@ class TieredStore:
         """The read or write breaker of tier ``name`` (for tests and health checks)."""
         return next(tier.breaker(kind) for tier in self._tiers if tier.name == name)
 
+    def breaker_state(self, name: TierName) -> BreakerState:
+        """The less healthy state of tier ``name``'s two breakers (for health checks)."""
+        tier = next(tier for tier in self._tiers if tier.name == name)
+        return _worst(tier)
+
     def tier(self, name: TierName) -> ChunkStore:
         """The store of tier ``name`` (for start-up probes)."""
         return next(tier.store for tier in self._tiers if tier.name == name)
@@ -243,12 +248,11 @@ class TieredStore:
         ``skipped_busy``; under ``answered``: who answered."""
         stats: dict[str, dict[str, object]] = {}
         for tier in self._tiers:
-            worst = max(tier.read.state, tier.write.state, key=_STATE_RANK.__getitem__)
             stats[tier.name] = {
                 **dict(tier.store.stats()),
                 **{f"read_{k}": v for k, v in tier.read.stats().items()},
                 **{f"write_{k}": v for k, v in tier.write.stats().items()},
-                "breaker_state": worst.value,
+                "breaker_state": _worst(tier).value,
                 "skipped_busy": tier.skipped_busy,
             }
         stats["answered"] = {**self._answers}
@@ -280,6 +284,10 @@ async def _guarded(
         return False, None
     breaker.record_success(permit)
     return True, result
+
+
+def _worst(tier: _Tier) -> BreakerState:
+    return max(tier.read.state, tier.write.state, key=_STATE_RANK.__getitem__)
 
 
 def _putter(key: str, value: StoredValue) -> Callable[[ChunkStore], Awaitable[None]]:
