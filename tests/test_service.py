@@ -26,7 +26,7 @@ from worldgen.errors import (
     UnknownPreset,
 )
 from worldgen.formats import voxels
-from worldgen.service import ChunkRequest, ChunkService, prepare_chunk
+from worldgen.service import ChunkRequest, ChunkService, MapRequest, prepare_chunk
 from worldgen.service.request import PREPARED_CACHE_SIZE, WORLD_CACHE_SIZE
 from worldgen.store import (
     ChunkStore,
@@ -369,11 +369,16 @@ class BrokenTier(MemoryStore):
         raise RuntimeError("tier bug")
 
 
+@pytest.mark.parametrize("what", ["chunk", "map"])
 async def test_a_failed_generation_with_no_caller_left_is_logged_once(
-    caplog: pytest.LogCaptureFixture,
+    caplog: pytest.LogCaptureFixture, what: str
 ) -> None:
     service = ChunkService(TieredStore(memory=BrokenTier()), workers=1)
-    waiting = asyncio.create_task(service.get(ChunkRequest(seed=17, cx=0, cy=0, cz=0)))
+    if what == "chunk":
+        asking = service.get(ChunkRequest(seed=17, cx=0, cy=0, cz=0))
+    else:
+        asking = service.fetch_map(service.prepare_map(MapRequest(seed=17, x=0, z=0, size=8)))
+    waiting = asyncio.create_task(asking)
     await asyncio.sleep(0)  # the generation has started
     waiting.cancel()
     with caplog.at_level(logging.ERROR, logger="worldgen.service"):

@@ -171,6 +171,10 @@ class ChunkService:
             task.add_done_callback(functools.partial(self._finished, key))
         else:
             self.counters.joined += 1
+        return await self._await_shared(key, task)
+
+    async def _await_shared(self, key: str, task: asyncio.Task[ChunkResult]) -> ChunkResult:
+        """Await ``task`` without cancelling it if this caller goes away; count the callers."""
         self._callers[key] = self._callers.get(key, 0) + 1
         try:
             return await asyncio.shield(task)
@@ -198,9 +202,10 @@ class ChunkService:
             raise Overloaded(
                 "a map is being rendered; retry shortly", retry_after=MAP_RETRY_SECONDS
             )
+        key = prepared.key.key
         self._map_render = asyncio.create_task(self._render_map(prepared))
-        self._map_render.add_done_callback(_retrieve_exception)
-        return await asyncio.shield(self._map_render)
+        self._map_render.add_done_callback(functools.partial(self._report_lost_failure, key))
+        return await self._await_shared(key, self._map_render)
 
     async def _render_map(self, prepared: PreparedMap) -> ChunkResult:
         request = prepared.request
@@ -229,12 +234,17 @@ class ChunkService:
         counts every caller that will see the outcome."""
         self._pending -= 1
         del self._inflight[key]
+        self._report_lost_failure(key, task)
+
+    def _report_lost_failure(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
+        """Log, once, an unexpected exception of a generation or render that no caller awaits
+        any more (a done callback: the callers still waiting have not woken yet)."""
         if task.cancelled():
             return
         error = task.exception()
         if error is None or isinstance(error, WorldgenError) or self._callers.get(key):
             return  # a library error is an answer; a caller still waiting re-raises it
-        log.error("generation of %s failed with no caller left", key, exc_info=error)
+        log.error("generating %s failed with no caller left", key, exc_info=error)
 
     # --- generation -----------------------------------------------------------------------
 
@@ -348,13 +358,6 @@ class ChunkService:
         if self.fleet_lock is not None:
             await self.fleet_lock.close()
         await self.store.close()
-
-
-def _retrieve_exception(task: asyncio.Task[ChunkResult]) -> None:
-    """Mark a background task's exception as retrieved: its awaiting callers (if any are left)
-    re-raise it themselves, and nobody else needs it logged as lost."""
-    if not task.cancelled():
-        task.exception()
 
 
 def _map_result(prepared: PreparedMap, value: StoredValue, answered_by: Answer) -> ChunkResult:
