@@ -7,20 +7,34 @@ import io
 import json
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
-import time
+import threading
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
+import diskcache
 import pytest
 from PIL import Image
 
 from worldgen.service import ChunkService
+from worldgen.store import DiskStore, MemoryStore, TieredStore
 from worldgen.terrain import World
-from worldgen.tools.pregen import PregenJob, default_y_range, open_store, spiral
+from worldgen.tools.pregen import (
+    Pregenerator,
+    PregenJob,
+    PregenSummary,
+    default_y_range,
+    open_store,
+    pregen_service,
+    spiral,
+)
 
 COMMANDS = ("serve", "chunk", "pregen", "map", "loadtest", "warmup")
 TIMEOUT_SECONDS = 120  # a cold numba cache compiles for ~60 s
+T = TypeVar("T")
 
 
 def worldgen(*args: str) -> subprocess.CompletedProcess[bytes]:
@@ -168,7 +182,8 @@ async def stored_and_valid(store: Path) -> tuple[int, int]:
 
 
 @pytest.mark.slow
-def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_pregen_ctrl_c_or_sigterm_stops_cleanly_and_resumes(tmp_path: Path, stop: int) -> None:
     # One chunk per second: the run is surely in the middle when interrupted.
     process = subprocess.Popen(
         pregen(tmp_path, "--rate", "8"), stderr=subprocess.PIPE, env=os.environ.copy()
@@ -178,7 +193,7 @@ def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
         for line in process.stderr:
             if b"(generated " in line and int(line.split(b"(generated ")[1].split(b",")[0]) >= 3:
                 break
-        process.send_signal(signal.SIGINT)
+        process.send_signal(stop)
         _, rest = process.communicate(timeout=TIMEOUT_SECONDS)
     finally:
         process.kill()
@@ -193,18 +208,67 @@ def test_pregen_ctrl_c_stops_cleanly_and_resumes(tmp_path: Path) -> None:
     assert asyncio.run(stored_and_valid(tmp_path)) == (total, total)
 
 
-def test_token_bucket_limits_the_rate() -> None:
+def test_pregen_into_an_unreachable_redis_fails_every_chunk() -> None:
+    args = [*pregen(Path("unused"))[:-2], "--store", "redis://127.0.0.1:1/0", "--y-range=0:0"]
+    result = subprocess.run(args, capture_output=True, timeout=TIMEOUT_SECONDS)
+    total = len(list(spiral(3)))
+    assert result.returncode == 1
+    assert summary_line(result.stderr).startswith(
+        f"done: 0 generated, 0 skipped (already stored), {total} failed"
+    )
+
+
+class FailingDisk(DiskStore):
+    """A real DiskStore on a disk whose every write fails, as a full or read-only one does."""
+
+    def _on_cache(self, operation: Callable[[diskcache.Cache], T]) -> T:
+        if threading.current_thread() is not threading.main_thread():
+            raise sqlite3.OperationalError("database or disk is full")
+        return super()._on_cache(operation)
+
+
+def test_pregen_counts_a_chunk_the_target_tier_did_not_store_as_failed(tmp_path: Path) -> None:
+    job = PregenJob(seed=11, center=(2, -3), radius=1, y_range=(0, 0), fmt="voxels")
+
+    async def run() -> PregenSummary:
+        store = TieredStore(memory=MemoryStore(), disk=FailingDisk(tmp_path))
+        service = pregen_service(store, workers=1)
+        try:
+            return await Pregenerator(service, stream=io.StringIO()).run(job)
+        finally:
+            await service.close()
+
+    summary = asyncio.run(run())
+    assert (summary.generated, summary.failed) == (0, job.count())
+
+
+class FakeTime:
+    """A clock that moves only when the code under test sleeps on it."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def clock(self) -> float:
+        return self.now
+
+    async def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.mark.parametrize(("rate", "taken", "seconds"), [(50.0, 100, 1.0), (0.5, 3, 4.0)])
+def test_token_bucket_limits_the_rate(rate: float, taken: int, seconds: float) -> None:
     from worldgen.tools.pregen import TokenBucket
 
-    async def take(n: int) -> float:
-        bucket = TokenBucket(50.0)
-        started = time.monotonic()
-        for _ in range(n):
+    async def take() -> float:
+        time_ = FakeTime()
+        bucket = TokenBucket(rate, clock=time_.clock, sleep=time_.sleep)
+        for _ in range(taken):
             await bucket.acquire()
-        return time.monotonic() - started
+        return time_.now
 
-    # A burst of 50, then 50 more at 50 per second: about one second.
-    assert 0.9 < asyncio.run(take(100)) < 1.5
+    # 50/s: a burst of 50, then 50 more at 50 per second. 0.5/s: a burst of one token, then
+    # one every two seconds.
+    assert asyncio.run(take()) == pytest.approx(seconds)
 
 
 @pytest.mark.parametrize("radius", [0, 1, 2, 5, 13])

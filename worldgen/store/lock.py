@@ -24,8 +24,10 @@ from worldgen.store.breaker import CircuitBreaker
 DEFAULT_TTL_SECONDS = 10.0
 """Longer than any generation takes (milliseconds), short enough that a dead holder's chunk
 waits little: waiters also give up after their own, shorter bound."""
-DEFAULT_TIMEOUT_SECONDS = 0.25
-"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond."""
+DEFAULT_TIMEOUT_SECONDS = 0.1
+"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond. A
+miss during a Redis stall waits for this on top of its lookup's timeout, so it is as short as
+the store's (``worldgen.store.redis.DEFAULT_SOCKET_TIMEOUT``)."""
 
 _RELEASE = """
 if redis.call('get', KEYS[1]) == ARGV[1] then
@@ -90,12 +92,13 @@ class FleetLock:
         await self._client.aclose()
 
     async def _call(self, command: Callable[[], Awaitable[object]]) -> object:
-        if not self.breaker.allow():
+        permit = self.breaker.allow()
+        if permit is None:
             raise StoreError("fleet lock bypassed while Redis keeps failing")
         try:
             result = await asyncio.wait_for(command(), self._deadline)
         except (redis.exceptions.RedisError, OSError, TimeoutError) as error:
-            self.breaker.record_failure(error)
+            self.breaker.record_failure(error, permit)
             raise StoreError(f"fleet lock unavailable: {error!r}") from error
-        self.breaker.record_success()
+        self.breaker.record_success(permit)
         return result
