@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Path, Query, Request
 
 from app.settings import Settings
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
-from worldgen.terrain import topdown
+from worldgen.terrain import presets, topdown
+from worldgen.terrain.config import WORLD_XZ_LIMIT
+
+MAX_PRESET_LENGTH = 64
+"""Longest preset name accepted: the longest preset is 7 characters; the bound keeps arbitrary
+strings out of the error messages and the world cache's keys."""
 
 SeedPath = Annotated[
     int,
@@ -21,13 +26,42 @@ SeedPath = Annotated[
         examples=[42],
     ),
 ]
-ChunkCoordinate = Annotated[
-    int,
-    Path(
-        description="Chunk coordinate (chunk (cx, cy, cz) owns blocks [c*32, c*32 + 32)).",
+
+
+def _chunk_bounds() -> dict[str, tuple[int, int]]:
+    """The widest inclusive range of each chunk coordinate over the presets.
+
+    x and z are bounded by the world (|block| < 2^25) for the chunk size, y by each preset's
+    range: a cy inside this range may still lie outside the requested preset's world (the
+    library says so, naming the preset's own bound).
+    """
+    configs = [presets.get(name) for name in presets.names()]
+    xz = max(WORLD_XZ_LIMIT // config.chunk_size for config in configs)
+    low = min(config.min_y // config.chunk_size for config in configs)
+    high = max(config.max_y // config.chunk_size for config in configs) - 1
+    return {"cx": (-xz, xz - 1), "cy": (low, high), "cz": (-xz, xz - 1)}
+
+
+CHUNK_BOUNDS = _chunk_bounds()
+"""Inclusive (low, high) of cx, cy and cz over every preset, as the contract declares them."""
+
+
+def _coordinate(name: str, description: str) -> Any:
+    # The bounds are declared, not enforced by FastAPI: the library checks them, with a
+    # problem that names the bound (and the preset's own y range for cy).
+    low, high = CHUNK_BOUNDS[name]
+    return Path(
+        description=f"{description} ({low}..{high}).",
         examples=[0],
-    ),
+        json_schema_extra={"minimum": low, "maximum": high},
+    )
+
+
+CxPath = Annotated[int, _coordinate("cx", "Chunk x: chunk cx owns blocks [cx*32, cx*32 + 32)")]
+CyPath = Annotated[
+    int, _coordinate("cy", "Chunk y, within the preset's y range (see /v1/info); widest range")
 ]
+CzPath = Annotated[int, _coordinate("cz", "Chunk z: chunk cz owns blocks [cz*32, cz*32 + 32)")]
 
 
 # Dependencies are coroutines: FastAPI runs plain functions (and classes) in a thread pool,
@@ -60,7 +94,7 @@ async def chunk_query(
         Query(
             description="World preset (see /v1/presets).",
             examples=["default"],
-            max_length=64,
+            max_length=MAX_PRESET_LENGTH,
         ),
     ] = "default",
     quantize: Annotated[
@@ -83,27 +117,61 @@ class MapQuery:
     preset: str
 
 
+MAP_MAX_SCALE = topdown.MAX_EXTENT // topdown.MAX_SIZE
+"""Most blocks per pixel over HTTP: every size up to ``MAX_SIZE`` at every scale up to this
+spans at most ``MAX_EXTENT`` blocks, so size and scale are bounded independently and the
+contract can say both bounds (``worldgen map`` also takes coarser scales for smaller maps)."""
+MAP_MAX_CENTRE = WORLD_XZ_LIMIT - topdown.MAX_EXTENT - 2 - topdown.MAX_EXTENT // 2
+"""Largest |x|, |z| of a map's centre over HTTP: there every map of at most ``MAX_EXTENT``
+blocks lies inside the world (``check_map_args``: half the extent, the extent again and the
+two blocks its kernel reads beyond), so the centre's bound does not depend on size and scale."""
+
+
 async def map_query(
-    x: Annotated[int, Query(description="Block x of the centre.", examples=[0])] = 0,
-    z: Annotated[int, Query(description="Block z of the centre.", examples=[0])] = 0,
+    x: Annotated[
+        int,
+        Query(
+            ge=-MAP_MAX_CENTRE,
+            le=MAP_MAX_CENTRE,
+            description=f"Block x of the centre, |x| <= {MAP_MAX_CENTRE}.",
+            examples=[0],
+        ),
+    ] = 0,
+    z: Annotated[
+        int,
+        Query(
+            ge=-MAP_MAX_CENTRE,
+            le=MAP_MAX_CENTRE,
+            description=f"Block z of the centre, |z| <= {MAP_MAX_CENTRE}.",
+            examples=[0],
+        ),
+    ] = 0,
     size: Annotated[
         int,
-        Query(description=f"Pixels per side, 1..{topdown.MAX_SIZE}.", examples=[256]),
+        Query(
+            ge=1,
+            le=topdown.MAX_SIZE,
+            description=f"Pixels per side, 1..{topdown.MAX_SIZE}.",
+            examples=[256],
+        ),
     ] = 256,
     scale: Annotated[
         int,
         Query(
-            description=(
-                f"Blocks per pixel, 1..{topdown.MAX_SCALE}; size * scale at most "
-                f"{topdown.MAX_EXTENT} blocks."
-            ),
+            ge=1,
+            le=MAP_MAX_SCALE,
+            description=f"Blocks per pixel, 1..{MAP_MAX_SCALE}.",
             examples=[1],
         ),
     ] = 1,
     preset: Annotated[
         str,
-        Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
+        Query(
+            description="World preset (see /v1/presets).",
+            examples=["default"],
+            max_length=MAX_PRESET_LENGTH,
+        ),
     ] = "default",
 ) -> MapQuery:
-    """The map's query parameters (the limits of ``worldgen map``), grouped."""
+    """The map's query parameters (within the limits of ``worldgen map``), grouped."""
     return MapQuery(x, z, size, scale, preset)

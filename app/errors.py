@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Mapping
+from http import HTTPStatus
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -80,11 +81,15 @@ def problem_response(
     detail: str,
     *,
     request: Request | None = None,
+    instance: str | None = None,
     parameter: str | None = None,
     extra: dict[str, Any] | None = None,
     headers: Mapping[str, str] | None = None,
 ) -> JSONResponse:
-    """A problem+json response; ``kind`` is a CamelCase name such as ``ChunkOutOfBounds``."""
+    """A problem+json response; ``kind`` is a CamelCase name such as ``ChunkOutOfBounds``.
+
+    ``instance`` is the request path (default: that of ``request``, if given).
+    """
     body: dict[str, Any] = {
         "type": f"urn:worldgen:problem:{_slug(kind)}",
         "title": _title(kind),
@@ -93,8 +98,10 @@ def problem_response(
     }
     if parameter is not None:
         body["parameter"] = parameter
-    if request is not None:
-        body["instance"] = request.url.path
+    if instance is None and request is not None:
+        instance = request.url.path
+    if instance is not None:
+        body["instance"] = instance
     body.update(extra or {})
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
 
@@ -122,25 +129,69 @@ def problem_of(error: errors.WorldgenError) -> dict[str, Any]:
     return body
 
 
+def library_error_response(error: errors.WorldgenError, instance: str) -> JSONResponse:
+    """The problem response of a library error raised while answering the path ``instance``
+    (``Retry-After`` on ``Overloaded``; unexpected 5xx logged with the traceback)."""
+    status = status_of(error)
+    headers = None
+    if isinstance(error, errors.Overloaded):
+        headers = {"Retry-After": str(max(1, round(error.retry_after)))}
+    if status >= 500 and not isinstance(error, errors.Overloaded | errors.StoreError):
+        log.exception("library error answered with %s", status, exc_info=error)
+    return problem_response(
+        status,
+        type(error).__name__,
+        str(error),
+        instance=instance,
+        parameter=getattr(error, "parameter", None),
+        headers=headers,
+    )
+
+
+def document_problems(document: dict[str, Any]) -> dict[str, Any]:
+    """The OpenAPI ``document`` with every error response of every operation documented as a
+    problem document (modified in place, and returned).
+
+    FastAPI documents its validation errors as ``application/json`` of its own schema; they
+    are problem documents here (see ``install``). An operation taking a body also answers
+    ``400`` when the body cannot be read at all (not UTF-8, say), as FastAPI does.
+    """
+    content = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Problem"}}}
+    for methods in document["paths"].values():
+        for operation in methods.values():
+            responses = operation["responses"]
+            if "requestBody" in operation:
+                responses.setdefault("400", {"description": "The body could not be read."})
+            validation = responses.get("422")
+            if validation is not None and validation.get("description") == "Validation Error":
+                validation["description"] = (
+                    "Invalid parameters: the problem document lists each failure in `errors`."
+                )
+            for status, response in responses.items():
+                if status.isdigit() and int(status) >= HTTPStatus.BAD_REQUEST:
+                    response["content"] = content
+    schemas = document["components"]["schemas"]
+    for unused in ("HTTPValidationError", "ValidationError"):
+        schemas.pop(unused, None)
+    schemas.setdefault("Problem", Problem.model_json_schema())
+    return document
+
+
 def install(app: FastAPI) -> None:
-    """Register the handlers that make every error a problem document."""
+    """Register the handlers that make every error a problem document, and document them so
+    in the app's OpenAPI document."""
+    openapi = app.openapi
+
+    def problem_openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = document_problems(openapi())
+        return app.openapi_schema
+
+    app.openapi = problem_openapi  # type: ignore[method-assign]
 
     @app.exception_handler(errors.WorldgenError)
     async def library_error(request: Request, error: errors.WorldgenError) -> JSONResponse:
-        status = status_of(error)
-        headers = None
-        if isinstance(error, errors.Overloaded):
-            headers = {"Retry-After": str(max(1, round(error.retry_after)))}
-        if status >= 500 and not isinstance(error, errors.Overloaded | errors.StoreError):
-            log.exception("library error answered with %s", status, exc_info=error)
-        return problem_response(
-            status,
-            type(error).__name__,
-            str(error),
-            request=request,
-            parameter=getattr(error, "parameter", None),
-            headers=headers,
-        )
+        return library_error_response(error, request.url.path)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(request: Request, error: RequestValidationError) -> JSONResponse:

@@ -3,12 +3,20 @@
 Measured on this service (``bench/http.py``): FastAPI's dependency and parameter machinery
 costs about 300 us per request, several times the ~100 us of the whole bare Starlette stack,
 while a cache hit or a 304 needs only a few microseconds of actual work. So this pure ASGI
-layer serves the requests it can parse exactly as the route would (integers in range, no
-query parameters but ``preset`` and ``quantize`` in their plain forms), with the same headers
-and bytes as ``app.routes.chunks``. Everything else (malformed numbers, unknown parameters,
-any library error, other methods and paths) goes on to the FastAPI route, which answers it
-(problem documents included) and documents the API in OpenAPI. The tests run every contract
-test through both.
+layer answers the chunk requests whose URL it parses exactly as the route would: the path's
+integers in decimal digits (an optional ``-``, at most 19 or 10 digits) with a seed in range,
+and no query parameters but ``preset`` and ``quantize`` in their plain forms. It sends the
+route's responses (``app.responses``): a ``308`` to the canonical URL for a leading zero or
+``-0``, else the chunk's ``200`` or ``304``, and the problem document of a library error
+raised by the store lookup or the generation (``Overloaded``, ``StoreError``).
+
+Everything else goes on to the FastAPI route, which answers it and documents the API in
+OpenAPI: other spellings (``+5``, ``%205``: the route redirects those too), unknown or
+repeated parameters, other methods and paths, and every request that ``prepare`` (validation,
+no I/O) rejects, so that the route's problem document answers it. Only errors raised before
+any I/O fall back: a request that reached the store is answered here, once.
+``worldgen_http_fast_path_responses`` counts the requests answered here; the tests run every
+contract test through both paths and check with it which one answered.
 """
 
 from __future__ import annotations
@@ -20,22 +28,24 @@ from typing import Any
 from fastapi import FastAPI
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from app.dependencies import MAX_PRESET_LENGTH
+from app.errors import library_error_response
 from app.negotiation import choose_encoding, none_match
+from app.responses import chunk_headers, redirect_response
 from app.routes import chunks
-from app.routes.chunks import CHUNK_PATH, IMMUTABLE, server_timing
+from app.routes.chunks import CHUNK_INTEGERS, CHUNK_PATH
 from worldgen.errors import WorldgenError
-from worldgen.formats.compression import IDENTITY
 from worldgen.noise import SEED_MAX, SEED_MIN
-from worldgen.service import ChunkRequest, ChunkService
+from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 
 _CHUNK_URL = re.compile(
     r"/v1/worlds/(-?[0-9]{1,19})/chunks/(-?[0-9]{1,10})/(-?[0-9]{1,10})/(-?[0-9]{1,10})"
     r"\.([a-z]{1,16})"
 )
-"""A chunk URL with plain decimal integers; any other spelling is left to the route."""
+"""A chunk URL with decimal integers; leading zeros and ``-0`` are redirected here, any other
+spelling is left to the route."""
 _BOOLEANS = {"true": True, "false": False, "1": True, "0": False}
 """The spellings of ``quantize`` served here (the route accepts more, and answers those)."""
-_MAX_PRESET_LENGTH = 64  # as the route's Query(max_length=64)
 
 
 class ChunkFastPath:
@@ -44,6 +54,7 @@ class ChunkFastPath:
     def __init__(self, app: ASGIApp, fastapi_app: FastAPI) -> None:
         self.app = app
         self.fastapi_app = fastapi_app
+        self.answered = fastapi_app.state.metrics.fast_path
         self.route = next(
             route
             for route in chunks.router.routes
@@ -52,41 +63,57 @@ class ChunkFastPath:
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http" and scope["method"] in ("GET", "HEAD"):
-            match = _CHUNK_URL.fullmatch(scope["path"])
-            if match is not None:
-                request = _chunk_request(match, scope)
-                if request is not None:
-                    try:
-                        await self._serve(scope, send, request)
-                        return
-                    except WorldgenError:
-                        pass  # the route answers it, with its problem document
+            parsed = _parse(scope)
+            if parsed is not None:
+                request, canonical = parsed
+                if canonical is not None:
+                    await self._redirect(scope, receive, send, canonical)
+                    return
+                prepared = self._prepare(request)
+                if prepared is not None:
+                    await self._serve(scope, receive, send, prepared)
+                    return
         await self.app(scope, receive, send)
 
-    async def _serve(self, scope: Scope, send: Send, request: ChunkRequest) -> None:
+    def _prepare(self, request: ChunkRequest) -> PreparedRequest | None:
+        """The validated request, or None for the route to judge (no I/O has happened)."""
         service: ChunkService = self.fastapi_app.state.service
-        prepared = service.prepare(request)
+        try:
+            return service.prepare(request)
+        except WorldgenError:
+            return None  # the route answers it, with its problem document
+
+    async def _redirect(self, scope: Scope, receive: Receive, send: Send, canonical: str) -> None:
         scope["route"] = self.route  # for the request metrics' route label
-        etag = prepared.etag.encode()
-        headers = [
-            (b"etag", etag),
-            (b"cache-control", IMMUTABLE.encode()),
-            (b"vary", b"Accept-Encoding"),
-        ]
+        response = redirect_response(
+            canonical, scope["query_string"], CHUNK_INTEGERS, scope["path"]
+        )
+        self.answered.inc()
+        await response(scope, receive, send)
+
+    async def _serve(
+        self, scope: Scope, receive: Receive, send: Send, prepared: PreparedRequest
+    ) -> None:
+        scope["route"] = self.route  # for the request metrics' route label
+        service: ChunkService = self.fastapi_app.state.service
+        self.answered.inc()
         if none_match(_header(scope, b"if-none-match"), prepared.etag):
-            await send({"type": "http.response.start", "status": 304, "headers": headers})
+            await send(
+                {
+                    "type": "http.response.start",
+                    "status": 304,
+                    "headers": chunk_headers(prepared.etag),
+                }
+            )
             await send({"type": "http.response.body", "body": b""})
             return
-        result = await service.fetch(prepared)
-        headers += [
-            (b"content-type", result.content_type.encode()),
-            (b"content-length", str(len(result.data)).encode()),
-            (b"x-cache", result.cache.encode()),
-        ]
-        if result.timings:
-            headers.append((b"server-timing", server_timing(result).encode()))
-        if result.encoding != IDENTITY:
-            headers.append((b"content-encoding", result.encoding.encode()))
+        try:
+            result = await service.fetch(prepared)
+        except WorldgenError as error:
+            # The request reached the store: answer here, as the route would, not a second time.
+            await library_error_response(error, scope["path"])(scope, receive, send)
+            return
+        headers = chunk_headers(prepared.etag, result)
         await send({"type": "http.response.start", "status": 200, "headers": headers})
         body = b"" if scope["method"] == "HEAD" else result.data
         await send({"type": "http.response.body", "body": body})
@@ -99,11 +126,17 @@ def _header(scope: Scope, name: bytes) -> str | None:
     return None
 
 
-def _chunk_request(match: re.Match[str], scope: Scope) -> ChunkRequest | None:
-    """The request, or None when anything is spelt in a way the route should judge."""
-    seed = int(match[1])
-    if not SEED_MIN <= seed <= SEED_MAX:
+def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
+    """The request of a chunk URL, and its canonical path when the URL spells an integer
+    otherwise (a leading zero, ``-0``); None when the route should judge the URL (as it
+    would reject it or find it well formed, this path redirects exactly when the route does).
+    """
+    match = _CHUNK_URL.fullmatch(scope["path"])
+    if match is None:
         return None
+    seed, cx, cy, cz = (int(text) for text in match.groups()[:4])
+    if not SEED_MIN <= seed <= SEED_MAX:
+        return None  # the route's 422 names the bound
     query: dict[str, Any] = {"preset": "default", "quantize": False}
     if scope["query_string"]:
         pairs = urllib.parse.parse_qsl(
@@ -112,20 +145,18 @@ def _chunk_request(match: re.Match[str], scope: Scope) -> ChunkRequest | None:
         if len(pairs) != len({name for name, _ in pairs}):
             return None  # a repeated parameter
         for name, value in pairs:
-            if name == "preset" and 0 < len(value) <= _MAX_PRESET_LENGTH:
+            if name == "preset" and 0 < len(value) <= MAX_PRESET_LENGTH:
                 query["preset"] = value
             elif name == "quantize" and value in _BOOLEANS:
                 query["quantize"] = _BOOLEANS[value]
             else:
                 return None
     encoding = choose_encoding(_header(scope, b"accept-encoding"))
-    return ChunkRequest(
-        seed,
-        int(match[2]),
-        int(match[3]),
-        int(match[4]),
-        match[5],
-        query["preset"],
-        query["quantize"],
-        encoding,
-    )
+    request = ChunkRequest(seed, cx, cy, cz, match[5], query["preset"], query["quantize"], encoding)
+    canonical = None
+    if any(
+        text != str(value)
+        for text, value in zip(match.groups()[:4], (seed, cx, cy, cz), strict=True)
+    ):
+        canonical = CHUNK_PATH.format(seed=seed, cx=cx, cy=cy, cz=cz, fmt=match[5])
+    return request, canonical

@@ -18,14 +18,13 @@ from collections.abc import AsyncIterator
 
 from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 import worldgen
 from app import errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
-from app.metrics import Metrics
-from app.routes import batch, chunks, health, meta
+from app.metrics import Metrics, RequestMetrics
+from app.routes import batch, chunks, health, maps, meta
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
@@ -36,8 +35,6 @@ log = logging.getLogger("app")
 MAX_BODY_BYTES = 1 << 20
 """Request bodies (batches) above 1 MiB are refused: 4,096 chunks fit in a tenth of that."""
 MIB = 1 << 20
-KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"})
-"""Methods counted by name in the metrics; anything else counts as ``other``."""
 
 
 @dataclasses.dataclass
@@ -65,14 +62,15 @@ def build_service(
     )
     redis = None
     lock = None
-    if settings.redis_url:
+    redis_url = settings.redis_url.get_secret_value() if settings.redis_url else None
+    if redis_url:
         redis = RedisStore(
-            settings.redis_url,
+            redis_url,
             key_prefix=settings.redis_key_prefix,
             ttl_seconds=settings.redis_ttl_seconds,
         )
         if settings.fleet_lock:
-            lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
+            lock = FleetLock(redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
     store = TieredStore(memory=memory, disk=disk, redis=redis)
     # Worker processes share the cores: by default each gets its share of generation threads.
     threads = settings.generation_threads or max(1, usable_cores() // settings.workers)
@@ -159,7 +157,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.readiness = Readiness()
     app.state.metrics = Metrics()
     errors.install(app)
-    for router in (chunks.router, batch.router, meta.router, health.router):
+    for router in (chunks.router, maps.router, batch.router, meta.router, health.router):
         app.include_router(router)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
     app.add_middleware(ChunkFastPath, fastapi_app=app)
@@ -175,33 +173,3 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=MAX_BODY_BYTES)
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     return app
-
-
-class RequestMetrics:
-    """Pure ASGI middleware counting requests by route template, method and status."""
-
-    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
-        self.app = app
-        self.metrics = metrics
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        started = time.perf_counter()
-        status = 500
-
-        async def record_status(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = message["status"]
-            await send(message)
-
-        try:
-            await self.app(scope, receive, record_status)
-        finally:
-            # Labels are the route template and a known method, so the series stay bounded
-            # whatever paths and methods clients send.
-            route = getattr(scope.get("route"), "path", "unmatched")
-            method = scope["method"] if scope["method"] in KNOWN_METHODS else "other"
-            self.metrics.record(route, method, status, time.perf_counter() - started)

@@ -10,12 +10,14 @@ than one worker), the HTTP and generation metrics are aggregated over all worker
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Iterator, Mapping
 
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from prometheus_client.multiprocess import MultiProcessCollector
 from prometheus_client.registry import Collector
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from worldgen.service import ChunkService
 
@@ -23,6 +25,8 @@ LATENCY_BUCKETS = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0
 """Seconds: from a memory hit (tens of microseconds) to a batch of a few hundred chunks."""
 STAGE_BUCKETS = (0.0001, 0.00025, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1)
 """Seconds per generation stage (a surface chunk takes about a millisecond)."""
+KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"})
+"""Methods counted by name in the metrics; anything else counts as ``other``."""
 
 
 class _ServiceCollector(Collector):
@@ -97,6 +101,12 @@ class Metrics:
             buckets=STAGE_BUCKETS,
             registry=self.registry,
         )
+        self.fast_path = Counter(
+            "worldgen_http_fast_path_responses",
+            "Chunk requests answered by the fast path, without FastAPI (a part of the chunk "
+            "route's requests).",
+            registry=self.registry,
+        )
         self._service_collector: _ServiceCollector | None = None
         self._children: dict[tuple[str, str, int], tuple[Counter, Histogram]] = {}
 
@@ -132,3 +142,33 @@ class Metrics:
                 merged.register(self._service_collector)
             return generate_latest(merged)
         return generate_latest(self.registry)
+
+
+class RequestMetrics:
+    """Pure ASGI middleware counting requests by route template, method and status."""
+
+    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
+        self.app = app
+        self.metrics = metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = time.perf_counter()
+        status = 500
+
+        async def record_status(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, record_status)
+        finally:
+            # Labels are the route template and a known method, so the series stay bounded
+            # whatever paths and methods clients send.
+            route = getattr(scope.get("route"), "path", "unmatched")
+            method = scope["method"] if scope["method"] in KNOWN_METHODS else "other"
+            self.metrics.record(route, method, status, time.perf_counter() - started)

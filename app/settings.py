@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from worldgen.service import usable_cores
@@ -38,8 +38,10 @@ class Settings(BaseSettings):
     disk_cache_mb: int = Field(
         2048, ge=0, le=1048576, description="Disk cache bound, MiB (0: off)."
     )
-    redis_url: str | None = Field(
-        None, description="Shared Redis cache, e.g. redis://redis:6379/0."
+    redis_url: SecretStr | None = Field(
+        None,
+        description="Shared Redis cache, e.g. redis://redis:6379/0; a secret, as it may hold a "
+        "password (shown as ********; worldgen.store.urls.redact for messages).",
     )
     redis_key_prefix: str = Field("", description="Prefix of every Redis key.")
     redis_ttl_seconds: int | None = Field(None, ge=1, description="Expiry of Redis entries.")

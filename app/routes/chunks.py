@@ -1,4 +1,8 @@
-"""``GET``/``HEAD /v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}``: one chunk, cached forever."""
+"""``GET``/``HEAD /v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}``: one chunk, cached forever.
+
+The fast path (``app.fastpath``) answers most of these requests before FastAPI sees them, with
+the same responses (``app.responses``); this route answers the rest and documents the API.
+"""
 
 from __future__ import annotations
 
@@ -7,25 +11,25 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Path, Request, Response
 
 from app.dependencies import (
-    ChunkCoordinate,
     ChunkQuery,
-    MapQuery,
+    CxPath,
+    CyPath,
+    CzPath,
     SeedPath,
     chunk_query,
     get_service,
-    map_query,
 )
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
+from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
 from worldgen.formats.chunk import FORMATS
-from worldgen.formats.compression import IDENTITY
-from worldgen.service import ChunkRequest, ChunkResult, ChunkService, MapRequest, PreparedRequest
+from worldgen.service import ChunkRequest, ChunkService
 
 router = APIRouter(tags=["chunks"])
 
-IMMUTABLE = "public, max-age=31536000, immutable"
-"""A chunk's bytes never change under its URL until the generator version does (which changes
-its ETag too), so caches may keep it for a year without revalidating."""
+CHUNK_PATH = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+CHUNK_INTEGERS = ("seed", "cx", "cy", "cz")
+"""The integers of a chunk URL: spelt any other way than canonically, they get a 308."""
 
 FormatPath = Annotated[
     str,
@@ -36,7 +40,7 @@ FormatPath = Annotated[
     ),
 ]
 
-_CHUNK_HEADERS = {
+CHUNK_HEADERS: dict[str, dict[str, Any]] = {
     "ETag": {
         "description": "Strong ETag of the chunk (weak for json)",
         "schema": {"type": "string"},
@@ -49,22 +53,34 @@ _CHUNK_HEADERS = {
     "Server-Timing": {"description": "Stage times in ms on a miss.", "schema": {"type": "string"}},
     "Vary": {"description": "Accept-Encoding", "schema": {"type": "string"}},
 }
-_BINARY = {"schema": {"type": "string", "format": "binary"}}
+BINARY = {"schema": {"type": "string", "format": "binary"}}
+REDIRECT_RESPONSE: dict[str, Any] = {
+    "description": (
+        "Permanent redirect to the canonical URL: a seed or coordinate was spelt other than "
+        "as a plain decimal integer (`+5`, `%205`, `05`, `-0`); the query string is kept."
+    ),
+    "headers": {
+        "Location": {"description": "The canonical URL.", "schema": {"type": "string"}},
+        "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
+    },
+    **PROBLEM_RESPONSE,
+}
 CHUNK_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {
         "description": "The chunk in the requested format.",
-        "headers": _CHUNK_HEADERS,
+        "headers": CHUNK_HEADERS,
         "content": {
-            "model/gltf-binary": _BINARY,
-            "application/octet-stream": _BINARY,
-            "application/x-npy": _BINARY,
+            "model/gltf-binary": BINARY,
+            "application/octet-stream": BINARY,
+            "application/x-npy": BINARY,
             "application/json": {"schema": {"type": "object"}},
         },
     },
     304: {
         "description": "Not modified: the If-None-Match ETag is current.",
-        "headers": {k: _CHUNK_HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
+        "headers": {k: CHUNK_HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
     },
+    308: REDIRECT_RESPONSE,
     404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
     422: {
         "description": "Bad seed or coordinates, or a chunk outside the world.",
@@ -74,53 +90,39 @@ CHUNK_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 
 
-def _cache_headers(prepared: PreparedRequest) -> dict[str, str]:
-    return {"ETag": prepared.etag, "Cache-Control": IMMUTABLE, "Vary": "Accept-Encoding"}
-
-
-def server_timing(result: ChunkResult) -> str:
-    """The ``Server-Timing`` value of a miss: its stage times in milliseconds."""
-    return ", ".join(f"{stage};dur={ms:.3f}" for stage, ms in result.timings.items())
-
-
-def chunk_response(request: Request, result: ChunkResult, headers: dict[str, str]) -> Response:
-    """The 200 response of a chunk result (no body for HEAD)."""
-    headers = {**headers, "X-Cache": result.cache, "Content-Length": str(len(result.data))}
-    if result.timings:
-        headers["Server-Timing"] = server_timing(result)
-    if result.encoding != IDENTITY:
-        headers["Content-Encoding"] = result.encoding
-    body = b"" if request.method == "HEAD" else result.data
-    return Response(body, media_type=result.content_type, headers=headers)
-
-
 async def get_chunk(
     request: Request,
     seed: SeedPath,
-    cx: ChunkCoordinate,
-    cy: ChunkCoordinate,
-    cz: ChunkCoordinate,
+    cx: CxPath,
+    cy: CyPath,
+    cz: CzPath,
     fmt: FormatPath,
     query: Annotated[ChunkQuery, Depends(chunk_query)],
     service: Annotated[ChunkService, Depends(get_service)],
 ) -> Response:
     """Serve one chunk (GET), or only its headers (HEAD)."""
+    canonical = canonical_path(
+        CHUNK_PATH, request.path_params, {"seed": seed, "cx": cx, "cy": cy, "cz": cz}
+    )
+    if canonical is not None:
+        return redirect_response(
+            canonical, request.scope["query_string"], CHUNK_INTEGERS, request.scope["path"]
+        )
     encoding = choose_encoding(request.headers.get("accept-encoding"))
     prepared = service.prepare(
         ChunkRequest(seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding)
     )
-    headers = _cache_headers(prepared)
     if none_match(request.headers.get("if-none-match"), prepared.etag):
-        return Response(status_code=304, headers=headers)
-    return chunk_response(request, await service.fetch(prepared), headers)
+        return chunk_response(request.method, prepared.etag)
+    return chunk_response(request.method, prepared.etag, await service.fetch(prepared))
 
 
 _DESCRIPTION = (
     "The chunk (cx, cy, cz) of world `seed`, generated on first request and cached "
     "(memory, disk, Redis). Send the ETag back as If-None-Match to revalidate for free. "
-    "Bodies are compressed when the client accepts gzip (or br, zstd)."
+    "Bodies are compressed when the client accepts gzip (or br, zstd). Integers are spelt "
+    "canonically (`5`, not `+5` or `05`); other spellings are redirected (308)."
 )
-CHUNK_PATH = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
 router.add_api_route(
     CHUNK_PATH,
     get_chunk,
@@ -141,50 +143,3 @@ router.add_api_route(
     responses=CHUNK_RESPONSES,
     response_class=Response,
 )
-
-
-MAP_RESPONSES: dict[int | str, dict[str, Any]] = {
-    200: {
-        "description": "The map as a PNG image.",
-        "headers": {k: v for k, v in _CHUNK_HEADERS.items() if k != "Vary"},
-        "content": {"image/png": _BINARY},
-    },
-    304: {"description": "Not modified: the If-None-Match ETag is current."},
-    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-    422: {"description": "Bad seed, centre, size or scale.", **PROBLEM_RESPONSE},
-    503: {
-        "description": "Another map is being rendered: retry after Retry-After.",
-        **PROBLEM_RESPONSE,
-    },
-}
-
-
-@router.get(
-    "/v1/worlds/{seed}/map.png",
-    operation_id="get_map",
-    summary="A top-down picture of a world",
-    description=(
-        "Shaded height, materials and water seen from above, `size` x `size` pixels of "
-        "`scale` blocks each, centred on block (x, z): the same picture as `worldgen map`. "
-        "Cached like chunks."
-    ),
-    responses=MAP_RESPONSES,
-    response_class=Response,
-    tags=["maps"],
-)
-async def get_map(
-    request: Request,
-    seed: SeedPath,
-    query: Annotated[MapQuery, Depends(map_query)],
-    service: Annotated[ChunkService, Depends(get_service)],
-) -> Response:
-    """Serve one map picture."""
-    prepared = service.prepare_map(
-        MapRequest(seed, query.x, query.z, query.size, query.scale, query.preset)
-    )
-    headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
-    if none_match(request.headers.get("if-none-match"), prepared.etag):
-        return Response(status_code=304, headers=headers)
-    result = await service.fetch_map(prepared)
-    headers["X-Cache"] = result.cache
-    return Response(result.data, media_type="image/png", headers=headers)

@@ -8,6 +8,8 @@ from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 from prometheus_client import CONTENT_TYPE_LATEST
 
+from app.errors import PROBLEM_RESPONSE, problem_response
+
 router = APIRouter(tags=["operations"])
 
 
@@ -20,7 +22,15 @@ async def healthz() -> dict[str, str]:
 @router.get(
     "/readyz",
     summary="Readiness: kernels compiled and the local store works",
-    responses={503: {"description": "Not ready yet (warming up) or the local store is broken."}},
+    responses={
+        503: {
+            "description": (
+                "Not ready yet (warming up) or the local store is broken: a problem document "
+                "with the readiness fields (ready, warmup, local_store, tiers) as members."
+            ),
+            **PROBLEM_RESPONSE,
+        }
+    },
 )
 async def readyz(request: Request) -> JSONResponse:
     """200 once warm-up is done and the local tiers answered a probe; the body lists each
@@ -37,7 +47,15 @@ async def readyz(request: Request) -> JSONResponse:
         "local_store": state.local_store,
         "tiers": tiers,
     }
-    return JSONResponse(body, status_code=200 if state.ready else 503)
+    if state.ready:
+        return JSONResponse(body)
+    return problem_response(
+        503,
+        "NotReady",
+        f"not ready: warm-up {state.warmup}, local store {state.local_store}",
+        request=request,
+        extra=body,
+    )
 
 
 @router.get("/metrics", summary="Prometheus metrics", response_class=Response)

@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path
 
-from app.dependencies import get_service, get_settings
+from app.dependencies import MAX_PRESET_LENGTH, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE
 from app.settings import Settings
 from worldgen import GENERATOR_VERSION, __version__
@@ -38,7 +38,9 @@ async def list_presets() -> list[dict[str, str]]:
     responses={404: {"description": "Unknown preset.", **PROBLEM_RESPONSE}},
 )
 async def get_preset(
-    name: Annotated[str, Path(description="Preset name.", examples=["default"], max_length=64)],
+    name: Annotated[
+        str, Path(description="Preset name.", examples=["default"], max_length=MAX_PRESET_LENGTH)
+    ],
 ) -> dict[str, Any]:
     """The preset's ``WorldConfig`` as JSON (every tunable of its terrain)."""
     return presets.get(name).to_json()

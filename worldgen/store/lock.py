@@ -20,6 +20,7 @@ from redis.backoff import NoBackoff
 
 from worldgen.errors import StoreError
 from worldgen.store.breaker import CircuitBreaker
+from worldgen.store.urls import redact, scrub
 
 DEFAULT_TTL_SECONDS = 10.0
 """Longer than any generation takes (milliseconds), short enough that a dead holder's chunk
@@ -41,7 +42,7 @@ class FleetLock:
     Parameters
     ----------
     url : str
-        redis-py URL.
+        redis-py URL; ``self.url`` keeps it without its password, as messages show it.
     prefix : str
         Prepended to the chunk key.
     ttl_seconds : float
@@ -58,6 +59,8 @@ class FleetLock:
         ttl_seconds: float = DEFAULT_TTL_SECONDS,
         timeout_seconds: float = DEFAULT_TIMEOUT_SECONDS,
     ) -> None:
+        self.url = redact(url)
+        self._secret_url = url  # only to scrub the password out of client errors
         self.prefix = prefix
         self.ttl_ms = int(ttl_seconds * 1000)
         self._deadline = 3 * timeout_seconds
@@ -95,7 +98,10 @@ class FleetLock:
         try:
             result = await asyncio.wait_for(command(), self._deadline)
         except (redis.exceptions.RedisError, OSError, TimeoutError) as error:
-            self.breaker.record_failure(error)
-            raise StoreError(f"fleet lock unavailable: {error!r}") from error
+            failure = StoreError(
+                f"fleet lock on {self.url} unavailable: {scrub(repr(error), self._secret_url)}"
+            )
+            self.breaker.record_failure(failure)  # its log shows the failure
+            raise failure from error
         self.breaker.record_success()
         return result

@@ -25,6 +25,7 @@ from redis.backoff import NoBackoff
 from worldgen.errors import CorruptEntry, StoreError
 from worldgen.store.base import Stats, StoreCounters, StoredValue
 from worldgen.store.integrity import decode_envelope, encode_envelope
+from worldgen.store.urls import redact, scrub
 
 logger = logging.getLogger("worldgen.store")
 
@@ -50,7 +51,8 @@ class RedisStore:
     Parameters
     ----------
     url : str
-        A redis-py URL, e.g. ``redis://redis:6379/0``.
+        A redis-py URL, e.g. ``redis://redis:6379/0``; ``self.url`` keeps it without its
+        password (:func:`worldgen.store.urls.redact`), as every message shows it.
     key_prefix : str
         Prepended to every key, to share one Redis between deployments.
     ttl_seconds : int or None
@@ -75,7 +77,8 @@ class RedisStore:
     ) -> None:
         if ttl_seconds is not None and ttl_seconds < 1:
             raise ValueError(f"ttl_seconds must be at least 1 or None, got {ttl_seconds}")
-        self.url = url
+        self.url = redact(url)
+        self._secret_url = url  # only to scrub the password out of client errors
         self.key_prefix = key_prefix
         self.ttl_seconds = ttl_seconds
         self._deadline = socket_timeout + connect_timeout + pool_timeout
@@ -143,4 +146,5 @@ class RedisStore:
                 return await command
         except _BACKEND_ERRORS as error:
             self._counters.errors += 1
-            raise StoreError(f"redis store {self.url}: {error!r}") from error
+            detail = scrub(repr(error), self._secret_url)
+            raise StoreError(f"redis store {self.url}: {detail}") from error

@@ -17,7 +17,7 @@ import asyncio
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -150,6 +150,35 @@ def _warmup(args: argparse.Namespace) -> int:
 # --- the parser ---------------------------------------------------------------------------
 
 
+def _chunk_formats() -> Sequence[str]:
+    from worldgen.formats.chunk import FORMATS
+
+    return tuple(FORMATS)
+
+
+def _export_formats() -> Sequence[str]:
+    from worldgen.formats.exports import EXPORT_FORMATS
+
+    return EXPORT_FORMATS
+
+
+class _FormatChoices:
+    """The ``choices`` of a ``--format`` option: the names of format registries, each imported
+    only when argparse first looks into it (the exports' registry imports trimesh, about two
+    seconds that no other command should pay; an explicit ``metavar`` keeps argparse from
+    listing the choices before they are needed)."""
+
+    def __init__(self, *registries: Callable[[], Sequence[str]]) -> None:
+        self._registries = registries
+
+    def __contains__(self, name: object) -> bool:
+        return any(name in registry() for registry in self._registries)
+
+    def __iter__(self) -> Iterator[str]:
+        for registry in self._registries:
+            yield from registry()
+
+
 def _add_preset(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="default", help="world preset (default: default)")
 
@@ -176,7 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     chunk.add_argument(
         "--format",
         required=True,
-        choices=("glb", "voxels", "rle", "npy", "json", "obj", "ply", "stl"),
+        choices=_FormatChoices(_chunk_formats, _export_formats),
+        metavar="FORMAT",
+        help="%(choices)s",
     )
     _add_preset(chunk)
     chunk.add_argument("--quantize", action="store_true", help="KHR_mesh_quantization (glb)")
@@ -201,7 +232,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="chunk rows A..B inclusive, e.g. --y-range=-1:2 (default: the rows the "
         "preset's surface can reach)",
     )
-    pregen.add_argument("--format", default="glb", choices=("glb", "voxels", "rle", "npy"))
+    pregen.add_argument(
+        "--format",
+        default="glb",
+        choices=_FormatChoices(_chunk_formats),
+        metavar="FORMAT",
+        help="%(choices)s (default: %(default)s)",
+    )
     _add_preset(pregen)
     pregen.add_argument("--workers", type=int, help="generation threads (default: one per core)")
     pregen.add_argument(

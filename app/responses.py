@@ -1,0 +1,103 @@
+"""Chunk responses, written once for the fast path (``app.fastpath``) and the route
+(``app.routes.chunks``): their headers, and the redirect of a non-canonical chunk URL.
+
+The headers are raw ASGI pairs (lower-case names, latin-1 bytes), the form the fast path sends
+and a Starlette ``Response`` keeps in ``raw_headers``, so both paths send the same bytes.
+
+Canonical URLs: the integers of a URL path (seed, chunk coordinates) are spelt as Python's
+``str(int)`` spells them: no sign on positives, no leading zeros, no ``-0``, no spaces. Any other
+spelling the route accepts as an integer (``+5``, ``%205``, ``05``, ``-0``) is answered with a
+``308 Permanent Redirect`` to the canonical URL, query string kept, so that a cache in front
+(a CDN) stores each chunk once.
+"""
+
+from __future__ import annotations
+
+import urllib.parse
+from collections.abc import Iterable, Mapping
+
+from starlette.responses import JSONResponse, Response
+
+from app.errors import problem_response
+from worldgen.formats.compression import IDENTITY
+from worldgen.service import ChunkResult
+
+IMMUTABLE = "public, max-age=31536000, immutable"
+"""A chunk's bytes never change under its URL until the generator version does (which changes
+its ETag too), so caches may keep it for a year without revalidating. A redirect to the
+canonical spelling never changes at all."""
+
+RawHeaders = list[tuple[bytes, bytes]]
+"""Response headers as ASGI sends them: (lower-case name, value) in latin-1."""
+
+_IMMUTABLE = IMMUTABLE.encode()
+_VARY = b"Accept-Encoding"
+
+
+def server_timing(result: ChunkResult) -> str:
+    """The ``Server-Timing`` value of a miss: its stage times in milliseconds."""
+    return ", ".join(f"{stage};dur={ms:.3f}" for stage, ms in result.timings.items())
+
+
+def chunk_headers(etag: str, result: ChunkResult | None = None) -> RawHeaders:
+    """The headers of a chunk response.
+
+    ``result`` None: those of a 304 (ETag, Cache-Control, Vary). Otherwise those of the 200
+    carrying ``result`` (for GET and HEAD alike): also Content-Type, Content-Length of the
+    body, X-Cache, and Server-Timing (on a miss) and Content-Encoding (when not identity).
+    """
+    headers = [(b"etag", etag.encode()), (b"cache-control", _IMMUTABLE), (b"vary", _VARY)]
+    if result is None:
+        return headers
+    headers += [
+        (b"content-type", result.content_type.encode()),
+        (b"content-length", str(len(result.data)).encode()),
+        (b"x-cache", result.cache.encode()),
+    ]
+    if result.timings:
+        headers.append((b"server-timing", server_timing(result).encode()))
+    if result.encoding != IDENTITY:
+        headers.append((b"content-encoding", result.encoding.encode()))
+    return headers
+
+
+def chunk_response(method: str, etag: str, result: ChunkResult | None = None) -> Response:
+    """The route's chunk response: a 304 when ``result`` is None, else the 200 of ``result``
+    (no body for HEAD), with exactly the headers of :func:`chunk_headers`."""
+    if result is None:
+        response = Response(status_code=304)
+    else:
+        response = Response(b"" if method == "HEAD" else result.data)
+    response.raw_headers = chunk_headers(etag, result)
+    return response
+
+
+def canonical_path(
+    template: str, spelt: Mapping[str, str], integers: Mapping[str, int]
+) -> str | None:
+    """The path of ``template`` with ``integers`` spelt canonically, or None if ``spelt`` (the
+    decoded path parameters as sent) already spells them so.
+
+    Parameters other than ``integers`` keep their values, percent-encoded.
+    """
+    if all(spelt[name] == str(value) for name, value in integers.items()):
+        return None
+    values = {name: urllib.parse.quote(value, safe="") for name, value in spelt.items()}
+    values.update((name, str(value)) for name, value in integers.items())
+    return template.format(**values)
+
+
+def redirect_response(
+    path: str, query_string: bytes, names: Iterable[str], instance: str
+) -> JSONResponse:
+    """The ``308`` from ``instance`` (the path as sent) to the canonical ``path``, the query
+    string kept, with a problem document saying how the integers ``names`` are spelt."""
+    location = path + ("?" + query_string.decode("latin-1") if query_string else "")
+    return problem_response(
+        308,
+        "NonCanonicalUrl",
+        f"the path's integers ({', '.join(names)}) are spelt as plain decimal integers (no "
+        f"sign on positives, no leading zeros, no spaces): {location}",
+        instance=instance,
+        headers={"Location": location, "Cache-Control": IMMUTABLE},
+    )
