@@ -152,8 +152,9 @@ def document_problems(document: dict[str, Any]) -> dict[str, Any]:
     """The OpenAPI ``document`` with every error response of every operation documented as a
     problem document (modified in place, and returned).
 
-    FastAPI documents its validation errors as ``application/json`` of its own schema; they
-    are problem documents here (see ``install``). An operation taking a body also answers
+    FastAPI documents its validation errors as ``application/json`` of its own schema, and
+    a response given a ``model`` as ``application/json`` too; they are problem documents only
+    here (see ``install``). An operation taking a body also answers
     ``400`` when the body cannot be read at all (not UTF-8, say), as FastAPI does.
     """
     content = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Problem"}}}
@@ -168,8 +169,9 @@ def document_problems(document: dict[str, Any]) -> dict[str, Any]:
                     "Invalid parameters: the problem document lists each failure in `errors`."
                 )
             for status, response in responses.items():
-                if status.isdigit() and int(status) >= HTTPStatus.BAD_REQUEST:
-                    response["content"] = content
+                error = status.isdigit() and int(status) >= HTTPStatus.BAD_REQUEST
+                if error or PROBLEM_JSON in response.get("content", {}):
+                    response["content"] = content  # (a redirect's body is one too)
     schemas = document["components"]["schemas"]
     for unused in ("HTTPValidationError", "ValidationError"):
         schemas.pop(unused, None)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import concurrent.futures
 import gzip
 import json
+import logging
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -244,6 +246,27 @@ def test_overload_answers_503_with_retry_after(tmp_path: Path) -> None:
     refused = next(r for r in responses if r.status_code == 503)
     assert refused.headers["retry-after"] == "1"
     assert refused.json()["type"] == "urn:worldgen:problem:overloaded"
+    assert refused.json()["instance"] == refused.request.url.path
+
+
+@pytest.mark.parametrize("via", ["", "?via=route"])
+def test_an_overloaded_request_is_looked_up_and_counted_once(tmp_path: Path, via: str) -> None:
+    # Through either path, each request costs one store lookup, and each 503 one rejection.
+    with _client(
+        tmp_path, generation_threads=1, queue_limit=1, memory_cache_mb=0, disk_cache_mb=0
+    ) as client:
+        paths = [f"/v1/worlds/7/chunks/{i}/0/{i}.glb{via}" for i in range(12)]
+        with concurrent.futures.ThreadPoolExecutor(max_workers=12) as pool:
+            responses = list(pool.map(client.get, paths))
+        refused = [r for r in responses if r.status_code == 503]
+        assert refused
+        stats = _stats(client)
+        assert stats["overloaded"] == len(refused)
+        assert sum(stats["store"]["answered"].values()) == stats["store"]["answered"]["miss"]
+        assert stats["store"]["answered"]["miss"] == len(paths)
+        metrics = client.get("/metrics").text
+    assert f"worldgen_overload_rejections_total {len(refused)}.0" in metrics
+    assert f"worldgen_http_fast_path_responses_total {0 if via else len(paths)}.0" in metrics
 
 
 # --- batch ------------------------------------------------------------------------------------
@@ -377,6 +400,33 @@ def test_metrics_cover_requests_stages_tiers_and_queue(client: TestClient) -> No
     assert 'worldgen_store_errors_total{tier="disk"} 0.0' in text
 
 
+def test_a_redis_password_is_never_shown(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    # A Redis that refuses connections: every lookup and lock fails, the breakers open and log.
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    password = "s3cr3t-Pa55"
+    url = f"redis://app:{password}@127.0.0.1:{port}/0"
+    caplog.set_level(logging.DEBUG)
+    with _client(tmp_path, redis_url=url, log_level="debug") as client:
+        settings = client.app.state.settings  # type: ignore[attr-defined]
+        assert settings.redis_url.get_secret_value() == url
+        for i in range(6):
+            assert client.get(f"/v1/worlds/1/chunks/{i}/0/0.rle").status_code == 200
+        shown = [
+            repr(settings),
+            str(settings),
+            settings.model_dump_json(),
+            client.get("/v1/info").text,
+            client.get("/metrics").text,
+            client.get("/readyz").text,
+            caplog.text,
+        ]
+        assert 'worldgen_store_errors_total{tier="redis"} 0.0' not in shown[4]
+    assert "redis://app:***@127.0.0.1" in caplog.text
+    assert not [text for text in shown if password in text]
+
+
 def test_healthz(client: TestClient) -> None:
     assert client.get("/healthz").json() == {"status": "ok"}
 
@@ -468,6 +518,22 @@ def test_chunked_oversized_body_is_413(client: TestClient) -> None:
 _VOLATILE = {"x-cache", "server-timing", "date", "server"}
 
 
+def _fast_path_count(client: TestClient) -> float:
+    """How many requests the fast path answered so far (the route answers the others)."""
+    value = client.app.state.metrics.registry.get_sample_value(  # type: ignore[attr-defined]
+        "worldgen_http_fast_path_responses_total"
+    )
+    assert value is not None
+    return float(value)
+
+
+def _answered_by(client: TestClient, method: str, path: str, **kwargs: Any) -> tuple[Any, str]:
+    """The response to ``path``, and which path answered it: ``fast`` or ``route``."""
+    before = _fast_path_count(client)
+    response = client.request(method, path, follow_redirects=False, **kwargs)
+    return response, "fast" if _fast_path_count(client) > before else "route"
+
+
 @pytest.mark.parametrize("fmt", list(FORMATS))
 @pytest.mark.parametrize("method", ["GET", "HEAD"])
 @pytest.mark.parametrize("accept", ["identity", "gzip, br, zstd"])
@@ -476,31 +542,105 @@ def test_fast_path_and_route_answer_alike(
 ) -> None:
     # An unknown query parameter sends the request through the FastAPI route instead.
     headers = {"Accept-Encoding": accept}
-    fast = client.request(method, f"{CHUNK}.{fmt}?quantize=true", headers=headers)
-    routed = client.request(method, f"{CHUNK}.{fmt}?quantize=true&via=route", headers=headers)
+    fast_path, routed_path = f"{CHUNK}.{fmt}?quantize=true", f"{CHUNK}.{fmt}?quantize=true&via=1"
+    fast, by = _answered_by(client, method, fast_path, headers=headers)
+    routed, by_route = _answered_by(client, method, routed_path, headers=headers)
+    assert (by, by_route) == ("fast", "route")
     assert fast.status_code == routed.status_code == 200
     assert fast.content == routed.content
     strip = lambda r: {k: v for k, v in r.headers.items() if k not in _VOLATILE}  # noqa: E731
     assert strip(fast) == strip(routed)
     etag = fast.headers["etag"]
-    for path in (f"{CHUNK}.{fmt}?quantize=true", f"{CHUNK}.{fmt}?quantize=true&via=route"):
-        again = client.request(method, path, headers={**headers, "If-None-Match": etag})
-        assert again.status_code == 304
+    for path, expected in ((fast_path, "fast"), (routed_path, "route")):
+        again, by = _answered_by(client, method, path, headers={**headers, "If-None-Match": etag})
+        assert (again.status_code, by) == (304, expected)
         assert again.content == b""
+        assert strip(again) == {k: v for k, v in strip(fast).items() if k in _NOT_MODIFIED}
+
+
+_NOT_MODIFIED = {"etag", "cache-control", "vary"}
+"""The headers of a 304 (RFC 9110 15.4.5: those a 200 would carry that describe the body's
+identity and caching)."""
 
 
 @pytest.mark.parametrize(
-    "path",
+    ("path", "by"),
     [
-        "/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes",  # a spelling only the route accepts
-        "/v1/worlds/42/chunks/03/0/-7.glb",  # leading zeros
-        "/v1/worlds/42/chunks/3/0/-7.glb?preset=default&preset=default",
+        ("/v1/worlds/42/chunks/0/99/0.glb", "route"),  # prepare refuses: the route's problem
+        ("/v1/worlds/42/chunks/0/0/0.gif", "route"),
+        ("/v1/worlds/42/chunks/0/0/0.glb?preset=mars", "route"),
+        ("/v1/worlds/9223372036854775808/chunks/0/0/0.glb", "route"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes", "route"),  # a spelling only it takes
+        ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&preset=default", "route"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&quantize=0", "fast"),
     ],
 )
-def test_unusual_spellings_are_left_to_the_route(client: TestClient, path: str) -> None:
-    reference = client.get(
-        f"{CHUNK}.glb", params={"quantize": "true" if "yes" in path else "false"}
-    )
-    response = client.get(path)
-    assert response.status_code == 200
-    assert response.content == reference.content
+def test_which_path_answers(client: TestClient, path: str, by: str) -> None:
+    response, answered = _answered_by(client, "GET", path)
+    assert answered == by
+    assert response.status_code in (200, 404, 422)
+
+
+@pytest.mark.parametrize(
+    ("path", "canonical", "by"),
+    [
+        ("/v1/worlds/042/chunks/3/0/-7.glb", "/v1/worlds/42/chunks/3/0/-7.glb", "fast"),
+        ("/v1/worlds/42/chunks/03/00/-07.rle", "/v1/worlds/42/chunks/3/0/-7.rle", "fast"),
+        ("/v1/worlds/-0/chunks/-0/0/0.glb", "/v1/worlds/0/chunks/0/0/0.glb", "fast"),
+        (
+            "/v1/worlds/42/chunks/03/0/-7.glb?quantize=true&preset=caves",
+            "/v1/worlds/42/chunks/3/0/-7.glb?quantize=true&preset=caves",
+            "fast",
+        ),
+        ("/v1/worlds/+42/chunks/3/0/-7.glb", "/v1/worlds/42/chunks/3/0/-7.glb", "route"),
+        ("/v1/worlds/%2042/chunks/3/0/-7.glb", "/v1/worlds/42/chunks/3/0/-7.glb", "route"),
+        ("/v1/worlds/42/chunks/3/0/-7%20.glb", "/v1/worlds/42/chunks/3/0/-7.glb", "route"),
+        ("/v1/worlds/42/chunks/+3/0/-7.json", "/v1/worlds/42/chunks/3/0/-7.json", "route"),
+        (
+            "/v1/worlds/42/chunks/03/0/-7.glb?quantize=yes",  # the route judges the query
+            "/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes",
+            "route",
+        ),
+        # redirected before the world's bounds are checked: the canonical URL answers those
+        ("/v1/worlds/42/chunks/0/099/0.glb", "/v1/worlds/42/chunks/0/99/0.glb", "fast"),
+        ("/v1/worlds/+42/map.png?size=64", "/v1/worlds/42/map.png?size=64", "route"),
+        ("/v1/worlds/007/map.png", "/v1/worlds/7/map.png", "route"),
+    ],
+)
+@pytest.mark.parametrize("method", ["GET", "HEAD"])
+def test_non_canonical_integers_are_redirected(
+    client: TestClient, path: str, canonical: str, by: str, method: str
+) -> None:
+    if method == "HEAD" and "map.png" in path:
+        return  # the map has no HEAD
+    response, answered = _answered_by(client, method, path)
+    assert (response.status_code, answered) == (308, by)
+    assert response.headers["location"] == canonical
+    assert response.headers["cache-control"] == "public, max-age=31536000, immutable"
+    assert response.headers["content-type"] == "application/problem+json"
+    if method == "GET":
+        problem = response.json()
+        assert problem["type"] == "urn:worldgen:problem:non-canonical-url"
+        assert problem["status"] == 308
+        assert canonical in problem["detail"]
+    assert _stats(client)["generations"] == 0
+    # Followed, the redirect gives what the canonical URL gives.
+    followed = client.request(method, path)
+    direct = client.request(method, canonical)
+    assert followed.status_code == direct.status_code
+    assert followed.content == direct.content
+
+
+def test_both_paths_redirect_alike(client: TestClient) -> None:
+    # The fast path (leading zero) and the route (leading zero, but a query only it reads).
+    fast, by = _answered_by(client, "GET", "/v1/worlds/042/chunks/3/0/-7.glb?quantize=1")
+    routed, by_route = _answered_by(client, "GET", "/v1/worlds/042/chunks/3/0/-7.glb?quantize=on")
+    assert (by, by_route) == ("fast", "route")
+    strip = lambda r: {k: v for k, v in r.headers.items() if k not in {"content-length"}}  # noqa: E731
+    assert {**strip(fast), "location": ""} == {**strip(routed), "location": ""}
+    assert fast.json()["detail"].replace("quantize=1", "quantize=on") == routed.json()["detail"]
+
+
+def test_canonical_urls_are_not_redirected(client: TestClient) -> None:
+    for path in ("/v1/worlds/-42/chunks/-3/-1/0.glb", "/v1/worlds/0/chunks/10/0/-10.glb"):
+        assert client.get(path, follow_redirects=False).status_code == 200

@@ -1,45 +1,67 @@
-"""The committed OpenAPI contract matches the app, documents everything, and holds under fuzzing."""
+"""The committed OpenAPI contract matches the app, says every bound, and holds under fuzzing.
+
+The fuzzing runs schemathesis with all its checks and phases (examples, coverage, fuzzing,
+stateful) against a real uvicorn server, reading the committed file. One case alone is let
+off one check: a cy inside the contract's range (the widest over the presets) but outside the
+range of the preset the query names. A schema cannot tie a path parameter's range to a query
+parameter, so that request is schema-valid and still rightly refused (422, naming the preset's
+own bound); every other check still runs on it.
+"""
 
 from __future__ import annotations
 
 import json
 import pathlib
-import tempfile
 from collections.abc import Iterator
 from typing import Any
 
+import hypothesis
+import hypothesis.stateful
 import pytest
 import schemathesis
 from conftest import load_script
-from hypothesis import HealthCheck, given, settings
-from schemathesis.checks import not_a_server_error
+from hypothesis import HealthCheck
 from schemathesis.specs.openapi.checks import positive_data_acceptance
+from test_server import ServerThread
 
-from app.main import create_app
-from app.settings import Settings
+from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PRESET_LENGTH
+from worldgen.errors import UnknownPreset
+from worldgen.terrain import presets, topdown
+from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+CONTRACT = ROOT / "openapi" / "openapi.json"
 EXAMPLES_PER_OPERATION = 30
+"""Fuzzed examples per operation (the coverage and examples phases add their own)."""
+REQUEST_TIMEOUT_SECONDS = 300
+"""The largest map (1024 px) renders in seconds of CPU, more on a busy machine; one request
+at a time, so a map never finds another still rendering (which would rightly be a 503)."""
+STATEFUL_STEPS = 10
+"""Most calls in one stateful scenario."""
+
+
+def _document() -> dict[str, Any]:
+    document: dict[str, Any] = json.loads(CONTRACT.read_text())
+    return document
 
 
 def test_committed_contract_matches_the_app() -> None:
     writer = load_script("write_openapi")
-    committed = (ROOT / "openapi" / "openapi.json").read_text()
-    assert committed == writer.render(writer.contract()), (
+    assert CONTRACT.read_text() == writer.render(writer.contract()), (
         "openapi/openapi.json is out of date: run scripts/write_openapi.py and commit it"
     )
 
 
 def _operations() -> Iterator[tuple[str, str, dict[str, Any]]]:
-    document = json.loads((ROOT / "openapi" / "openapi.json").read_text())
-    for path, methods in document["paths"].items():
+    for path, methods in _document()["paths"].items():
         for method, operation in methods.items():
             yield path, method, operation
 
 
-@pytest.mark.parametrize(
-    ("path", "method", "operation"), list(_operations()), ids=lambda v: str(v)[:60]
-)
+OPERATIONS = list(_operations())
+
+
+@pytest.mark.parametrize(("path", "method", "operation"), OPERATIONS, ids=lambda v: str(v)[:60])
 def test_every_operation_and_parameter_is_described(
     path: str, method: str, operation: dict[str, Any]
 ) -> None:
@@ -51,43 +73,137 @@ def test_every_operation_and_parameter_is_described(
         assert response.get("description"), f"{status} of {method} {path}"
 
 
+@pytest.mark.parametrize(("path", "method", "operation"), OPERATIONS, ids=lambda v: str(v)[:60])
+def test_every_error_is_a_problem_document(
+    path: str, method: str, operation: dict[str, Any]
+) -> None:
+    for status, response in operation["responses"].items():
+        if int(status) >= 400 or status == "308":
+            assert set(response.get("content", {})) == {"application/problem+json"}, (
+                f"{status} of {method} {path}"
+            )
+
+
+def _parameter(path: str, method: str, name: str) -> dict[str, Any]:
+    operation = _document()["paths"][path][method]
+    return next(p["schema"] for p in operation["parameters"] if p["name"] == name)
+
+
+CHUNK = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+MAP = "/v1/worlds/{seed}/map.png"
+
+
+@pytest.mark.parametrize("method", ["get", "head"])
+def test_chunk_coordinates_are_bounded_by_the_world(method: str) -> None:
+    # Reference values: |block| < 2^25 and chunks of 32 blocks; y from the presets' configs.
+    assert {p.chunk_size for p in map(presets.get, presets.names())} == {32}
+    for name in ("cx", "cz"):
+        schema = _parameter(CHUNK, method, name)
+        assert (schema["minimum"], schema["maximum"]) == (-(2**20), 2**20 - 1)
+    low = min(presets.get(name).min_y for name in presets.names()) // 32
+    high = max(presets.get(name).max_y for name in presets.names()) // 32 - 1
+    cy = _parameter(CHUNK, method, "cy")
+    assert (cy["minimum"], cy["maximum"]) == (low, high) == CHUNK_BOUNDS["cy"] == (-12, 11)
+    assert _parameter(CHUNK, method, "preset")["maxLength"] == MAX_PRESET_LENGTH
+    seed = _parameter(CHUNK, method, "seed")
+    assert (seed["minimum"], seed["maximum"]) == (-(2**63), 2**63 - 1)
+
+
+def test_map_parameters_are_bounded_independently() -> None:
+    size, scale = _parameter(MAP, "get", "size"), _parameter(MAP, "get", "scale")
+    assert (size["minimum"], size["maximum"]) == (1, topdown.MAX_SIZE)
+    assert (scale["minimum"], scale["maximum"]) == (1, MAP_MAX_SCALE)
+    # Every size and scale the contract allows fits the library's bound on the extent, and
+    # every map of that extent fits the world from every centre the contract allows.
+    assert topdown.MAX_SIZE * MAP_MAX_SCALE <= topdown.MAX_EXTENT
+    for name in ("x", "z"):
+        schema = _parameter(MAP, "get", name)
+        assert (schema["minimum"], schema["maximum"]) == (-MAP_MAX_CENTRE, MAP_MAX_CENTRE)
+    for centre in (MAP_MAX_CENTRE, -MAP_MAX_CENTRE):
+        topdown.check_map_args(centre, centre, topdown.MAX_SIZE, MAP_MAX_SCALE)
+    assert MAP_MAX_CENTRE + topdown.MAX_EXTENT // 2 < WORLD_XZ_LIMIT
+    assert _parameter("/v1/presets/{name}", "get", "name")["maxLength"] == MAX_PRESET_LENGTH
+
+
+# --- fuzzing against a running server -------------------------------------------------------
+
+
 @pytest.fixture(scope="module")
-def app(tmp_path_factory: pytest.TempPathFactory) -> Any:
-    # schemathesis runs the app's lifespan itself (once, for the rest of the process).
-    settings_ = Settings(
-        cache_dir=tmp_path_factory.mktemp("cache"), warmup=False, memory_cache_mb=64
+def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerThread]:
+    server = ServerThread(tmp_path_factory.mktemp("cache"), memory_cache_mb=64)
+    server.start()
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+schema = schemathesis.openapi.from_path(CONTRACT)
+
+
+def _cy_outside_its_preset(case: Any) -> bool:
+    """Whether ``case`` asks for a cy inside the contract's range but outside its preset's."""
+    # The coverage phase gives parameters as the strings it sends, the others as values.
+    cy = _integer(str((case.path_parameters or {}).get("cy")))
+    if cy is None:
+        return False
+    try:
+        config = presets.get((case.query or {}).get("preset", "default"))
+    except UnknownPreset:
+        return False
+    low, high = CHUNK_BOUNDS["cy"]
+    own = range(config.min_y // config.chunk_size, config.max_y // config.chunk_size)
+    return low <= cy <= high and cy not in own
+
+
+def _integer(text: str) -> int | None:
+    """The integer ``text`` spells canonically, or None."""
+    try:
+        value = int(text)
+    except ValueError:
+        return None
+    return value if str(value) == text else None
+
+
+@schema.parametrize()
+@hypothesis.settings(
+    max_examples=EXAMPLES_PER_OPERATION, deadline=None, suppress_health_check=list(HealthCheck)
+)
+def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> None:
+    # Every check, on every response (status, content type, headers, body, and that valid
+    # requests are accepted and invalid ones refused); the one case above is let off the
+    # acceptance check alone.
+    excluded = [positive_data_acceptance] if _cy_outside_its_preset(case) else []
+    case.call_and_validate(
+        base_url=live_server.url, excluded_checks=excluded, timeout=REQUEST_TIMEOUT_SECONDS
     )
-    return create_app(settings_)
 
 
-def _operation_labels() -> list[str]:
-    with tempfile.TemporaryDirectory() as directory:
-        app = create_app(Settings(cache_dir=pathlib.Path(directory), warmup=False))
-        schema = schemathesis.openapi.from_dict(app.openapi())
-        return sorted(result.ok().label for result in schema.get_all_operations())  # type: ignore[union-attr]
+def test_stateful_scenarios_conform_to_the_contract(live_server: ServerThread) -> None:
+    # Sequences of calls along the contract's links (inferred by schemathesis), every step's
+    # response checked as above.
+    contract = schemathesis.openapi.from_path(CONTRACT)
+    contract.config.update(base_url=live_server.url)
 
+    class Scenarios(contract.as_state_machine()):  # type: ignore[misc]
+        def get_call_kwargs(self, case: Any) -> dict[str, Any]:
+            return {"timeout": REQUEST_TIMEOUT_SECONDS}
 
-@pytest.mark.parametrize("label", _operation_labels())
-def test_api_conforms_to_its_contract(app: Any, label: str) -> None:
-    # schemathesis drives the running app: no 5xx, and every response (status, content
-    # type, body) conforms to the contract. A bounded number of examples per operation.
-    schema = schemathesis.openapi.from_asgi("/openapi.json", app)
-    operation = schema.find_operation_by_label(label)
-    assert operation is not None
+        def validate_response(
+            self, response: Any, case: Any, additional_checks: Any = None, **kwargs: Any
+        ) -> None:
+            excluded = [positive_data_acceptance] if _cy_outside_its_preset(case) else []
+            case.validate_response(
+                response,
+                additional_checks=additional_checks,
+                excluded_checks=excluded,
+                transport_kwargs=kwargs or None,
+            )
 
-    @given(case=operation.as_strategy())
-    @settings(
-        max_examples=EXAMPLES_PER_OPERATION, deadline=None, suppress_health_check=list(HealthCheck)
+    settings = hypothesis.settings(
+        max_examples=EXAMPLES_PER_OPERATION,
+        stateful_step_count=STATEFUL_STEPS,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
     )
-    def check(case: Any) -> None:
-        # Not checked: that every schema-valid request is accepted. A chunk's y range depends
-        # on the preset chosen in the query, which a schema cannot tie to the path, so a valid
-        # integer cy can rightly get 422 (outside the world) for one preset and 200 for another.
-        excluded = [positive_data_acceptance]
-        if label == "GET /readyz":
-            # 503 is /readyz's documented answer until the warm-up and the store probe are done
-            # (its 503 response and body are still checked against the contract).
-            excluded.append(not_a_server_error)
-        case.call_and_validate(excluded_checks=excluded)
-
-    check()
+    hypothesis.stateful.run_state_machine_as_test(Scenarios, settings=settings)

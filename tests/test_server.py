@@ -7,6 +7,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -18,28 +19,23 @@ from worldgen.formats.batchstream import read_frames
 from worldgen.tools.client import ApiError, WorldgenClient
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
 class ServerThread:
-    """A uvicorn server running the app in a background thread."""
+    """A uvicorn server running the app in a background thread, on a loopback port of its own.
 
-    def __init__(self, cache_dir: Path) -> None:
-        self.port = _free_port()
-        settings = Settings(cache_dir=cache_dir, port=self.port, warmup=False)
-        config = uvicorn.Config(
-            create_app(settings),
-            host="127.0.0.1",
-            port=self.port,
-            log_level="warning",
-            timeout_graceful_shutdown=30,
-        )
+    The listening socket is bound before uvicorn starts (port 0: the system picks a free one),
+    so no other process can take the port in between.
+    """
+
+    def __init__(self, cache_dir: Path, **settings: Any) -> None:
+        self.socket = socket.socket()
+        self.socket.bind(("127.0.0.1", 0))
+        self.port: int = self.socket.getsockname()[1]
+        app = create_app(Settings(cache_dir=cache_dir, port=self.port, warmup=False, **settings))
+        config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=30)
         self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.socket]}, daemon=True
+        )
 
     @property
     def url(self) -> str:
@@ -50,11 +46,13 @@ class ServerThread:
         deadline = time.monotonic() + 60
         while not self.server.started:
             assert time.monotonic() < deadline, "uvicorn did not start"
+            assert self.thread.is_alive(), "uvicorn exited"
             time.sleep(0.02)
 
     def stop(self) -> None:
         self.server.should_exit = True
         self.thread.join(timeout=60)
+        self.socket.close()
 
 
 @pytest.fixture
