@@ -121,10 +121,14 @@ MAP_MAX_SCALE = topdown.MAX_EXTENT // topdown.MAX_SIZE
 """Most blocks per pixel over HTTP: every size up to ``MAX_SIZE`` at every scale up to this
 spans at most ``MAX_EXTENT`` blocks, so size and scale are bounded independently and the
 contract can say both bounds (``worldgen map`` also takes coarser scales for smaller maps)."""
-MAP_MAX_CENTRE = WORLD_XZ_LIMIT - topdown.MAX_EXTENT - 2 - topdown.MAX_EXTENT // 2
+_MAP_KERNEL_MARGIN = 2
+"""Blocks beyond a map's extent that ``check_map_args`` keeps inside the world (the kernel
+reads one block beyond each sampled one, for the steepness of the top)."""
+MAP_MAX_CENTRE = WORLD_XZ_LIMIT - topdown.MAX_EXTENT - _MAP_KERNEL_MARGIN - topdown.MAX_EXTENT // 2
 """Largest |x|, |z| of a map's centre over HTTP: there every map of at most ``MAX_EXTENT``
 blocks lies inside the world (``check_map_args``: half the extent, the extent again and the
-two blocks its kernel reads beyond), so the centre's bound does not depend on size and scale."""
+kernel's margin), so the centre's bound does not depend on size and scale. The contract test
+checks it against ``check_map_args`` at the largest extent."""
 
 
 async def map_query(

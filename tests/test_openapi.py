@@ -1,7 +1,8 @@
 """The committed OpenAPI contract matches the app, says every bound, and holds under fuzzing.
 
-The fuzzing runs schemathesis with all its checks and phases (examples, coverage, fuzzing,
-stateful) against a real uvicorn server, reading the committed file. One case alone is let
+The fuzzing runs schemathesis with all its checks (the response time's too, with a limit that
+catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
+uvicorn server, reading the committed file. One case alone is let
 off one check: a cy inside the contract's range (the widest over the presets) but outside the
 range of the preset the query names. A schema cannot tie a path parameter's range to a query
 parameter, so that request is schema-valid and still rightly refused (422, naming the preset's
@@ -36,6 +37,9 @@ EXAMPLES_PER_OPERATION = 30
 REQUEST_TIMEOUT_SECONDS = 300
 """The largest map (1024 px) renders in seconds of CPU, more on a busy machine; one request
 at a time, so a map never finds another still rendering (which would rightly be a 503)."""
+MAX_RESPONSE_SECONDS = 120.0
+"""The response time check's limit: far above the largest map's ~10 s on two cores, so it
+catches a hang, not a busy machine."""
 STATEFUL_STEPS = 10
 """Most calls in one stateful scenario."""
 
@@ -138,7 +142,14 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerThre
         server.stop()
 
 
-schema = schemathesis.openapi.from_path(CONTRACT)
+def _contract() -> Any:
+    """The committed contract, with every schemathesis check on (the response time too)."""
+    contract = schemathesis.openapi.from_path(CONTRACT)
+    contract.config.checks.update(max_response_time=MAX_RESPONSE_SECONDS)
+    return contract
+
+
+schema = _contract()
 
 
 def _cy_outside_its_preset(case: Any) -> bool:
@@ -182,7 +193,7 @@ def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> N
 def test_stateful_scenarios_conform_to_the_contract(live_server: ServerThread) -> None:
     # Sequences of calls along the contract's links (inferred by schemathesis), every step's
     # response checked as above.
-    contract = schemathesis.openapi.from_path(CONTRACT)
+    contract = _contract()
     contract.config.update(base_url=live_server.url)
 
     class Scenarios(contract.as_state_machine()):  # type: ignore[misc]
