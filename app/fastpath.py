@@ -30,6 +30,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.dependencies import MAX_PRESET_LENGTH
 from app.errors import library_error_response
+from app.metrics import Metrics
 from app.negotiation import choose_encoding, none_match
 from app.responses import chunk_headers, redirect_response
 from app.routes import chunks
@@ -39,11 +40,16 @@ from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 
 _CHUNK_URL = re.compile(
+    r"/v1/worlds/(0|-?[1-9][0-9]{0,18})/chunks/(0|-?[1-9][0-9]{0,9})/(0|-?[1-9][0-9]{0,9})"
+    r"/(0|-?[1-9][0-9]{0,9})\.([a-z]{1,16})"
+)
+"""A chunk URL with canonical decimal integers: the hot path's one test of the spelling."""
+_LOOSE_CHUNK_URL = re.compile(
     r"/v1/worlds/(-?[0-9]{1,19})/chunks/(-?[0-9]{1,10})/(-?[0-9]{1,10})/(-?[0-9]{1,10})"
     r"\.([a-z]{1,16})"
 )
-"""A chunk URL with decimal integers; leading zeros and ``-0`` are redirected here, any other
-spelling is left to the route."""
+"""A chunk URL with decimal integers, some with leading zeros or ``-0`` when ``_CHUNK_URL``
+does not match it: redirected here. Any other spelling is left to the route."""
 _BOOLEANS = {"true": True, "false": False, "1": True, "0": False}
 """The spellings of ``quantize`` served here (the route accepts more, and answers those)."""
 
@@ -54,7 +60,7 @@ class ChunkFastPath:
     def __init__(self, app: ASGIApp, fastapi_app: FastAPI) -> None:
         self.app = app
         self.fastapi_app = fastapi_app
-        self.answered = fastapi_app.state.metrics.fast_path
+        self.metrics: Metrics = fastapi_app.state.metrics
         self.route = next(
             route
             for route in chunks.router.routes
@@ -88,7 +94,7 @@ class ChunkFastPath:
         response = redirect_response(
             canonical, scope["query_string"], CHUNK_INTEGERS, scope["path"]
         )
-        self.answered.inc()
+        self.metrics.fast_path_answers += 1
         await response(scope, receive, send)
 
     async def _serve(
@@ -96,7 +102,7 @@ class ChunkFastPath:
     ) -> None:
         scope["route"] = self.route  # for the request metrics' route label
         service: ChunkService = self.fastapi_app.state.service
-        self.answered.inc()
+        self.metrics.fast_path_answers += 1
         if none_match(_header(scope, b"if-none-match"), prepared.etag):
             await send(
                 {
@@ -132,9 +138,12 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
     would reject it or find it well formed, this path redirects exactly when the route does).
     """
     match = _CHUNK_URL.fullmatch(scope["path"])
+    canonical_spelling = match is not None
     if match is None:
-        return None
-    seed, cx, cy, cz = (int(text) for text in match.groups()[:4])
+        match = _LOOSE_CHUNK_URL.fullmatch(scope["path"])
+        if match is None:
+            return None
+    seed, cx, cy, cz = int(match[1]), int(match[2]), int(match[3]), int(match[4])
     if not SEED_MIN <= seed <= SEED_MAX:
         return None  # the route's 422 names the bound
     query: dict[str, Any] = {"preset": "default", "quantize": False}
@@ -153,10 +162,6 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
                 return None
     encoding = choose_encoding(_header(scope, b"accept-encoding"))
     request = ChunkRequest(seed, cx, cy, cz, match[5], query["preset"], query["quantize"], encoding)
-    canonical = None
-    if any(
-        text != str(value)
-        for text, value in zip(match.groups()[:4], (seed, cx, cy, cz), strict=True)
-    ):
-        canonical = CHUNK_PATH.format(seed=seed, cx=cx, cy=cy, cz=cz, fmt=match[5])
-    return request, canonical
+    if canonical_spelling:
+        return request, None
+    return request, CHUNK_PATH.format(seed=seed, cx=cx, cy=cy, cz=cz, fmt=match[5])

@@ -76,6 +76,21 @@ class _ServiceCollector(Collector):
         yield breaker
 
 
+class _FastPathCollector(Collector):
+    """Reads the fast path's count of answers at scrape time (this process's)."""
+
+    def __init__(self, metrics: Metrics) -> None:
+        self._metrics = metrics
+
+    def collect(self) -> Iterator[CounterMetricFamily]:
+        yield CounterMetricFamily(
+            "worldgen_http_fast_path_responses",
+            "Chunk requests answered by the fast path, without FastAPI (a part of the chunk "
+            "route's requests, in this process).",
+            value=float(self._metrics.fast_path_answers),
+        )
+
+
 class Metrics:
     """The registry and instruments of one app."""
 
@@ -101,12 +116,11 @@ class Metrics:
             buckets=STAGE_BUCKETS,
             registry=self.registry,
         )
-        self.fast_path = Counter(
-            "worldgen_http_fast_path_responses",
-            "Chunk requests answered by the fast path, without FastAPI (a part of the chunk "
-            "route's requests).",
-            registry=self.registry,
-        )
+        self.fast_path_answers = 0
+        """Chunk requests the fast path answered (``app.fastpath`` counts; a plain int, read
+        at scrape time: a ``Counter`` would cost the hot path half a microsecond)."""
+        self._fast_path_collector = _FastPathCollector(self)
+        self.registry.register(self._fast_path_collector)
         self._service_collector: _ServiceCollector | None = None
         self._children: dict[tuple[str, str, int], tuple[Counter, Histogram]] = {}
 
@@ -138,6 +152,7 @@ class Metrics:
         if os.environ.get("PROMETHEUS_MULTIPROC_DIR"):
             merged = CollectorRegistry()
             MultiProcessCollector(merged)
+            merged.register(self._fast_path_collector)
             if self._service_collector is not None:
                 merged.register(self._service_collector)
             return generate_latest(merged)

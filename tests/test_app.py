@@ -642,5 +642,11 @@ def test_both_paths_redirect_alike(client: TestClient) -> None:
 
 
 def test_canonical_urls_are_not_redirected(client: TestClient) -> None:
-    for path in ("/v1/worlds/-42/chunks/-3/-1/0.glb", "/v1/worlds/0/chunks/10/0/-10.glb"):
-        assert client.get(path, follow_redirects=False).status_code == 200
+    for path in (
+        "/v1/worlds/-42/chunks/-3/-1/0.glb",
+        "/v1/worlds/0/chunks/10/0/-10.glb",
+        "/v1/worlds/9223372036854775807/chunks/100/-8/-1000.rle",
+        "/v1/worlds/-9223372036854775808/chunks/1048575/11/-1048576.rle",
+    ):
+        response, by = _answered_by(client, "GET", path)
+        assert (response.status_code, by) == (200, "fast")
