@@ -17,7 +17,6 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Mapping
-from http import HTTPStatus
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -148,48 +147,9 @@ def library_error_response(error: errors.WorldgenError, instance: str) -> JSONRe
     )
 
 
-def document_problems(document: dict[str, Any]) -> dict[str, Any]:
-    """The OpenAPI ``document`` with every error response of every operation documented as a
-    problem document (modified in place, and returned).
-
-    FastAPI documents its validation errors as ``application/json`` of its own schema, and
-    a response given a ``model`` as ``application/json`` too; they are problem documents only
-    here (see ``install``). An operation taking a body also answers
-    ``400`` when the body cannot be read at all (not UTF-8, say), as FastAPI does.
-    """
-    content = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Problem"}}}
-    for methods in document["paths"].values():
-        for operation in methods.values():
-            responses = operation["responses"]
-            if "requestBody" in operation:
-                responses.setdefault("400", {"description": "The body could not be read."})
-            validation = responses.get("422")
-            if validation is not None and validation.get("description") == "Validation Error":
-                validation["description"] = (
-                    "Invalid parameters: the problem document lists each failure in `errors`."
-                )
-            for status, response in responses.items():
-                error = status.isdigit() and int(status) >= HTTPStatus.BAD_REQUEST
-                if error or PROBLEM_JSON in response.get("content", {}):
-                    response["content"] = content  # (a redirect's body is one too)
-    schemas = document["components"]["schemas"]
-    for unused in ("HTTPValidationError", "ValidationError"):
-        schemas.pop(unused, None)
-    schemas.setdefault("Problem", Problem.model_json_schema())
-    return document
-
-
 def install(app: FastAPI) -> None:
-    """Register the handlers that make every error a problem document, and document them so
-    in the app's OpenAPI document."""
-    openapi = app.openapi
-
-    def problem_openapi() -> dict[str, Any]:
-        if app.openapi_schema is None:
-            app.openapi_schema = document_problems(openapi())
-        return app.openapi_schema
-
-    app.openapi = problem_openapi  # type: ignore[method-assign]
+    """Register the handlers that make every error a problem document (``app.contract``
+    documents them so)."""
 
     @app.exception_handler(errors.WorldgenError)
     async def library_error(request: Request, error: errors.WorldgenError) -> JSONResponse:

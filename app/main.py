@@ -20,7 +20,7 @@ from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
 import worldgen
-from app import errors
+from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
@@ -156,7 +156,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.readiness = Readiness()
     app.state.metrics = Metrics()
+    app.state.batch_slots = batch.BatchSlots(settings.batch_max_concurrent)
     errors.install(app)
+    contract.install(app, settings)
     for router in (chunks.router, maps.router, batch.router, meta.router, health.router):
         app.include_router(router)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.

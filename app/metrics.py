@@ -151,7 +151,7 @@ class Metrics:
         """The text exposition of every metric."""
         if os.environ.get("PROMETHEUS_MULTIPROC_DIR"):
             merged = CollectorRegistry()
-            MultiProcessCollector(merged)
+            MultiProcessCollector(merged)  # type: ignore[no-untyped-call]  # untyped upstream
             merged.register(self._fast_path_collector)
             if self._service_collector is not None:
                 merged.register(self._service_collector)

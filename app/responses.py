@@ -6,19 +6,21 @@ and a Starlette ``Response`` keeps in ``raw_headers``, so both paths send the sa
 
 Canonical URLs: the integers of a URL path (seed, chunk coordinates) are spelt as Python's
 ``str(int)`` spells them: no sign on positives, no leading zeros, no ``-0``, no spaces. Any other
-spelling the route accepts as an integer (``+5``, ``%205``, ``05``, ``-0``) is answered with a
+spelling in decimal digits (``+5``, ``%205``, ``05``, ``-0``) is answered with a
 ``308 Permanent Redirect`` to the canonical URL, query string kept, so that a cache in front
-(a CDN) stores each chunk once.
+(a CDN) stores each chunk once; ``1.0`` or ``1_0`` is no integer (422).
 """
 
 from __future__ import annotations
 
+import re
 import urllib.parse
 from collections.abc import Iterable, Mapping
 
 from starlette.responses import JSONResponse, Response
 
 from app.errors import problem_response
+from worldgen.errors import InvalidArgumentType
 from worldgen.formats.compression import IDENTITY
 from worldgen.service import ChunkResult
 
@@ -30,6 +32,8 @@ canonical spelling never changes at all."""
 RawHeaders = list[tuple[bytes, bytes]]
 """Response headers as ASGI sends them: (lower-case name, value) in latin-1."""
 
+_INTEGER_SPELLING = re.compile(r"\s*[+-]?[0-9]+\s*", re.ASCII)
+"""The spellings of an integer that are redirected: decimal digits, a sign, spaces around."""
 _IMMUTABLE = IMMUTABLE.encode()
 _VARY = b"Accept-Encoding"
 
@@ -78,10 +82,19 @@ def canonical_path(
     """The path of ``template`` with ``integers`` spelt canonically, or None if ``spelt`` (the
     decoded path parameters as sent) already spells them so.
 
-    Parameters other than ``integers`` keep their values, percent-encoded.
+    Parameters other than ``integers`` keep their values, percent-encoded. Raises
+    ``InvalidArgumentType`` for an integer spelt other than in decimal digits with a sign,
+    leading zeros or spaces (the route's parser also takes ``1.0``).
     """
     if all(spelt[name] == str(value) for name, value in integers.items()):
         return None
+    for name in integers:
+        if _INTEGER_SPELLING.fullmatch(spelt[name]) is None:
+            # pydantic also reads "1.0" and "1_0" as integers: those are not integers here.
+            raise InvalidArgumentType(
+                f"{name} must be an integer in decimal digits, got {spelt[name]!r}",
+                parameter=name,
+            )
     values = {name: urllib.parse.quote(value, safe="") for name, value in spelt.items()}
     values.update((name, str(value)) for name, value in integers.items())
     return template.format(**values)

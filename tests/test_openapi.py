@@ -143,9 +143,16 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerThre
 
 
 def _contract() -> Any:
-    """The committed contract, with every schemathesis check on (the response time too)."""
+    """The committed contract, with every schemathesis check on (the response time too).
+
+    A schema-violating request may also be refused with 413 (Content Too Large), as an
+    over-long batch is (documented), before its body is parsed: schemathesis's list of
+    refusals leaves that status out.
+    """
     contract = schemathesis.openapi.from_path(CONTRACT)
     contract.config.checks.update(max_response_time=MAX_RESPONSE_SECONDS)
+    rejection = contract.config.checks.negative_data_rejection
+    rejection.expected_statuses = [*rejection.expected_statuses, "413"]
     return contract
 
 

@@ -31,12 +31,16 @@ CHUNK_PATH = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
 CHUNK_INTEGERS = ("seed", "cx", "cy", "cz")
 """The integers of a chunk URL: spelt any other way than canonically, they get a 308."""
 
+FORMAT_PATTERN = "^[a-z]{1,16}$"
+"""How a format name is spelt: the last dot of the path starts it, so it holds none (the
+pattern is declared, not enforced: any other name is an unknown format, 404)."""
 FormatPath = Annotated[
     str,
     Path(
         description="Output format: " + ", ".join(FORMATS) + ".",
         examples=["glb"],
         max_length=16,
+        json_schema_extra={"pattern": FORMAT_PATTERN},
     ),
 ]
 
