@@ -249,5 +249,8 @@ def test_brackets_in_the_strings_do_not_refuse_a_valid_batch(client: TestClient)
 def test_the_model_bounds_the_list_at_the_settings_limit() -> None:
     bounds = Settings.model_fields["batch_max_chunks"].metadata
     assert [b.le for b in bounds if hasattr(b, "le")] == [MAX_BATCH_CHUNKS]
-    schema = create_app(Settings(warmup=False)).openapi()["components"]["schemas"]
-    assert schema["BatchRequest"]["properties"]["chunks"]["maxItems"] == MAX_BATCH_CHUNKS
+    # The model takes the most any setting allows; each app's contract says its own limit.
+    for limit in (256, MAX_BATCH_CHUNKS):
+        app = create_app(Settings(warmup=False, batch_max_chunks=limit))
+        schema = app.openapi()["components"]["schemas"]
+        assert schema["BatchRequest"]["properties"]["chunks"]["maxItems"] == limit

@@ -26,6 +26,7 @@ from schemathesis.specs.openapi.checks import positive_data_acceptance
 from test_server import ServerThread
 
 from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PRESET_LENGTH
+from app.settings import Settings
 from worldgen.errors import UnknownPreset
 from worldgen.terrain import presets, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
@@ -127,6 +128,13 @@ def test_map_parameters_are_bounded_independently() -> None:
         topdown.check_map_args(centre, centre, topdown.MAX_SIZE, MAP_MAX_SCALE)
     assert MAP_MAX_CENTRE + topdown.MAX_EXTENT // 2 < WORLD_XZ_LIMIT
     assert _parameter("/v1/presets/{name}", "get", "name")["maxLength"] == MAX_PRESET_LENGTH
+
+
+def test_the_batch_length_is_the_servers_limit() -> None:
+    # The committed file is written with the default settings; the test server runs them too.
+    chunks = _document()["components"]["schemas"]["BatchRequest"]["properties"]["chunks"]
+    assert chunks["maxItems"] == Settings.model_fields["batch_max_chunks"].default == 256
+    assert chunks["minItems"] == 1
 
 
 # --- fuzzing against a running server -------------------------------------------------------
