@@ -80,11 +80,15 @@ def problem_response(
     detail: str,
     *,
     request: Request | None = None,
+    instance: str | None = None,
     parameter: str | None = None,
     extra: dict[str, Any] | None = None,
     headers: Mapping[str, str] | None = None,
 ) -> JSONResponse:
-    """A problem+json response; ``kind`` is a CamelCase name such as ``ChunkOutOfBounds``."""
+    """A problem+json response; ``kind`` is a CamelCase name such as ``ChunkOutOfBounds``.
+
+    ``instance`` is the request path (default: that of ``request``, if given).
+    """
     body: dict[str, Any] = {
         "type": f"urn:worldgen:problem:{_slug(kind)}",
         "title": _title(kind),
@@ -93,8 +97,10 @@ def problem_response(
     }
     if parameter is not None:
         body["parameter"] = parameter
-    if request is not None:
-        body["instance"] = request.url.path
+    if instance is None and request is not None:
+        instance = request.url.path
+    if instance is not None:
+        body["instance"] = instance
     body.update(extra or {})
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
 
@@ -122,25 +128,32 @@ def problem_of(error: errors.WorldgenError) -> dict[str, Any]:
     return body
 
 
+def library_error_response(error: errors.WorldgenError, instance: str) -> JSONResponse:
+    """The problem response of a library error raised while answering the path ``instance``
+    (``Retry-After`` on ``Overloaded``; unexpected 5xx logged with the traceback)."""
+    status = status_of(error)
+    headers = None
+    if isinstance(error, errors.Overloaded):
+        headers = {"Retry-After": str(max(1, round(error.retry_after)))}
+    if status >= 500 and not isinstance(error, errors.Overloaded | errors.StoreError):
+        log.exception("library error answered with %s", status, exc_info=error)
+    return problem_response(
+        status,
+        type(error).__name__,
+        str(error),
+        instance=instance,
+        parameter=getattr(error, "parameter", None),
+        headers=headers,
+    )
+
+
 def install(app: FastAPI) -> None:
-    """Register the handlers that make every error a problem document."""
+    """Register the handlers that make every error a problem document (``app.contract``
+    documents them so)."""
 
     @app.exception_handler(errors.WorldgenError)
     async def library_error(request: Request, error: errors.WorldgenError) -> JSONResponse:
-        status = status_of(error)
-        headers = None
-        if isinstance(error, errors.Overloaded):
-            headers = {"Retry-After": str(max(1, round(error.retry_after)))}
-        if status >= 500 and not isinstance(error, errors.Overloaded | errors.StoreError):
-            log.exception("library error answered with %s", status, exc_info=error)
-        return problem_response(
-            status,
-            type(error).__name__,
-            str(error),
-            request=request,
-            parameter=getattr(error, "parameter", None),
-            headers=headers,
-        )
+        return library_error_response(error, request.url.path)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(request: Request, error: RequestValidationError) -> JSONResponse:

@@ -18,17 +18,16 @@ from collections.abc import AsyncIterator
 
 from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 import worldgen
-from app import errors
+from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
-from app.metrics import Metrics
-from app.routes import batch, chunks, health, meta
+from app.metrics import Metrics, RequestMetrics
+from app.routes import batch, chunks, health, maps, meta
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
-from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
 from worldgen.store.lock import FleetLock
 
 log = logging.getLogger("app")
@@ -36,8 +35,6 @@ log = logging.getLogger("app")
 MAX_BODY_BYTES = 1 << 20
 """Request bodies (batches) above 1 MiB are refused: 4,096 chunks fit in a tenth of that."""
 MIB = 1 << 20
-KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS"})
-"""Methods counted by name in the metrics; anything else counts as ``other``."""
 
 
 @dataclasses.dataclass
@@ -57,23 +54,20 @@ def build_service(
     settings: Settings, metrics: Metrics
 ) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
     """The facade over the tiers the settings ask for, and its local tiers (for probing)."""
-    memory = MemoryStore(settings.memory_cache_mb * MIB) if settings.memory_cache_mb else None
-    disk = (
-        DiskStore(settings.cache_dir, size_limit=settings.disk_cache_mb * MIB)
-        if settings.disk_cache_mb
-        else None
-    )
-    redis = None
-    lock = None
-    if settings.redis_url:
-        redis = RedisStore(
-            settings.redis_url,
-            key_prefix=settings.redis_key_prefix,
-            ttl_seconds=settings.redis_ttl_seconds,
+    redis_url = settings.redis_url.get_secret_value() if settings.redis_url else None
+    store = build_store(
+        TierOptions(
+            memory_bytes=settings.memory_cache_mb * MIB,
+            disk_dir=settings.cache_dir if settings.disk_cache_mb else None,
+            disk_bytes=settings.disk_cache_mb * MIB,
+            redis_url=redis_url,
+            redis_key_prefix=settings.redis_key_prefix,
+            redis_ttl_seconds=settings.redis_ttl_seconds,
         )
-        if settings.fleet_lock:
-            lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
-    store = TieredStore(memory=memory, disk=disk, redis=redis)
+    )
+    lock = None
+    if redis_url and settings.fleet_lock:
+        lock = FleetLock(redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
     # Worker processes share the cores: by default each gets its share of generation threads.
     threads = settings.generation_threads or max(1, usable_cores() // settings.workers)
     service = ChunkService(
@@ -83,7 +77,11 @@ def build_service(
         fleet_lock=lock,
         on_generated=metrics.observe_stages,
     )
-    local = [tier for tier in (memory, disk) if tier is not None]
+    local = [
+        tier
+        for tier in map(store.tier, store.tier_names)
+        if isinstance(tier, MemoryStore | DiskStore)
+    ]
     return service, local
 
 
@@ -160,7 +158,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = Metrics()
     app.state.batch_slots = batch.BatchSlots(settings.batch_max_concurrent)
     errors.install(app)
-    for router in (chunks.router, batch.router, meta.router, health.router):
+    contract.install(app, settings)
+    for router in (chunks.router, maps.router, batch.router, meta.router, health.router):
         app.include_router(router)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
     app.add_middleware(ChunkFastPath, fastapi_app=app)
@@ -176,33 +175,3 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=MAX_BODY_BYTES)
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     return app
-
-
-class RequestMetrics:
-    """Pure ASGI middleware counting requests by route template, method and status."""
-
-    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
-        self.app = app
-        self.metrics = metrics
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        started = time.perf_counter()
-        status = 500
-
-        async def record_status(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = message["status"]
-            await send(message)
-
-        try:
-            await self.app(scope, receive, record_status)
-        finally:
-            # Labels are the route template and a known method, so the series stay bounded
-            # whatever paths and methods clients send.
-            route = getattr(scope.get("route"), "path", "unmatched")
-            method = scope["method"] if scope["method"] in KNOWN_METHODS else "other"
-            self.metrics.record(route, method, status, time.perf_counter() - started)

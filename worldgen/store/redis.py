@@ -25,16 +25,22 @@ from redis.backoff import NoBackoff
 from worldgen.errors import CorruptEntry, StoreError
 from worldgen.store.base import Stats, StoreCounters, StoredValue
 from worldgen.store.integrity import decode_envelope, encode_envelope
+from worldgen.store.urls import redact, scrub
 
 logger = logging.getLogger("worldgen.store")
 
-DEFAULT_SOCKET_TIMEOUT = 0.5
-"""Seconds to wait for a reply: a 100 KB GET on a LAN takes about a millisecond, so half a second
-means the server is stalled, not busy."""
-DEFAULT_CONNECT_TIMEOUT = 0.5
-"""Seconds to establish a connection; a refused connection fails at once anyway."""
-DEFAULT_POOL_TIMEOUT = 0.5
-"""Seconds to wait for a free pooled connection before failing the call."""
+DEFAULT_SOCKET_TIMEOUT = 0.1
+"""Seconds to wait for a reply: a 100 KB GET on a LAN takes about a millisecond, so a tenth of
+a second means the server is stalled, not busy. It is also what every request in flight when
+Redis stalls waits before its lookup fails (the read breaker opens on the third such failure,
+so later requests skip Redis): 100 ms keeps those requests' latency, and so p99 during a
+stall, well under 250 ms; at 0.5 s a 1 s stall measured p99 520 ms."""
+DEFAULT_CONNECT_TIMEOUT = 0.1
+"""Seconds to establish a connection: a loopback or LAN handshake takes well under a
+millisecond, and a refused connection fails at once anyway."""
+DEFAULT_POOL_TIMEOUT = 0.1
+"""Seconds to wait for a free pooled connection before failing the call: as long as a
+reply may take, since a connection is busy for at most that long."""
 DEFAULT_MAX_CONNECTIONS = 32
 """Connections per process; more concurrent calls wait for one (up to ``pool_timeout``)."""
 
@@ -50,7 +56,8 @@ class RedisStore:
     Parameters
     ----------
     url : str
-        A redis-py URL, e.g. ``redis://redis:6379/0``.
+        A redis-py URL, e.g. ``redis://redis:6379/0``; ``self.url`` keeps it without its
+        password (:func:`worldgen.store.urls.redact`), as every message shows it.
     key_prefix : str
         Prepended to every key, to share one Redis between deployments.
     ttl_seconds : int or None
@@ -75,7 +82,8 @@ class RedisStore:
     ) -> None:
         if ttl_seconds is not None and ttl_seconds < 1:
             raise ValueError(f"ttl_seconds must be at least 1 or None, got {ttl_seconds}")
-        self.url = url
+        self.url = redact(url)
+        self._secret_url = url  # only to scrub the password out of client errors
         self.key_prefix = key_prefix
         self.ttl_seconds = ttl_seconds
         self._deadline = socket_timeout + connect_timeout + pool_timeout
@@ -143,4 +151,5 @@ class RedisStore:
                 return await command
         except _BACKEND_ERRORS as error:
             self._counters.errors += 1
-            raise StoreError(f"redis store {self.url}: {error!r}") from error
+            detail = scrub(repr(error), self._secret_url)
+            raise StoreError(f"redis store {self.url}: {detail}") from error
