@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s
+from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s, perlin, value
 
 OS2_NAMES = [
     "noise2",
@@ -29,6 +29,9 @@ EVALUATORS: list[tuple[str, Callable[..., Any], int, type]] = [
     for module in (opensimplex2f, opensimplex2s)
     for name in OS2_NAMES
 ] + [(f"opensimplex.noise{d}", getattr(opensimplex, f"noise{d}"), d, np.float64) for d in (2, 3, 4)]
+# The square-lattice families, which also take a keyword-only period.
+EVALUATORS += [(f"perlin.noise{d}", getattr(perlin, f"noise{d}"), d, np.float32) for d in (2, 3, 4)]
+EVALUATORS += [(f"value.noise{d}", getattr(value, f"noise{d}"), d, np.float32) for d in (2, 3)]
 IDS = [e[0] for e in EVALUATORS]
 
 
@@ -36,8 +39,10 @@ IDS = [e[0] for e in EVALUATORS]
 def test_signature_names_seed_and_coordinates(
     name: str, noise: Callable[..., Any], dims: int, dtype: type
 ) -> None:
-    parameters = list(inspect.signature(noise).parameters)
-    assert parameters == ["seed", *"xyzw"[:dims]]
+    parameters = inspect.signature(noise).parameters
+    positional = [p.name for p in parameters.values() if p.kind is not p.KEYWORD_ONLY]
+    assert positional == ["seed", *"xyzw"[:dims]]
+    assert [p.name for p in parameters.values() if p.kind is p.KEYWORD_ONLY] in ([], ["period"])
 
 
 @pytest.mark.parametrize(("name", "noise", "dims", "dtype"), EVALUATORS, ids=IDS)

@@ -9,8 +9,16 @@ up front (or loads it from numba's on-disk cache).
 from worldgen import _warmup
 
 # Importing a module registers its kernels' warm-up tasks (nothing is compiled here): these
-# four and the top-down map are the ones the terrain does not import already.
-from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s  # noqa: F401
+# noise modules and the top-down map are the ones the terrain does not import already.
+from worldgen.noise import (  # noqa: F401
+    fractal,
+    opensimplex,
+    opensimplex2f,
+    opensimplex2s,
+    perlin,
+    tileable,
+    value,
+)
 from worldgen.terrain import Chunk, World, WorldConfig, topdown  # noqa: F401
 from worldgen.version import GENERATOR_VERSION, __version__
 

@@ -11,7 +11,11 @@ Octaves: octave ``i`` (from 0) samples ``kernel(seed_i, x * f_i, ...)`` with fre
 (repeated products in float64, not ``pow``: a port must multiply step by step to get the
 same bits for lacunarities that are not powers of two), and the per-octave seed is
 ``seed_i = seed + i`` with signed 64-bit wrap-around (so octaves are independent fields and a
-client can reproduce them with any evaluator port). Sums are taken in float64 and normalised
+client can reproduce them with any evaluator port). The table families (:mod:`perlin
+<worldgen.noise.perlin>`, :mod:`value <worldgen.noise.value>`) take a permutation table where
+the others take a seed: their kernels get, in the ``seed`` argument, the (octaves, 512) tables of
+seeds ``seed + i`` (``perlin.noise2.permutation_tables(seed, octaves)``), and octave ``i`` uses
+row ``i``, so it is again ``perlin.noise2(seed + i, ...)``. Sums are taken in float64 and normalised
 by ``sum(a_i)``, so:
 
 - ``fbm``: ``sum(a_i * n_i) / sum(a_i)``, in [-1, 1].
@@ -33,6 +37,8 @@ from typing import Any
 import numba
 import numpy as np
 import numpy.typing as npt
+from numba import types
+from numba.extending import overload
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.noise._api import as_coordinates
@@ -48,10 +54,18 @@ MAX_OCTAVES = 16
 """More octaves than this add detail below float32 resolution at any useful frequency."""
 
 
-@numba.njit(cache=True, nogil=True)
-def _octave_seed(seed: int, octave: int) -> np.int64:
+def _octave_seed(seed, octave):  # unannotated: numba matches it against the overloads
+    """The key of octave ``octave``: ``seed + octave`` (int64, wrapping), or row ``octave`` of
+    a table family's (octaves, 512) permutation tables (numba picks by the argument's type)."""
+    raise NotImplementedError("called from numba kernels only")
+
+
+@overload(_octave_seed)
+def _octave_seed_overload(seed, octave):
+    if isinstance(seed, types.Array):
+        return lambda seed, octave: seed[octave]
     # int64 + int64 wraps at 2**63 (numba has no overflow check), as the docstring promises.
-    return np.int64(seed) + np.int64(octave)
+    return lambda seed, octave: np.int64(seed) + np.int64(octave)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -69,7 +83,10 @@ def _billow(value):
     return 2.0 * abs(value) - 1.0
 
 
-@numba.njit(cache=True, nogil=True)
+# Inlined so the shape function is a direct call: passed on as a value into a call that LLVM
+# keeps (as for table families, whose arrays are reference-counted) it would be a process-local
+# address and the caller could not be cached.
+@numba.njit(cache=True, nogil=True, inline="always")
 def _octave_sum2(kernel, shape, seed, x, y, octaves, lacunarity, gain):
     """``sum(a_i * shape(n_i)) / sum(a_i)`` over the octaves of a 2D kernel (module doc)."""
     total = 0.0
@@ -85,7 +102,7 @@ def _octave_sum2(kernel, shape, seed, x, y, octaves, lacunarity, gain):
     return total / norm
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _octave_sum3(kernel, shape, seed, x, y, z, octaves, lacunarity, gain):
     """``sum(a_i * shape(n_i)) / sum(a_i)`` over the octaves of a 3D kernel (module doc)."""
     total = 0.0
@@ -183,6 +200,13 @@ def _warp3_array(kernel, seed, xs, ys, zs, amplitude, frequency, out):
         )
 
 
+def _octave_keys(evaluator: Callable[..., Any], seed: int, count: int) -> Any:
+    """What the kernels take as ``seed``: the int64 seed, or for a table family (evaluators
+    carrying ``permutation_tables``: Perlin, value noise) the tables of seeds seed..seed+count-1."""
+    tables = getattr(evaluator, "permutation_tables", None)
+    return np.int64(seed) if tables is None else tables(seed, count)
+
+
 def _kernel_of(evaluator: Callable[..., Any], dimensions: int) -> Any:
     kernel = getattr(evaluator, "kernel", None)
     if kernel is None:
@@ -231,14 +255,15 @@ def _octaves(
     gain: object,
 ) -> Any:
     kernel = _kernel_of(evaluator, dimensions)
-    checked_seed = np.int64(check_seed(seed))
+    checked_seed = check_seed(seed)
     count, lac, gn = _check_octaves(octaves, lacunarity, gain)
+    keys = _octave_keys(evaluator, checked_seed, count)
     arrays, scalar = as_coordinates(coordinates)
     flat, shape = _flat_broadcast(arrays)
     out = np.empty(flat[0].size, dtype=np.float64)  # every element written by the loop
     array_loop = _octaves2_array if dimensions == 2 else _octaves3_array
     # numba's Dispatcher stub does not model star-arguments
-    array_loop(fractal, kernel, checked_seed, *flat, count, lac, gn, out)  # type: ignore[call-arg]
+    array_loop(fractal, kernel, keys, *flat, count, lac, gn, out)  # type: ignore[call-arg]
     return float(out[0]) if scalar else out.reshape(shape)
 
 
@@ -353,12 +378,12 @@ def warp2(
 ) -> Any:
     """Domain-warped 2D coordinates: a (2, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 2)
-    checked_seed = np.int64(check_seed(seed))
+    keys = _octave_keys(noise, check_seed(seed), 2)
     amp, freq = _check_warp(amplitude, frequency)
     arrays, scalar = as_coordinates((x, y))
     flat, shape = _flat_broadcast(arrays)
     out = np.empty((2, flat[0].size), dtype=np.float64)  # every element written by the loop
-    _warp2_array(kernel, checked_seed, *flat, amp, freq, out)  # type: ignore[call-arg]
+    _warp2_array(kernel, keys, *flat, amp, freq, out)  # type: ignore[call-arg]
     return (float(out[0, 0]), float(out[1, 0])) if scalar else out.reshape((2, *shape))
 
 
@@ -374,12 +399,12 @@ def warp3(
 ) -> Any:
     """Domain-warped 3D coordinates: a (3, *shape) float64 array, or a tuple for scalars."""
     kernel = _kernel_of(noise, 3)
-    checked_seed = np.int64(check_seed(seed))
+    keys = _octave_keys(noise, check_seed(seed), 3)
     amp, freq = _check_warp(amplitude, frequency)
     arrays, scalar = as_coordinates((x, y, z))
     flat, shape = _flat_broadcast(arrays)
     out = np.empty((3, flat[0].size), dtype=np.float64)  # every element written by the loop
-    _warp3_array(kernel, checked_seed, *flat, amp, freq, out)  # type: ignore[call-arg]
+    _warp3_array(kernel, keys, *flat, amp, freq, out)  # type: ignore[call-arg]
     if scalar:
         return float(out[0, 0]), float(out[1, 0]), float(out[2, 0])
     return out.reshape((3, *shape))
