@@ -13,13 +13,20 @@ Peers, each on the same coordinates:
   used as given, 3D rotation ``ImproveXZPlanes`` for our ``noise3_improve_xz`` and ``None`` for
   ``noise3_fallback``. FastNoiseLite has no 4D noise.
 
+- The PyPI ``noise`` package (C, float32): ``pnoise2`` / ``pnoise3``, improved Perlin noise, the
+  peer of our ``perlin.noise2`` / ``perlin.noise3`` with pyfastnoiselite's ``Perlin``. It has
+  only a scalar API, so its row is one Python call per sample over a list of coordinate tuples
+  built before the clock starts: that is what using it costs.
+
 Ours sample the grids through broadcasting, e.g. ``noise3_improve_xz(seed, xs[None, None, :],
 ys[:, None, None], zs[None, :, None])`` (the [y, z, x] layout of the terrain).
 
 Targets (from the noise issue), single thread, 3D grids 33^3 and 64^3 with spacing 0.05:
 OpenSimplex2F and OpenSimplex2S at least 3x pyfastnoiselite's samples/s for the same variant;
-the 2014 noise at least 3x ``opensimplex.noise3array``. The machine may be shared: run the
-script a few times and quote the quietest run.
+the 2014 noise at least 3x ``opensimplex.noise3array``; improved Perlin noise 2D and 3D at least
+as fast as the faster of pyfastnoiselite's Perlin and ``noise`` (the Perlin issue). The machine
+may be shared: run the script a few times and quote the quietest run (``python bench/noise.py
+perlin`` times the Perlin rows alone).
 """
 
 from __future__ import annotations
@@ -29,12 +36,14 @@ import os
 # Before numba is imported anywhere (ours and opensimplex's kernels): one thread only.
 os.environ["NUMBA_NUM_THREADS"] = "1"
 
+import dataclasses
 import functools
+import importlib
 import platform
 import statistics
+import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -50,6 +59,13 @@ from pyfastnoiselite.pyfastnoiselite import (
 from worldgen.noise import opensimplex as os2014
 from worldgen.noise import opensimplex2f as os2f
 from worldgen.noise import opensimplex2s as os2s
+from worldgen.noise import perlin
+
+# This file is bench/noise.py: with its folder first on the path (as when run as a script),
+# `import noise` would import itself instead of the PyPI package (and mypy, which sees this file
+# as module `noise`, types the package by name only through import_module).
+sys.path.remove(os.path.dirname(os.path.abspath(__file__)))
+pypi_noise: Any = importlib.import_module("noise")
 
 # Timed calls per evaluator (the issue asks for the median of at least 7).
 REPEATS = 9
@@ -60,8 +76,9 @@ ORIGIN = 12.34
 SEED = 1234
 # Shortest timed run, in seconds (see median_seconds).
 MIN_RUN_SECONDS = 0.02
-# Required speed-up over the named peer.
+# Required speed-up over the named peer (OpenSimplex families; Perlin must reach 1x).
 TARGET_RATIO = 3.0
+PERLIN_TARGET_RATIO = 1.0
 # Grid sizes: the terrain's chunk (33^3) and a larger block for 3D; 2D and 4D sized alike.
 SIZES_3D = (33, 64)
 SIZE_2D = 256
@@ -107,7 +124,7 @@ def flat_coordinates(*axes: NDArray[np.float64]) -> NDArray[np.float32]:
     return np.stack([g.ravel(order="F") for g in grids]).astype(np.float32)
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Case:
     """One timed evaluator on one grid, and the peer its speed is compared with."""
 
@@ -116,6 +133,7 @@ class Case:
     samples: int
     run: Callable[[], Any]
     peer: str | None = None
+    other_peer: str | None = None  # a second peer to compare with (the target: the faster)
 
 
 def cases_3d(n: int) -> list[Case]:
@@ -163,6 +181,44 @@ def cases_3d(n: int) -> list[Case]:
             fnl2s_none_name,
         ),
         Case("2014 noise3", grid, samples, lambda: os2014.noise3(SEED, x3, y3, z3), peer_2014),
+    ]
+
+
+def cases_perlin(n: int, dimensions: int) -> list[Case]:
+    """Improved Perlin noise on an n^dimensions grid: ours, pyfastnoiselite's and ``noise``'s."""
+    axes = [axis(n, shift) for shift in (0.0, 0.7, 1.9)[:dimensions]]
+    grid = f"{n}^{dimensions}"
+    coords = flat_coordinates(*axes)
+    fnl = fastnoise(NoiseType.NoiseType_Perlin, RotationType3D.RotationType3D_None)
+    points = [tuple(p) for p in coords.T.tolist()]  # float32 values, as pnoise takes them
+    fnl_name = f"FNL Perlin {dimensions}D"
+    pnoise_name = f"noise.pnoise{dimensions}"
+    if dimensions == 2:
+        xs, ys = axes
+        pnoise2 = pypi_noise.pnoise2
+        ours = Case(
+            "perlin noise2",
+            grid,
+            n**2,
+            lambda: perlin.noise2(SEED, xs[None, :], ys[:, None]),
+            fnl_name,
+        )
+        theirs = Case(pnoise_name, grid, n**2, lambda: [pnoise2(x, y) for x, y in points])
+    else:
+        xs, ys, zs = axes
+        pnoise3 = pypi_noise.pnoise3
+        ours = Case(
+            "perlin noise3",
+            grid,
+            n**3,
+            lambda: perlin.noise3(SEED, xs[None, None, :], ys[:, None, None], zs[None, :, None]),
+            fnl_name,
+        )
+        theirs = Case(pnoise_name, grid, n**3, lambda: [pnoise3(x, y, z) for x, y, z in points])
+    return [
+        Case(fnl_name, grid, n**dimensions, lambda: fnl.gen_from_coords(coords)),
+        theirs,
+        dataclasses.replace(ours, other_peer=pnoise_name),
     ]
 
 
@@ -239,7 +295,10 @@ def main() -> None:
         f"Python {platform.python_version()}; numba threads {numba.get_num_threads()}"
     )
     print(f"median of {REPEATS} runs after one untimed call; grid spacing {SPACING}\n")
+    perlin_cases = [c for n in SIZES_3D for c in cases_perlin(n, 3)] + cases_perlin(SIZE_2D, 2)
     cases = [c for n in SIZES_3D for c in cases_3d(n)] + cases_2d(SIZE_2D) + cases_4d(SIZE_4D)
+    # `python bench/noise.py perlin` times only the Perlin rows.
+    cases = perlin_cases if sys.argv[1:] == ["perlin"] else cases + perlin_cases
     rates: dict[str, float] = {}
     print("| name | grid | M samples/s | ratio vs peer |")
     print("|---|---|---:|---|")
@@ -247,18 +306,22 @@ def main() -> None:
         key = f"{case.name} {case.grid}"
         rates[key] = case.samples / median_seconds(case.run) / 1e6
         ratio = ""
-        if case.peer is not None:
-            ratio = f"{rates[key] / rates[f'{case.peer} {case.grid}']:.2f}x {case.peer}"
-        print(f"| {case.name} | {case.grid} | {rates[key]:.1f} | {ratio} |", flush=True)
+        for peer in (case.peer, case.other_peer):
+            if peer is not None:
+                ratio += f"{rates[key] / rates[f'{peer} {case.grid}']:.2f}x {peer}; "
+        print(f"| {case.name} | {case.grid} | {rates[key]:.1f} | {ratio.strip('; ')} |", flush=True)
     print()
     for case in cases:
-        if case.peer is None or not case.grid.endswith("^3"):
+        perlin_case = case.name.startswith("perlin")
+        if case.peer is None or not (case.grid.endswith("^3") or perlin_case):
             continue
-        speed_up = rates[f"{case.name} {case.grid}"] / rates[f"{case.peer} {case.grid}"]
-        verdict = "met" if speed_up >= TARGET_RATIO else "missed"
+        target = PERLIN_TARGET_RATIO if perlin_case else TARGET_RATIO
+        peers = [p for p in (case.peer, case.other_peer) if p is not None]
+        fastest = max(peers, key=lambda p: rates[f"{p} {case.grid}"])
+        speed_up = rates[f"{case.name} {case.grid}"] / rates[f"{fastest} {case.grid}"]
+        verdict = "met" if speed_up >= target else "missed"
         print(
-            f"target {case.name} {case.grid} >= {TARGET_RATIO:.0f}x {case.peer}: "
-            f"{speed_up:.2f}x {verdict}"
+            f"target {case.name} {case.grid} >= {target:.0f}x {fastest}: {speed_up:.2f}x {verdict}"
         )
 
 

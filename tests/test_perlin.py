@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Callable
 from typing import Any
 
-import noise as pypi_noise  # type: ignore[import-untyped]
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.noise import _lattice, fractal, perlin
 
+# The PyPI package `noise` (imported by name: mypy takes bench/noise.py for module `noise`).
+pypi_noise: Any = importlib.import_module("noise")
 # The evaluators return a float or an array; these tests pass arrays.
 noise2: Callable[..., Any] = perlin.noise2
 noise3: Callable[..., Any] = perlin.noise3
