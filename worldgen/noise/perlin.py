@@ -25,8 +25,9 @@ Intended differences from the reference:
 - Cells are int64 and offsets float64 (the reference casts ``floor(x)`` to a Java ``int``,
   which saturates beyond 2**31), so coordinates far beyond 2**31 still give proper noise.
 
-Range: the reference's values are not rescaled. Over 10^7 random points the extremes are about
-+-0.97 (3D) and +-0.95 (2D), and |value| <= 1 holds (``docs/noise.md``).
+Range: the reference's values are not rescaled. Over 10^7 random points the extremes are
+-0.9989 / +0.9967 (2D), -0.9902 / +0.9949 (3D) and -0.747 / +0.725 (4D, whose bound of 1 is
+reached only where all 16 gradients point at a cell's centre); see ``docs/noise.md``.
 
 Each public evaluator has a scalar numba kernel ``noise<d>_kernel(table, x, ...) -> float32``
 taking the seed's permutation table (:func:`worldgen.noise._lattice.permutation`) and a
