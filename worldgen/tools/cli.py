@@ -1,4 +1,4 @@
-"""The ``worldgen`` command: ``serve | chunk | pregen | map | loadtest | warmup``.
+"""The ``worldgen`` command: ``serve | chunk | pregen | map | texture | loadtest | warmup``.
 
 Run ``worldgen COMMAND --help`` for each command's options. Bad input (a library
 ``InvalidRequest``) prints one line on stderr and exits with status 2, like argparse's own
@@ -18,6 +18,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+from fractions import Fraction
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -111,6 +112,27 @@ def _map(args: argparse.Namespace) -> int:
     png = render_map(World(args.seed, args.preset), args.x, args.z, args.size, args.scale)
     args.output.write_bytes(png)
     return 0
+
+
+# --- texture ------------------------------------------------------------------------------
+
+
+def _texture(args: argparse.Namespace) -> int:
+    from worldgen.noise import texture
+
+    spec = texture.check_texture(
+        args.family, args.seed, args.size, args.frequency, args.octaves, args.period, args.frames
+    )
+    args.output.write_bytes(texture.texture_png(spec))
+    return 0
+
+
+def _frequency(text: str) -> float:
+    """A float, or a fraction such as ``1/32`` (exact periods are easier to get that way)."""
+    try:
+        return float(Fraction(text))
+    except (ValueError, ZeroDivisionError) as error:
+        raise argparse.ArgumentTypeError(f"not a number or fraction: {text!r}") from error
 
 
 # --- loadtest -----------------------------------------------------------------------------
@@ -262,6 +284,31 @@ def build_parser() -> argparse.ArgumentParser:
     _add_preset(top)
     top.add_argument("-o", "--output", type=Path, required=True, help="PNG file to write")
     top.set_defaults(handler=_map)
+
+    tex = commands.add_parser(
+        "texture",
+        help="draw a noise texture (tileable, or a looping animation) as PNG",
+        description="Draw SIZE x SIZE pixels of fBm noise, pixel (i, j) at world point "
+        "(i, j) * FREQUENCY. --period makes it repeat every PERIOD pixels (an image whose size "
+        "is a multiple tiles seamlessly); --frames writes an animated PNG that loops with no "
+        "jump. The OpenSimplex2 families cannot do both at once.",
+    )
+    tex.add_argument(
+        "--family", required=True, choices=("opensimplex2s", "opensimplex2f", "perlin", "value")
+    )
+    tex.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    tex.add_argument("--size", type=int, required=True, help="pixels per side")
+    tex.add_argument(
+        "--frequency",
+        type=_frequency,
+        default=1 / 32,
+        help="world units per pixel, e.g. 0.03125 or 1/32 (default: 1/32)",
+    )
+    tex.add_argument("--octaves", type=int, default=1, help="fBm octaves (default: 1)")
+    tex.add_argument("--period", type=int, help="repeat every PERIOD pixels on both axes")
+    tex.add_argument("--frames", type=int, help="an animated PNG of FRAMES frames that loops")
+    tex.add_argument("-o", "--output", type=Path, required=True, help="PNG file to write")
+    tex.set_defaults(handler=_texture)
 
     load = commands.add_parser(
         "loadtest",
