@@ -38,6 +38,7 @@ STATUS_BY_ERROR: dict[type[errors.WorldgenError], int] = {
     errors.InvalidArgumentType: 422,
     errors.UnknownPreset: 404,
     errors.UnknownFormat: 404,
+    errors.UnknownNoiseFamily: 404,
     errors.InvalidRequest: 422,
     errors.Overloaded: 503,
     errors.StoreError: 503,

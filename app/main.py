@@ -24,7 +24,7 @@ from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, health, maps, meta
+from app.routes import batch, chunks, health, maps, meta, noise
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
@@ -159,7 +159,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.batch_slots = batch.BatchSlots(settings.batch_max_concurrent)
     errors.install(app)
     contract.install(app, settings)
-    for router in (chunks.router, maps.router, batch.router, meta.router, health.router):
+    for router in (
+        chunks.router,
+        maps.router,
+        batch.router,
+        meta.router,
+        health.router,
+        noise.router,
+    ):
         app.include_router(router)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
     app.add_middleware(ChunkFastPath, fastapi_app=app)

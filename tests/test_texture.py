@@ -15,7 +15,7 @@ import pytest
 from numpy.typing import NDArray
 from PIL import Image, ImageSequence
 
-from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownNoiseFamily
 from worldgen.noise import fractal, opensimplex2s, perlin, texture, value
 
 TIMEOUT_SECONDS = 120  # a cold numba cache compiles for about a minute
@@ -95,7 +95,7 @@ def test_gray_levels_span_the_byte_range() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "error", "parameter"),
     [
-        ({"family": "simplex"}, InvalidArgumentValue, "family"),
+        ({"family": "simplex"}, UnknownNoiseFamily, "family"),
         ({"size": 0}, InvalidArgumentValue, "size"),
         ({"size": 4097}, InvalidArgumentValue, "size"),
         ({"size": 2.0}, InvalidArgumentType, "size"),

@@ -10,7 +10,8 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
     │   │   ├── ChunkOutOfBounds       a chunk outside the world's bounds, naming the bound
     │   │   └── InvalidConfig          a WorldConfig field outside its allowed range
     │   ├── UnknownPreset              (also a LookupError) no preset of that name
-    │   └── UnknownFormat              (also a LookupError) no output format of that name
+    │   ├── UnknownFormat              (also a LookupError) no output format of that name
+    │   └── UnknownNoiseFamily         (also a LookupError) no noise texture family of that name
     ├── Overloaded                     the generation queue is full; retry later
     └── StoreError                     a cache tier failed (the service degrades past it)
         ├── CorruptEntry               a stored value failed its checksum
@@ -60,6 +61,10 @@ class UnknownPreset(InvalidRequest, LookupError):
 
 class UnknownFormat(InvalidRequest, LookupError):
     """No output format of that name exists."""
+
+
+class UnknownNoiseFamily(InvalidRequest, LookupError):
+    """No noise texture family of that name exists."""
 
 
 class Overloaded(WorldgenError):

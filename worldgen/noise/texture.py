@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownNoiseFamily
 from worldgen.noise import opensimplex2f, opensimplex2s, perlin, tileable, value
 from worldgen.noise.fractal import MAX_OCTAVES
 from worldgen.noise.seeds import check_seed
@@ -92,7 +92,7 @@ def check_texture(
 ) -> TextureSpec:
     """Validate a texture request; raise ``InvalidArgumentType``/``Value`` naming the parameter.
 
-    family : one of :data:`FAMILIES`
+    family : one of :data:`FAMILIES` (else ``UnknownNoiseFamily``)
     seed : int in the signed 64-bit range
     size : edge in pixels, 1..MAX_SIZE
     frequency : world units per pixel, in [MIN_FREQUENCY, MAX_FREQUENCY]
@@ -102,7 +102,7 @@ def check_texture(
     frames : None, or 2..MAX_FRAMES (not with ``period`` for the OpenSimplex2 families)
     """
     if family not in FAMILIES:
-        raise InvalidArgumentValue(
+        raise UnknownNoiseFamily(
             f"family must be one of {', '.join(FAMILIES)}, got {family!r}", parameter="family"
         )
     checked_seed = check_seed(seed)
