@@ -25,6 +25,10 @@ by ``sum(a_i)``, so:
 - ``warp2`` / ``warp3``: the coordinates displaced by ``amplitude`` times one noise per axis,
   axis ``k`` sampled with seed ``seed + k`` at ``frequency`` times the coordinates.
 
+The kernels are inlined into their callers (numba ``inline="always"``): a kernel passed on as
+a value into a call that stays a call would be a process-local address, and the caller could not
+be cached on disk; inlined, every call is direct. The values are the same either way.
+
 Results of the Python functions are float64 arrays of the broadcast shape, or a Python float
 for scalar input. Everything is deterministic: no fastmath, fixed summation order.
 """
@@ -83,10 +87,7 @@ def _billow(value):
     return 2.0 * abs(value) - 1.0
 
 
-# Inlined so the shape function is a direct call: passed on as a value into a call that LLVM
-# keeps (as for table families, whose arrays are reference-counted) it would be a process-local
-# address and the caller could not be cached.
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")  # inlined: see the module docstring
 def _octave_sum2(kernel, shape, seed, x, y, octaves, lacunarity, gain):
     """``sum(a_i * shape(n_i)) / sum(a_i)`` over the octaves of a 2D kernel (module doc)."""
     total = 0.0
@@ -118,43 +119,43 @@ def _octave_sum3(kernel, shape, seed, x, y, z, octaves, lacunarity, gain):
     return total / norm
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def fbm2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """fBm of a 2D evaluator kernel at (x, y): float64 in [-1, 1]."""
     return _octave_sum2(kernel, _identity, seed, x, y, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def fbm3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """fBm of a 3D evaluator kernel at (x, y, z): float64 in [-1, 1]."""
     return _octave_sum3(kernel, _identity, seed, x, y, z, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def ridged2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 2D kernel at (x, y): float64 in [0, 1]."""
     return _octave_sum2(kernel, _ridge, seed, x, y, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def ridged3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Ridged multi-octave noise of a 3D kernel at (x, y, z): float64 in [0, 1]."""
     return _octave_sum3(kernel, _ridge, seed, x, y, z, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def billow2_kernel(kernel, seed, x, y, octaves, lacunarity, gain):
     """Billow noise of a 2D kernel at (x, y): float64 in [-1, 1]."""
     return _octave_sum2(kernel, _billow, seed, x, y, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def billow3_kernel(kernel, seed, x, y, z, octaves, lacunarity, gain):
     """Billow noise of a 3D kernel at (x, y, z): float64 in [-1, 1]."""
     return _octave_sum3(kernel, _billow, seed, x, y, z, octaves, lacunarity, gain)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def warp2_kernel(kernel, seed, x, y, amplitude, frequency):
     """Domain-warped coordinates (x', y'): each axis displaced by ``amplitude`` times a noise."""
     dx = kernel(_octave_seed(seed, 0), x * frequency, y * frequency)
@@ -162,7 +163,7 @@ def warp2_kernel(kernel, seed, x, y, amplitude, frequency):
     return x + amplitude * dx, y + amplitude * dy
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def warp3_kernel(kernel, seed, x, y, z, amplitude, frequency):
     """Domain-warped (x', y', z'): each axis displaced by ``amplitude`` times a noise."""
     fx = x * frequency

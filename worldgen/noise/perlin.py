@@ -50,9 +50,19 @@ from worldgen.noise._lattice import (
     fade,
     lattice_noise_function,
     lerp,
+    permutations,
 )
+from worldgen.noise.seeds import check_seed
 
 NoiseValue = float | NDArray[np.float32]
+
+
+def permutation_tables(seed: int, count: int) -> NDArray[np.int64]:
+    """The permutation tables of seeds ``seed .. seed + count - 1`` (64-bit wrap): a read-only
+    (count, 512) int64 array, row ``i`` what the kernels take for octave ``i`` of a fractal
+    sum (and for ``perlin.noise<d>(seed + i, ...)``)."""
+    return permutations(check_seed(seed), count)
+
 
 GRADIENT_MASK_3D = 15
 """``hash & 15`` picks one of the reference's 16 gradient cases (12 cube edges, 4 repeated)."""

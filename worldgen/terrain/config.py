@@ -41,6 +41,10 @@ MAX_OCTAVES = 8
 MAX_FREQUENCY = 1.0
 """Above one cycle per block a noise aliases on the integer sample grid."""
 
+NOISE_FAMILIES = ("opensimplex2s", "perlin")
+"""Noise families a layer may use; the first is the default."""
+DEFAULT_NOISE_FAMILY = NOISE_FAMILIES[0]
+
 MAX_DIRT_DEPTH = 8
 """The surface rules look this far above a voxel at most; it bounds the chunk's halo."""
 
@@ -105,15 +109,20 @@ class Spline:
 
 @dataclass(frozen=True)
 class NoiseLayer:
-    """One fractal noise field: ``octaves`` of OpenSimplex2S at ``frequency`` cycles per block.
+    """One fractal noise field: ``octaves`` of ``family`` noise at ``frequency`` cycles per block.
 
     ``octaves == 0`` turns the layer off (it reads as 0 everywhere and costs nothing).
+    ``family`` is ``opensimplex2s`` (the default: 2D ``noise2``, 3D ``noise3_improve_xz``) or
+    ``perlin`` (improved Perlin ``noise2``/``noise3``, for comparison: it shows its square
+    lattice). The default is left out of the JSON, so configs that do not name a family keep
+    their digest, and their worlds their bytes.
     """
 
     frequency: float
     octaves: int = 1
     lacunarity: float = 2.0
     gain: float = 0.5
+    family: str = field(default=DEFAULT_NOISE_FAMILY, metadata={"omit_default": True})
 
     def validate(self, path: str) -> None:
         """Raise ``InvalidConfig`` naming ``path`` if a field is out of range."""
@@ -121,6 +130,11 @@ class NoiseLayer:
         _check_int(f"{path}.octaves", self.octaves, 0, MAX_OCTAVES)
         _check_number(f"{path}.lacunarity", self.lacunarity, 1.0, 4.0)
         _check_number(f"{path}.gain", self.gain, 0.0, 1.0)
+        if self.family not in NOISE_FAMILIES:
+            raise _fail(
+                f"{path}.family",
+                f"must be one of {', '.join(NOISE_FAMILIES)}, got {self.family!r}",
+            )
 
 
 @dataclass(frozen=True)
@@ -368,7 +382,12 @@ class WorldConfig:
 
 def _to_plain(value: object) -> object:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {
+            f.name: _to_plain(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            # Fields added later stay out at their default, so older configs keep their digest.
+            if not (f.metadata.get("omit_default") and getattr(value, f.name) == f.default)
+        }
     if isinstance(value, tuple):
         return [_to_plain(item) for item in value]
     return value

@@ -34,6 +34,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from worldgen.noise import perlin
 from worldgen.noise.fractal import fbm2_kernel, fbm3_kernel, ridged2_kernel
 from worldgen.noise.opensimplex2s import noise2_kernel, noise3_improve_xz_kernel
 from worldgen.terrain import params
@@ -42,6 +43,8 @@ Floats = npt.NDArray[np.float64]
 """The kernels' float64 arrays (the packed parameters of ``params``, lattices, columns)."""
 Ints = npt.NDArray[np.int64]
 """The kernels' int64 arrays (layer seeds, spline point counts, cell indices)."""
+Tables = npt.NDArray[np.int64]
+"""(LAYER_COUNT, MAX_OCTAVES, 512) int64: the Perlin layers' per-octave permutation tables."""
 Fractal2 = Callable[..., float]
 """A 2D octave sum of :mod:`worldgen.noise.fractal` (``fbm2_kernel``, ``ridged2_kernel``)."""
 
@@ -61,69 +64,88 @@ def spline_value(splines: Floats, counts: Ints, index: int, x: float) -> float:
     return float(ys[n - 1])
 
 
-@numba.njit(cache=True, nogil=True)
+# Inlined, so ``fractal`` and the noise kernel are direct calls (see worldgen.noise.fractal).
+@numba.njit(cache=True, nogil=True, inline="always")
 def _fractal2(
-    fractal: Fractal2, layers: Floats, seeds: Ints, index: int, x: float, z: float
+    fractal: Fractal2,
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    index: int,
+    x: float,
+    z: float,
 ) -> float:
     """``fractal`` (a 2D octave sum of :mod:`worldgen.noise.fractal`) of layer ``index`` at
-    column (x, z) over OpenSimplex2S ``noise2``; 0 for a layer that is off."""
+    column (x, z) over its family's ``noise2``; 0 for a layer that is off."""
     octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
     frequency = layers[index, params.FREQUENCY]
-    return fractal(
-        noise2_kernel,
-        seeds[index],
-        x * frequency,
-        z * frequency,
-        octaves,
-        layers[index, params.LACUNARITY],
-        layers[index, params.GAIN],
-    )
+    lacunarity = layers[index, params.LACUNARITY]
+    gain = layers[index, params.GAIN]
+    fx = x * frequency
+    fz = z * frequency
+    if layers[index, params.FAMILY] == params.PERLIN:
+        return fractal(perlin.noise2_kernel, tables[index], fx, fz, octaves, lacunarity, gain)
+    return fractal(noise2_kernel, seeds[index], fx, fz, octaves, lacunarity, gain)
 
 
 @numba.njit(cache=True, nogil=True)
-def layer2(layers: Floats, seeds: Ints, index: int, x: float, z: float) -> float:
+def layer2(layers: Floats, seeds: Ints, tables: Tables, index: int, x: float, z: float) -> float:
     """fBm of layer ``index`` at column (x, z), in [-1, 1]; 0 for a layer that is off."""
-    return _fractal2(fbm2_kernel, layers, seeds, index, x, z)
+    return _fractal2(fbm2_kernel, layers, seeds, tables, index, x, z)
 
 
 @numba.njit(cache=True, nogil=True)
-def ridged_layer2(layers: Floats, seeds: Ints, index: int, x: float, z: float) -> float:
+def ridged_layer2(
+    layers: Floats, seeds: Ints, tables: Tables, index: int, x: float, z: float
+) -> float:
     """Ridged noise of layer ``index`` at column (x, z), in [0, 1]; 0 for a layer that is off."""
-    return _fractal2(ridged2_kernel, layers, seeds, index, x, z)
+    return _fractal2(ridged2_kernel, layers, seeds, tables, index, x, z)
 
 
 @numba.njit(cache=True, nogil=True)
-def layer3(layers: Floats, seeds: Ints, index: int, x: float, y: float, z: float) -> float:
-    """fBm of layer ``index`` at (x, y, z) (Y up), in [-1, 1]; 0 for a layer that is off."""
+def layer3(
+    layers: Floats, seeds: Ints, tables: Tables, index: int, x: float, y: float, z: float
+) -> float:
+    """fBm of layer ``index`` at (x, y, z) (Y up), in [-1, 1]; 0 for a layer that is off.
+
+    OpenSimplex2S layers use ``noise3_improve_xz`` (isotropic in XZ, Y up); Perlin layers
+    ``perlin.noise3``, whose lattice has no preferred plane."""
     octaves = int(layers[index, params.OCTAVES])
     if octaves == 0:
         return 0.0
     frequency = layers[index, params.FREQUENCY]
-    return float(
-        fbm3_kernel(
-            noise3_improve_xz_kernel,
-            seeds[index],
-            x * frequency,
-            y * frequency,
-            z * frequency,
-            octaves,
-            layers[index, params.LACUNARITY],
-            layers[index, params.GAIN],
+    lacunarity = layers[index, params.LACUNARITY]
+    gain = layers[index, params.GAIN]
+    fx = x * frequency
+    fy = y * frequency
+    fz = z * frequency
+    if layers[index, params.FAMILY] == params.PERLIN:
+        return float(
+            fbm3_kernel(perlin.noise3_kernel, tables[index], fx, fy, fz, octaves, lacunarity, gain)
         )
+    return float(
+        fbm3_kernel(noise3_improve_xz_kernel, seeds[index], fx, fy, fz, octaves, lacunarity, gain)
     )
 
 
 @numba.njit(cache=True, nogil=True)
 def column_fields(
-    layers: Floats, seeds: Ints, splines: Floats, counts: Ints, scalars: Floats, x: float, z: float
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    x: float,
+    z: float,
 ) -> tuple[float, float, float]:
     """Surface height, overhang amplitude and cave ceiling (all in blocks) of column (x, z)."""
-    continentalness = layer2(layers, seeds, params.CONTINENTALNESS, x, z)
-    erosion = layer2(layers, seeds, params.EROSION, x, z)
-    ridges = ridged_layer2(layers, seeds, params.RIDGES, x, z)
-    hills = layer2(layers, seeds, params.HILLS_NOISE, x, z)
+    continentalness = layer2(layers, seeds, tables, params.CONTINENTALNESS, x, z)
+    erosion = layer2(layers, seeds, tables, params.EROSION, x, z)
+    ridges = ridged_layer2(layers, seeds, tables, params.RIDGES, x, z)
+    hills = layer2(layers, seeds, tables, params.HILLS_NOISE, x, z)
     sea_level = scalars[params.SEA_LEVEL]
     height = (
         sea_level
@@ -152,6 +174,7 @@ def _clamp(value: float, limit: float) -> float:
 def lattice_density(
     layers: Floats,
     seeds: Ints,
+    tables: Tables,
     scalars: Floats,
     x: float,
     y: float,
@@ -166,7 +189,9 @@ def lattice_density(
     terrain = base
     if amplitude > 0.0 and abs(base) < amplitude + limit:
         stretch = scalars[params.OVERHANG_STRETCH]
-        terrain = base + amplitude * layer3(layers, seeds, params.OVERHANG, x, y * stretch, z)
+        terrain = base + amplitude * layer3(
+            layers, seeds, tables, params.OVERHANG, x, y * stretch, z
+        )
     terrain = _clamp(terrain, limit)
     final = terrain
     if (
@@ -186,10 +211,10 @@ def lattice_density(
         if lowest < terrain:
             cheese_y = y * scalars[params.CHEESE_STRETCH]
             cheese = (
-                threshold - layer3(layers, seeds, params.CHEESE, x, cheese_y, z)
+                threshold - layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z)
             ) * cheese_sharpness
-            a = layer3(layers, seeds, params.SPAGHETTI_A, x, y, z)
-            b = layer3(layers, seeds, params.SPAGHETTI_B, x, y, z)
+            a = layer3(layers, seeds, tables, params.SPAGHETTI_A, x, y, z)
+            b = layer3(layers, seeds, tables, params.SPAGHETTI_B, x, y, z)
             spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
             final = _clamp(min(terrain, min(cheese, spaghetti) + lift), limit)
     return terrain, final
@@ -199,6 +224,7 @@ def lattice_density(
 def column_grid(
     layers: Floats,
     seeds: Ints,
+    tables: Tables,
     splines: Floats,
     counts: Ints,
     scalars: Floats,
@@ -218,7 +244,14 @@ def column_grid(
     for k in range(nz):
         for i in range(nx):
             h, a, c = column_fields(
-                layers, seeds, splines, counts, scalars, float(x0 + i * cell), float(z0 + k * cell)
+                layers,
+                seeds,
+                tables,
+                splines,
+                counts,
+                scalars,
+                float(x0 + i * cell),
+                float(z0 + k * cell),
             )
             height[k, i] = h
             amplitude[k, i] = a
@@ -230,6 +263,7 @@ def column_grid(
 def lattice_grid(
     layers: Floats,
     seeds: Ints,
+    tables: Tables,
     scalars: Floats,
     x0: int,
     y0: int,
@@ -257,6 +291,7 @@ def lattice_grid(
                 t, d = lattice_density(
                     layers,
                     seeds,
+                    tables,
                     scalars,
                     float(x0 + i * cell),
                     y,

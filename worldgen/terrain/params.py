@@ -16,9 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from worldgen.terrain.config import MAX_SPLINE_POINTS, NoiseLayer, Spline, WorldConfig
+from worldgen.noise import perlin
+from worldgen.terrain.config import (
+    MAX_OCTAVES,
+    MAX_SPLINE_POINTS,
+    NOISE_FAMILIES,
+    NoiseLayer,
+    Spline,
+    WorldConfig,
+)
 
-# Noise layers: rows of ``layers`` (frequency, octaves, lacunarity, gain) and of ``seeds``.
+# Noise layers: rows of ``layers`` (frequency, octaves, lacunarity, gain, family), of ``seeds``
+# and of ``tables``.
 CONTINENTALNESS = 0
 EROSION = 1
 RIDGES = 2
@@ -33,6 +42,13 @@ FREQUENCY = 0
 OCTAVES = 1
 LACUNARITY = 2
 GAIN = 3
+FAMILY = 4
+
+# Family ids in the FAMILY column, by NoiseLayer.family (the position in NOISE_FAMILIES).
+OPENSIMPLEX2S = NOISE_FAMILIES.index("opensimplex2s")
+PERLIN = NOISE_FAMILIES.index("perlin")
+TABLE_ENTRIES = 2 * 256
+"""Entries of a doubled permutation table (:func:`worldgen.noise.perlin.permutation_tables`)."""
 
 # Splines: rows of ``splines`` (2, MAX_SPLINE_POINTS) and ``spline_counts``.
 CONTINENT = 0
@@ -91,8 +107,11 @@ def field_seed(world_seed: int, index: int) -> int:
 class PackedWorld:
     """Read-only kernel inputs for one (config, seed).
 
-    layers : (LAYER_COUNT, 4) float64, rows (frequency, octaves, lacunarity, gain)
+    layers : (LAYER_COUNT, 5) float64, rows (frequency, octaves, lacunarity, gain, family id)
     seeds : (LAYER_COUNT,) int64
+    tables : (LAYER_COUNT, MAX_OCTAVES, 512) int64: a Perlin layer's per-octave permutation
+        tables (of seeds ``seed + octave``, what the Perlin kernels take instead of a seed);
+        zeros for the other layers
     splines : (SPLINE_COUNT, 2, MAX_SPLINE_POINTS) float64, x row then y row, padded
     spline_counts : (SPLINE_COUNT,) int64
     scalars : (SCALAR_COUNT,) float64
@@ -100,13 +119,15 @@ class PackedWorld:
 
     layers: npt.NDArray[np.float64]
     seeds: npt.NDArray[np.int64]
+    tables: npt.NDArray[np.int64]
     splines: npt.NDArray[np.float64]
     spline_counts: npt.NDArray[np.int64]
     scalars: npt.NDArray[np.float64]
 
 
 def _layer_row(layer: NoiseLayer) -> list[float]:
-    return [layer.frequency, float(layer.octaves), layer.lacunarity, layer.gain]
+    family = float(NOISE_FAMILIES.index(layer.family))
+    return [layer.frequency, float(layer.octaves), layer.lacunarity, layer.gain, family]
 
 
 def _readonly(array: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
@@ -129,6 +150,10 @@ def pack(config: WorldConfig, seed: int) -> PackedWorld:
     ]
     layers = np.array([_layer_row(layer) for layer in layer_list], dtype=np.float64)
     seeds = np.array([field_seed(seed, i) for i in range(LAYER_COUNT)], dtype=np.int64)
+    tables = np.zeros((LAYER_COUNT, MAX_OCTAVES, TABLE_ENTRIES), dtype=np.int64)
+    for row, layer in enumerate(layer_list):
+        if layer.family == "perlin":
+            tables[row] = perlin.permutation_tables(int(seeds[row]), MAX_OCTAVES)
 
     spline_list: list[Spline] = [
         height.continent,
@@ -171,6 +196,7 @@ def pack(config: WorldConfig, seed: int) -> PackedWorld:
     return PackedWorld(
         layers=_readonly(layers),  # type: ignore[arg-type]
         seeds=_readonly(seeds),  # type: ignore[arg-type]
+        tables=_readonly(tables),  # type: ignore[arg-type]
         splines=_readonly(splines),  # type: ignore[arg-type]
         spline_counts=_readonly(counts),  # type: ignore[arg-type]
         scalars=_readonly(scalars),  # type: ignore[arg-type]

@@ -6,6 +6,8 @@
 - ``caves``: gentle hills over an underground riddled with huge caverns and tunnels.
 - ``flat``: grass at y = 0, three blocks of dirt, stone down to bedrock at y = -64; no noise
   at all. For tests and for client developers checking their integration.
+- ``perlin``: ``default`` with improved Perlin noise in every layer, to compare the families
+  in the viewer and on maps (``docs/noise.md``).
 
 Numbers in the splines are blocks relative to sea level (heights) or factors; the comments say
 what each shapes. Noise values of 4-octave fBm rarely leave [-0.6, 0.6], so splines are
@@ -13,6 +15,8 @@ detailed there.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 from worldgen.errors import UnknownPreset
 from worldgen.terrain.config import (
@@ -223,7 +227,40 @@ FLAT = WorldConfig(
     ),
 )
 
-_PRESETS: dict[str, WorldConfig] = {c.name: c for c in (DEFAULT, ISLANDS, CAVES, FLAT)}
+
+def _with_family(config: WorldConfig, family: str, **changes: object) -> WorldConfig:
+    """``config`` with every noise layer of ``family``, and the given top-level changes."""
+    height, overhangs, caves = config.height, config.overhangs, config.caves
+    return dataclasses.replace(
+        config,
+        height=dataclasses.replace(
+            height,
+            continentalness=dataclasses.replace(height.continentalness, family=family),
+            erosion=dataclasses.replace(height.erosion, family=family),
+            ridges=dataclasses.replace(height.ridges, family=family),
+            hills_noise=dataclasses.replace(height.hills_noise, family=family),
+        ),
+        overhangs=dataclasses.replace(
+            overhangs, noise=dataclasses.replace(overhangs.noise, family=family)
+        ),
+        caves=dataclasses.replace(
+            caves,
+            cheese=dataclasses.replace(caves.cheese, family=family),
+            spaghetti=dataclasses.replace(caves.spaghetti, family=family),
+        ),
+        **changes,  # type: ignore[arg-type]
+    )
+
+
+PERLIN = _with_family(
+    DEFAULT,
+    "perlin",
+    name="perlin",
+    description="The default world with improved Perlin noise in every layer instead of "
+    "OpenSimplex2S, for comparison: look for its square lattice in the map.",
+)
+
+_PRESETS: dict[str, WorldConfig] = {c.name: c for c in (DEFAULT, ISLANDS, CAVES, FLAT, PERLIN)}
 
 
 def names() -> list[str]:

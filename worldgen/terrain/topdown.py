@@ -157,10 +157,10 @@ def _column(
     columns, column_tags = cache[0], cache[1]
     ring = zs % _RING
     if column_tags[ring, xs] != zs:
-        layers, seeds, splines, counts, scalars = packed
+        layers, seeds, splines, counts, scalars, tables = packed
         x = float(lat_x[xs] * cell)
         z = float(lat_z[zs] * cell)
-        h, a, c = column_fields(layers, seeds, splines, counts, scalars, x, z)
+        h, a, c = column_fields(layers, seeds, tables, splines, counts, scalars, x, z)
         columns[ring, xs, 0] = h
         columns[ring, xs, 1] = a
         columns[ring, xs, 2] = c
@@ -186,6 +186,7 @@ def _fill_lattice(
     t, d = lattice_density(
         packed[0],
         packed[1],
+        packed[5],
         packed[4],
         float(lat_x[xs] * cell),
         float((level + level0) * cell_y),
@@ -405,7 +406,14 @@ def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.in
         np.zeros((_RING, mx, levels, 2), dtype=np.float64),
         np.full((_RING, mx, levels), -1, dtype=np.int64),
     )
-    arrays = (packed.layers, packed.seeds, packed.splines, packed.spline_counts, packed.scalars)
+    arrays = (
+        packed.layers,
+        packed.seeds,
+        packed.splines,
+        packed.spline_counts,
+        packed.scalars,
+        packed.tables,
+    )
     height, material, water = _surface_kernel(
         arrays,
         lat_x,

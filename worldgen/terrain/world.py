@@ -255,6 +255,7 @@ class World:
         heights, amplitudes, ceilings = density_field.column_grid(
             packed.layers,
             packed.seeds,
+            packed.tables,
             packed.splines,
             packed.spline_counts,
             packed.scalars,
@@ -277,6 +278,7 @@ class World:
         terrain_lattice, final_lattice = density_field.lattice_grid(
             packed.layers,
             packed.seeds,
+            packed.tables,
             packed.scalars,
             lx0,
             ly0,
