@@ -179,3 +179,9 @@ def test_cli_bad_input_is_one_line_and_status_2(
     assert result.returncode == 2
     assert message in stderr
     assert len(stderr.strip().splitlines()) == 1
+
+
+def test_cli_help_names_the_command() -> None:
+    result = worldgen("texture", "--help")
+    assert result.returncode == 0
+    assert "usage: worldgen texture" in result.stdout.decode()

@@ -7,6 +7,7 @@
 - :mod:`worldgen.noise.value`: value noise on the same lattice, float32.
 - :mod:`worldgen.noise.tileable`: OpenSimplex2 2D noise that tiles (4D noise on a torus).
 - :mod:`worldgen.noise.fractal`: fBm, ridged, billow and domain warp over those evaluators.
+- :mod:`worldgen.noise.texture`: fBm textures as PNG, tileable or as looping animations.
 
 Every evaluator takes ``(seed, x, y[, z[, w]])``: the seed a signed 64-bit int, the coordinates
 Python numbers or numpy arrays that broadcast against each other. The square-lattice families
