@@ -167,7 +167,8 @@ def shown_spectrum(spectrum: NDArray[np.float64]) -> NDArray[np.float64]:
     """log10 of the spectrum's ``SPECTRUM_BLOCK``-square block means (what the figure shows)."""
     blocks = SIZE // SPECTRUM_BLOCK
     means = spectrum.reshape(blocks, SPECTRUM_BLOCK, blocks, SPECTRUM_BLOCK).mean(axis=(1, 3))
-    return np.log10(means + means.max() * 1e-6)
+    shown: NDArray[np.float64] = np.log10(means + means.max() * 1e-6)
+    return shown
 
 
 def main() -> None:

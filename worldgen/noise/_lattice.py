@@ -50,6 +50,10 @@ from worldgen.noise._api import check_call
 from worldgen.noise._grid import _to_broadcast_layout, separable_axes
 
 F = TypeVar("F", bound=Callable[..., Any])
+Table = npt.NDArray[np.int64]
+"""A doubled permutation table, (512,) int64 (:func:`permutation`)."""
+Floats = npt.NDArray[np.float64]
+Out = npt.NDArray[np.float32]
 
 REFERENCE_SEED = 0
 """The seed whose table is the reference permutation, unshuffled."""
@@ -224,19 +228,41 @@ def axis_cells(
 
 
 @numba.njit(cache=True, nogil=True)
-def _flat2(kernel, table, xs, ys, px, py, out):
+def _flat2(kernel: Any, table: Table, xs: Floats, ys: Floats, px: int, py: int, out: Out) -> None:
     for i in range(out.size):
         out[i] = kernel(table, xs[i], ys[i], px, py)
 
 
 @numba.njit(cache=True, nogil=True)
-def _flat3(kernel, table, xs, ys, zs, px, py, pz, out):
+def _flat3(
+    kernel: Any,
+    table: Table,
+    xs: Floats,
+    ys: Floats,
+    zs: Floats,
+    px: int,
+    py: int,
+    pz: int,
+    out: Out,
+) -> None:
     for i in range(out.size):
         out[i] = kernel(table, xs[i], ys[i], zs[i], px, py, pz)
 
 
 @numba.njit(cache=True, nogil=True)
-def _flat4(kernel, table, xs, ys, zs, ws, px, py, pz, pw, out):
+def _flat4(
+    kernel: Any,
+    table: Table,
+    xs: Floats,
+    ys: Floats,
+    zs: Floats,
+    ws: Floats,
+    px: int,
+    py: int,
+    pz: int,
+    pw: int,
+    out: Out,
+) -> None:
     for i in range(out.size):
         out[i] = kernel(table, xs[i], ys[i], zs[i], ws[i], px, py, pz, pw)
 

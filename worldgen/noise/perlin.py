@@ -55,6 +55,10 @@ from worldgen.noise._lattice import (
 from worldgen.noise.seeds import check_seed
 
 NoiseValue = float | NDArray[np.float32]
+Table = NDArray[np.int64]
+"""A seed's doubled permutation table, (512,) int64."""
+Floats = NDArray[np.float64]
+Out = NDArray[np.float32]
 
 
 def permutation_tables(seed: int, count: int) -> NDArray[np.int64]:
@@ -63,6 +67,9 @@ def permutation_tables(seed: int, count: int) -> NDArray[np.int64]:
     sum (and for ``perlin.noise<d>(seed + i, ...)``)."""
     return permutations(check_seed(seed), count)
 
+
+PERIOD = REFERENCE_PERIOD
+"""The lattice period of every axis without ``period=``: 256, the reference's ``& 255``."""
 
 GRADIENT_MASK_3D = 15
 """``hash & 15`` picks one of the reference's 16 gradient cases (12 cube edges, 4 repeated)."""
@@ -107,8 +114,9 @@ def _grad3(hash_: int, x: float, y: float, z: float) -> float:
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _grad4(hash_: int, x: float, y: float, z: float, w: float) -> float:
+    """The dot product of gradient ``hash & 31`` with (x, y, z, w)."""
     g = hash_ & GRADIENT_MASK_4D
-    return (
+    return float(
         GRADIENTS_4D[g, 0] * x
         + GRADIENTS_4D[g, 1] * y
         + GRADIENTS_4D[g, 2] * z
@@ -117,7 +125,9 @@ def _grad4(hash_: int, x: float, y: float, z: float, w: float) -> float:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _blend2(table, X, X1, Y, Y1, x, y, u, v):
+def _blend2(
+    table: Table, X: int, X1: int, Y: int, Y1: int, x: float, y: float, u: float, v: float
+) -> float:
     """Noise in the cell with corner hash indices X, X1, Y, Y1, offsets x, y, fades u, v."""
     # The reference's A = p[X] + Y and B = p[X + 1] + Y, then AA = p[A] + Z (Z = 0 here);
     # its "A + 1" is the next row Y1, so periods wrap it.
@@ -133,7 +143,21 @@ def _blend2(table, X, X1, Y, Y1, x, y, u, v):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _blend3(table, X, X1, Y, Y1, Z, Z1, x, y, z, u, v, w):
+def _blend3(
+    table: Table,
+    X: int,
+    X1: int,
+    Y: int,
+    Y1: int,
+    Z: int,
+    Z1: int,
+    x: float,
+    y: float,
+    z: float,
+    u: float,
+    v: float,
+    w: float,
+) -> float:
     """The reference's trilinear blend of the eight corner gradients of one cell."""
     AA = table[table[X] + Y]
     AB = table[table[X] + Y1]
@@ -159,7 +183,7 @@ def _blend3(table, X, X1, Y, Y1, Z, Z1, x, y, z, u, v, w):
 
 
 @numba.njit(cache=True, nogil=True)
-def noise2_periodic_kernel(table, x, y, px, py) -> np.float32:
+def noise2_periodic_kernel(table: Table, x: float, y: float, px: int, py: int) -> np.float32:
     """2D improved Perlin noise at (x, y) with integer lattice periods px, py."""
     X, X1, xo = cell(x, px)
     Y, Y1, yo = cell(y, py)
@@ -167,13 +191,15 @@ def noise2_periodic_kernel(table, x, y, px, py) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def noise2_kernel(table, x, y) -> np.float32:
+def noise2_kernel(table: Table, x: float, y: float) -> np.float32:
     """2D improved Perlin noise at (x, y): the reference's ``noise(x, y, 0)`` as float32."""
     return noise2_periodic_kernel(table, x, y, REFERENCE_PERIOD, REFERENCE_PERIOD)
 
 
 @numba.njit(cache=True, nogil=True)
-def noise3_periodic_kernel(table, x, y, z, px, py, pz) -> np.float32:
+def noise3_periodic_kernel(
+    table: Table, x: float, y: float, z: float, px: int, py: int, pz: int
+) -> np.float32:
     """3D improved Perlin noise at (x, y, z) with integer lattice periods."""
     X, X1, xo = cell(x, px)
     Y, Y1, yo = cell(y, py)
@@ -182,7 +208,7 @@ def noise3_periodic_kernel(table, x, y, z, px, py, pz) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def noise3_kernel(table, x, y, z) -> np.float32:
+def noise3_kernel(table: Table, x: float, y: float, z: float) -> np.float32:
     """3D improved Perlin noise at (x, y, z): the reference's ``noise(x, y, z)`` as float32."""
     return noise3_periodic_kernel(
         table, x, y, z, REFERENCE_PERIOD, REFERENCE_PERIOD, REFERENCE_PERIOD
@@ -190,7 +216,19 @@ def noise3_kernel(table, x, y, z) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _edge4(table, X, X1, Y, Z, W, x, y, z, w, u):
+def _edge4(
+    table: Table,
+    X: int,
+    X1: int,
+    Y: int,
+    Z: int,
+    W: int,
+    x: float,
+    y: float,
+    z: float,
+    w: float,
+    u: float,
+) -> float:
     """The x-lerp of corners (X, Y, Z, W) and (X1, Y, Z, W), hash ``p[p[p[p[X] + Y] + Z] + W]``."""
     return lerp(
         u,
@@ -200,7 +238,17 @@ def _edge4(table, X, X1, Y, Z, W, x, y, z, w, u):
 
 
 @numba.njit(cache=True, nogil=True)
-def noise4_periodic_kernel(table, x, y, z, w, px, py, pz, pw) -> np.float32:
+def noise4_periodic_kernel(
+    table: Table,
+    x: float,
+    y: float,
+    z: float,
+    w: float,
+    px: int,
+    py: int,
+    pz: int,
+    pw: int,
+) -> np.float32:
     """4D improved Perlin noise at (x, y, z, w) with integer lattice periods."""
     X, X1, xo = cell(x, px)
     Y, Y1, yo = cell(y, py)
@@ -238,7 +286,7 @@ def noise4_periodic_kernel(table, x, y, z, w, px, py, pz, pw) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def noise4_kernel(table, x, y, z, w) -> np.float32:
+def noise4_kernel(table: Table, x: float, y: float, z: float, w: float) -> np.float32:
     """4D improved Perlin noise at (x, y, z, w)."""
     return noise4_periodic_kernel(
         table, x, y, z, w, REFERENCE_PERIOD, REFERENCE_PERIOD, REFERENCE_PERIOD, REFERENCE_PERIOD
@@ -246,7 +294,7 @@ def noise4_kernel(table, x, y, z, w) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def _noise2_grid(table, xs, ys, px, py, out) -> None:
+def _noise2_grid(table: Table, xs: Floats, ys: Floats, px: int, py: int, out: Out) -> None:
     """``out[j, i]`` = noise at (xs[i], ys[j]): each axis's cells and fades computed once."""
     X, X1, xo, u = axis_cells(xs, px)
     Y, Y1, yo, v = axis_cells(ys, py)
@@ -256,7 +304,9 @@ def _noise2_grid(table, xs, ys, px, py, out) -> None:
 
 
 @numba.njit(cache=True, nogil=True)
-def _noise3_grid(table, xs, ys, zs, px, py, pz, out) -> None:
+def _noise3_grid(
+    table: Table, xs: Floats, ys: Floats, zs: Floats, px: int, py: int, pz: int, out: Out
+) -> None:
     """``out[j, k, i]`` = noise at (xs[i], ys[j], zs[k]) ([y, z, x], the terrain's layout)."""
     X, X1, xo, u = axis_cells(xs, px)
     Y, Y1, yo, v = axis_cells(ys, py)

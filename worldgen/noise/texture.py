@@ -178,7 +178,7 @@ def _octave(
         cells = None if period is None else round(period)
         if time is None:
             return noise2(seed, x, y, period=None if cells is None else (cells, cells))
-        plane = cells if cells is not None else perlin.REFERENCE_PERIOD
+        plane = cells if cells is not None else perlin.PERIOD
         return noise3(seed, x, y, time, period=(plane, plane, round(loop)))
     plain, tiled, noise4 = _SIMPLEX_NOISE[spec.family]
     if time is not None:

@@ -30,6 +30,10 @@ from worldgen.noise._lattice import (
 )
 
 NoiseValue = float | NDArray[np.float32]
+Table = NDArray[np.int64]
+"""A seed's doubled permutation table, (512,) int64."""
+Floats = NDArray[np.float64]
+Out = NDArray[np.float32]
 
 VALUE_SCALE = 2.0 / HASH_MASK
 """Maps a hash in 0..255 onto [0, 2]; minus 1 gives evenly spaced vertex values in [-1, 1]."""
@@ -41,7 +45,7 @@ def _vertex(hash_: int) -> float:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _blend2(table, X, X1, Y, Y1, u, v):
+def _blend2(table: Table, X: int, X1: int, Y: int, Y1: int, u: float, v: float) -> float:
     """The bilinear blend (weights u, v) of the four vertex values of one cell."""
     A = table[X]
     B = table[X1]
@@ -53,7 +57,18 @@ def _blend2(table, X, X1, Y, Y1, u, v):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _blend3(table, X, X1, Y, Y1, Z, Z1, u, v, w):
+def _blend3(
+    table: Table,
+    X: int,
+    X1: int,
+    Y: int,
+    Y1: int,
+    Z: int,
+    Z1: int,
+    u: float,
+    v: float,
+    w: float,
+) -> float:
     """The trilinear blend (weights u, v, w) of the eight vertex values of one cell."""
     AA = table[table[X] + Y]
     AB = table[table[X] + Y1]
@@ -75,7 +90,7 @@ def _blend3(table, X, X1, Y, Y1, Z, Z1, u, v, w):
 
 
 @numba.njit(cache=True, nogil=True)
-def noise2_periodic_kernel(table, x, y, px, py) -> np.float32:
+def noise2_periodic_kernel(table: Table, x: float, y: float, px: int, py: int) -> np.float32:
     """2D value noise at (x, y) with integer lattice periods px, py."""
     X, X1, xo = cell(x, px)
     Y, Y1, yo = cell(y, py)
@@ -83,13 +98,15 @@ def noise2_periodic_kernel(table, x, y, px, py) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def noise2_kernel(table, x, y) -> np.float32:
+def noise2_kernel(table: Table, x: float, y: float) -> np.float32:
     """2D value noise at (x, y)."""
     return noise2_periodic_kernel(table, x, y, REFERENCE_PERIOD, REFERENCE_PERIOD)
 
 
 @numba.njit(cache=True, nogil=True)
-def noise3_periodic_kernel(table, x, y, z, px, py, pz) -> np.float32:
+def noise3_periodic_kernel(
+    table: Table, x: float, y: float, z: float, px: int, py: int, pz: int
+) -> np.float32:
     """3D value noise at (x, y, z) with integer lattice periods."""
     X, X1, xo = cell(x, px)
     Y, Y1, yo = cell(y, py)
@@ -98,7 +115,7 @@ def noise3_periodic_kernel(table, x, y, z, px, py, pz) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def noise3_kernel(table, x, y, z) -> np.float32:
+def noise3_kernel(table: Table, x: float, y: float, z: float) -> np.float32:
     """3D value noise at (x, y, z)."""
     return noise3_periodic_kernel(
         table, x, y, z, REFERENCE_PERIOD, REFERENCE_PERIOD, REFERENCE_PERIOD
@@ -106,7 +123,7 @@ def noise3_kernel(table, x, y, z) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
-def _noise2_grid(table, xs, ys, px, py, out) -> None:
+def _noise2_grid(table: Table, xs: Floats, ys: Floats, px: int, py: int, out: Out) -> None:
     """``out[j, i]`` = value noise at (xs[i], ys[j])."""
     X, X1, _, u = axis_cells(xs, px)
     Y, Y1, _, v = axis_cells(ys, py)
@@ -116,7 +133,9 @@ def _noise2_grid(table, xs, ys, px, py, out) -> None:
 
 
 @numba.njit(cache=True, nogil=True)
-def _noise3_grid(table, xs, ys, zs, px, py, pz, out) -> None:
+def _noise3_grid(
+    table: Table, xs: Floats, ys: Floats, zs: Floats, px: int, py: int, pz: int, out: Out
+) -> None:
     """``out[j, k, i]`` = value noise at (xs[i], ys[j], zs[k])."""
     X, X1, _, u = axis_cells(xs, px)
     Y, Y1, _, v = axis_cells(ys, py)

@@ -136,8 +136,9 @@ def sample_blocks(center: int, size: int, scale: int, cell: int) -> npt.NDArray[
 
 Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
-Packed = tuple[Floats, Ints, Floats, Ints, Floats]
-"""A world's packed parameters: layers, seeds, splines, spline counts, scalars (``params``)."""
+Packed = tuple[Floats, Ints, Floats, Ints, Floats, Ints]
+"""A world's packed parameters: layers, seeds, splines, spline counts, scalars, permutation
+tables (``params``)."""
 Cache = tuple[Floats, Ints, Floats, Ints]
 """columns, column_tags, values, value_tags (see :func:`_column`)."""
 Geometry = tuple[int, int, int]
