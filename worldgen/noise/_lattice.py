@@ -227,53 +227,12 @@ def axis_cells(
     return index, following, offset, faded
 
 
-@numba.njit(cache=True, nogil=True)
-def _flat2(kernel: Any, table: Table, xs: Floats, ys: Floats, px: int, py: int, out: Out) -> None:
-    for i in range(out.size):
-        out[i] = kernel(table, xs[i], ys[i], px, py)
-
-
-@numba.njit(cache=True, nogil=True)
-def _flat3(
-    kernel: Any,
-    table: Table,
-    xs: Floats,
-    ys: Floats,
-    zs: Floats,
-    px: int,
-    py: int,
-    pz: int,
-    out: Out,
-) -> None:
-    for i in range(out.size):
-        out[i] = kernel(table, xs[i], ys[i], zs[i], px, py, pz)
-
-
-@numba.njit(cache=True, nogil=True)
-def _flat4(
-    kernel: Any,
-    table: Table,
-    xs: Floats,
-    ys: Floats,
-    zs: Floats,
-    ws: Floats,
-    px: int,
-    py: int,
-    pz: int,
-    pw: int,
-    out: Out,
-) -> None:
-    for i in range(out.size):
-        out[i] = kernel(table, xs[i], ys[i], zs[i], ws[i], px, py, pz, pw)
-
-
-_FLAT_LOOPS: dict[int, Any] = {2: _flat2, 3: _flat3, 4: _flat4}
 # The grid kernels' output layouts: [y, x] in 2D, the terrain's [y, z, x] in 3D.
 GRID_LAYOUTS = {2: (1, 0), 3: (1, 2, 0)}
 
 
 def lattice_noise_function(
-    kernel: Any, periodic_kernel: Any, grid_kernel: Any, dimensions: int
+    kernel: Any, periodic_kernel: Any, flat_kernel: Any, grid_kernel: Any, dimensions: int
 ) -> Callable[[F], F]:
     """Decorate a stub into a public evaluator ``(seed, x, y[, z[, w]], *, period=None)``.
 
@@ -281,6 +240,10 @@ def lattice_noise_function(
         fractal sums call per sample).
     periodic_kernel : the same with one int period per axis appended; with every period 256
         it gives ``kernel``'s bits.
+    flat_kernel : numba ``(table, xs, ys[, zs[, ws]], period_x, ..., out)`` writing
+        ``periodic_kernel`` at each point of flat float64 arrays into a float32 ``out``. (Each
+        family writes its own loop: a cached numba function that takes a kernel as an argument
+        cannot always save its cache index when several processes warm up at once.)
     grid_kernel : None, or numba ``(table, axis_x, axis_y[, axis_z], period_x, ..., out)``
         filling a float32 ``out`` laid out as ``GRID_LAYOUTS[dimensions]`` for separable
         input, with the scalar kernel's bits.
@@ -290,7 +253,6 @@ def lattice_noise_function(
     broadcast shape. It carries ``.kernel`` and ``.permutation_tables`` (see
     :func:`permutations`) for :mod:`worldgen.noise.fractal`.
     """
-    flat_loop = _FLAT_LOOPS[dimensions]
 
     def decorate(stub: F) -> F:
         @functools.wraps(stub)
@@ -314,7 +276,7 @@ def lattice_noise_function(
             shape = np.broadcast_shapes(*(a.shape for a in arrays))
             flat = [np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in arrays]
             out = np.empty(flat[0].size, dtype=np.float32)  # every element written by the loop
-            flat_loop(periodic_kernel, table, *flat, *wraps, out)
+            flat_kernel(table, *flat, *wraps, out)
             return out.reshape(shape)
 
         def compile_all() -> None:

@@ -148,7 +148,25 @@ def _noise3_grid(
                 )
 
 
-@lattice_noise_function(noise2_kernel, noise2_periodic_kernel, _noise2_grid, dimensions=2)
+@numba.njit(cache=True, nogil=True)
+def _noise2_flat(table: Table, xs: Floats, ys: Floats, px: int, py: int, out: Out) -> None:
+    """``out[i]`` = :func:`noise2_periodic_kernel` at point i of the flat coordinate arrays."""
+    for i in range(out.size):
+        out[i] = noise2_periodic_kernel(table, xs[i], ys[i], px, py)
+
+
+@numba.njit(cache=True, nogil=True)
+def _noise3_flat(
+    table: Table, xs: Floats, ys: Floats, zs: Floats, px: int, py: int, pz: int, out: Out
+) -> None:
+    """``out[i]`` = :func:`noise3_periodic_kernel` at point i of the flat coordinate arrays."""
+    for i in range(out.size):
+        out[i] = noise3_periodic_kernel(table, xs[i], ys[i], zs[i], px, py, pz)
+
+
+@lattice_noise_function(
+    noise2_kernel, noise2_periodic_kernel, _noise2_flat, _noise2_grid, dimensions=2
+)
 def noise2(seed: int, x: ArrayLike, y: ArrayLike, *, period: object = None) -> NoiseValue:
     """2D value noise.
 
@@ -166,7 +184,9 @@ def noise2(seed: int, x: ArrayLike, y: ArrayLike, *, period: object = None) -> N
     raise NotImplementedError
 
 
-@lattice_noise_function(noise3_kernel, noise3_periodic_kernel, _noise3_grid, dimensions=3)
+@lattice_noise_function(
+    noise3_kernel, noise3_periodic_kernel, _noise3_flat, _noise3_grid, dimensions=3
+)
 def noise3(
     seed: int, x: ArrayLike, y: ArrayLike, z: ArrayLike, *, period: object = None
 ) -> NoiseValue:
