@@ -2,11 +2,12 @@
 
 The fuzzing runs schemathesis with all its checks (the response time's too, with a limit that
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
-uvicorn server, reading the committed file. One case alone is let
-off one check: a cy inside the contract's range (the widest over the presets) but outside the
-range of the preset the query names. A schema cannot tie a path parameter's range to a query
-parameter, so that request is schema-valid and still rightly refused (422, naming the preset's
-own bound); every other check still runs on it.
+uvicorn server, reading the committed file. Two cases alone are let off one check. The first:
+a cy inside the contract's range (the widest over the presets) but outside the range of the
+preset the query names. A schema cannot tie a path parameter's range to a query parameter, so
+that request is schema-valid and still rightly refused (422, naming the preset's own bound);
+every other check still runs on it. The second, likewise: a perlin or value texture whose
+period is not a whole number of lattice cells (the product of two query parameters).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from test_server import ServerThread
 from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PRESET_LENGTH
 from app.settings import Settings
 from worldgen.errors import UnknownPreset
+from worldgen.noise import texture
 from worldgen.terrain import presets, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
@@ -182,6 +184,21 @@ def _cy_outside_its_preset(case: Any) -> bool:
     return low <= cy <= high and cy not in own
 
 
+def _texture_off_its_lattice(case: Any) -> bool:
+    """Whether ``case`` asks for a perlin or value texture whose period is not a whole number of
+    lattice cells (``period * frequency``): each parameter is in range, the pair is refused
+    (422, naming ``period``), and a schema cannot tie one query parameter to another."""
+    family = str((case.path_parameters or {}).get("family"))
+    query = case.query or {}
+    if family not in texture.LATTICE_FAMILIES or query.get("period") is None:
+        return False
+    try:
+        cells = int(str(query["period"])) * float(str(query.get("frequency", 1 / 32)))
+    except ValueError:
+        return False
+    return cells != int(cells)
+
+
 def _integer(text: str) -> int | None:
     """The integer ``text`` spells canonically, or None."""
     try:
@@ -199,7 +216,8 @@ def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> N
     # Every check, on every response (status, content type, headers, body, and that valid
     # requests are accepted and invalid ones refused); the one case above is let off the
     # acceptance check alone.
-    excluded = [positive_data_acceptance] if _cy_outside_its_preset(case) else []
+    cross_field = _cy_outside_its_preset(case) or _texture_off_its_lattice(case)
+    excluded = [positive_data_acceptance] if cross_field else []
     case.call_and_validate(
         base_url=live_server.url, excluded_checks=excluded, timeout=REQUEST_TIMEOUT_SECONDS
     )
@@ -218,7 +236,8 @@ def test_stateful_scenarios_conform_to_the_contract(live_server: ServerThread) -
         def validate_response(
             self, response: Any, case: Any, additional_checks: Any = None, **kwargs: Any
         ) -> None:
-            excluded = [positive_data_acceptance] if _cy_outside_its_preset(case) else []
+            cross_field = _cy_outside_its_preset(case) or _texture_off_its_lattice(case)
+            excluded = [positive_data_acceptance] if cross_field else []
             case.validate_response(
                 response,
                 additional_checks=additional_checks,

@@ -11,7 +11,8 @@ from app.dependencies import get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE
-from worldgen.noise import texture
+from worldgen.noise import SEED_MAX, SEED_MIN, texture
+from worldgen.noise.fractal import MAX_OCTAVES
 from worldgen.service import ChunkService
 from worldgen.service.textures import MAX_SIZE, TextureRequest, fetch_texture, prepare_texture
 
@@ -56,26 +57,43 @@ class NoiseQuery:
 
 
 async def noise_query(
-    seed: Annotated[int, Query(description="Noise seed (signed 64-bit).", examples=[0])] = 0,
-    size: Annotated[int, Query(description=f"Pixels per side, 1..{MAX_SIZE}.")] = 256,
+    seed: Annotated[
+        int,
+        Query(ge=SEED_MIN, le=SEED_MAX, description="Noise seed (signed 64-bit).", examples=[0]),
+    ] = 0,
+    size: Annotated[
+        int, Query(ge=1, le=MAX_SIZE, description=f"Pixels per side, 1..{MAX_SIZE}.")
+    ] = 256,
     frequency: Annotated[
         float,
         Query(
+            ge=texture.MIN_FREQUENCY,
+            le=texture.MAX_FREQUENCY,
             description=(
                 "World units per pixel, in "
                 f"[{texture.MIN_FREQUENCY}, {texture.MAX_FREQUENCY}]: pixel (i, j) samples "
                 "(i, j) * frequency."
-            )
+            ),
         ),
     ] = 1 / 32,
-    octaves: Annotated[int, Query(description="fBm octaves, 1..16 (lacunarity 2, gain 1/2).")] = 1,
+    octaves: Annotated[
+        int,
+        Query(
+            ge=1,
+            le=MAX_OCTAVES,
+            description=f"fBm octaves, 1..{MAX_OCTAVES} (lacunarity 2, gain 1/2).",
+        ),
+    ] = 1,
     period: Annotated[
         int | None,
         Query(
+            ge=1,
+            le=MAX_SIZE,
             description=(
                 "Repeat every `period` pixels on both axes (size a multiple of it: the image "
-                "tiles). For perlin and value, period * frequency must be a whole number."
-            )
+                "tiles). For perlin and value, period * frequency must also be a whole number "
+                "of lattice cells (else 422)."
+            ),
         ),
     ] = None,
 ) -> NoiseQuery:
