@@ -5,10 +5,10 @@ costs about 300 us per request, several times the ~100 us of the whole bare Star
 while a cache hit or a 304 needs only a few microseconds of actual work. So this pure ASGI
 layer answers the chunk requests whose URL it parses exactly as the route would: the path's
 integers in decimal digits (an optional ``-``, at most 19 or 10 digits) with a seed in range,
-and no query parameters but ``preset`` and ``quantize`` in their plain forms. It sends the
-route's responses (``app.responses``): a ``308`` to the canonical URL for a leading zero or
-``-0``, else the chunk's ``200`` or ``304``, and the problem document of a library error
-raised by the store lookup or the generation (``Overloaded``, ``StoreError``).
+and no query parameters but ``preset``, ``quantize`` and ``compression`` in their plain forms.
+It sends the route's responses (``app.responses``): a ``308`` to the canonical URL for a
+leading zero or ``-0``, else the chunk's ``200`` or ``304``, and the problem document of a
+library error raised by the store lookup or the generation (``Overloaded``, ``StoreError``).
 
 Everything else goes on to the FastAPI route, which answers it and documents the API in
 OpenAPI: other spellings (``+5``, ``%205``: the route redirects those too), unknown or
@@ -36,6 +36,7 @@ from app.responses import chunk_headers, redirect_response
 from app.routes import chunks
 from app.routes.chunks import CHUNK_INTEGERS, CHUNK_PATH
 from worldgen.errors import WorldgenError
+from worldgen.formats.gltf import COMPRESSIONS
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 
@@ -146,7 +147,7 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
     seed, cx, cy, cz = int(match[1]), int(match[2]), int(match[3]), int(match[4])
     if not SEED_MIN <= seed <= SEED_MAX:
         return None  # the route's 422 names the bound
-    query: dict[str, Any] = {"preset": "default", "quantize": False}
+    query: dict[str, Any] = {"preset": "default", "quantize": False, "compression": "none"}
     if scope["query_string"]:
         pairs = urllib.parse.parse_qsl(
             scope["query_string"].decode("latin-1"), keep_blank_values=True
@@ -158,10 +159,22 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
                 query["preset"] = value
             elif name == "quantize" and value in _BOOLEANS:
                 query["quantize"] = _BOOLEANS[value]
+            elif name == "compression" and value in COMPRESSIONS:
+                query["compression"] = value
             else:
                 return None
     encoding = choose_encoding(_header(scope, b"accept-encoding"))
-    request = ChunkRequest(seed, cx, cy, cz, match[5], query["preset"], query["quantize"], encoding)
+    request = ChunkRequest(
+        seed,
+        cx,
+        cy,
+        cz,
+        match[5],
+        query["preset"],
+        query["quantize"],
+        encoding,
+        query["compression"],
+    )
     if canonical_spelling:
         return request, None
     return request, CHUNK_PATH.format(seed=seed, cx=cx, cy=cy, cz=cz, fmt=match[5])

@@ -582,6 +582,16 @@ def test_fast_path_and_route_answer_alike(
         assert strip(again) == {k: v for k, v in strip(fast).items() if k in _NOT_MODIFIED}
 
 
+def test_fast_path_and_route_answer_meshopt_alike(client: TestClient) -> None:
+    path = f"{CHUNK}.glb?compression=meshopt"
+    fast, by = _answered_by(client, "GET", path)
+    routed, by_route = _answered_by(client, "GET", f"{path}&via=1")
+    assert (by, by_route) == ("fast", "route")
+    assert fast.content == routed.content
+    assert fast.headers["etag"] == routed.headers["etag"]
+    assert b"EXT_meshopt_compression" in fast.content
+
+
 _NOT_MODIFIED = {"etag", "cache-control", "vary"}
 """The headers of a 304 (RFC 9110 15.4.5: those a 200 would carry that describe the body's
 identity and caching)."""
@@ -597,6 +607,8 @@ identity and caching)."""
         ("/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes", "route"),  # a spelling only it takes
         ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&preset=default", "route"),
         ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&quantize=0", "fast"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?compression=meshopt", "fast"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?compression=zip", "route"),  # its 422
     ],
 )
 def test_which_path_answers(client: TestClient, path: str, by: str) -> None:
