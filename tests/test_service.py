@@ -411,5 +411,6 @@ def test_prepared_requests_keep_no_more_worlds_alive_than_the_world_cache() -> N
     assert len(prepared) < PREPARED_CACHE_SIZE  # every one of them stays cached
     del prepared
     gc.collect()
-    alive = sum(isinstance(o, World) and o.seed >= first_seed for o in gc.get_objects())
+    # type(), not isinstance(): a dead weakref.proxy among the objects raises on isinstance
+    alive = sum(type(o) is World and o.seed >= first_seed for o in gc.get_objects())
     assert alive <= WORLD_CACHE_SIZE
