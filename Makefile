@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-dev
 RUN_STAMP := $(VENV)/.installed-server
 NODE_STAMP := tests/node_modules/.installed
 
-.PHONY: run fleet test lint format bench clean
+.PHONY: run fleet test system-deps lint format bench clean
 
 # the library and the HTTP service (the `server` extra)
 $(RUN_STAMP): pyproject.toml
@@ -29,6 +29,10 @@ $(NODE_STAMP): tests/package.json tests/package-lock.json
 	cd tests && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
+# system packages the tests drive (chromium for the page tests): installed where missing
+system-deps:
+	bash scripts/install-test-deps.sh
+
 ## run: install and serve http://127.0.0.1:8000 on the embedded disk cache
 run: $(RUN_STAMP)
 	$(VENV)/bin/worldgen serve
@@ -38,7 +42,7 @@ fleet: $(STAMP)
 	$(PY) scripts/fleet.py
 
 ## test: install everything and run lint, types and the whole test suite
-test: $(STAMP) $(NODE_STAMP) lint
+test: $(STAMP) $(NODE_STAMP) system-deps lint
 	$(PY) -m pytest
 
 lint: $(STAMP)

@@ -1,0 +1,291 @@
+// The 3D viewer page: a world's chunks streamed around a flying camera, with an overlay of what
+// the streaming costs. Deep link: #seed=42&preset=default&x=0&y=80&z=0&yaw=0&pitch=-20&d=256.
+//
+// For tests and tools the page exposes ``window.worldgenViewer``: ``ready`` (a promise), ``state()``
+// (counters, bytes, camera, frame time), ``setPose(pose)``, ``streamNow()`` and ``loadedKeys()``.
+
+import * as THREE from 'three';
+import { chunkUrl, discover, parseSeed, readHash, writeHash } from '../api.js';
+import { FlyControls } from './controls.js';
+import { ChunkStreamer } from './streamer.js';
+
+const SKY = 0x9cc3e6;
+const DEFAULT_POSE = { x: 0, y: 80, z: 0, yaw: 0, pitch: -20 };
+const DEFAULT_DISTANCE = 256; // blocks: a complete view in seconds on a cold two-core server
+const BAND_BELOW = 160;
+const BAND_ABOVE = 96;
+// Without the column index a client cannot know where a column's surface is: it loads a
+// vertical band around the camera, from 160 blocks below (sea floors, valleys seen from a
+// hill) to 96 above (peaks), rather than the preset's whole height (640 blocks for default).
+const FOG_START = 0.6; // of the view distance: fog begins there and is opaque at the distance
+const HASH_INTERVAL_MS = 500; // the hash follows the camera at most twice a second
+const OVERLAY_INTERVAL_MS = 250;
+const RATE_WINDOW_MS = 2000; // requests per second over the last two seconds
+const FRAME_SMOOTHING = 0.1; // exponential average of frame times
+const MINIMAP_ZOOM_BELOW_MAX = 2; // the minimap tile: 4 blocks per pixel, 1,024 blocks across
+const MINIMAP_INTERVAL_MS = 1000;
+const TILE_PIXELS = 256; // tiles are 256 px squares, block (x, z) at tile (floor(x / (256 * 2^(max - z))), ...)
+
+const NO_COUNTERS = { requested: 0, loaded: 0, withMesh: 0, inFlight: 0, complete: false };
+const $ = (id) => document.getElementById(id);
+
+function numberOr(text, fallback) {
+  const value = Number(text);
+  return text !== undefined && text !== '' && Number.isFinite(value) ? value : fallback;
+}
+
+/** Vertex colours are sRGB bytes; three.js lights in linear space: decode them in the shader. */
+function terrainMaterial() {
+  const material = new THREE.MeshLambertMaterial({ vertexColors: true });
+  material.onBeforeCompile = (shader) => {
+    shader.vertexShader = shader.vertexShader.replace(
+      '#include <color_vertex>',
+      '#include <color_vertex>\n\tvColor.rgb = pow( vColor.rgb, vec3( 2.2 ) );',
+    );
+  };
+  return material;
+}
+
+class WireMeter {
+  // Bytes on the wire and browser-cache hits of the API's responses, from Resource Timing.
+  constructor() {
+    this.bytes = 0;
+    this.browserCache = 0;
+    this.responses = 0;
+    this.times = [];
+    new PerformanceObserver((list) => {
+      for (const entry of list.getEntries()) {
+        if (!new URL(entry.name).pathname.startsWith('/v1/')) continue;
+        this.bytes += entry.transferSize;
+        this.responses += 1;
+        this.times.push(entry.responseEnd);
+        if (entry.transferSize === 0 && entry.decodedBodySize > 0) this.browserCache += 1;
+      }
+      performance.clearResourceTimings(); // the observer has them; keep the buffer from filling
+    }).observe({ type: 'resource', buffered: true });
+  }
+
+  rate(now) {
+    while (this.times.length && this.times[0] < now - RATE_WINDOW_MS) this.times.shift();
+    return (this.times.length * 1000) / RATE_WINDOW_MS;
+  }
+}
+
+async function start() {
+  const features = await discover();
+  const info = features.info;
+  const presetSelect = $('preset');
+  for (const preset of features.presets) {
+    presetSelect.append(new Option(`${preset.name}`, preset.name));
+  }
+
+  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
+  renderer.setSize(window.innerWidth, window.innerHeight);
+  $('scene').append(renderer.domElement);
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color(SKY);
+  scene.fog = new THREE.Fog(SKY, 1, 2);
+  scene.add(new THREE.HemisphereLight(0xdfe9f5, 0x4a4036, 1.2));
+  const sun = new THREE.DirectionalLight(0xffffff, 2.0);
+  sun.position.set(-1, 1.4, -1); // from the north-west, as the map's hillshade
+  scene.add(sun);
+  const camera = new THREE.PerspectiveCamera(70, window.innerWidth / window.innerHeight, 0.5, 4000);
+  const controls = new FlyControls(camera, renderer.domElement);
+  const material = terrainMaterial();
+  const wire = new WireMeter();
+
+  let world = null;
+  let streamer = null;
+  let frames = 0;
+  let firstTerrainFrameAt = null;
+  let frameMs = 0;
+
+  function setWorld(seed, preset, distance) {
+    const y = info.bounds.y[preset];
+    const n = info.chunk_size;
+    world = { seed, preset, distance };
+    if (streamer !== null) streamer.clear();
+    streamer = new ChunkStreamer({
+      scene,
+      material,
+      urlOf: (cx, cy, cz) => chunkUrl(features, world, cx, cy, cz),
+      bounds: { chunkSize: n, minCy: Math.floor(y[0] / n), maxCy: Math.floor((y[1] - 1) / n) },
+      viewDistance: distance,
+      bandBelow: BAND_BELOW,
+      bandAbove: BAND_ABOVE,
+    });
+    scene.fog.near = distance * FOG_START;
+    scene.fog.far = distance;
+    camera.far = distance * 1.5;
+    camera.updateProjectionMatrix();
+    $('seed').value = seed;
+    presetSelect.value = preset;
+    $('distance').value = String(distance);
+    $('message').textContent = '';
+  }
+
+  function fromHash() {
+    const hash = readHash();
+    const seed = parseSeed(hash.seed ?? '42');
+    const preset = features.presets.some((p) => p.name === hash.preset) ? hash.preset : 'default';
+    if (seed === null) {
+      $('message').textContent = `seed must be a 64-bit integer, got ${hash.seed}`;
+      return;
+    }
+    const distance = numberOr(hash.d, DEFAULT_DISTANCE);
+    if (world === null || seed !== world.seed || preset !== world.preset || distance !== world.distance) {
+      setWorld(seed, preset, distance);
+    }
+    controls.setPose({
+      x: numberOr(hash.x, DEFAULT_POSE.x), y: numberOr(hash.y, DEFAULT_POSE.y),
+      z: numberOr(hash.z, DEFAULT_POSE.z), yaw: numberOr(hash.yaw, DEFAULT_POSE.yaw),
+      pitch: numberOr(hash.pitch, DEFAULT_POSE.pitch),
+    });
+  }
+
+  function toHash() {
+    if (world === null) return;
+    const pose = controls.pose();
+    writeHash({
+      seed: world.seed, preset: world.preset,
+      x: pose.x.toFixed(1), y: pose.y.toFixed(1), z: pose.z.toFixed(1),
+      yaw: pose.yaw.toFixed(1), pitch: pose.pitch.toFixed(1), d: world.distance,
+    });
+    $('map-link').href = `/map#seed=${world.seed}&preset=${world.preset}` +
+      `&x=${Math.round(pose.x)}&z=${Math.round(pose.z)}`;
+  }
+
+  $('world').addEventListener('submit', (event) => {
+    event.preventDefault();
+    const seed = parseSeed($('seed').value);
+    if (seed === null) {
+      $('message').textContent = 'seed must be an integer in [-2^63, 2^63 - 1]';
+      return;
+    }
+    setWorld(seed, presetSelect.value, Number($('distance').value));
+    toHash();
+  });
+  window.addEventListener('hashchange', fromHash);
+  window.addEventListener('resize', () => {
+    renderer.setSize(window.innerWidth, window.innerHeight);
+    camera.aspect = window.innerWidth / window.innerHeight;
+    camera.updateProjectionMatrix();
+  });
+  fromHash(); // a link with a bad seed shows why and loads nothing until a good one is given
+
+  const minimap = $('minimap');
+  let minimapTile = '';
+  function updateMinimap() {
+    // The tile of the map under the camera, from the tiles API when the service has it.
+    if (!features.tileJson || features.tileJson.seed !== world.seed) return;
+    const tiles = features.tileJson.json;
+    const z = tiles.maxzoom - MINIMAP_ZOOM_BELOW_MAX;
+    const blocks = TILE_PIXELS * 2 ** MINIMAP_ZOOM_BELOW_MAX;
+    const p = camera.position;
+    const url = tiles.tiles[0].replace('{z}', z).replace('{x}', Math.floor(p.x / blocks))
+      .replace('{y}', Math.floor(p.z / blocks));
+    if (url !== minimapTile) {
+      minimapTile = url;
+      minimap.src = url;
+      minimap.hidden = false;
+    }
+  }
+  async function loadTileJson() {
+    if (!features.tiles) return;
+    const seed = world.seed;
+    const query = world.preset === 'default' ? '' : `?preset=${world.preset}`;
+    const response = await fetch(`/v1/worlds/${seed}/tiles.json${query}`);
+    if (response.ok) features.tileJson = { seed, json: await response.json() };
+  }
+
+  function overlay(now) {
+    const c = streamer.counters;
+    const mix = Object.entries(c.xcache).map(([k, v]) => `${k} ${v}`).join(' · ') || '-';
+    const pose = controls.pose();
+    $('overlay').textContent = [
+      `seed ${world.seed} · ${world.preset} · view ${world.distance} blocks`,
+      `GLB ${features.quantize ? 'quantized' : 'plain'}${features.meshoptParameter ? ' + meshopt' : ''}` +
+        ` · LOD ${features.lod ? 'available (LOD 0 shown)' : '0 only'}`,
+      `chunks ${c.loaded} loaded (${c.withMesh} with mesh) · ${c.inFlight} in flight · ` +
+        `${c.missing} to load${c.complete ? ' · complete' : ''}`,
+      `${(wire.bytes / 1e6).toFixed(2)} MB received (${(c.bytesDecoded / 1e6).toFixed(2)} MB decoded)` +
+        ` · ${wire.rate(now).toFixed(1)} req/s`,
+      `X-Cache ${mix} · browser cache ${wire.browserCache}`,
+      `frame ${frameMs.toFixed(1)} ms · ${(c.triangles / 1000).toFixed(0)}k triangles · ` +
+        `${renderer.info.memory.geometries} geometries`,
+      `x ${pose.x.toFixed(0)} y ${pose.y.toFixed(0)} z ${pose.z.toFixed(0)} · ` +
+        `yaw ${pose.yaw.toFixed(0)} pitch ${pose.pitch.toFixed(0)}` +
+        (c.lastError ? `\nlast error: ${c.lastError}` : ''),
+    ].join('\n');
+  }
+
+  let last = performance.now();
+  let lastHash = 0;
+  let lastOverlay = 0;
+  let lastMinimap = 0;
+  let tileWorld = null;
+  function frame(now) {
+    const seconds = Math.min((now - last) / 1000, 0.1);
+    frameMs = frameMs === 0 ? now - last : frameMs + FRAME_SMOOTHING * (now - last - frameMs);
+    last = now;
+    controls.update(seconds);
+    streamer?.update(camera, now);
+    renderer.render(scene, camera);
+    frames += 1;
+    if (firstTerrainFrameAt === null && streamer?.counters.withMesh > 0) firstTerrainFrameAt = now;
+    if (controls.moved && now - lastHash > HASH_INTERVAL_MS) {
+      controls.moved = false;
+      lastHash = now;
+      toHash();
+    }
+    if (streamer !== null && now - lastOverlay > OVERLAY_INTERVAL_MS) {
+      lastOverlay = now;
+      overlay(now);
+    }
+    if (world !== null && tileWorld !== world) {
+      tileWorld = world;
+      loadTileJson();
+    }
+    if (world !== null && now - lastMinimap > MINIMAP_INTERVAL_MS) {
+      lastMinimap = now;
+      updateMinimap();
+    }
+    requestAnimationFrame(frame);
+  }
+  requestAnimationFrame(frame);
+  toHash();
+
+  return {
+    state() {
+      return {
+        counters: structuredClone(streamer?.counters ?? NO_COUNTERS),
+        wireBytes: wire.bytes,
+        browserCache: wire.browserCache,
+        apiResponses: wire.responses,
+        geometries: renderer.info.memory.geometries,
+        pose: controls.pose(),
+        world: world === null ? null : { ...world },
+        features: { quantize: features.quantize, meshopt: features.meshoptParameter, lod: features.lod },
+        frames,
+        frameMs,
+        firstTerrainFrameAt,
+      };
+    },
+    setPose(pose) {
+      controls.setPose({ ...controls.pose(), ...pose });
+    },
+    /** Run the streamer now (not at its next interval): wanted set, cancellations, unloads. */
+    streamNow() {
+      if (streamer === null) return;
+      streamer.lastUpdate = -Infinity;
+      streamer.update(camera, performance.now());
+    },
+    /** Keys ``cx,cy,cz`` of the chunks loaded now. */
+    loadedKeys() {
+      return [...(streamer?.entries.values() ?? [])].filter((e) => e.state === 'loaded').map((e) => e.key);
+    },
+  };
+}
+
+window.worldgenViewer = { ready: start().then((api) => Object.assign(window.worldgenViewer, api)) };

@@ -1,0 +1,291 @@
+// Chunk streaming around a camera, as a game client does it.
+//
+// Every STREAM_INTERVAL_MS the streamer computes the chunks it wants: the columns whose centre
+// lies within the view distance (horizontally) of the camera, in a vertical band around the
+// camera's height clipped to the preset's bounds, each walked down from the sky to its surface
+// (see ``wanted``). It ranks the missing ones by distance, in-view
+// chunks first (a chunk outside the frustum counts OUT_OF_VIEW_FACTOR times as far), and keeps at
+// most MAX_IN_FLIGHT requests running. A request whose chunk fell out of range is aborted
+// (AbortController); a loaded chunk beyond the view distance plus HYSTERESIS_CHUNKS is removed
+// from the scene and its geometry disposed, so memory stays bounded however far one flies.
+// Requests use the browser's HTTP cache as the service's headers allow (immutable, ETag).
+
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+
+export const MAX_IN_FLIGHT = 6;
+// Chromium opens six HTTP/1.1 connections per host: more requests would only queue inside the
+// browser, where they can no longer be reordered when the camera moves.
+export const STREAM_INTERVAL_MS = 100;
+// How often the wanted set is recomputed: ten times a second follows a flying camera.
+const HYSTERESIS_CHUNKS = 1;
+// Chunks are kept (and requests left running) one chunk beyond the view distance, so a camera
+// going back and forth across a boundary does not reload the same chunks.
+const OUT_OF_VIEW_FACTOR = 3;
+// Outside the frustum a chunk ranks as if three times as far: in-view first, but the chunks
+// right behind the camera still come before the horizon.
+const NEAR_CHUNKS = 1.5;
+// Chunks this close (in chunk sizes) count as in view whatever the frustum says: turning around
+// must not show holes.
+const SURFACE_DEPTH_CHUNKS = 3;
+// A column is followed at most three chunks (96 blocks) below its first mesh: deep enough for
+// cliffs and valley sides, short of the caves that nobody sees from above.
+const BOTTOM_TOUCH_BLOCKS = 0.01;
+// A mesh whose lowest point is this close to its chunk's bottom face goes on below it.
+const DEFAULT_RETRY_MS = 1000;
+// Wait before retrying a 503 without Retry-After.
+const MESHOPT_EXTENSION = 'EXT_meshopt_compression';
+const GLB_HEADER_BYTES = 20; // magic, version, length, then the JSON chunk's length and type
+
+/** Whether a GLB's JSON lists ``extension`` in extensionsRequired (read without parsing it all). */
+export function glbRequires(buffer, extension) {
+  if (buffer.byteLength < GLB_HEADER_BYTES) return false;
+  const view = new DataView(buffer);
+  const jsonLength = view.getUint32(12, true);
+  const text = new TextDecoder().decode(new Uint8Array(buffer, GLB_HEADER_BYTES, jsonLength));
+  const required = JSON.parse(text).extensionsRequired || [];
+  return required.includes(extension);
+}
+
+export class ChunkStreamer {
+  /**
+   * scene: THREE.Scene to add chunks to; material: shared material for GLBs without one;
+   * urlOf(cx, cy, cz): the chunk's URL; bounds: {chunkSize, minCy, maxCy};
+   * viewDistance, bandBelow, bandAbove: blocks.
+   */
+  constructor({ scene, material, urlOf, bounds, viewDistance, bandBelow, bandAbove }) {
+    this.scene = scene;
+    this.material = material;
+    this.urlOf = urlOf;
+    this.bounds = bounds;
+    this.viewDistance = viewDistance;
+    this.bandBelow = bandBelow;
+    this.bandAbove = bandAbove;
+    this.loader = new GLTFLoader();
+    this.meshoptReady = null;
+    this.entries = new Map(); // key -> {cx, cy, cz, state, controller, object, retryAt}
+    this.lastUpdate = -Infinity;
+    this.frustum = new THREE.Frustum();
+    this.matrix = new THREE.Matrix4();
+    this.box = new THREE.Box3();
+    this.counters = {
+      wanted: 0, missing: 0, loaded: 0, withMesh: 0, inFlight: 0, requested: 0, received: 0,
+      aborted: 0, unloaded: 0, retried: 0, errors: 0, bytesDecoded: 0, triangles: 0,
+      xcache: {}, complete: false, firstMeshAt: null, completeAt: null, lastError: null,
+    };
+  }
+
+  /** Drop everything (a new world): abort requests, unload chunks, reset the counters' view. */
+  clear() {
+    for (const [key, entry] of this.entries) this.drop(key, entry);
+    this.counters.complete = false;
+    this.counters.completeAt = null;
+    this.lastUpdate = -Infinity;
+  }
+
+  /** Call every frame; does its work every STREAM_INTERVAL_MS. */
+  update(camera, now) {
+    if (now - this.lastUpdate < STREAM_INTERVAL_MS) return;
+    this.lastUpdate = now;
+    camera.updateMatrixWorld();
+    this.matrix.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse);
+    this.frustum.setFromProjectionMatrix(this.matrix);
+    const wanted = this.wanted(camera.position);
+    this.release(camera.position);
+    const missing = [];
+    let waiting = 0;
+    for (const chunk of wanted) {
+      const entry = this.entries.get(chunk.key);
+      if (entry === undefined || (entry.state === 'waiting' && entry.retryAt <= now)) {
+        missing.push(chunk);
+      } else if (entry.state === 'waiting') {
+        waiting += 1;
+      }
+    }
+    missing.sort((a, b) => a.rank - b.rank);
+    this.counters.wanted = wanted.length;
+    this.counters.missing = missing.length + waiting;
+    for (const chunk of missing) {
+      if (this.counters.inFlight >= MAX_IN_FLIGHT) break;
+      this.load(chunk);
+    }
+    const complete = this.counters.missing === 0 && this.counters.inFlight === 0;
+    if (complete && !this.counters.complete) this.counters.completeAt = now;
+    this.counters.complete = complete;
+  }
+
+  /** The chunks to show around ``position``, each with its rank (lower loads first).
+   *
+   * Each column is walked down from the top of the band, one chunk at a time (the next is
+   * wanted once the one above has loaded): through sky, into the first chunk with a mesh, and
+   * on down only while the mesh reaches the chunk's bottom face (a slope or cliff going on
+   * below), at most SURFACE_DEPTH_CHUNKS below the first mesh. So a flying camera never asks
+   * for the solid rock and caves under the surface; the columns next to the camera's get the
+   * whole band (the camera may be in a cave).
+   */
+  wanted(position) {
+    const n = this.bounds.chunkSize;
+    const radius = this.viewDistance;
+    const reach = Math.ceil(radius / n);
+    const camX = Math.floor(position.x / n);
+    const camZ = Math.floor(position.z / n);
+    const low = Math.max(this.bounds.minCy, Math.floor((position.y - this.bandBelow) / n));
+    const high = Math.min(this.bounds.maxCy, Math.floor((position.y + this.bandAbove) / n));
+    const chunks = [];
+    for (let cz = camZ - reach; cz <= camZ + reach; cz++) {
+      for (let cx = camX - reach; cx <= camX + reach; cx++) {
+        const dx = (cx + 0.5) * n - position.x;
+        const dz = (cz + 0.5) * n - position.z;
+        if (dx * dx + dz * dz > radius * radius) continue;
+        const whole = Math.abs(cx - camX) <= 1 && Math.abs(cz - camZ) <= 1;
+        let firstMesh = null;
+        for (let cy = high; cy >= low; cy--) {
+          const key = `${cx},${cy},${cz}`;
+          const dy = (cy + 0.5) * n - position.y;
+          const distance = Math.sqrt(dx * dx + dy * dy + dz * dz);
+          this.box.min.set(cx * n, cy * n, cz * n);
+          this.box.max.set((cx + 1) * n, (cy + 1) * n, (cz + 1) * n);
+          const inView = distance < NEAR_CHUNKS * n || this.frustum.intersectsBox(this.box);
+          const rank = inView ? distance : distance * OUT_OF_VIEW_FACTOR;
+          chunks.push({ key, cx, cy, cz, rank });
+          if (whole) continue;
+          const entry = this.entries.get(key);
+          if (entry === undefined || entry.state !== 'loaded') break; // wait for it
+          if (entry.object !== null && firstMesh === null) firstMesh = cy;
+          if (firstMesh !== null) {
+            const deeper = entry.object !== null && entry.touchesBottom;
+            if (!deeper || firstMesh - cy >= SURFACE_DEPTH_CHUNKS) break;
+          }
+        }
+      }
+    }
+    return chunks;
+  }
+
+  /** Abort requests and unload chunks that are out of range of ``position``. */
+  release(position) {
+    const n = this.bounds.chunkSize;
+    const keep = this.viewDistance + HYSTERESIS_CHUNKS * n;
+    const low = Math.floor((position.y - this.bandBelow) / n) - HYSTERESIS_CHUNKS;
+    const high = Math.floor((position.y + this.bandAbove) / n) + HYSTERESIS_CHUNKS;
+    for (const [key, entry] of this.entries) {
+      const dx = (entry.cx + 0.5) * n - position.x;
+      const dz = (entry.cz + 0.5) * n - position.z;
+      if (dx * dx + dz * dz > keep * keep || entry.cy < low || entry.cy > high) {
+        this.drop(key, entry);
+      }
+    }
+  }
+
+  drop(key, entry) {
+    this.entries.delete(key);
+    if (entry.state === 'loading') {
+      entry.controller.abort();
+    } else if (entry.state === 'loaded') {
+      this.counters.loaded -= 1;
+      this.counters.unloaded += 1;
+      if (entry.object !== null) {
+        this.counters.withMesh -= 1;
+        this.counters.triangles -= entry.triangles;
+        this.scene.remove(entry.object);
+        dispose(entry.object, this.material);
+      }
+    }
+  }
+
+  async load(chunk) {
+    const entry = { ...chunk, state: 'loading', controller: new AbortController(), object: null };
+    this.entries.set(chunk.key, entry);
+    this.counters.inFlight += 1;
+    this.counters.requested += 1;
+    const current = () => this.entries.get(chunk.key) === entry;
+    try {
+      const response = await fetch(this.urlOf(chunk.cx, chunk.cy, chunk.cz), {
+        signal: entry.controller.signal,
+      });
+      if (response.status === 503) {
+        const seconds = Number(response.headers.get('Retry-After'));
+        await response.arrayBuffer();
+        entry.state = 'waiting';
+        entry.retryAt = performance.now() + (seconds > 0 ? seconds * 1000 : DEFAULT_RETRY_MS);
+        this.counters.retried += 1;
+        return;
+      }
+      if (!response.ok) {
+        const problem = await response.json();
+        throw new Error(`${response.status} ${problem.title}: ${problem.detail}`);
+      }
+      const cache = response.headers.get('X-Cache') || 'unknown';
+      const buffer = await response.arrayBuffer();
+      this.counters.received += 1;
+      this.counters.bytesDecoded += buffer.byteLength;
+      this.counters.xcache[cache] = (this.counters.xcache[cache] || 0) + 1;
+      const gltf = await this.parse(buffer);
+      if (!current()) {
+        dispose(gltf.scene, this.material);
+        return;
+      }
+      this.show(entry, gltf);
+    } catch (error) {
+      if (error.name === 'AbortError') {
+        this.counters.aborted += 1;
+      } else if (current()) {
+        entry.state = 'failed'; // not retried until it leaves the view and comes back
+        this.counters.errors += 1;
+        this.counters.lastError = String(error.message || error);
+      }
+    } finally {
+      this.counters.inFlight -= 1;
+    }
+  }
+
+  async parse(buffer) {
+    if (this.meshoptReady === null && glbRequires(buffer, MESHOPT_EXTENSION)) {
+      // Only a GLB that needs it loads the decoder (and its WebAssembly).
+      this.meshoptReady = import('three/addons/libs/meshopt_decoder.module.js').then(
+        async ({ MeshoptDecoder }) => {
+          await MeshoptDecoder.ready;
+          this.loader.setMeshoptDecoder(MeshoptDecoder);
+        },
+      );
+    }
+    if (this.meshoptReady !== null) await this.meshoptReady;
+    return this.loader.parseAsync(buffer, '');
+  }
+
+  show(entry, gltf) {
+    const hasMaterials = (gltf.parser.json.materials || []).length > 0;
+    let triangles = 0;
+    let meshes = 0;
+    gltf.scene.traverse((node) => {
+      if (!node.isMesh) return;
+      meshes += 1;
+      if (!hasMaterials) node.material = this.material;
+      const index = node.geometry.index;
+      triangles += (index ? index.count : node.geometry.attributes.position.count) / 3;
+    });
+    entry.state = 'loaded';
+    entry.triangles = triangles;
+    this.counters.loaded += 1;
+    if (meshes > 0) {
+      const bottom = new THREE.Box3().setFromObject(gltf.scene).min.y;
+      entry.touchesBottom = bottom - entry.cy * this.bounds.chunkSize < BOTTOM_TOUCH_BLOCKS;
+      entry.object = gltf.scene;
+      gltf.scene.matrixAutoUpdate = false; // chunks never move
+      gltf.scene.updateMatrixWorld(true);
+      this.scene.add(gltf.scene);
+      this.counters.withMesh += 1;
+      this.counters.triangles += triangles;
+      if (this.counters.firstMeshAt === null) this.counters.firstMeshAt = performance.now();
+    }
+  }
+}
+
+/** Dispose the geometries (and own materials) under ``root``; ``shared`` stays. */
+function dispose(root, shared) {
+  root.traverse((node) => {
+    if (!node.isMesh) return;
+    node.geometry.dispose();
+    if (node.material !== shared) node.material.dispose();
+  });
+}

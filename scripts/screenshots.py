@@ -1,0 +1,138 @@
+"""Screenshots of the service's pages for the README, and the viewer's measured figures.
+
+    python scripts/screenshots.py viewer   # docs/viewer.png; first frame, complete view, MB
+    python scripts/screenshots.py map      # docs/mappage.png
+
+Starts the service (uvicorn, a fresh disk cache in a temporary directory) and drives the
+system's Chromium through Playwright, as the page tests do. The viewer is measured twice at a
+512-block view: cold (nothing generated yet) and warm (the server's cache filled, a new
+browser profile); times are from navigation start, bytes as the browser received them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import socket
+import sys
+import tempfile
+import threading
+import time
+from typing import Any
+
+import uvicorn
+from playwright.sync_api import Browser, sync_playwright
+
+from app.main import create_app
+from app.settings import Settings
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+VIEWPORT = {"width": 1280, "height": 720}
+VIEW = "seed=42&x=430&y=75&z=840&yaw=25&pitch=-12&d=512"
+"""On the south coast of the map in docs/map.png, looking north-north-east to its peaks."""
+MAP_VIEW = "seed=42&x=600&z=300&zoom=-1"
+COMPLETE_TIMEOUT_MS = 1_800_000  # a cold 512-block view on a busy two-core machine
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+class Service:
+    """The service on a free port in a thread, with its own cache directory."""
+
+    def __init__(self, cache_dir: pathlib.Path) -> None:
+        self.port = _free_port()
+        settings = Settings(cache_dir=cache_dir, port=self.port, warmup=True)
+        config = uvicorn.Config(create_app(settings), port=self.port, log_level="warning")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> str:
+        self.thread.start()
+        while not self.server.started:
+            time.sleep(0.05)
+        return f"http://127.0.0.1:{self.port}"
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join()
+
+
+def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) -> dict[str, Any]:
+    """Open the viewer in a fresh browser context, wait for the complete view, report."""
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    page.goto(f"{url}/viewer#{VIEW}")
+    page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
+    page.wait_for_function(
+        "window.worldgenViewer.state().counters.complete", timeout=COMPLETE_TIMEOUT_MS
+    )
+    state = page.evaluate("window.worldgenViewer.state()")
+    if screenshot is not None:
+        page.wait_for_timeout(500)  # a few frames with everything in place
+        page.screenshot(path=str(screenshot))
+    context.close()
+    counters = state["counters"]
+    return {
+        "first_frame_s": round(state["firstTerrainFrameAt"] / 1000, 2),
+        "complete_s": round(counters["completeAt"] / 1000, 2),
+        "chunks_requested": counters["requested"],
+        "chunks_with_mesh": counters["withMesh"],
+        "mb_on_wire": round(state["wireBytes"] / 1e6, 2),
+        "mb_decoded": round(counters["bytesDecoded"] / 1e6, 2),
+        "triangles": counters["triangles"],
+        "x_cache": counters["xcache"],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("page", choices=["viewer", "map"])
+    args = parser.parse_args(argv)
+    with (
+        tempfile.TemporaryDirectory() as cache,
+        Service(pathlib.Path(cache)) as url,
+        sync_playwright() as playwright,
+    ):
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        if args.page == "viewer":
+            cold = measure_viewer(browser, url, ROOT / "docs" / "viewer.png")
+            warm = measure_viewer(browser, url, None)
+            print(json.dumps({"view": VIEW, "cold": cold, "warm": warm}, indent=2))
+        else:
+            context = browser.new_context(viewport=VIEWPORT)
+            page = context.new_page()
+            page.goto(f"{url}/map#{MAP_VIEW}")
+            page.wait_for_function(
+                "window.worldgenMap && window.worldgenMap.tilesLoaded !== undefined"
+            )
+            page.wait_for_function("window.worldgenMap.tilesLoaded() > 0", timeout=300_000)
+            page.wait_for_function("window.worldgenMap.tilesLoading() === 0", timeout=300_000)
+            page.mouse.move(VIEWPORT["width"] * 0.6, VIEWPORT["height"] * 0.45)
+            page.wait_for_timeout(300)
+            page.screenshot(path=str(ROOT / "docs" / "mappage.png"))
+            context.close()
+        browser.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,183 @@
+"""The 3D viewer (``GET /viewer``) in a real Chromium against a real server.
+
+It must draw terrain (told from sky by pixel statistics), stream chunks around the camera
+(new ones load and far ones unload as the camera moves; requests out of range are cancelled),
+reuse the browser's HTTP cache, keep its deep link, log no console error, and ask only for
+documented API routes.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+from pages_browser import LiveServer, PageLog, chromium, undocumented, watch
+from PIL import Image
+
+from worldgen.terrain import World, topdown
+
+pytestmark = pytest.mark.slow
+
+SEED = 42
+DISTANCE = 64
+"""Blocks of view distance in the tests: about 120 chunks, seconds of cold generation."""
+SKY_RGB = (0x9C, 0xC3, 0xE6)  # the page's sky and fog colour
+SKY_TOLERANCE = 3  # per channel: the canvas is 8-bit sRGB
+TERRAIN_DISTANCE = 24  # a pixel this far (Euclidean RGB) from the sky is terrain
+STREAM_TIMEOUT_MS = 180_000  # a cold view on a busy two-core machine
+HASH_DELAY_MS = 1_500  # the page writes the hash at most twice a second
+MOVE_BLOCKS = 320  # farther than the view distance plus the hysteresis: nothing stays loaded
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    with LiveServer(tmp_path_factory.mktemp("viewer-cache")) as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    yield from chromium()
+
+
+@pytest.fixture
+def context(browser: Any) -> Iterator[Any]:
+    context = browser.new_context(viewport={"width": 640, "height": 400})
+    yield context
+    context.close()
+
+
+def surface_y(x: int, z: int) -> int:
+    """Height of the top solid voxel at block (x, z), from the library."""
+    surface = topdown.top_surface(World(SEED, "default"), np.array([x]), np.array([z]))
+    return int(surface.height[0, 0])
+
+
+def open_viewer(context: Any, server: LiveServer, hash_: str) -> tuple[Any, PageLog]:
+    page = context.new_page()
+    log = watch(page)
+    page.goto(f"{server.url}/viewer#{hash_}")
+    page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
+    return page, log
+
+
+def wait_complete(page: Any) -> dict[str, Any]:
+    page.wait_for_function(
+        "window.worldgenViewer.state().counters.complete", timeout=STREAM_TIMEOUT_MS
+    )
+    state: dict[str, Any] = page.evaluate("window.worldgenViewer.state()")
+    return state
+
+
+def canvas_pixels(page: Any) -> npt.NDArray[np.uint8]:
+    """(h, w, 3) uint8 of the WebGL canvas only (no panels), after a fresh frame."""
+    page.evaluate("new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))")
+    url = page.evaluate("document.querySelector('#scene canvas').toDataURL('image/png')")
+    data = base64.b64decode(url.split(",", 1)[1])
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
+def sky_and_terrain(pixels: npt.NDArray[np.uint8]) -> tuple[float, float]:
+    """Fractions of pixels that are sky, and that are terrain."""
+    delta = pixels.astype(np.int32) - np.array(SKY_RGB)
+    sky = np.all(np.abs(delta) <= SKY_TOLERANCE, axis=-1)
+    terrain = np.sqrt((delta**2).sum(axis=-1)) > TERRAIN_DISTANCE
+    return float(sky.mean()), float(terrain.mean())
+
+
+def test_viewer_draws_terrain_and_streams_around_the_camera(
+    context: Any, server: LiveServer
+) -> None:
+    x, z = 400, -200
+    y = surface_y(x, z) + 40
+    page, log = open_viewer(
+        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-25&d={DISTANCE}"
+    )
+    first = wait_complete(page)
+    counters = first["counters"]
+    assert counters["errors"] == 0, counters["lastError"]
+    assert counters["withMesh"] > 0
+    assert first["firstTerrainFrameAt"] is not None
+    sky, terrain = sky_and_terrain(canvas_pixels(page))
+    assert terrain > 0.3, f"only {terrain:.0%} of the canvas is terrain"
+    assert 0.01 < sky < 0.7, f"{sky:.0%} of the canvas is sky (pitch -25 shows some)"
+
+    # The loaded chunks are exactly the columns in range, in the band around the camera.
+    before = set(page.evaluate("window.worldgenViewer.loadedKeys()"))
+    for key in before:
+        cx, _, cz = map(int, key.split(","))
+        assert math.hypot((cx + 0.5) * 32 - x, (cz + 0.5) * 32 - z) <= DISTANCE + 32
+
+    # Fly away: everything old unloads (geometry disposed), new chunks load.
+    page.evaluate(f"window.worldgenViewer.setPose({{x: {x + MOVE_BLOCKS}}})")
+    moved = wait_complete(page)
+    after = set(page.evaluate("window.worldgenViewer.loadedKeys()"))
+    assert after
+    assert not after & before
+    assert moved["counters"]["unloaded"] >= len(before)
+    assert moved["geometries"] <= moved["counters"]["withMesh"]
+
+    # The deep link follows the camera and brings a new page back to the same place.
+    page.wait_for_timeout(HASH_DELAY_MS)
+    link = page.evaluate("window.location.hash")
+    assert f"x={x + MOVE_BLOCKS}.0" in link
+    assert f"seed={SEED}" in link
+    again, again_log = open_viewer(context, server, link[1:])
+    pose = again.evaluate("window.worldgenViewer.state().pose")
+    assert pose == pytest.approx({"x": x + MOVE_BLOCKS, "y": y, "z": z, "yaw": 0, "pitch": -25})
+
+    # Same place, same browser: the chunks come from its HTTP cache (immutable URLs).
+    cached = wait_complete(again)
+    assert cached["browserCache"] >= 0.9 * cached["counters"]["received"]
+    assert cached["wireBytes"] < 0.1 * moved["wireBytes"]
+
+    for each in (log, again_log):
+        assert each.errors == []
+        assert undocumented(each.requests, server.url) == []
+    chunk_requests = [url for _, url in log.requests if "/chunks/" in url]
+    assert chunk_requests
+    assert all(url.endswith(".glb?quantize=true") for url in chunk_requests)
+
+
+def test_requests_out_of_range_are_cancelled(context: Any, server: LiveServer) -> None:
+    page, log = open_viewer(context, server, f"seed={SEED}&x=-3000&y=60&z=3000&d={DISTANCE}")
+    page.wait_for_function("window.worldgenViewer.state().counters.inFlight >= 4")
+    # In one task: no response can arrive between reading the count and the jump.
+    in_flight = page.evaluate(
+        """() => {
+          const viewer = window.worldgenViewer;
+          const count = viewer.state().counters.inFlight;
+          viewer.setPose({x: 3000});
+          viewer.streamNow();
+          return count;
+        }"""
+    )
+    page.wait_for_function(f"window.worldgenViewer.state().counters.aborted >= {in_flight}")
+    wait_complete(page)
+    assert all(
+        int(key.split(",")[0]) > 0 for key in page.evaluate("window.worldgenViewer.loadedKeys()")
+    )
+    assert log.errors == []
+
+
+def test_the_pixel_statistics_tell_sky_from_terrain(context: Any, server: LiveServer) -> None:
+    # Looking up from high above the terrain: nothing but sky, which the test must see.
+    page, log = open_viewer(context, server, f"seed={SEED}&x=0&y=370&z=0&pitch=60&d={DISTANCE}")
+    wait_complete(page)
+    sky, terrain = sky_and_terrain(canvas_pixels(page))
+    assert sky > 0.99
+    assert terrain == 0.0
+    assert log.errors == []
+
+
+def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: LiveServer) -> None:
+    page, log = open_viewer(context, server, "seed=9223372036854775808&d=64")
+    assert "64-bit integer" in page.locator("#message").inner_text()
+    assert page.evaluate("window.worldgenViewer.state().counters.requested") == 0
+    assert log.errors == []
