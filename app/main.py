@@ -25,7 +25,7 @@ from app import errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics
-from app.routes import batch, chunks, health, meta, pages
+from app.routes import batch, chunks, health, meta, pages, tiles
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
@@ -159,7 +159,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.readiness = Readiness()
     app.state.metrics = Metrics()
     errors.install(app)
-    for router in (chunks.router, batch.router, meta.router, health.router):
+    for router in (chunks.router, batch.router, meta.router, health.router, tiles.router):
         app.include_router(router)
     pages.install(app)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.

@@ -22,7 +22,7 @@ import time
 from typing import Any
 
 import uvicorn
-from playwright.sync_api import Browser, sync_playwright
+from playwright.sync_api import Browser, ViewportSize, sync_playwright
 
 from app.main import create_app
 from app.settings import Settings
@@ -41,7 +41,7 @@ CHROMIUM_ARGS = [
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
 ]
-VIEWPORT = {"width": 1280, "height": 720}
+VIEWPORT: ViewportSize = {"width": 1280, "height": 720}
 VIEW = "seed=42&x=430&y=75&z=840&yaw=25&pitch=-12&d=512"
 """On the south coast of the map in docs/map.png, looking north-north-east to its peaks."""
 MAP_VIEW = "seed=42&x=600&z=300&zoom=-1"

@@ -47,6 +47,13 @@ from worldgen.service.request import (
     prepare_chunk,
     prepare_map,
 )
+from worldgen.service.tiles import (
+    PreparedTile,
+    TileRequest,
+    prepare_tile,
+    render_tile_value,
+    tile_result,
+)
 from worldgen.store.base import StoredValue
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
@@ -193,6 +200,39 @@ class ChunkService:
         value = StoredValue(data, "image/png", prepared.etag, elapsed_ms)
         await self.store.put(prepared.key.key, value, behind=True)
         return _map_result(prepared, value, "miss")
+
+    def prepare_tile(self, request: TileRequest) -> PreparedTile:
+        """:func:`worldgen.service.tiles.prepare_tile`."""
+        return prepare_tile(request)
+
+    async def fetch_tile(self, prepared: PreparedTile) -> ChunkResult:
+        """A map tile's PNG from the store, or rendered once (single flight, in the worker pool
+        and within its queue limit, like a chunk) and stored."""
+        key = prepared.key.key
+        lookup = await self.store.lookup(key)
+        if lookup.value is not None:
+            return tile_result(prepared, lookup.value, lookup.answered_by)
+        task = self._inflight.get(key)
+        if task is None:
+            if self._pending >= self.queue_limit:
+                self.counters.overloaded += 1
+                raise Overloaded(
+                    f"{self._pending} renders are queued (limit {self.queue_limit}); retry",
+                    retry_after=OVERLOAD_RETRY_SECONDS,
+                )
+            self._pending += 1
+            task = asyncio.create_task(self._render_tile(prepared))
+            self._inflight[key] = task
+            task.add_done_callback(functools.partial(self._finished, key))
+        else:
+            self.counters.joined += 1
+        return await asyncio.shield(task)
+
+    async def _render_tile(self, prepared: PreparedTile) -> ChunkResult:
+        loop = asyncio.get_running_loop()
+        value = await loop.run_in_executor(self._pool, render_tile_value, prepared)
+        await self.store.put(prepared.key.key, value, behind=True)
+        return tile_result(prepared, value, "miss")
 
     async def is_stored(self, prepared: PreparedRequest) -> bool:
         """Whether some tier holds the chunk (the pre-generation's resume check): no value is

@@ -1,0 +1,139 @@
+"""Slippy map tiles: ``GET /v1/worlds/{seed}/tiles/{z}/{x}/{y}.png`` and ``tiles.json``.
+
+Tiles are cached and revalidated like chunks (strong ETag known before rendering, 304,
+immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Path, Query, Request, Response
+
+from app.dependencies import SeedPath, get_service
+from app.errors import PROBLEM_RESPONSE
+from app.negotiation import none_match
+from app.routes.chunks import IMMUTABLE
+from worldgen.service import ChunkService
+from worldgen.service.tiles import PNG, TileRequest
+from worldgen.terrain import tiles
+from worldgen.terrain.config import WORLD_XZ_LIMIT
+
+router = APIRouter(tags=["maps"])
+
+TILEJSON_VERSION = "3.0.0"
+ATTRIBUTION = "worldgen: generated terrain"
+
+ZoomPath = Annotated[
+    int,
+    Path(
+        ge=0,
+        le=tiles.MAX_ZOOM,
+        description=f"Zoom, 0..{tiles.MAX_ZOOM}: {tiles.MAX_ZOOM} is one block per pixel, each "
+        "lower zoom halves the resolution.",
+        examples=[tiles.MAX_ZOOM],
+    ),
+]
+TileIndex = Annotated[
+    int,
+    Path(
+        description="Tile column (x: east) or row (y: block z, south); tile (z, x, y) covers "
+        "blocks [x * 256 * 2^(6-z), (x + 1) * 256 * 2^(6-z)) and likewise for z.",
+        examples=[0],
+    ),
+]
+PresetQuery = Annotated[
+    str,
+    Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
+]
+
+_HEADERS = {
+    "ETag": {"description": "Strong ETag of the tile.", "schema": {"type": "string"}},
+    "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
+    "X-Cache": {
+        "description": "Which tier answered: memory, disk, redis or miss (rendered).",
+        "schema": {"type": "string", "enum": ["memory", "disk", "redis", "miss"]},
+    },
+}
+TILE_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "The tile: a 256 x 256 PNG.",
+        "headers": _HEADERS,
+        "content": {PNG: {"schema": {"type": "string", "format": "binary"}}},
+    },
+    304: {
+        "description": "Not modified: the If-None-Match ETag is current.",
+        "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control")},
+    },
+    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
+    422: {"description": "Bad seed, zoom or tile index (naming the bound).", **PROBLEM_RESPONSE},
+    503: {"description": "Overloaded: retry after the Retry-After seconds.", **PROBLEM_RESPONSE},
+}
+
+
+@router.get(
+    "/v1/worlds/{seed}/tiles/{z}/{x}/{y}.png",
+    operation_id="get_tile",
+    summary="One slippy-map tile of the top-down map",
+    description=(
+        "256 x 256 px of the same picture as `worldgen map` and `map.png` (shaded height, "
+        "materials, water), in world block coordinates: x east, z south. Cached like chunks."
+    ),
+    responses=TILE_RESPONSES,
+    response_class=Response,
+)
+async def get_tile(
+    request: Request,
+    seed: SeedPath,
+    z: ZoomPath,
+    x: TileIndex,
+    y: TileIndex,
+    service: Annotated[ChunkService, Depends(get_service)],
+    preset: PresetQuery = "default",
+) -> Response:
+    """Serve one tile."""
+    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset))
+    headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
+    if none_match(request.headers.get("if-none-match"), prepared.etag):
+        return Response(status_code=304, headers=headers)
+    result = await service.fetch_tile(prepared)
+    headers["X-Cache"] = result.cache
+    return Response(result.data, media_type=PNG, headers=headers)
+
+
+@router.get(
+    "/v1/worlds/{seed}/tiles.json",
+    operation_id="get_tilejson",
+    summary="TileJSON 3.0 of a world's tiles",
+    description=(
+        "The tile URL template, zooms, and bounds in blocks as [min x, min z, max x, max z] "
+        "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
+        "with `L.CRS.Simple`."
+    ),
+    responses={
+        404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
+        422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
+    },
+)
+async def get_tilejson(
+    request: Request,
+    seed: SeedPath,
+    service: Annotated[ChunkService, Depends(get_service)],
+    preset: PresetQuery = "default",
+) -> dict[str, Any]:
+    """The world's TileJSON document."""
+    service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset))  # seed and preset
+    query = "" if preset == "default" else f"?preset={preset}"
+    base = str(request.base_url).rstrip("/")
+    edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
+    return {
+        "tilejson": TILEJSON_VERSION,
+        "name": f"worldgen {seed} ({preset})",
+        "tiles": [f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"],
+        "scheme": "xyz",
+        "minzoom": 0,
+        "maxzoom": tiles.MAX_ZOOM,
+        "bounds": [-edge, -edge, edge, edge],
+        "center": [0, 0, tiles.MAX_ZOOM - 2],
+        "attribution": ATTRIBUTION,
+    }
