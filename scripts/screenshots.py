@@ -44,8 +44,10 @@ CHROMIUM_ARGS = [
 VIEWPORT: ViewportSize = {"width": 1280, "height": 720}
 VIEW = "seed=42&x=430&y=75&z=840&yaw=25&pitch=-12&d=512"
 """On the south coast of the map in docs/map.png, looking north-north-east to its peaks."""
-MAP_VIEW = "seed=42&x=600&z=300&zoom=-1"
-COMPLETE_TIMEOUT_MS = 1_800_000  # a cold 512-block view on a busy two-core machine
+MAP_VIEW = "seed=42&x=600&z=300&zoom=4"
+MEASURE_VIEWPORT: ViewportSize = {"width": 640, "height": 360}
+COMPLETE_TIMEOUT_S = 3600  # a cold 512-block view on a busy two-core machine
+PROGRESS_INTERVAL_MS = 30_000
 
 
 def _free_port() -> int:
@@ -77,20 +79,35 @@ class Service:
 
 
 def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) -> dict[str, Any]:
-    """Open the viewer in a fresh browser context, wait for the complete view, report."""
-    context = browser.new_context(viewport=VIEWPORT)
+    """Open the viewer in a fresh browser context, wait for the complete view, report.
+
+    The view is measured in a small window (software WebGL shares the cores with the server
+    here; a player's GPU would not), then the window grows for the screenshot.
+    """
+    context = browser.new_context(viewport=MEASURE_VIEWPORT)
     page = context.new_page()
     page.goto(f"{url}/viewer#{VIEW}")
     page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
-    page.wait_for_function(
-        "window.worldgenViewer.state().counters.complete", timeout=COMPLETE_TIMEOUT_MS
-    )
-    state = page.evaluate("window.worldgenViewer.state()")
+    deadline = time.monotonic() + COMPLETE_TIMEOUT_S
+    while True:
+        state = page.evaluate("window.worldgenViewer.state()")
+        counters = state["counters"]
+        if counters["complete"]:
+            break
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"no complete view after {COMPLETE_TIMEOUT_S} s: {counters}")
+        print(
+            f"  {counters['loaded']} loaded, {counters['missing']} to load, "
+            f"{state['wireBytes'] / 1e6:.1f} MB",
+            file=sys.stderr,
+            flush=True,
+        )
+        page.wait_for_timeout(PROGRESS_INTERVAL_MS)
     if screenshot is not None:
-        page.wait_for_timeout(500)  # a few frames with everything in place
+        page.set_viewport_size(VIEWPORT)
+        page.wait_for_timeout(2000)  # frames at the new size with everything in place
         page.screenshot(path=str(screenshot))
     context.close()
-    counters = state["counters"]
     return {
         "first_frame_s": round(state["firstTerrainFrameAt"] / 1000, 2),
         "complete_s": round(counters["completeAt"] / 1000, 2),
@@ -115,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         if args.page == "viewer":
             cold = measure_viewer(browser, url, ROOT / "docs" / "viewer.png")
+            print(json.dumps({"view": VIEW, "cold": cold}), flush=True)
             warm = measure_viewer(browser, url, None)
-            print(json.dumps({"view": VIEW, "cold": cold, "warm": warm}, indent=2))
+            print(json.dumps({"view": VIEW, "warm": warm}), flush=True)
         else:
             context = browser.new_context(viewport=VIEWPORT)
             page = context.new_page()

@@ -35,7 +35,8 @@ async function start() {
   const crs = (max) => L.extend({}, L.CRS.Simple, {
     transformation: new L.Transformation(2 ** -max, 0, -(2 ** -max), 0),
   });
-  const map = L.map('map', { crs: crs(maxZoom), zoomSnap: 1, attributionControl: true });
+  const map = L.map('map', { crs: crs(maxZoom), zoomSnap: 1, zoomControl: false });
+  L.control.zoom({ position: 'topright' }).addTo(map); // the top left holds the world form
   const toLatLng = (x, z) => L.latLng(-z, x);
   const toBlock = (latlng) => ({ x: Math.floor(latlng.lng), z: Math.floor(-latlng.lat) });
 
