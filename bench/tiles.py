@@ -1,6 +1,6 @@
 """Map tiles per second, cold and warm, at the deepest, a middle and the coarsest zoom.
 
-    .venv/bin/python bench/tiles.py [--tiles 4] [--repeats 200]
+    .venv/bin/python -m bench.tiles [--tiles 4] [--repeats 200]
 
 - **cold**: tiles never rendered, through ``worldgen.terrain.tiles.render_tile`` on one thread
   (the service renders a tile per worker thread): wall time and that thread's CPU time per

@@ -115,7 +115,9 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
         assert math.hypot((cx + 0.5) * 32 - x, (cz + 0.5) * 32 - z) <= DISTANCE + 32
 
     # Fly away: everything old unloads (geometry disposed), new chunks load.
-    page.evaluate(f"window.worldgenViewer.setPose({{x: {x + MOVE_BLOCKS}}})")
+    page.evaluate(
+        f"window.worldgenViewer.setPose({{x: {x + MOVE_BLOCKS}}});window.worldgenViewer.streamNow()"
+    )
     moved = wait_complete(page)
     after = set(page.evaluate("window.worldgenViewer.loadedKeys()"))
     assert after

@@ -29,6 +29,7 @@ export class FlyControls {
     this.touches = new Map();
     this.pinch = null;
     this.moved = false; // set whenever the pose changes (the page writes the hash then)
+    this.changed = true; // likewise, for the renderer (the page draws a frame then)
     element.addEventListener('click', () => {
       // Headless and embedded browsers may refuse: looking by dragging still works.
       Promise.resolve(element.requestPointerLock?.()).catch(() => {});
@@ -74,6 +75,7 @@ export class FlyControls {
   apply() {
     this.camera.rotation.set(this.pitch * RADIANS, -this.yaw * RADIANS, 0, 'YXZ');
     this.moved = true;
+    this.changed = true;
   }
 
   forward() {
@@ -99,6 +101,7 @@ export class FlyControls {
     p.z += distance * (ahead * fz + right * fx);
     p.y += distance * up;
     this.moved = true;
+    this.changed = true;
   }
 
   // --- touch: one finger orbits around the point ORBIT_BLOCKS ahead, two fingers pinch ---
@@ -126,6 +129,7 @@ export class FlyControls {
       this.camera.position.z += fz * step;
       this.pinch = spread;
       this.moved = true;
+      this.changed = true;
     }
   }
 

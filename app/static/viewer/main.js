@@ -22,6 +22,7 @@ const HASH_INTERVAL_MS = 500; // the hash follows the camera at most twice a sec
 const OVERLAY_INTERVAL_MS = 250;
 const RATE_WINDOW_MS = 2000; // requests per second over the last two seconds
 const FRAME_SMOOTHING = 0.1; // exponential average of frame times
+const LOADING_FRAME_MS = 100; // chunks that arrive while the camera is still: ten draws a second
 const MINIMAP_ZOOM_BELOW_MAX = 2; // the minimap tile: 4 blocks per pixel, 1,024 blocks across
 const MINIMAP_INTERVAL_MS = 1000;
 const TILE_PIXELS = 256; // tiles are 256 px squares, block (x, z) at tile (floor(x / (256 * 2^(max - z))), ...)
@@ -167,7 +168,9 @@ async function start() {
     toHash();
   });
   window.addEventListener('hashchange', fromHash);
+  let resized = true;
   window.addEventListener('resize', () => {
+    resized = true;
     renderer.setSize(window.innerWidth, window.innerHeight);
     camera.aspect = window.innerWidth / window.innerHeight;
     camera.updateProjectionMatrix();
@@ -212,7 +215,8 @@ async function start() {
       `${(wire.bytes / 1e6).toFixed(2)} MB received (${(c.bytesDecoded / 1e6).toFixed(2)} MB decoded)` +
         ` · ${wire.rate(now).toFixed(1)} req/s`,
       `X-Cache ${mix} · browser cache ${wire.browserCache}`,
-      `frame ${frameMs.toFixed(1)} ms · ${(c.triangles / 1000).toFixed(0)}k triangles · ` +
+      `frame ${frameMs.toFixed(1)} ms · draw ${drawMs.toFixed(1)} ms · ` +
+        `${(c.triangles / 1000).toFixed(0)}k triangles · ` +
         `${renderer.info.memory.geometries} geometries`,
       `x ${pose.x.toFixed(0)} y ${pose.y.toFixed(0)} z ${pose.z.toFixed(0)} · ` +
         `yaw ${pose.yaw.toFixed(0)} pitch ${pose.pitch.toFixed(0)}` +
@@ -221,6 +225,9 @@ async function start() {
   }
 
   let last = performance.now();
+  let lastDraw = 0;
+  let drawnVersion = -1;
+  let drawMs = 0;
   let lastHash = 0;
   let lastOverlay = 0;
   let lastMinimap = 0;
@@ -231,9 +238,23 @@ async function start() {
     last = now;
     controls.update(seconds);
     streamer?.update(camera, now);
-    renderer.render(scene, camera);
-    frames += 1;
-    if (firstTerrainFrameAt === null && streamer?.counters.withMesh > 0) firstTerrainFrameAt = now;
+    // Draw when the camera moved, and while chunks arrive at most every LOADING_FRAME_MS:
+    // a still view costs nothing, and a software renderer leaves the cores to the loading.
+    const version = streamer?.sceneVersion ?? 0;
+    if (controls.changed || resized || (version !== drawnVersion && now - lastDraw >= LOADING_FRAME_MS)) {
+      const started = performance.now();
+      renderer.render(scene, camera);
+      drawMs = drawMs === 0 ? performance.now() - started
+        : drawMs + FRAME_SMOOTHING * (performance.now() - started - drawMs);
+      controls.changed = false;
+      resized = false;
+      drawnVersion = version;
+      lastDraw = now;
+      frames += 1;
+      if (firstTerrainFrameAt === null && streamer?.counters.withMesh > 0) {
+        firstTerrainFrameAt = now;
+      }
+    }
     if (controls.moved && now - lastHash > HASH_INTERVAL_MS) {
       controls.moved = false;
       lastHash = now;
@@ -269,6 +290,7 @@ async function start() {
         features: { quantize: features.quantize, meshopt: features.meshoptParameter, lod: features.lod },
         frames,
         frameMs,
+        drawMs,
         firstTerrainFrameAt,
       };
     },

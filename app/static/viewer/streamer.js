@@ -64,6 +64,7 @@ export class ChunkStreamer {
     this.loader = new GLTFLoader();
     this.meshoptReady = null;
     this.entries = new Map(); // key -> {cx, cy, cz, state, controller, object, retryAt}
+    this.sceneVersion = 0; // counts meshes added to and removed from the scene
     this.lastUpdate = -Infinity;
     this.frustum = new THREE.Frustum();
     this.matrix = new THREE.Matrix4();
@@ -188,6 +189,7 @@ export class ChunkStreamer {
         this.counters.withMesh -= 1;
         this.counters.triangles -= entry.triangles;
         this.scene.remove(entry.object);
+        this.sceneVersion += 1;
         dispose(entry.object, this.material);
       }
     }
@@ -274,6 +276,7 @@ export class ChunkStreamer {
       gltf.scene.matrixAutoUpdate = false; // chunks never move
       gltf.scene.updateMatrixWorld(true);
       this.scene.add(gltf.scene);
+      this.sceneVersion += 1;
       this.counters.withMesh += 1;
       this.counters.triangles += triangles;
       if (this.counters.firstMeshAt === null) this.counters.firstMeshAt = performance.now();
