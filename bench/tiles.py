@@ -3,9 +3,10 @@
     .venv/bin/python -m bench.tiles [--tiles 4] [--repeats 200]
 
 - **cold**: tiles never rendered, through ``worldgen.terrain.tiles.render_tile`` on one thread
-  (the service renders a tile per worker thread): wall time and that thread's CPU time per
-  tile, the median over ``--tiles`` tiles per zoom. CPU time is the figure to compare with the
-  targets on a shared machine: it does not count the time other processes held the core.
+  (the service renders a tile per worker thread): wall time and this process's CPU time per
+  tile (nothing else runs in it meanwhile), the median over ``--tiles`` tiles per zoom. CPU
+  time is the figure to compare with the targets on a shared machine: it does not count the
+  time other processes held the core.
 - **warm**: the same tiles fetched again from the service (uvicorn on loopback, the memory
   tier answering), one request at a time, next to a GLB chunk hit on the same server: the
   median latency of ``--repeats`` requests each.
@@ -40,12 +41,12 @@ CHUNK = "/v1/worlds/42/chunks/3/0/-7.glb"
 
 
 def cold(world: World, z: int, count: int) -> tuple[float, float]:
-    """Median (wall ms, thread CPU ms) of rendering ``count`` new tiles at zoom ``z``."""
+    """Median (wall ms, process CPU ms) of rendering ``count`` new tiles at zoom ``z``."""
     walls, cpus = [], []
     for i in range(count):
-        wall, cpu = time.perf_counter(), time.thread_time()
+        wall, cpu = time.perf_counter(), time.process_time()
         tiles.render_tile(world, z, 10 + i, -3 - i, threads=1)
-        cpus.append((time.thread_time() - cpu) * 1000)
+        cpus.append((time.process_time() - cpu) * 1000)
         walls.append((time.perf_counter() - wall) * 1000)
     return statistics.median(walls), statistics.median(cpus)
 
@@ -71,7 +72,7 @@ def warm(count: int, repeats: int) -> dict[str, float]:
             time.sleep(0.05)
         try:
             with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=600) as client:
-                urls = {
+                urls: dict[str, list[str]] = {
                     f"tile z={z}": [
                         f"/v1/worlds/{SEED}/tiles/{z}/{10 + i}/{-3 - i}.png" for i in range(count)
                     ]
