@@ -9,7 +9,8 @@ needs no Node.js. Run it after changing ``web/package.json``::
     cd web && npm ci && cd .. && python scripts/build_assets.py
 
 ``--check`` compares instead of copying and exits 1 when the committed files differ from the
-locked packages (the tests run it when ``web/node_modules`` is installed).
+installed packages. ``tests/test_viewer.py`` checks, without npm, that the vendored files are
+the versions the lock file pins and exactly the files listed here.
 """
 
 from __future__ import annotations

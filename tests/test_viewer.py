@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import math
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pytest
+from conftest import load_script
 from pages_browser import LiveServer, PageLog, chromium, undocumented, watch
 from PIL import Image
 
@@ -183,3 +186,20 @@ def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: Liv
     assert "64-bit integer" in page.locator("#message").inner_text()
     assert page.evaluate("window.worldgenViewer.state().counters.requested") == 0
     assert log.errors == []
+
+
+def test_vendored_libraries_are_the_locked_versions() -> None:
+    # app/static/vendor is copied from web/node_modules by scripts/build_assets.py: the files
+    # the service ships must be the versions web/package-lock.json pins.
+    root = Path(__file__).resolve().parents[1]
+    lock = json.loads((root / "web" / "package-lock.json").read_text())
+    versions = {name: entry["version"] for name, entry in lock["packages"].items() if name}
+    vendor = root / "app" / "static" / "vendor"
+    three = (vendor / "three" / "three.core.js").read_text()
+    assert f"REVISION = '{versions['node_modules/three'].split('.')[1]}'" in three
+    leaflet = (vendor / "leaflet" / "leaflet.js").read_text()[:200]
+    assert f"Leaflet {versions['node_modules/leaflet']}," in leaflet
+    builder = load_script("build_assets")
+    assert sorted(builder.FILES.values()) == sorted(
+        str(path.relative_to(vendor)) for path in vendor.rglob("*") if path.is_file()
+    )
