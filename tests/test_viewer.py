@@ -27,6 +27,7 @@ from worldgen.terrain import World, topdown
 
 pytestmark = pytest.mark.slow
 
+ROOT = Path(__file__).resolve().parents[1]
 SEED = 42
 DISTANCE = 64
 """Blocks of view distance in the tests: about 120 chunks, seconds of cold generation."""
@@ -54,6 +55,16 @@ def context(browser: Any) -> Iterator[Any]:
     context = browser.new_context(viewport={"width": 640, "height": 400})
     yield context
     context.close()
+
+
+def compact_glb_query() -> str:
+    """The query of the smallest GLB the committed contract documents for a chunk."""
+    contract = json.loads((ROOT / "openapi" / "openapi.json").read_text())
+    route = contract["paths"]["/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"]["get"]
+    for parameter in route["parameters"]:
+        if "meshopt" in parameter["schema"].get("enum", []):
+            return f"{parameter['name']}=meshopt"
+    return "quantize=true"
 
 
 def surface_y(x: int, z: int) -> int:
@@ -145,9 +156,12 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
     for each in (log, again_log):
         assert each.errors == []
         assert undocumented(each.requests, server.url) == []
+    # The most compact GLB the contract offers: meshopt (quantized) when documented.
     chunk_requests = [url for _, url in log.requests if "/chunks/" in url]
     assert chunk_requests
-    assert all(url.endswith(".glb?quantize=true") for url in chunk_requests)
+    assert all(url.endswith(f".glb?{compact_glb_query()}") for url in chunk_requests)
+    decoded_meshopt = first["counters"]["meshopt"]  # GLBs that required EXT_meshopt_compression
+    assert decoded_meshopt > 0 if "meshopt" in compact_glb_query() else decoded_meshopt == 0
 
 
 def test_requests_out_of_range_are_cancelled(context: Any, server: LiveServer) -> None:
@@ -191,10 +205,9 @@ def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: Liv
 def test_vendored_libraries_are_the_locked_versions() -> None:
     # app/static/vendor is copied from web/node_modules by scripts/build_assets.py: the files
     # the service ships must be the versions web/package-lock.json pins.
-    root = Path(__file__).resolve().parents[1]
-    lock = json.loads((root / "web" / "package-lock.json").read_text())
+    lock = json.loads((ROOT / "web" / "package-lock.json").read_text())
     versions = {name: entry["version"] for name, entry in lock["packages"].items() if name}
-    vendor = root / "app" / "static" / "vendor"
+    vendor = ROOT / "app" / "static" / "vendor"
     three = (vendor / "three" / "three.core.js").read_text()
     assert f"REVISION = '{versions['node_modules/three'].split('.')[1]}'" in three
     leaflet = (vendor / "leaflet" / "leaflet.js").read_text()[:200]

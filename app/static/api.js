@@ -57,8 +57,11 @@ export async function discover() {
 export function chunkUrl(features, world, cx, cy, cz) {
   const query = new URLSearchParams();
   if (world.preset !== 'default') query.set('preset', world.preset);
-  if (features.quantize) query.set('quantize', 'true');
-  if (features.meshoptParameter) query.set(features.meshoptParameter, 'meshopt');
+  if (features.meshoptParameter) {
+    query.set(features.meshoptParameter, 'meshopt'); // quantized as well (implied)
+  } else if (features.quantize) {
+    query.set('quantize', 'true');
+  }
   const tail = query.size ? `?${query}` : '';
   return `/v1/worlds/${world.seed}/chunks/${cx}/${cy}/${cz}.glb${tail}`;
 }

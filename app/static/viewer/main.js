@@ -23,6 +23,9 @@ const OVERLAY_INTERVAL_MS = 250;
 const RATE_WINDOW_MS = 2000; // requests per second over the last two seconds
 const FRAME_SMOOTHING = 0.1; // exponential average of frame times
 const LOADING_FRAME_MS = 100; // chunks that arrive while the camera is still: ten draws a second
+const DRAW_BUDGET_FACTOR = 10;
+// ... or fewer: while the camera is still, drawing takes at most a tenth of the time, so a slow
+// (software) renderer does not starve the loading; a moving camera is drawn every frame.
 const MINIMAP_ZOOM_BELOW_MAX = 2; // the minimap tile: 4 blocks per pixel, 1,024 blocks across
 const MINIMAP_INTERVAL_MS = 1000;
 const TILE_PIXELS = 256; // tiles are 256 px squares, block (x, z) at tile (floor(x / (256 * 2^(max - z))), ...)
@@ -208,7 +211,7 @@ async function start() {
     const pose = controls.pose();
     $('overlay').textContent = [
       `seed ${world.seed} · ${world.preset} · view ${world.distance} blocks`,
-      `GLB ${features.quantize ? 'quantized' : 'plain'}${features.meshoptParameter ? ' + meshopt' : ''}` +
+      `GLB ${features.meshoptParameter ? 'meshopt' : features.quantize ? 'quantized' : 'plain'}` +
         ` · LOD ${features.lod ? 'available (LOD 0 shown)' : '0 only'}`,
       `chunks ${c.loaded} loaded (${c.withMesh} with mesh) · ${c.inFlight} in flight · ` +
         `${c.missing} to load${c.complete ? ' · complete' : ''}`,
@@ -228,6 +231,7 @@ async function start() {
   let lastDraw = 0;
   let drawnVersion = -1;
   let drawMs = 0;
+  let drawCost = 0; // ms from the last draw to the next frame (null until that frame)
   let lastHash = 0;
   let lastOverlay = 0;
   let lastMinimap = 0;
@@ -238,10 +242,12 @@ async function start() {
     last = now;
     controls.update(seconds);
     streamer?.update(camera, now);
-    // Draw when the camera moved, and while chunks arrive at most every LOADING_FRAME_MS:
-    // a still view costs nothing, and a software renderer leaves the cores to the loading.
+    // Draw when the camera moved, and as chunks arrive at most every LOADING_FRAME_MS (or ten
+    // times the last draw's cost): a still view costs nothing.
     const version = streamer?.sceneVersion ?? 0;
-    if (controls.changed || resized || (version !== drawnVersion && now - lastDraw >= LOADING_FRAME_MS)) {
+    if (drawCost === null) drawCost = now - lastDraw; // the frame after a draw shows its cost
+    const loadingInterval = Math.max(LOADING_FRAME_MS, DRAW_BUDGET_FACTOR * drawCost);
+    if (controls.changed || resized || (version !== drawnVersion && now - lastDraw >= loadingInterval)) {
       const started = performance.now();
       renderer.render(scene, camera);
       drawMs = drawMs === 0 ? performance.now() - started
@@ -250,6 +256,7 @@ async function start() {
       resized = false;
       drawnVersion = version;
       lastDraw = now;
+      drawCost = null;
       frames += 1;
       if (firstTerrainFrameAt === null && streamer?.counters.withMesh > 0) {
         firstTerrainFrameAt = now;

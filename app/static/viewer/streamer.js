@@ -71,7 +71,7 @@ export class ChunkStreamer {
     this.box = new THREE.Box3();
     this.counters = {
       wanted: 0, missing: 0, loaded: 0, withMesh: 0, inFlight: 0, requested: 0, received: 0,
-      aborted: 0, unloaded: 0, retried: 0, errors: 0, bytesDecoded: 0, triangles: 0,
+      aborted: 0, unloaded: 0, retried: 0, errors: 0, bytesDecoded: 0, triangles: 0, meshopt: 0,
       xcache: {}, complete: false, firstMeshAt: null, completeAt: null, lastError: null,
     };
   }
@@ -242,7 +242,9 @@ export class ChunkStreamer {
   }
 
   async parse(buffer) {
-    if (this.meshoptReady === null && glbRequires(buffer, MESHOPT_EXTENSION)) {
+    const meshopt = glbRequires(buffer, MESHOPT_EXTENSION);
+    if (meshopt) this.counters.meshopt += 1;
+    if (this.meshoptReady === null && meshopt) {
       // Only a GLB that needs it loads the decoder (and its WebAssembly).
       this.meshoptReady = import('three/addons/libs/meshopt_decoder.module.js').then(
         async ({ MeshoptDecoder }) => {
