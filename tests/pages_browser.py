@@ -13,7 +13,6 @@ import dataclasses
 import json
 import os
 import re
-import socket
 import threading
 import time
 import urllib.parse
@@ -26,6 +25,7 @@ import uvicorn
 
 from app.main import create_app
 from app.settings import Settings
+from worldgen.tools.servers import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("WORLDGEN_TEST_CHROMIUM", "/usr/bin/chromium")
@@ -54,18 +54,11 @@ def unavailable(reason: str) -> None:
     pytest.skip(reason)
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
 class LiveServer:
     """The service under uvicorn on a free loopback port, in a background thread."""
 
     def __init__(self, cache_dir: Path) -> None:
-        self.port = _free_port()
+        self.port = free_port()
         settings = Settings(cache_dir=cache_dir, port=self.port, warmup=False)
         config = uvicorn.Config(
             create_app(settings), host="127.0.0.1", port=self.port, log_level="warning"
