@@ -31,7 +31,13 @@ const SURFACE_DEPTH_CHUNKS = 3;
 // A column is followed at most three chunks (96 blocks) below its first mesh: deep enough for
 // cliffs and valley sides, short of the caves that nobody sees from above.
 const BOTTOM_TOUCH_BLOCKS = 0.01;
-// A mesh whose lowest point is this close to its chunk's bottom face goes on below it.
+// A mesh whose lowest (highest) point is this close to its chunk's bottom (top) face goes on
+// below (above) it.
+const START_ABOVE_NEIGHBOURS = 2;
+// A column's walk starts two chunks above its neighbours' highest mesh: the terrain would have
+// to rise 64 blocks over 32 to hide above that (and a start chunk whose mesh reaches its top
+// face makes the walk climb).
+const NEIGHBOURS = [[1, 0], [-1, 0], [0, 1], [0, -1]];
 const DEFAULT_RETRY_MS = 1000;
 // Wait before retrying a 503 without Retry-After.
 const MESHOPT_EXTENSION = 'EXT_meshopt_compression';
@@ -65,6 +71,7 @@ export class ChunkStreamer {
     this.meshoptReady = null;
     this.entries = new Map(); // key -> {cx, cy, cz, state, controller, object, retryAt}
     this.sceneVersion = 0; // counts meshes added to and removed from the scene
+    this.tops = new Map(); // "cx,cz" -> cy of the highest chunk with a mesh found in the column
     this.lastUpdate = -Infinity;
     this.frustum = new THREE.Frustum();
     this.matrix = new THREE.Matrix4();
@@ -79,6 +86,7 @@ export class ChunkStreamer {
   /** Drop everything (a new world): abort requests, unload chunks, reset the counters' view. */
   clear() {
     for (const [key, entry] of this.entries) this.drop(key, entry);
+    this.tops.clear();
     this.counters.complete = false;
     this.counters.completeAt = null;
     this.lastUpdate = -Infinity;
@@ -117,12 +125,14 @@ export class ChunkStreamer {
 
   /** The chunks to show around ``position``, each with its rank (lower loads first).
    *
-   * Each column is walked down from the top of the band, one chunk at a time (the next is
-   * wanted once the one above has loaded): through sky, into the first chunk with a mesh, and
-   * on down only while the mesh reaches the chunk's bottom face (a slope or cliff going on
-   * below), at most SURFACE_DEPTH_CHUNKS below the first mesh. So a flying camera never asks
-   * for the solid rock and caves under the surface; the columns next to the camera's get the
-   * whole band (the camera may be in a cave).
+   * Each column is walked down one chunk at a time (the next is wanted once the one above has
+   * loaded): through sky, into the first chunk with a mesh, and on down only while the mesh
+   * reaches the chunk's bottom face (a slope or cliff going on below), at most
+   * SURFACE_DEPTH_CHUNKS below the first mesh. So a flying camera never asks for the rock and
+   * caves under the surface. The walk starts at the top of the band, or START_ABOVE_NEIGHBOURS
+   * chunks above the highest mesh of a neighbouring column when one is known, and climbs
+   * while the chunks it starts in have meshes reaching their top face. The columns next to
+   * the camera's get the whole band (the camera may be in a cave).
    */
   wanted(position) {
     const n = this.bounds.chunkSize;
@@ -138,19 +148,33 @@ export class ChunkStreamer {
         const dx = (cx + 0.5) * n - position.x;
         const dz = (cz + 0.5) * n - position.z;
         if (dx * dx + dz * dz > radius * radius) continue;
-        const whole = Math.abs(cx - camX) <= 1 && Math.abs(cz - camZ) <= 1;
-        let firstMesh = null;
-        for (let cy = high; cy >= low; cy--) {
-          const key = `${cx},${cy},${cz}`;
+        const want = (cy) => {
           const dy = (cy + 0.5) * n - position.y;
           const distance = Math.sqrt(dx * dx + dy * dy + dz * dz);
           this.box.min.set(cx * n, cy * n, cz * n);
           this.box.max.set((cx + 1) * n, (cy + 1) * n, (cz + 1) * n);
           const inView = distance < NEAR_CHUNKS * n || this.frustum.intersectsBox(this.box);
           const rank = inView ? distance : distance * OUT_OF_VIEW_FACTOR;
+          const key = `${cx},${cy},${cz}`;
           chunks.push({ key, cx, cy, cz, rank });
-          if (whole) continue;
-          const entry = this.entries.get(key);
+          return this.entries.get(key);
+        };
+        if (Math.abs(cx - camX) <= 1 && Math.abs(cz - camZ) <= 1) {
+          for (let cy = high; cy >= low; cy--) want(cy);
+          continue;
+        }
+        const start = Math.max(low, Math.min(high, this.startOf(cx, cz, high)));
+        let top = null;
+        for (let cy = start + 1; cy <= high; cy++) { // climb while the surface goes on above
+          const below = this.entries.get(`${cx},${cy - 1},${cz}`);
+          if (below?.state !== 'loaded' || below.object === null || !below.touchesTop) break;
+          const entry = want(cy);
+          if (entry?.state !== 'loaded') break;
+          if (entry.object !== null) top = cy;
+        }
+        let firstMesh = null;
+        for (let cy = start; cy >= low; cy--) {
+          const entry = want(cy);
           if (entry === undefined || entry.state !== 'loaded') break; // wait for it
           if (entry.object !== null && firstMesh === null) firstMesh = cy;
           if (firstMesh !== null) {
@@ -158,9 +182,20 @@ export class ChunkStreamer {
             if (!deeper || firstMesh - cy >= SURFACE_DEPTH_CHUNKS) break;
           }
         }
+        if (top !== null || firstMesh !== null) this.tops.set(`${cx},${cz}`, top ?? firstMesh);
       }
     }
     return chunks;
+  }
+
+  /** Where column (cx, cz)'s walk starts: above its neighbours' surface, or at ``high``. */
+  startOf(cx, cz, high) {
+    let start = null;
+    for (const [ox, oz] of NEIGHBOURS) {
+      const top = this.tops.get(`${cx + ox},${cz + oz}`);
+      if (top !== undefined) start = Math.max(start ?? -Infinity, top + START_ABOVE_NEIGHBOURS);
+    }
+    return start ?? high;
   }
 
   /** Abort requests and unload chunks that are out of range of ``position``. */
@@ -175,6 +210,12 @@ export class ChunkStreamer {
       if (dx * dx + dz * dz > keep * keep || entry.cy < low || entry.cy > high) {
         this.drop(key, entry);
       }
+    }
+    for (const column of this.tops.keys()) {
+      const [cx, cz] = column.split(',').map(Number);
+      const dx = (cx + 0.5) * n - position.x;
+      const dz = (cz + 0.5) * n - position.z;
+      if (dx * dx + dz * dz > keep * keep) this.tops.delete(column);
     }
   }
 
@@ -272,8 +313,10 @@ export class ChunkStreamer {
     entry.triangles = triangles;
     this.counters.loaded += 1;
     if (meshes > 0) {
-      const bottom = new THREE.Box3().setFromObject(gltf.scene).min.y;
-      entry.touchesBottom = bottom - entry.cy * this.bounds.chunkSize < BOTTOM_TOUCH_BLOCKS;
+      const bounds = new THREE.Box3().setFromObject(gltf.scene);
+      const n = this.bounds.chunkSize;
+      entry.touchesBottom = bounds.min.y - entry.cy * n < BOTTOM_TOUCH_BLOCKS;
+      entry.touchesTop = (entry.cy + 1) * n - bounds.max.y < BOTTOM_TOUCH_BLOCKS;
       entry.object = gltf.scene;
       gltf.scene.matrixAutoUpdate = false; // chunks never move
       gltf.scene.updateMatrixWorld(true);
