@@ -24,7 +24,7 @@ from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, health, maps, meta, noise
+from app.routes import batch, chunks, health, maps, meta, noise, pages, tiles
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
@@ -162,12 +162,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (
         chunks.router,
         maps.router,
+        tiles.router,
         batch.router,
         meta.router,
         health.router,
         noise.router,
     ):
         app.include_router(router)
+    pages.install(app)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
     app.add_middleware(ChunkFastPath, fastapi_app=app)
     if settings.cors_origins:
