@@ -2,12 +2,13 @@
 
 The fuzzing runs schemathesis with all its checks (the response time's too, with a limit that
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
-uvicorn server, reading the committed file. Two cases alone are let off one check. The first:
+uvicorn server, reading the committed file. Three cases alone are let off one check. The first:
 a cy inside the contract's range (the widest over the presets) but outside the range of the
 preset the query names. A schema cannot tie a path parameter's range to a query parameter, so
 that request is schema-valid and still rightly refused (422, naming the preset's own bound);
 every other check still runs on it. The second, likewise: a perlin or value texture whose
-period is not a whole number of lattice cells (the product of two query parameters).
+period is not a whole number of lattice cells (the product of two query parameters). The
+third: a tile x or y inside the deepest zoom's range but outside its own zoom's.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PR
 from app.settings import Settings
 from worldgen.errors import UnknownPreset
 from worldgen.noise import texture
-from worldgen.terrain import presets, topdown
+from worldgen.terrain import presets, tiles, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -199,6 +200,32 @@ def _texture_off_its_lattice(case: Any) -> bool:
     return cells != int(cells)
 
 
+def _tile_outside_its_zoom(case: Any) -> bool:
+    """Whether ``case`` asks for a tile x or y inside the contract's range (the deepest zoom's)
+    but outside its own zoom's: each parameter is in range, the pair is refused (422, naming
+    the bound), and a schema cannot tie one path parameter to another."""
+    parameters = case.path_parameters or {}
+    z = _integer(str(parameters.get("z")))
+    if z is None or not 0 <= z <= tiles.MAX_ZOOM or "x" not in parameters:
+        return False
+    low, high = tiles.tile_range(z)
+    widest_low, widest_high = tiles.tile_range(tiles.MAX_ZOOM)
+    indices = [_integer(str(parameters.get(name))) for name in ("x", "y")]
+    return any(
+        index is not None and widest_low <= index <= widest_high and not low <= index <= high
+        for index in indices
+    )
+
+
+def _cross_field(case: Any) -> bool:
+    """The cases whose parameters are each valid but not together (see the three above)."""
+    return (
+        _cy_outside_its_preset(case)
+        or _texture_off_its_lattice(case)
+        or _tile_outside_its_zoom(case)
+    )
+
+
 def _integer(text: str) -> int | None:
     """The integer ``text`` spells canonically, or None."""
     try:
@@ -214,10 +241,9 @@ def _integer(text: str) -> int | None:
 )
 def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> None:
     # Every check, on every response (status, content type, headers, body, and that valid
-    # requests are accepted and invalid ones refused); the one case above is let off the
-    # acceptance check alone.
-    cross_field = _cy_outside_its_preset(case) or _texture_off_its_lattice(case)
-    excluded = [positive_data_acceptance] if cross_field else []
+    # requests are accepted and invalid ones refused); the cross-parameter cases above are let
+    # off the acceptance check alone.
+    excluded = [positive_data_acceptance] if _cross_field(case) else []
     case.call_and_validate(
         base_url=live_server.url, excluded_checks=excluded, timeout=REQUEST_TIMEOUT_SECONDS
     )
@@ -236,8 +262,7 @@ def test_stateful_scenarios_conform_to_the_contract(live_server: ServerThread) -
         def validate_response(
             self, response: Any, case: Any, additional_checks: Any = None, **kwargs: Any
         ) -> None:
-            cross_field = _cy_outside_its_preset(case) or _texture_off_its_lattice(case)
-            excluded = [positive_data_acceptance] if cross_field else []
+            excluded = [positive_data_acceptance] if _cross_field(case) else []
             case.validate_response(
                 response,
                 additional_checks=additional_checks,

@@ -7,7 +7,7 @@ import gc
 import gzip
 import json
 import logging
-from collections.abc import AsyncIterator, Mapping
+from collections.abc import AsyncIterator, Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ from worldgen.errors import (
 from worldgen.formats import voxels
 from worldgen.service import ChunkRequest, ChunkService, MapRequest, prepare_chunk
 from worldgen.service.request import PREPARED_CACHE_SIZE, WORLD_CACHE_SIZE
+from worldgen.service.tiles import TileRequest, prepare_tile
 from worldgen.store import (
     ChunkStore,
     DiskStore,
@@ -404,13 +405,22 @@ async def test_a_failed_generation_is_raised_to_its_callers_not_logged(
     assert not [r for r in caplog.records if r.levelno >= logging.ERROR]
 
 
-def test_prepared_requests_keep_no_more_worlds_alive_than_the_world_cache() -> None:
-    first_seed = 10_000_000  # seeds no other test uses
-    seeds = range(first_seed, first_seed + 2 * WORLD_CACHE_SIZE)
-    prepared = [prepare_chunk(ChunkRequest(seed=seed, cx=0, cy=0, cz=0)) for seed in seeds]
+@pytest.mark.parametrize(
+    ("first_seed", "prepare"),
+    [
+        (10_000_000, lambda seed: prepare_chunk(ChunkRequest(seed=seed, cx=0, cy=0, cz=0))),
+        (20_000_000, lambda seed: prepare_tile(TileRequest(seed=seed, z=6, x=0, y=0))),
+    ],
+    ids=["chunks", "tiles"],
+)
+def test_prepared_requests_keep_no_more_worlds_alive_than_the_world_cache(
+    first_seed: int, prepare: Callable[[int], object]
+) -> None:
+    seeds = range(first_seed, first_seed + 2 * WORLD_CACHE_SIZE)  # seeds no other test uses
+    prepared = [prepare(seed) for seed in seeds]
     assert len(prepared) < PREPARED_CACHE_SIZE  # every one of them stays cached
     del prepared
     gc.collect()
     # type(), not isinstance(): a dead weakref.proxy among the objects raises on isinstance
-    alive = sum(type(o) is World and o.seed >= first_seed for o in gc.get_objects())
+    alive = sum(type(o) is World and o.seed in seeds for o in gc.get_objects())
     assert alive <= WORLD_CACHE_SIZE

@@ -38,8 +38,13 @@ TileIndex = Annotated[
     int,
     Path(
         description="Tile column (x: east) or row (y: block z, south); tile (z, x, y) covers "
-        "blocks [x * 256 * 2^(6-z), (x + 1) * 256 * 2^(6-z)) and likewise for z.",
+        "blocks [x * 256 * 2^(6-z), (x + 1) * 256 * 2^(6-z)) and likewise for z. The range "
+        "declared is the deepest zoom's; each zoom has its own (the 422 names it).",
         examples=[0],
+        # Declared, not enforced here: the library's error names the bound of the tile's zoom.
+        json_schema_extra=dict(
+            zip(("minimum", "maximum"), tiles.tile_range(tiles.MAX_ZOOM), strict=True)
+        ),
     ),
 ]
 PresetQuery = Annotated[

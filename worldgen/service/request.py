@@ -86,7 +86,7 @@ class PreparedRequest:
     def world(self) -> World:
         """The request's world, from the world cache (rebuilt if it was evicted): not held
         here, so the prepared cache cannot keep more than ``WORLD_CACHE_SIZE`` worlds alive."""
-        return _world(self.request.seed, self.request.preset)
+        return cached_world(self.request.seed, self.request.preset)
 
     @property
     def etag(self) -> str:
@@ -115,7 +115,7 @@ class ChunkResult:
 def prepare_map(request: MapRequest) -> PreparedMap:
     """Validate a map request (``worldgen.terrain.topdown.check_map_args``) and compute its key."""
     # Types first: the world cache would take 1.0 or True for the seed 1.
-    world = _world(check_seed(request.seed), _check_preset_name(request.preset))
+    world = cached_world(check_seed(request.seed), _check_preset_name(request.preset))
     x, z, size, scale = topdown.check_map_args(request.x, request.z, request.size, request.scale)
     key = map_key(config_digest=world.digest, seed=world.seed, x=x, z=z, size=size, scale=scale)
     return PreparedMap(request=request, world=world, key=key)
@@ -165,7 +165,7 @@ def _check_field_types(request: ChunkRequest) -> None:
 @functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
 def _prepare(request: ChunkRequest) -> PreparedRequest:
     fmt = get_format(request.fmt)
-    world = _world(request.seed, request.preset)
+    world = cached_world(request.seed, request.preset)
     coords = world.check_chunk(request.cx, request.cy, request.cz)
     options: dict[str, OptionValue] = dict(
         check_options(fmt, request.quantize, request.compression)
@@ -188,5 +188,7 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
-def _world(seed: int, preset: str) -> World:
+def cached_world(seed: int, preset: str) -> World:
+    """``World(seed, preset)``, from the one world cache of the service layer: prepared
+    requests of every kind look their world up here instead of holding it."""
     return World(seed, preset)

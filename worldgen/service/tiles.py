@@ -18,7 +18,7 @@ import time
 from worldgen.errors import InvalidArgumentType
 from worldgen.noise import check_seed
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
-from worldgen.service.request import ChunkResult
+from worldgen.service.request import ChunkResult, cached_world
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, presets, tiles
@@ -42,11 +42,16 @@ class TileRequest:
 
 @dataclasses.dataclass(frozen=True)
 class PreparedTile:
-    """A validated tile request with its world and key."""
+    """A validated tile request with its key; its world comes from the service's world cache,
+    so cached prepared tiles keep no worlds alive."""
 
     request: TileRequest
-    world: World
     key: ChunkKey
+
+    @property
+    def world(self) -> World:
+        """The tile's world (``cached_world``)."""
+        return cached_world(self.request.seed, self.request.preset)
 
     @property
     def etag(self) -> str:
@@ -75,15 +80,10 @@ def _prepare(request: TileRequest) -> PreparedTile:
     check_seed(request.seed)
     presets.get(request.preset)  # UnknownPreset before any work
     z, x, y = tiles.check_tile(request.z, request.x, request.y)
-    world = _world(request.seed, request.preset)
+    world = cached_world(request.seed, request.preset)
     fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "tile")
     key = ":".join((*fields, f"{z}/{x}/{y}", str(tiles.TILE_PIXELS)))
-    return PreparedTile(request=request, world=world, key=ChunkKey(key=key, etag=etag_of(key)))
-
-
-@functools.lru_cache(maxsize=64)
-def _world(seed: int, preset: str) -> World:
-    return World(seed, preset)
+    return PreparedTile(request=request, key=ChunkKey(key=key, etag=etag_of(key)))
 
 
 def render_tile_value(prepared: PreparedTile) -> StoredValue:
