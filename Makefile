@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-dev
 RUN_STAMP := $(VENV)/.installed-server
 NODE_STAMP := tests/node_modules/.installed
 
-.PHONY: run fleet test lint format bench clean
+.PHONY: run fleet test system-deps lint format bench clean
 
 # the library and the HTTP service (the `server` extra)
 $(RUN_STAMP): pyproject.toml
@@ -37,8 +37,12 @@ run: $(RUN_STAMP)
 fleet: $(STAMP)
 	$(PY) scripts/fleet.py
 
+# the system packages tests run for real (Docker, debootstrap, nginx), where missing
+system-deps:
+	scripts/install-test-deps.sh
+
 ## test: install everything and run lint, types and the whole test suite
-test: $(STAMP) $(NODE_STAMP) lint
+test: system-deps $(STAMP) $(NODE_STAMP) lint
 	$(PY) -m pytest
 
 lint: $(STAMP)

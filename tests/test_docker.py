@@ -38,14 +38,18 @@ def test_dockerfile_passes_hadolint() -> None:
 
 def test_dockerfile_pins_its_base_and_runs_warm_as_non_root() -> None:
     text = (DOCKER / "Dockerfile").read_text()
+    (default_base,) = re.findall(r"^ARG BASE_IMAGE=(\S+)", text, flags=re.MULTILINE)
+    assert PINNED_TAG.match(default_base)
     bases = re.findall(r"^FROM (\S+)", text, flags=re.MULTILINE)
     assert bases
-    assert all(PINNED_TAG.match(base) for base in bases)
+    assert all(base == "${BASE_IMAGE}" or PINNED_TAG.match(base) for base in bases)
     user = text.index("\nUSER ")
     assert "root" not in text[user : text.index("\n", user + 1)]
     assert text.index("RUN worldgen warmup") > user  # the cache belongs to the runtime user
-    assert "HEALTHCHECK" in text
-    assert "/healthz" in text
+    healthcheck = text[text.index("\nHEALTHCHECK") : text.index("\nCMD")]
+    assert "/healthz" in healthcheck
+    assert "WORLDGEN_PORT" in healthcheck  # the probe follows the configured port
+    assert ":8000/" not in healthcheck
 
 
 def test_lock_file_pins_every_runtime_dependency() -> None:
@@ -54,7 +58,10 @@ def test_lock_file_pins_every_runtime_dependency() -> None:
         for line in (DOCKER / "requirements.lock").read_text().splitlines()
         if line and not line.startswith("#")
     ]
-    assert all(re.match(r"^[\w.-]+==[\w.]+$", line) for line in lines)
+    # a pin, optionally for some Pythons only (an environment marker)
+    assert all(
+        re.match(r'^[\w.-]+==[\w.]+(; python_full_version < "[\d.]+")?$', line) for line in lines
+    )
     names = {line.split("==")[0].lower().replace("_", "-") for line in lines}
     assert {"numpy", "numba", "fastapi", "uvicorn", "redis", "diskcache"} <= names
 
