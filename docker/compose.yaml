@@ -1,4 +1,4 @@
-# A fleet: three stateless worldgen replicas sharing one Redis, behind nginx.
+# A fleet: three stateless worldgen replicas sharing one Redis, behind nginx (an edge cache).
 #   docker compose -f docker/compose.yaml up --build
 # then http://localhost:8080/v1/worlds/42/chunks/0/0/0.glb
 name: worldgen
@@ -44,8 +44,12 @@ services:
       - "8080:80"
     volumes:
       - ./nginx.conf:/etc/nginx/nginx.conf:ro
+      - edge-cache:/var/cache/nginx  # the edge cache (proxy_cache_path) survives restarts
     depends_on:
       - worldgen-1
       - worldgen-2
       - worldgen-3
     restart: unless-stopped
+
+volumes:
+  edge-cache:
