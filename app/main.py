@@ -30,6 +30,7 @@ from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
 from worldgen.store.lock import FleetLock
+from worldgen.store.postgres import PostgresStore
 
 log = logging.getLogger("app")
 
@@ -73,7 +74,8 @@ def build_service(
         )
         if settings.fleet_lock:
             lock = FleetLock(settings.redis_url, prefix=settings.redis_key_prefix + "wg-lock:")
-    store = TieredStore(memory=memory, disk=disk, redis=redis)
+    postgres = PostgresStore(settings.postgres_url) if settings.postgres_url else None
+    store = TieredStore(memory=memory, disk=disk, redis=redis, postgres=postgres)
     # Worker processes share the cores: by default each gets its share of generation threads.
     threads = settings.generation_threads or max(1, usable_cores() // settings.workers)
     service = ChunkService(

@@ -58,6 +58,11 @@ class Settings(BaseSettings):
     )
     redis_key_prefix: str = Field("", description="Prefix of every Redis key.")
     redis_ttl_seconds: int | None = Field(None, ge=1, description="Expiry of Redis entries.")
+    postgres_url: str | None = Field(
+        None,
+        description="Durable shared store read after Redis, "
+        "e.g. postgresql://worldgen@db:5432/worldgen.",
+    )
     fleet_lock: bool = Field(True, description="Lock generation fleet-wide through Redis.")
     generation_threads: int | None = Field(
         None,

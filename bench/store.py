@@ -7,9 +7,11 @@ A "tiered" disk or Redis hit first removes the key from the faster tiers (untime
 includes the promotion into them, as a real first hit does.
 
 Targets (from the store's issue): memory hit <= 20 us, disk hit <= 300 us, Redis hit on loopback
-<= 1 ms. For comparison, the "generate" rows time producing the same kind of payload without
-any store: generating a ``default`` surface chunk and encoding it (GLB, or raw voxels), the
-median over ``GENERATED_CHUNKS`` distinct chunks.
+<= 1 ms; PostgreSQL hit on loopback <= 1.5 ms (a table of the script's own in the database at
+``WORLDGEN_BENCH_POSTGRES_URL``, default the local server's ``postgres`` database, dropped at
+the end; left out when no server answers). For comparison, the "generate" rows time producing
+the same kind of payload without any store: generating a ``default`` surface chunk and
+encoding it (GLB, or raw voxels), the median over ``GENERATED_CHUNKS`` distinct chunks.
 """
 
 from __future__ import annotations
@@ -28,10 +30,14 @@ import time
 from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
 
+import asyncpg
+
 import worldgen
 from worldgen import World
+from worldgen.errors import StoreError
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store.postgres import PostgresStore
 from worldgen.tools.servers import free_port, redis_process
 
 REPEATS = 2000
@@ -39,7 +45,11 @@ PAYLOADS = {
     "glb 100 KB": os.urandom(100 * 1024),  # random bytes: no help from any compression
     "voxels 32 KB": os.urandom(32**3),  # one byte per voxel of a 32^3 chunk
 }
-TARGETS_US = {"memory": 20.0, "disk": 300.0, "redis": 1000.0}
+TARGETS_US = {"memory": 20.0, "disk": 300.0, "redis": 1000.0, "postgres": 1500.0}
+POSTGRES_URL = os.environ.get(
+    "WORLDGEN_BENCH_POSTGRES_URL", "postgresql://postgres@127.0.0.1:5432/postgres"
+)
+POSTGRES_TABLE = "worldgen_bench_chunks"
 GENERATED_CHUNKS = 50
 GENERATED_FORMATS = {"glb 100 KB": "glb", "voxels 32 KB": "voxels"}
 REDIS_BINARY = "/usr/bin/redis-server"
@@ -102,6 +112,29 @@ def redis_url() -> Iterator[str]:
             yield f"{server.url}/0"
 
 
+async def bench_postgres() -> list[tuple[str, str, str, float]]:
+    """PostgreSQL hits of each payload, alone; no rows when no server answers."""
+    store = PostgresStore(POSTGRES_URL, table=POSTGRES_TABLE)
+    rows = []
+    try:
+        for label, data in PAYLOADS.items():
+            key = f"bench:{label}"
+            await store.put(key, StoredValue(data, "application/octet-stream", '"bench"', 1.0))
+            hit = await median_us(functools.partial(store.get, key), nothing)
+            rows.append((label, "postgres", "alone", hit))
+    except StoreError as error:
+        print(f"postgres: left out ({error})")
+        return []
+    finally:
+        await store.close()
+    connection = await asyncpg.connect(POSTGRES_URL)
+    try:
+        await connection.execute(f"DROP TABLE IF EXISTS {POSTGRES_TABLE}")
+    finally:
+        await connection.close()
+    return rows
+
+
 def generation_us(fmt: str) -> float:
     """Median microseconds to generate and encode a distinct surface chunk as ``fmt``."""
     world = World(7, "default")
@@ -126,6 +159,7 @@ async def main(url: str, directory: str) -> None:
         rows += await bench_payload(label, data, tiers)
     for store in tiers.values():
         await store.close()
+    rows += await bench_postgres()
     worldgen.warmup()
     generated = {label: generation_us(fmt) for label, fmt in GENERATED_FORMATS.items()}
     print("| payload | tier | path | median us | target us | met | x faster than generating |")

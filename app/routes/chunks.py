@@ -43,8 +43,8 @@ _CHUNK_HEADERS = {
     },
     "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
     "X-Cache": {
-        "description": "Which tier answered: memory, disk, redis or miss (generated).",
-        "schema": {"type": "string", "enum": ["memory", "disk", "redis", "miss"]},
+        "description": "Which tier answered: memory, disk, redis, postgres or miss (generated).",
+        "schema": {"type": "string", "enum": ["memory", "disk", "redis", "postgres", "miss"]},
     },
     "Server-Timing": {"description": "Stage times in ms on a miss.", "schema": {"type": "string"}},
     "Vary": {"description": "Accept-Encoding", "schema": {"type": "string"}},

@@ -1,4 +1,5 @@
-"""Memory, then disk, then Redis: read-through with promotion, write-through, breakers.
+"""Memory, then disk, then Redis, then PostgreSQL: read-through with promotion, write-through,
+breakers.
 
 A get asks each tier in order and returns the first hit with the tier's name (the service
 sends it as ``X-Cache``). A hit in a slower tier is written into the fastest tier before the
@@ -25,8 +26,8 @@ from worldgen.store.breaker import (
     CircuitBreaker,
 )
 
-TierName = Literal["memory", "disk", "redis"]
-Answer = Literal["memory", "disk", "redis", "miss"]
+TierName = Literal["memory", "disk", "redis", "postgres"]
+Answer = Literal["memory", "disk", "redis", "postgres", "miss"]
 MAX_BACKGROUND_WRITES = 512
 """Background tier writes in flight before puts write synchronously again (about 50 MB of
 GLBs held in memory at most)."""
@@ -50,12 +51,13 @@ class _Tier:
 
 
 class TieredStore:
-    """A ``ChunkStore`` over up to three tiers, fastest first; absent tiers are left out.
+    """A ``ChunkStore`` over up to four tiers, fastest first; absent tiers are left out.
 
     Parameters
     ----------
-    memory, disk, redis : ChunkStore or None
-        The tiers, usually a ``MemoryStore``, a ``DiskStore`` and a ``RedisStore``.
+    memory, disk, redis, postgres : ChunkStore or None
+        The tiers, usually a ``MemoryStore``, a ``DiskStore``, a ``RedisStore`` and a
+        ``PostgresStore`` (the durable one: read last, written behind by ``put(behind=True)``).
     failure_threshold : int
         Consecutive failures that open a tier's breaker.
     cooldown_seconds : float
@@ -68,6 +70,7 @@ class TieredStore:
         memory: ChunkStore | None = None,
         disk: ChunkStore | None = None,
         redis: ChunkStore | None = None,
+        postgres: ChunkStore | None = None,
         failure_threshold: int = DEFAULT_FAILURE_THRESHOLD,
         cooldown_seconds: float = DEFAULT_COOLDOWN_SECONDS,
     ) -> None:
@@ -75,6 +78,7 @@ class TieredStore:
             ("memory", memory),
             ("disk", disk),
             ("redis", redis),
+            ("postgres", postgres),
         )
         self._tiers = tuple(
             _Tier(
@@ -89,6 +93,8 @@ class TieredStore:
         )
         self._background: set[asyncio.Task[tuple[bool, None]]] = set()
         self._answers: dict[str, int] = {"memory": 0, "disk": 0, "redis": 0, "miss": 0}
+        if postgres is not None:  # the durable tier is counted where it is configured
+            self._answers["postgres"] = 0
 
     @property
     def tier_names(self) -> tuple[TierName, ...]:

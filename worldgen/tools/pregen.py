@@ -27,6 +27,7 @@ from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
 from worldgen.store.disk import default_cache_dir
+from worldgen.store.postgres import PostgresStore
 from worldgen.terrain import World
 
 IN_FLIGHT_PER_WORKER = 2
@@ -42,8 +43,8 @@ MAX_RADIUS = 4096
 def open_store(spec: str | None) -> TieredStore:
     """A tiered store (a small memory tier in front) of ``spec``.
 
-    ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, ``memory`` (for tests),
-    or None for the default disk cache.
+    ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, a ``postgresql://`` URL,
+    ``memory`` (for tests), or None for the default disk cache.
     """
     if spec is None:
         return TieredStore(memory=MemoryStore(), disk=DiskStore(default_cache_dir()))
@@ -51,10 +52,13 @@ def open_store(spec: str | None) -> TieredStore:
         return TieredStore(memory=MemoryStore(), disk=DiskStore(spec[len("disk:") :]))
     if spec.startswith(("redis://", "rediss://")):
         return TieredStore(memory=MemoryStore(), redis=RedisStore(spec))
+    if spec.startswith(("postgresql://", "postgres://")):
+        return TieredStore(memory=MemoryStore(), postgres=PostgresStore(spec))
     if spec == "memory":
         return TieredStore(memory=MemoryStore())
     raise InvalidArgumentValue(
-        f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB or memory", parameter="store"
+        f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB, postgresql://... or memory",
+        parameter="store",
     )
 
 
