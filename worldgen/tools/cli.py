@@ -80,7 +80,13 @@ def _pregen(args: argparse.Namespace) -> int:
         fmt=args.format,
         preset=args.preset,
     )
-    summary = asyncio.run(_run_pregen(job, args))
+    summary: PregenSummary
+    if args.dask:
+        from worldgen.tools.dask_pregen import DaskPregenerator
+
+        summary = DaskPregenerator(args.dask, args.store).run(job)
+    else:
+        summary = asyncio.run(_run_pregen(job, args))
     sys.stderr.write(summary.describe() + "\n")
     if summary.interrupted:
         return EXIT_INTERRUPTED
@@ -210,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="where to store (default: the server's default disk cache)",
     )
     pregen.add_argument("--rate", type=float, metavar="CHUNKS_PER_S", help="generation limit")
+    pregen.add_argument(
+        "--dask",
+        metavar="tcp://HOST:PORT|local:N",
+        help="run on a Dask cluster: a scheduler's address, or N local worker processes "
+        "(needs worldgen[dask]; the store must be shared, e.g. Redis)",
+    )
     pregen.set_defaults(handler=_pregen)
 
     top = commands.add_parser(
