@@ -227,10 +227,11 @@ def test_a_dead_postgres_tier_is_bypassed_behind_its_breaker() -> None:
             assert tiered.tier_names == ("memory", "postgres")
             for index in range(4):
                 assert (await tiered.lookup(f"k{index}")).answered_by == "miss"
-            await tiered.put("k", VALUE)  # the memory tier takes it; the dead one is skipped
+            assert tiered.breaker("postgres", "read").state is BreakerState.OPEN
+            assert dead.stats()["errors"] == 2  # the open read breaker stopped the calls
+            await tiered.put("k", VALUE)  # the memory tier takes it; the dead one fails
             assert (await tiered.lookup("k")).answered_by == "memory"
-            assert tiered.breaker("postgres").state is BreakerState.OPEN
-            assert dead.stats()["errors"] == 2  # the open breaker stopped the calls
+            assert dead.stats()["errors"] == 3  # writes have a breaker of their own
         finally:
             await tiered.close()
 

@@ -1,8 +1,12 @@
-"""TieredStore: who answers, promotion, write-through, and degradation past failing tiers."""
+"""TieredStore: who answers, promotion, write-through, and degradation past failing tiers.
+
+The breakers run on a fake clock: a test moves time past the cool-down instead of sleeping.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -10,13 +14,36 @@ from pathlib import Path
 import pytest
 from conftest import RedisServer
 
-from worldgen.store import ChunkStore, DiskStore, MemoryStore, RedisStore, StoredValue, TieredStore
+from worldgen.store import (
+    BreakerState,
+    ChunkStore,
+    DiskStore,
+    MemoryStore,
+    RedisStore,
+    StoredValue,
+    TieredStore,
+    TierOptions,
+    build_store,
+)
 
 pytestmark = pytest.mark.anyio
 VALUE = StoredValue(b"\x01" * 50_000, "model/gltf-binary", '"e"', 2.5, created_at=0.0)
 FAST_TIMEOUT = 0.2  # seconds, for Redis calls in the failure tests
-COOLDOWN = 0.3  # seconds before a probe, short so recovery is observed quickly
+COOLDOWN = 5.0  # seconds before a probe, on the fake clock
 THRESHOLD = 2
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def clock() -> FakeClock:
+    return FakeClock()
 
 
 @pytest.fixture
@@ -34,13 +61,14 @@ def tiers(tmp_path: Path, redis_server: RedisServer) -> dict[str, ChunkStore]:
 
 
 @pytest.fixture
-async def tiered(tiers: dict[str, ChunkStore]) -> AsyncIterator[TieredStore]:
+async def tiered(tiers: dict[str, ChunkStore], clock: FakeClock) -> AsyncIterator[TieredStore]:
     store = TieredStore(
         memory=tiers["memory"],
         disk=tiers["disk"],
         redis=tiers["redis"],
         failure_threshold=THRESHOLD,
         cooldown_seconds=COOLDOWN,
+        clock=clock,
     )
     yield store
     await store.close()
@@ -79,7 +107,9 @@ async def test_a_slower_hit_is_promoted_into_the_faster_tiers(
     assert present == [answers[0] != "miss"] * 3
 
 
-async def test_redis_killed_then_restarted(tiered: TieredStore, redis_server: RedisServer) -> None:
+async def test_redis_killed_then_restarted(
+    tiered: TieredStore, redis_server: RedisServer, clock: FakeClock
+) -> None:
     await tiered.put("k", VALUE)
     redis_server.kill()
     started = time.monotonic()
@@ -89,11 +119,18 @@ async def test_redis_killed_then_restarted(tiered: TieredStore, redis_server: Re
         assert (await tiered.lookup(f"absent{index}")).answered_by == "miss"
     assert time.monotonic() - started < 2.0
     redis_stats = tiered.stats()["redis"]
-    assert redis_stats["breaker_state"] == "open"
-    assert redis_stats["errors"] == THRESHOLD  # once open, Redis is no longer called
+    assert (redis_stats["read_breaker_state"], redis_stats["write_breaker_state"]) == (
+        "open",
+        "open",
+    )
+    # once open, Redis is no longer called: THRESHOLD failed reads and THRESHOLD failed writes
+    assert redis_stats["errors"] == 2 * THRESHOLD
     redis_server.start()
-    await asyncio.sleep(COOLDOWN)
-    await tiered.put("after", VALUE)  # the probe: succeeds and closes the breaker
+    clock.now += COOLDOWN
+    await tiered.put("after", VALUE)  # the write probe: succeeds and closes the write breaker
+    assert tiered.breaker("redis", "write").state is BreakerState.CLOSED
+    assert tiered.breaker("redis", "read").state is BreakerState.OPEN  # reads probe for themselves
+    assert (await tiered.lookup("absent")).answered_by == "miss"  # the read probe
     assert tiered.stats()["redis"]["breaker_state"] == "closed"
     assert tiered.stats()["redis"]["puts"] == 2
 
@@ -112,7 +149,7 @@ async def test_a_stalled_redis_costs_at_most_threshold_timeouts(
         redis_server.resume()
     assert elapsed < (THRESHOLD + 1) * 4 * FAST_TIMEOUT
     assert tiered.stats()["redis"]["breaker_state"] == "open"
-    assert tiered.stats()["redis"]["breaker_rejections"] == 6 - THRESHOLD
+    assert tiered.stats()["redis"]["read_breaker_rejections"] == 6 - THRESHOLD
 
 
 async def test_only_memory_is_a_valid_stack() -> None:
@@ -123,3 +160,72 @@ async def test_only_memory_is_a_valid_stack() -> None:
     assert await store.delete("k")
     assert not await store.delete("k")
     assert store.tier_names == ("memory",)
+
+
+STALL_SECONDS = 1.0
+"""How long Redis stays frozen: several socket timeouts, well short of a breaker cool-down."""
+PLAYERS = 16
+"""Concurrent lookups in flight, as many as the fault run's players."""
+PLAYER_PAUSE_SECONDS = 0.01
+"""Between one player's lookups (a player asks for chunks, it does not spin)."""
+STALL_P99_SECONDS = 0.45
+"""Bound on p99 latency (and on the breaker's opening) while Redis is stalled. The issue aims at
+250 ms, which the 0.1 s Redis timeouts meet on a quiet machine (115-139 ms measured); the bound
+leaves room for a loaded CI box (0.39 s seen at load 14 on 2 cores) and still fails the old
+0.5 s timeouts, under which no stalled call can end sooner than 0.5 s."""
+
+
+async def test_a_redis_stall_opens_the_read_breaker_before_p99_suffers(
+    redis_server: RedisServer,
+) -> None:
+    # The store's default timeouts, as the server runs it.
+    store = TieredStore(memory=MemoryStore(), redis=RedisStore(redis_server.url))
+    await store.put("warm", VALUE)  # pooled connections exist before the stall
+    latencies: list[float] = []
+    opened_at: list[float] = []
+
+    async def player(index: int, until: float) -> None:
+        count = 0
+        while (started := time.monotonic()) < until:
+            await store.lookup(f"absent-{index}-{count}")
+            latencies.append(time.monotonic() - started)
+            if store.breaker("redis").state is BreakerState.OPEN and not opened_at:
+                opened_at.append(time.monotonic())
+            count += 1
+            await asyncio.sleep(PLAYER_PAUSE_SECONDS)
+
+    redis_server.pause()
+    paused_at = time.monotonic()
+    try:
+        until = paused_at + STALL_SECONDS
+        await asyncio.gather(*(player(index, until) for index in range(PLAYERS)))
+    finally:
+        redis_server.resume()
+    await store.close()
+    latencies.sort()
+    p99 = latencies[int(0.99 * len(latencies))]
+    assert opened_at, "the read breaker never opened during the stall"
+    assert opened_at[0] - paused_at < STALL_P99_SECONDS
+    assert p99 < STALL_P99_SECONDS
+
+
+@pytest.mark.parametrize(
+    ("options", "names"),
+    [
+        (TierOptions(), ("memory",)),
+        (TierOptions(memory_bytes=0, disk_dir="d"), ("disk",)),
+        (TierOptions(disk_dir="d", redis_url="redis://127.0.0.1:1/0"), ("memory", "disk", "redis")),
+    ],
+)
+async def test_build_store_stacks_the_tiers_the_options_ask_for(
+    tmp_path: Path, options: TierOptions, names: tuple[str, ...]
+) -> None:
+    if options.disk_dir is not None:
+        options = dataclasses.replace(options, disk_dir=tmp_path, disk_bytes=123_456)
+    store = build_store(options)
+    assert store.tier_names == names
+    if "disk" in names:
+        disk = store.tier("disk")
+        assert isinstance(disk, DiskStore)
+        assert disk.size_limit == 123_456
+    await store.close()

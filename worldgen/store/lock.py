@@ -20,12 +20,15 @@ from redis.backoff import NoBackoff
 
 from worldgen.errors import StoreError
 from worldgen.store.breaker import CircuitBreaker
+from worldgen.store.urls import redact, scrub
 
 DEFAULT_TTL_SECONDS = 10.0
 """Longer than any generation takes (milliseconds), short enough that a dead holder's chunk
 waits little: waiters also give up after their own, shorter bound."""
-DEFAULT_TIMEOUT_SECONDS = 0.25
-"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond."""
+DEFAULT_TIMEOUT_SECONDS = 0.1
+"""Per Redis call; on loopback or a LAN a lock round trip takes well under a millisecond. A
+miss during a Redis stall waits for this on top of its lookup's timeout, so it is as short as
+the store's (``worldgen.store.redis.DEFAULT_SOCKET_TIMEOUT``)."""
 
 _RELEASE = """
 if redis.call('get', KEYS[1]) == ARGV[1] then
@@ -41,7 +44,7 @@ class FleetLock:
     Parameters
     ----------
     url : str
-        redis-py URL.
+        redis-py URL; ``self.url`` keeps it without its password, as messages show it.
     prefix : str
         Prepended to the chunk key.
     ttl_seconds : float
@@ -58,6 +61,8 @@ class FleetLock:
         ttl_seconds: float = DEFAULT_TTL_SECONDS,
         timeout_seconds: float = DEFAULT_TIMEOUT_SECONDS,
     ) -> None:
+        self.url = redact(url)
+        self._secret_url = url  # only to scrub the password out of client errors
         self.prefix = prefix
         self.ttl_ms = int(ttl_seconds * 1000)
         self._deadline = 3 * timeout_seconds
@@ -90,12 +95,16 @@ class FleetLock:
         await self._client.aclose()
 
     async def _call(self, command: Callable[[], Awaitable[object]]) -> object:
-        if not self.breaker.allow():
+        permit = self.breaker.allow()
+        if permit is None:
             raise StoreError("fleet lock bypassed while Redis keeps failing")
         try:
             result = await asyncio.wait_for(command(), self._deadline)
         except (redis.exceptions.RedisError, OSError, TimeoutError) as error:
-            self.breaker.record_failure(error)
-            raise StoreError(f"fleet lock unavailable: {error!r}") from error
-        self.breaker.record_success()
+            failure = StoreError(
+                f"fleet lock on {self.url} unavailable: {scrub(repr(error), self._secret_url)}"
+            )
+            self.breaker.record_failure(failure, permit)  # its log shows the failure
+            raise failure from error
+        self.breaker.record_success(permit)
         return result

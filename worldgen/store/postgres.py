@@ -35,6 +35,7 @@ import asyncpg
 from worldgen.errors import CorruptEntry, StoreError
 from worldgen.store.base import Stats, StoreCounters, StoredValue
 from worldgen.store.integrity import decode_envelope, encode_envelope
+from worldgen.store.urls import redact, scrub
 
 logger = logging.getLogger("worldgen.store")
 
@@ -164,7 +165,8 @@ class PostgresStore:
                     return await statement(connection)
         except _BACKEND_ERRORS as error:
             self._counters.errors += 1
-            raise StoreError(f"postgres store {self._safe_url()}: {error!r}") from error
+            message = scrub(repr(error), self.url)
+            raise StoreError(f"postgres store {redact(self.url)}: {message}") from error
 
     async def _open(self) -> asyncpg.Pool:
         """The pool, created with the table on first use (and again after a failed start)."""
@@ -186,10 +188,6 @@ class PostgresStore:
                     raise
                 self._pool = pool
         return self._pool
-
-    def _safe_url(self) -> str:
-        """The URL without its password, for error messages."""
-        return re.sub(r"(://[^:/@]*):[^@]*@", r"\1:***@", self.url)
 
 
 async def _create_table(pool: asyncpg.Pool, table: str) -> None:

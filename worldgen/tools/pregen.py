@@ -6,10 +6,14 @@ close together in time and the area players see first is ready first. Every chun
 through :class:`worldgen.service.ChunkService`, so the keys, bytes and ETags are exactly those
 the server would store and serve.
 
+Honest: a chunk counts as generated only once every tier of the target store holds it
+(:func:`pregen_service` writes through); a put that fails or is skipped (a tier's breaker
+open, its queue full) counts the chunk as failed, and the command exits non-zero.
+
 Resumable: a chunk the store already holds (a valid, checksummed entry) is skipped and
-counted. Interruptible: ``stop()`` (the CLI wires SIGINT to it) stops scheduling; chunks
-already generating finish and are stored whole (stores write whole values), so no entry is
-ever half written.
+counted. Interruptible: ``stop()`` (``stop_on_signals`` wires SIGINT and SIGTERM to it, so
+Ctrl-C and a process manager's stop are alike) stops scheduling; chunks already generating
+finish and are stored whole (stores write whole values), so no entry is ever half written.
 """
 
 from __future__ import annotations
@@ -17,17 +21,17 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+import signal
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from typing import TextIO
 
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
-from worldgen.store import DiskStore, MemoryStore, RedisStore, TieredStore
+from worldgen.store import TieredStore, TierOptions, build_store
 from worldgen.store.disk import default_cache_dir
-from worldgen.store.postgres import PostgresStore
 from worldgen.terrain import World
 
 IN_FLIGHT_PER_WORKER = 2
@@ -38,28 +42,42 @@ BAR_WIDTH = 30
 """Characters of the progress bar."""
 MAX_RADIUS = 4096
 """Largest radius in chunks: ~50 M columns, far more than anyone pre-generates."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+"""Signals that stop a run cleanly: Ctrl-C, and what ``docker stop`` or systemd send."""
 
 
-def open_store(spec: str | None) -> TieredStore:
-    """A tiered store (a small memory tier in front) of ``spec``.
+def store_options(spec: str | None) -> TierOptions:
+    """The tiers of ``spec`` (a memory tier in front), for :func:`open_store`.
 
     ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, a ``postgresql://`` URL,
     ``memory`` (for tests), or None for the default disk cache.
     """
     if spec is None:
-        return TieredStore(memory=MemoryStore(), disk=DiskStore(default_cache_dir()))
+        return TierOptions(disk_dir=default_cache_dir())
     if spec.startswith("disk:") and len(spec) > len("disk:"):
-        return TieredStore(memory=MemoryStore(), disk=DiskStore(spec[len("disk:") :]))
+        return TierOptions(disk_dir=spec[len("disk:") :])
     if spec.startswith(("redis://", "rediss://")):
-        return TieredStore(memory=MemoryStore(), redis=RedisStore(spec))
+        return TierOptions(redis_url=spec)
     if spec.startswith(("postgresql://", "postgres://")):
-        return TieredStore(memory=MemoryStore(), postgres=PostgresStore(spec))
+        return TierOptions(postgres_url=spec)
     if spec == "memory":
-        return TieredStore(memory=MemoryStore())
+        return TierOptions()
     raise InvalidArgumentValue(
         f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB, postgresql://... or memory",
         parameter="store",
     )
+
+
+def open_store(spec: str | None) -> TieredStore:
+    """The tiered store of ``spec`` (see :func:`store_options`)."""
+    return build_store(store_options(spec))
+
+
+def pregen_service(store: TieredStore, *, workers: int | None = None) -> ChunkService:
+    """The service pre-generation runs on: every chunk is written through to every tier of
+    ``store`` before it counts, and one that a tier did not store (failed, busy or bypassed)
+    counts as failed."""
+    return ChunkService(store, workers=workers, write_through=True)
 
 
 def spiral(radius: int) -> Iterator[tuple[int, int]]:
@@ -119,24 +137,37 @@ def parse_range(text: str, name: str) -> tuple[int, int]:
 
 
 class TokenBucket:
-    """At most ``rate`` acquisitions per second on average, bursts of up to ``rate`` (>= 1)."""
+    """At most ``rate`` acquisitions per second on average, bursts of up to ``rate`` (>= 1).
 
-    def __init__(self, rate: float) -> None:
+    Kept as the time the next token is due (the generic cell rate algorithm): an acquisition
+    reserves its slot at once, then sleeps until it is due, so there is no refill loop whose
+    tiny float steps could stop advancing the clock. ``clock`` (monotonic seconds) and
+    ``sleep`` are injectable: tests pass a fake clock whose sleep advances it.
+    """
+
+    def __init__(
+        self,
+        rate: float,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], Awaitable[None]] = asyncio.sleep,
+    ) -> None:
         self.rate = rate
         self.capacity = max(1.0, rate)
-        self.tokens = self.capacity
-        self.stamp = time.monotonic()
+        self._interval = 1.0 / rate
+        self._burst = (self.capacity - 1.0) * self._interval  # how far ahead a burst may run
+        self._clock = clock
+        self._sleep = sleep
+        self._due = clock()  # when the next token is due, without any burst
 
     async def acquire(self) -> None:
         """Wait until a token is available and take it."""
-        while True:
-            now = time.monotonic()
-            self.tokens = min(self.capacity, self.tokens + (now - self.stamp) * self.rate)
-            self.stamp = now
-            if self.tokens >= 1.0:
-                self.tokens -= 1.0
-                return
-            await asyncio.sleep((1.0 - self.tokens) / self.rate)
+        now = self._clock()
+        due = max(self._due, now)
+        self._due = due + self._interval
+        wait = due - self._burst - now
+        if wait > 0:
+            await self._sleep(wait)
 
 
 @dataclasses.dataclass
@@ -269,6 +300,12 @@ class Pregenerator:
     def stop(self) -> None:
         """Schedule no more chunks; those generating finish and are stored."""
         self._stop.set()
+
+    def stop_on_signals(self) -> None:
+        """Call ``stop`` on any of ``STOP_SIGNALS`` (on the running loop, Unix only)."""
+        loop = asyncio.get_running_loop()
+        for number in STOP_SIGNALS:
+            loop.add_signal_handler(number, self.stop)
 
     async def run(self, job: PregenJob) -> PregenSummary:
         """Visit every chunk of ``job``; validation errors are raised before any work."""
