@@ -10,10 +10,14 @@ x-replica: &replica
   image: worldgen:local
   environment:
     WORLDGEN_REDIS_URL: redis://redis:6379/0
+    # the durable tier: what Redis evicts (pre-generated regions, custom configs) stays here
+    WORLDGEN_POSTGRES_URL: postgresql://worldgen:${WORLDGEN_POSTGRES_PASSWORD:-worldgen}@postgres:5432/worldgen
     WORLDGEN_WORKERS: "2"
     WORLDGEN_LOG_LEVEL: info
   depends_on:
     redis:
+      condition: service_healthy
+    postgres:
       condition: service_healthy
   restart: unless-stopped
   # On `docker compose stop` a replica gets SIGTERM, finishes its in-flight requests (up to
@@ -29,6 +33,21 @@ services:
               "--save", "", "--appendonly", "no"]
     healthcheck:
       test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 2s
+      retries: 10
+    restart: unless-stopped
+
+  postgres:
+    image: postgres:16.6-alpine
+    environment:
+      POSTGRES_USER: worldgen
+      POSTGRES_PASSWORD: ${WORLDGEN_POSTGRES_PASSWORD:-worldgen}
+      POSTGRES_DB: worldgen
+    volumes:
+      - chunks:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-U", "worldgen", "-d", "worldgen"]
       interval: 5s
       timeout: 2s
       retries: 10
@@ -53,3 +72,4 @@ services:
 
 volumes:
   edge-cache:
+  chunks:

@@ -14,6 +14,8 @@ import pytest
 DOCKER = Path(__file__).parent.parent / "docker"
 PINNED_TAG = re.compile(r"^[\w./-]+:\d+\.\d+\.\d+[\w.-]*$")
 """An image reference with a full major.minor.patch version tag."""
+PINNED_POSTGRES = re.compile(r"^postgres:\d+\.\d+-[\w.-]+$")
+"""PostgreSQL's full versions have two parts since 10 (major.minor), e.g. postgres:16.6-alpine."""
 
 
 def hadolint() -> str:
@@ -72,7 +74,7 @@ def test_compose_pins_images_and_shares_redis() -> None:
     services = compose["services"]
     images = [s["image"] for s in services.values() if "build" not in s]
     assert images
-    assert all(PINNED_TAG.match(image) for image in images)
+    assert all(PINNED_TAG.match(image) or PINNED_POSTGRES.match(image) for image in images)
     replicas = [s for s in services.values() if "build" in s]
     assert len(replicas) == 3
     assert {r["environment"]["WORLDGEN_REDIS_URL"] for r in replicas} == {"redis://redis:6379/0"}
