@@ -23,6 +23,7 @@ import asyncio
 import collections
 import contextlib
 import dataclasses
+import functools
 import os
 import socket
 import sys
@@ -30,6 +31,7 @@ import time
 from collections.abc import Iterator
 from typing import Any, TextIO
 
+import worldgen
 from worldgen.errors import InvalidArgumentValue
 from worldgen.service import ChunkRequest, ChunkService
 from worldgen.store.lock import FleetLock
@@ -95,7 +97,15 @@ def regions(job: PregenJob) -> Iterator[Region]:
 
 def pregen_region(job: PregenJob, store: str | None, region: Region) -> RegionReport:
     """Generate one region into ``store`` (runs on a worker; stored chunks are skipped)."""
+    _warm_up_worker()
     return asyncio.run(_pregen_region(job, store, region))
+
+
+@functools.cache
+def _warm_up_worker() -> None:
+    """Load every kernel once per worker process, before its first region (as the server and
+    the local pre-generation do), so no region pays for a kernel it happens to need first."""
+    worldgen.warmup()
 
 
 async def _pregen_region(job: PregenJob, spec: str | None, region: Region) -> RegionReport:
