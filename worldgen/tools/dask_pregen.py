@@ -42,6 +42,9 @@ REGION_COLUMNS = 4
 task, so scheduling costs ~1% and a lost worker loses about a second."""
 IN_FLIGHT_PER_WORKER = 2
 """Regions queued per worker thread: one running, one ready when it finishes."""
+CHUNKS_IN_FLIGHT = 4
+"""Chunks of a region in progress at once on a worker: one generating in its thread while the
+others wait on the store (lookups, the fleet lock, writes), so round trips overlap the work."""
 LOCAL_PREFIX = "local:"
 MAX_LOCAL_WORKERS = 256
 
@@ -113,28 +116,37 @@ async def _pregen_region(job: PregenJob, spec: str | None, region: Region) -> Re
     low, high = job.rows()
     lock = FleetLock(spec, prefix="wg-lock:") if spec and spec.startswith("redis") else None
     service = ChunkService(open_store(spec), workers=1, fleet_lock=lock)
-    generated = skipped = failed = written = 0
+    slots = asyncio.Semaphore(CHUNKS_IN_FLIGHT)
+
+    async def visit(request: ChunkRequest) -> tuple[str, int]:
+        """("generated", bytes), ("skipped", 0) or ("failed", 0) for one chunk."""
+        async with slots:
+            prepared = service.prepare(request)
+            if await service.is_stored(prepared):
+                return "skipped", 0
+            try:
+                result = await service.fetch(prepared)
+            except Exception:  # counted; the region goes on (as the local pregen does)
+                return "failed", 0
+            if result.cache != "miss":  # another worker stored it meanwhile
+                return "skipped", 0
+            return "generated", len(result.data)
+
     try:
-        for cx, cz in region.columns:
-            for cy in range(low, high + 1):
-                prepared = service.prepare(
-                    ChunkRequest(job.seed, cx, cy, cz, fmt=job.fmt, preset=job.preset)
-                )
-                if await service.is_stored(prepared):
-                    skipped += 1
-                    continue
-                try:
-                    result = await service.fetch(prepared)
-                except Exception:  # counted; the region goes on (as the local pregen does)
-                    failed += 1
-                    continue
-                generated += result.cache == "miss"
-                skipped += result.cache != "miss"  # another worker stored it meanwhile
-                written += len(result.data) if result.cache == "miss" else 0
+        outcomes = await asyncio.gather(
+            *(
+                visit(ChunkRequest(job.seed, cx, cy, cz, fmt=job.fmt, preset=job.preset))
+                for cx, cz in region.columns
+                for cy in range(low, high + 1)
+            )
+        )
     finally:
         await service.close()
         if lock is not None:
             await lock.close()
+    counts = collections.Counter(outcome for outcome, _ in outcomes)
+    generated, skipped, failed = counts["generated"], counts["skipped"], counts["failed"]
+    written = sum(size for _, size in outcomes)
     return RegionReport(
         region=region.index,
         worker=f"{socket.gethostname()}:{os.getpid()}",
