@@ -310,6 +310,18 @@ def test_batch_streams_frames_with_per_chunk_errors(client: TestClient) -> None:
     assert good.header["etag"] == single.headers["etag"]
 
 
+def test_batch_of_meshopt_glbs_is_the_single_chunk_bodies(client: TestClient) -> None:
+    body = {"format": "glb", "compression": "meshopt", "chunks": [[3, 0, -7]]}
+    frame = next(iter(read_frames([_batch(client, body).content])))
+    single = client.get(
+        f"{CHUNK}.glb",
+        params={"compression": "meshopt"},
+        headers={"Accept-Encoding": "identity"},
+    )
+    assert b"EXT_meshopt_compression" in single.content
+    assert (frame.payload, frame.header["etag"]) == (single.content, single.headers["etag"])
+
+
 def test_batch_frames_survive_any_split_of_the_stream(client: TestClient) -> None:
     content = _batch(client, {"format": "voxels", "chunks": [[0, 0, 0], [0, 1, 0]]}).content
     pieces = [content[i : i + 7] for i in range(0, len(content), 7)]
@@ -570,6 +582,16 @@ def test_fast_path_and_route_answer_alike(
         assert strip(again) == {k: v for k, v in strip(fast).items() if k in _NOT_MODIFIED}
 
 
+def test_fast_path_and_route_answer_meshopt_alike(client: TestClient) -> None:
+    path = f"{CHUNK}.glb?compression=meshopt"
+    fast, by = _answered_by(client, "GET", path)
+    routed, by_route = _answered_by(client, "GET", f"{path}&via=1")
+    assert (by, by_route) == ("fast", "route")
+    assert fast.content == routed.content
+    assert fast.headers["etag"] == routed.headers["etag"]
+    assert b"EXT_meshopt_compression" in fast.content
+
+
 _NOT_MODIFIED = {"etag", "cache-control", "vary"}
 """The headers of a 304 (RFC 9110 15.4.5: those a 200 would carry that describe the body's
 identity and caching)."""
@@ -585,6 +607,8 @@ identity and caching)."""
         ("/v1/worlds/42/chunks/3/0/-7.glb?quantize=yes", "route"),  # a spelling only it takes
         ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&preset=default", "route"),
         ("/v1/worlds/42/chunks/3/0/-7.glb?preset=default&quantize=0", "fast"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?compression=meshopt", "fast"),
+        ("/v1/worlds/42/chunks/3/0/-7.glb?compression=zip", "route"),  # its 422
     ],
 )
 def test_which_path_answers(client: TestClient, path: str, by: str) -> None:
