@@ -55,7 +55,7 @@ def local_run(url: str, threads: int, pregen_job: PregenJob) -> float:
     return asyncio.run(run())
 
 
-def dask_run(url: str, workers: int, seed: int, radius: int) -> tuple[float, dict[str, int]]:
+def dask_run(url: str, workers: int, seed: int, radius: int) -> tuple[float, list[int]]:
     """Chunks/s of ``pregen --dask`` on a local cluster of ``workers`` processes."""
     with distributed.LocalCluster(
         n_workers=workers,
@@ -71,7 +71,8 @@ def dask_run(url: str, workers: int, seed: int, radius: int) -> tuple[float, dic
         summary = runner.run(job(seed, radius))
         elapsed = time.monotonic() - started
     assert summary.generated == job(seed, radius).count(), summary.describe()
-    return summary.generated / elapsed, summary.per_worker
+    # the chunks each worker generated, without the workers' host names and process ids
+    return summary.generated / elapsed, sorted(summary.per_worker.values())
 
 
 def main() -> None:
@@ -83,7 +84,7 @@ def main() -> None:
         raise SystemExit(f"no {REDIS_BINARY}")
     worldgen.warmup()
     figures: dict[str, float] = {}
-    per_worker: dict[str, dict[str, int]] = {}
+    per_worker: dict[str, list[int]] = {}
     with tempfile.TemporaryDirectory() as directory:
         root = Path(directory)
         with redis_process(REDIS_BINARY, free_port(), root, log=root / "redis.log") as redis:
@@ -104,7 +105,7 @@ def main() -> None:
     for name, rate in figures.items():
         print(f"{name:<32} {rate:>9.1f}")
     for name, counts in per_worker.items():
-        print(f"{name}: generated per worker {sorted(counts.values())}")
+        print(f"{name}: generated per worker {counts}")
     if args.out is not None:
         report = {
             "bench": "pregen",
