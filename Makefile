@@ -29,7 +29,7 @@ $(NODE_STAMP): tests/package.json tests/package-lock.json
 	cd tests && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
-# system packages the tests drive (chromium for the page tests): installed where missing
+# system packages the tests drive (Docker, debootstrap, nginx, chromium): installed where missing
 system-deps:
 	bash scripts/install-test-deps.sh
 
@@ -42,7 +42,7 @@ fleet: $(STAMP)
 	$(PY) scripts/fleet.py
 
 ## test: install everything and run lint, types and the whole test suite (what CI runs)
-test: $(STAMP) $(NODE_STAMP) system-deps lint
+test: system-deps $(STAMP) $(NODE_STAMP) lint
 	$(PY) -m pytest
 
 ## test-fast: the same without the tests marked slow (real servers, a fresh venv): the edit loop

@@ -55,6 +55,7 @@ def build_service(
 ) -> tuple[ChunkService, list[MemoryStore | DiskStore]]:
     """The facade over the tiers the settings ask for, and its local tiers (for probing)."""
     redis_url = settings.redis_url.get_secret_value() if settings.redis_url else None
+    postgres_url = settings.postgres_url.get_secret_value() if settings.postgres_url else None
     store = build_store(
         TierOptions(
             memory_bytes=settings.memory_cache_mb * MIB,
@@ -63,6 +64,7 @@ def build_service(
             redis_url=redis_url,
             redis_key_prefix=settings.redis_key_prefix,
             redis_ttl_seconds=settings.redis_ttl_seconds,
+            postgres_url=postgres_url,
         )
     )
     lock = None

@@ -60,6 +60,11 @@ class Settings(BaseSettings):
     )
     redis_key_prefix: str = Field("", description="Prefix of every Redis key.")
     redis_ttl_seconds: int | None = Field(None, ge=1, description="Expiry of Redis entries.")
+    postgres_url: SecretStr | None = Field(
+        None,
+        description="Durable shared store read after Redis, e.g. "
+        "postgresql://worldgen@db:5432/worldgen; a secret, as it may hold a password.",
+    )
     fleet_lock: bool = Field(True, description="Lock generation fleet-wide through Redis.")
     generation_threads: int | None = Field(
         None,

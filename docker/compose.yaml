@@ -1,4 +1,4 @@
-# A fleet: three stateless worldgen replicas sharing one Redis, behind nginx.
+# A fleet: three stateless worldgen replicas sharing one Redis, behind nginx (an edge cache).
 #   docker compose -f docker/compose.yaml up --build
 # then http://localhost:8080/v1/worlds/42/chunks/0/0/0.glb
 name: worldgen
@@ -10,10 +10,14 @@ x-replica: &replica
   image: worldgen:local
   environment:
     WORLDGEN_REDIS_URL: redis://redis:6379/0
+    # the durable tier: what Redis evicts (pre-generated regions, custom configs) stays here
+    WORLDGEN_POSTGRES_URL: postgresql://worldgen:${WORLDGEN_POSTGRES_PASSWORD:-worldgen}@postgres:5432/worldgen
     WORLDGEN_WORKERS: "2"
     WORLDGEN_LOG_LEVEL: info
   depends_on:
     redis:
+      condition: service_healthy
+    postgres:
       condition: service_healthy
   restart: unless-stopped
   # On `docker compose stop` a replica gets SIGTERM, finishes its in-flight requests (up to
@@ -34,6 +38,21 @@ services:
       retries: 10
     restart: unless-stopped
 
+  postgres:
+    image: postgres:16.6-alpine
+    environment:
+      POSTGRES_USER: worldgen
+      POSTGRES_PASSWORD: ${WORLDGEN_POSTGRES_PASSWORD:-worldgen}
+      POSTGRES_DB: worldgen
+    volumes:
+      - chunks:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-U", "worldgen", "-d", "worldgen"]
+      interval: 5s
+      timeout: 2s
+      retries: 10
+    restart: unless-stopped
+
   worldgen-1: *replica
   worldgen-2: *replica
   worldgen-3: *replica
@@ -44,8 +63,13 @@ services:
       - "8080:80"
     volumes:
       - ./nginx.conf:/etc/nginx/nginx.conf:ro
+      - edge-cache:/var/cache/nginx  # the edge cache (proxy_cache_path) survives restarts
     depends_on:
       - worldgen-1
       - worldgen-2
       - worldgen-3
     restart: unless-stopped
+
+volumes:
+  edge-cache:
+  chunks:

@@ -1,12 +1,25 @@
 #!/usr/bin/env bash
-# System packages the tests drive, installed where missing (Debian/Ubuntu, as root or with sudo):
-# chromium for the page tests (Playwright launches it; its own browser download is not used).
+# The system packages that tests run for real: docker.io (the image is built and run),
+# debootstrap (the hermetic build's base image), nginx (the edge cache in front of a fleet) and
+# chromium (the page tests: Playwright launches Debian's build; its own browser download is not
+# used). Installs only what is missing; without root or apt it says what is missing and leaves
+# it to the tests (which skip, or fail under CI=true).
 set -euo pipefail
+
+packages=(docker.io debootstrap nginx chromium)
 missing=()
-command -v chromium >/dev/null 2>&1 || missing+=(chromium)
-if [ ${#missing[@]} -gt 0 ]; then
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}"
+for package in "${packages[@]}"; do
+    if ! dpkg-query --show --showformat='${Status}' "$package" 2>/dev/null \
+        | grep --quiet "install ok installed"; then
+        missing+=("$package")
+    fi
+done
+if [ "${#missing[@]}" -eq 0 ]; then
+    exit 0
 fi
+if [ "$(id -u)" -ne 0 ] || ! command -v apt-get >/dev/null; then
+    echo "install-test-deps: not installed: ${missing[*]} (apt-get install ${missing[*]})" >&2
+    exit 0
+fi
+apt-get update --quiet
+DEBIAN_FRONTEND=noninteractive apt-get install --yes --quiet "${missing[@]}"

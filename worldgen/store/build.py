@@ -2,7 +2,7 @@
 
 :class:`TierOptions` says which tiers to stack and how big; :func:`build_store` makes them.
 A tier is left out when its option says so: ``memory_bytes=0``, ``disk_dir=None``,
-``redis_url=None``. Example, the server's defaults with a shared Redis::
+``redis_url=None``, ``postgres_url=None``. Example, the server's defaults with a shared Redis::
 
     build_store(TierOptions(disk_dir=default_cache_dir(), redis_url="redis://redis:6379/0"))
 """
@@ -15,6 +15,7 @@ import os
 from worldgen.store.breaker import DEFAULT_COOLDOWN_SECONDS, DEFAULT_FAILURE_THRESHOLD
 from worldgen.store.disk import DEFAULT_SIZE_LIMIT, DiskStore
 from worldgen.store.memory import DEFAULT_MAX_BYTES, MemoryStore
+from worldgen.store.postgres import PostgresStore
 from worldgen.store.redis import RedisStore
 from worldgen.store.tiered import TieredStore
 
@@ -37,6 +38,8 @@ class TierOptions:
         Prepended to every Redis key.
     redis_ttl_seconds : int or None
         Expiry of Redis entries; None keeps them until Redis evicts them.
+    postgres_url : str or None
+        URL of the durable PostgreSQL tier, read after Redis; None leaves it out.
     failure_threshold : int
         Consecutive failures of one kind (reads or writes) that open a tier's breaker.
     cooldown_seconds : float
@@ -49,6 +52,7 @@ class TierOptions:
     redis_url: str | None = None
     redis_key_prefix: str = ""
     redis_ttl_seconds: int | None = None
+    postgres_url: str | None = None
     failure_threshold: int = DEFAULT_FAILURE_THRESHOLD
     cooldown_seconds: float = DEFAULT_COOLDOWN_SECONDS
 
@@ -70,10 +74,12 @@ def build_store(options: TierOptions) -> TieredStore:
         if options.redis_url is not None
         else None
     )
+    postgres = PostgresStore(options.postgres_url) if options.postgres_url is not None else None
     return TieredStore(
         memory=memory,
         disk=disk,
         redis=redis,
+        postgres=postgres,
         failure_threshold=options.failure_threshold,
         cooldown_seconds=options.cooldown_seconds,
     )

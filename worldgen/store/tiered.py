@@ -1,4 +1,5 @@
-"""Memory, then disk, then Redis: read-through with promotion, write-through, breakers.
+"""Memory, then disk, then Redis, then PostgreSQL: read-through with promotion, write-through,
+breakers.
 
 A get asks each tier in order and returns the first hit with the tier's name (the service
 sends it as ``X-Cache``). A hit in a slower tier is written into the fastest tier before the
@@ -36,8 +37,8 @@ from worldgen.store.breaker import (
 
 logger = logging.getLogger("worldgen.store")
 
-TierName = Literal["memory", "disk", "redis"]
-Answer = Literal["memory", "disk", "redis", "miss"]
+TierName = Literal["memory", "disk", "redis", "postgres"]
+Answer = Literal["memory", "disk", "redis", "postgres", "miss"]
 Kind = Literal["read", "write"]
 """The kind of a call, each with its own breaker: reads are get and contains, writes put and
 delete."""
@@ -71,12 +72,13 @@ class _Tier:
 
 
 class TieredStore:
-    """A ``ChunkStore`` over up to three tiers, fastest first; absent tiers are left out.
+    """A ``ChunkStore`` over up to four tiers, fastest first; absent tiers are left out.
 
     Parameters
     ----------
-    memory, disk, redis : ChunkStore or None
-        The tiers, usually a ``MemoryStore``, a ``DiskStore`` and a ``RedisStore``.
+    memory, disk, redis, postgres : ChunkStore or None
+        The tiers, usually a ``MemoryStore``, a ``DiskStore``, a ``RedisStore`` and a
+        ``PostgresStore`` (the durable one: read last, written behind by ``put(behind=True)``).
     failure_threshold : int
         Consecutive failures that open a tier's breaker.
     cooldown_seconds : float
@@ -91,6 +93,7 @@ class TieredStore:
         memory: ChunkStore | None = None,
         disk: ChunkStore | None = None,
         redis: ChunkStore | None = None,
+        postgres: ChunkStore | None = None,
         failure_threshold: int = DEFAULT_FAILURE_THRESHOLD,
         cooldown_seconds: float = DEFAULT_COOLDOWN_SECONDS,
         clock: Callable[[], float] = time.monotonic,
@@ -99,6 +102,7 @@ class TieredStore:
             ("memory", memory),
             ("disk", disk),
             ("redis", redis),
+            ("postgres", postgres),
         )
 
         def breaker(name: str) -> CircuitBreaker:
@@ -116,6 +120,8 @@ class TieredStore:
         )
         self._background: set[asyncio.Task[tuple[bool, None]]] = set()
         self._answers: dict[str, int] = {"memory": 0, "disk": 0, "redis": 0, "miss": 0}
+        if postgres is not None:  # the durable tier is counted where it is configured
+            self._answers["postgres"] = 0
 
     @property
     def tier_names(self) -> tuple[TierName, ...]:

@@ -49,8 +49,8 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 def store_options(spec: str | None) -> TierOptions:
     """The tiers of ``spec`` (a memory tier in front), for :func:`open_store`.
 
-    ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, ``memory`` (for tests),
-    or None for the default disk cache.
+    ``spec`` is ``disk:PATH``, a ``redis://`` or ``rediss://`` URL, a ``postgresql://`` URL,
+    ``memory`` (for tests), or None for the default disk cache.
     """
     if spec is None:
         return TierOptions(disk_dir=default_cache_dir())
@@ -58,10 +58,13 @@ def store_options(spec: str | None) -> TierOptions:
         return TierOptions(disk_dir=spec[len("disk:") :])
     if spec.startswith(("redis://", "rediss://")):
         return TierOptions(redis_url=spec)
+    if spec.startswith(("postgresql://", "postgres://")):
+        return TierOptions(postgres_url=spec)
     if spec == "memory":
         return TierOptions()
     raise InvalidArgumentValue(
-        f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB or memory", parameter="store"
+        f"store {spec!r} must be disk:PATH, redis://HOST:PORT/DB, postgresql://... or memory",
+        parameter="store",
     )
 
 
