@@ -133,7 +133,7 @@ class PostgresStore:
 
     async def delete(self, key: str) -> bool:
         """Remove ``key``; return whether it was present."""
-        status = await self._call(lambda db: db.execute(self._sql["delete"], key))
+        status: str = await self._call(lambda db: db.execute(self._sql["delete"], key))
         deleted = status == "DELETE 1"
         self._counters.deletes += deleted
         return deleted
