@@ -164,3 +164,24 @@ def test_tilejson_describes_the_tiles(client: TestClient) -> None:
     assert template == "http://testserver/v1/worlds/42/tiles/{z}/{x}/{y}.png?preset=islands"
     url = template.replace("{z}", "6").replace("{x}", "0").replace("{y}", "0")
     assert client.get(url).content == tiles.render_tile(World(SEED, "islands"), 6, 0, 0)
+
+
+@pytest.mark.parametrize(
+    ("path", "canonical"),
+    [
+        ("/v1/worlds/+42/tiles/6/1/-2.png?preset=islands", f"{TILE}/6/1/-2.png?preset=islands"),
+        ("/v1/worlds/42/tiles/06/01/-02.png", f"{TILE}/6/1/-2.png"),
+        ("/v1/worlds/42/tiles/6/-0/%201.png", f"{TILE}/6/0/1.png"),
+        ("/v1/worlds/042/tiles.json", "/v1/worlds/42/tiles.json"),
+    ],
+)
+def test_non_canonical_spellings_are_redirected(
+    client: TestClient, path: str, canonical: str
+) -> None:
+    # One URL per tile, as for chunks: an edge cache must not store each spelling apart.
+    answer = client.get(path, follow_redirects=False)
+    assert answer.status_code == 308
+    assert answer.headers["location"] == canonical
+    assert answer.headers["content-type"] == "application/problem+json"
+    followed = client.get(path)
+    assert followed.content == client.get(canonical).content

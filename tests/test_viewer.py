@@ -195,6 +195,44 @@ def test_the_pixel_statistics_tell_sky_from_terrain(context: Any, server: LiveSe
     assert log.errors == []
 
 
+WATER_BLUE_MARGIN = 40
+"""A pixel is water when its blue exceeds its red by this much: the water material (48, 92, 180)
+over any bottom is blue, while grass, dirt, stone, sand and snow are not (sky is out of view
+when looking straight down)."""
+SEA_VIEW = (-344, 8)
+"""Block (x, z) of seed 42 with open water at least 6 deep for 96 blocks around (from the
+library's top-down surface)."""
+LAND_VIEW = (48, -104)
+"""Block (x, z) of seed 42 with dry land for 96 blocks around."""
+
+
+def water_fraction(pixels: npt.NDArray[np.uint8]) -> float:
+    """Fraction of pixels that are water-coloured."""
+    channels = pixels.astype(np.int32)
+    return float((channels[..., 2] - channels[..., 0] > WATER_BLUE_MARGIN).mean())
+
+
+@pytest.mark.parametrize(("where", "wet"), [(SEA_VIEW, True), (LAND_VIEW, False)])
+def test_the_pixel_statistics_tell_water_from_land(
+    context: Any, server: LiveServer, where: tuple[int, int], wet: bool
+) -> None:
+    x, z = where
+    world = World(SEED, "default")
+    surface = topdown.top_surface(world, np.arange(x - 96, x + 97, 8), np.arange(z - 96, z + 97, 8))
+    assert bool((surface.water_depth >= 6).all()) if wet else bool((surface.water_depth == 0).all())
+    y = max(surface_y(x, z), world.config.sea_level) + 30
+    page, log = open_viewer(
+        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-89&d={DISTANCE}"
+    )
+    wait_complete(page)
+    water = water_fraction(canvas_pixels(page))
+    if wet:
+        assert water > 0.8, f"only {water:.0%} of the view over the sea is water"
+    else:
+        assert water < 0.05, f"{water:.0%} of the view over dry land is water-coloured"
+    assert log.errors == []
+
+
 def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: LiveServer) -> None:
     page, log = open_viewer(context, server, "seed=9223372036854775808&d=64")
     assert "64-bit integer" in page.locator("#message").inner_text()

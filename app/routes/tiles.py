@@ -13,7 +13,8 @@ from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
-from app.responses import IMMUTABLE
+from app.responses import IMMUTABLE, canonical_path, redirect_response
+from app.routes.chunks import REDIRECT_RESPONSE
 from worldgen.service import ChunkService
 from worldgen.service.tiles import PNG, TileRequest
 from worldgen.terrain import tiles
@@ -70,14 +71,19 @@ TILE_RESPONSES: dict[int | str, dict[str, Any]] = {
         "description": "Not modified: the If-None-Match ETag is current.",
         "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control")},
     },
+    308: REDIRECT_RESPONSE,
     404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
     422: {"description": "Bad seed, zoom or tile index (naming the bound).", **PROBLEM_RESPONSE},
     503: {"description": "Overloaded: retry after the Retry-After seconds.", **PROBLEM_RESPONSE},
 }
 
 
+TILE_PATH = "/v1/worlds/{seed}/tiles/{z}/{x}/{y}.png"
+TILEJSON_PATH = "/v1/worlds/{seed}/tiles.json"
+
+
 @router.get(
-    "/v1/worlds/{seed}/tiles/{z}/{x}/{y}.png",
+    TILE_PATH,
     operation_id="get_tile",
     summary="One slippy-map tile of the top-down map",
     description=(
@@ -96,7 +102,14 @@ async def get_tile(
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
 ) -> Response:
-    """Serve one tile."""
+    """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
+    canonical = canonical_path(
+        TILE_PATH, request.path_params, {"seed": seed, "z": z, "x": x, "y": y}
+    )
+    if canonical is not None:
+        return redirect_response(
+            canonical, request.scope["query_string"], ("seed", "z", "x", "y"), request.scope["path"]
+        )
     prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset))
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
@@ -107,7 +120,7 @@ async def get_tile(
 
 
 @router.get(
-    "/v1/worlds/{seed}/tiles.json",
+    TILEJSON_PATH,
     operation_id="get_tilejson",
     summary="TileJSON 3.0 of a world's tiles",
     description=(
@@ -115,7 +128,15 @@ async def get_tile(
         "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
         "with `L.CRS.Simple`."
     ),
+    response_model=None,  # a document, or a redirect
     responses={
+        200: {
+            "description": "The TileJSON document.",
+            "content": {
+                "application/json": {"schema": {"type": "object", "additionalProperties": True}}
+            },
+        },
+        308: REDIRECT_RESPONSE,
         404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
         422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
     },
@@ -125,8 +146,13 @@ async def get_tilejson(
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
-) -> dict[str, Any]:
-    """The world's TileJSON document."""
+) -> dict[str, Any] | Response:
+    """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
+    canonical = canonical_path(TILEJSON_PATH, request.path_params, {"seed": seed})
+    if canonical is not None:
+        return redirect_response(
+            canonical, request.scope["query_string"], ("seed",), request.scope["path"]
+        )
     service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset))  # seed and preset
     query = "" if preset == "default" else f"?preset={preset}"
     base = str(request.base_url).rstrip("/")
