@@ -2,9 +2,8 @@
 
 Measured on this service (``python -m bench.httpbench``): FastAPI's dependency and parameter
 machinery costs about 300 us per request, several times the ~100 us of the whole bare Starlette
-stack,
-while a cache hit or a 304 needs only a few microseconds of actual work. So this pure ASGI
-layer answers the chunk requests whose URL it parses exactly as the route would: the path's
+stack, while a cache hit or a 304 needs only a few microseconds of actual work. So this pure
+ASGI layer answers the chunk requests whose URL it parses exactly as the route would: the path's
 integers in decimal digits (an optional ``-``, at most 19 or 10 digits) with a seed in range,
 and no query parameters but ``preset``, ``quantize`` and ``compression`` in their plain forms.
 It sends the route's responses (``app.responses``): a ``308`` to the canonical URL for a
