@@ -6,7 +6,9 @@ evaluates the same coarse lattice (``column_fields`` and ``lattice_density`` of
 operations in the same order, so a voxel is solid on the map exactly where it is solid in
 the chunk. Only the lattice points a scan touches are evaluated, each once per tile: the scan
 starts at the highest lattice level whose terrain can be positive (``height + amplitude``,
-since the overhang noise is in [-1, 1]) and walks down to the first solid voxel.
+since the overhang noise is in [-1, 1]) and walks down to the first solid voxel, a lattice
+cell at a time: a cell whose eight final corners are all <= 0 has no solid voxel, so its
+voxels are not interpolated one by one.
 
 The top voxel's material is the chunk's: the surface rules of
 :mod:`worldgen.terrain.surface` applied to that voxel (its depth below open air is 0, or it is
@@ -146,14 +148,15 @@ Geometry = tuple[int, int, int]
 lowest lattice level held)."""
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _column(
     packed: Packed, lat_x: Ints, lat_z: Ints, xs: int, zs: int, cell: int, cache: Cache
 ) -> int:
     """Ring row of lattice column slots (xs, zs), its fields (height, amplitude, ceiling) cached.
 
     ``cache`` is (columns, column_tags, values, value_tags): columns (RING, mx, 3) float64,
-    values (RING, mx, levels, 2) float64; a tag holds the z slot its entry was computed for.
+    values (levels, RING, mx, 2) float64 (level-major, so the columns of one pixel row
+    at one level lie side by side); a tag holds the z slot its entry was computed for.
     """
     columns, column_tags = cache[0], cache[1]
     ring = zs % _RING
@@ -169,7 +172,7 @@ def _column(
     return ring
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _fill_lattice(
     packed: Packed,
     lat_x: Ints,
@@ -196,9 +199,9 @@ def _fill_lattice(
         columns[ring, xs, 1],
         columns[ring, xs, 2],
     )
-    values[ring, xs, level, _TERRAIN] = t
-    values[ring, xs, level, _FINAL] = d
-    value_tags[ring, xs, level] = zs
+    values[level, ring, xs, _TERRAIN] = t
+    values[level, ring, xs, _FINAL] = d
+    value_tags[level, ring, xs] = zs
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -224,19 +227,19 @@ def _trilinear(
     Along x, then z, then y, as ``density.interpolate`` does it.
     """
     low = _lerp(
-        _lerp(values[r0, xs, j, which], values[r0, xs + 1, j, which], fx),
-        _lerp(values[r1, xs, j, which], values[r1, xs + 1, j, which], fx),
+        _lerp(values[j, r0, xs, which], values[j, r0, xs + 1, which], fx),
+        _lerp(values[j, r1, xs, which], values[j, r1, xs + 1, which], fx),
         fz,
     )
     high = _lerp(
-        _lerp(values[r0, xs, j + 1, which], values[r0, xs + 1, j + 1, which], fx),
-        _lerp(values[r1, xs, j + 1, which], values[r1, xs + 1, j + 1, which], fx),
+        _lerp(values[j + 1, r0, xs, which], values[j + 1, r0, xs + 1, which], fx),
+        _lerp(values[j + 1, r1, xs, which], values[j + 1, r1, xs + 1, which], fx),
         fz,
     )
     return _lerp(low, high, fy)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _point(
     packed: Packed,
     lat_x: Ints,
@@ -264,13 +267,43 @@ def _point(
         ring = (zs + dk) % _RING
         for dj in range(2):
             for di in range(2):
-                if value_tags[ring, xs + di, j + dj] != zs + dk:
+                if value_tags[j + dj, ring, xs + di] != zs + dk:
                     _fill_lattice(packed, lat_x, lat_z, xs + di, zs + dk, j + dj, geometry, cache)
     r0 = zs % _RING
     r1 = (zs + 1) % _RING
     final = _trilinear(values, r0, r1, xs, j, _FINAL, fx, fz, fy)
     terrain = _trilinear(values, r0, r1, xs, j, _TERRAIN, fx, fz, fy)
     return np.float32(final), np.float32(terrain)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cell_can_be_solid(
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    xs: int,
+    zs: int,
+    j: int,
+    geometry: Geometry,
+    cache: Cache,
+) -> bool:
+    """Whether a voxel of lattice cell (xs, zs, level slot j) can be solid: a final corner > 0.
+
+    The eight corners are evaluated into the cache. Where all are <= 0 every voxel of the
+    cell is too: each ``a + f * (b - a)`` step with a, b <= 0 and f in [0, 1] rounds to at
+    most 0 (rounding is monotonic and ``b - a <= -a``), and so does its float32.
+    """
+    values, value_tags = cache[2], cache[3]
+    solid = False
+    for dk in range(2):
+        ring = (zs + dk) % _RING
+        for dj in range(2):
+            for di in range(2):
+                if value_tags[j + dj, ring, xs + di] != zs + dk:
+                    _fill_lattice(packed, lat_x, lat_z, xs + di, zs + dk, j + dj, geometry, cache)
+                if values[j + dj, ring, xs + di, _FINAL] > 0.0:
+                    solid = True
+    return solid
 
 
 @numba.njit(cache=True, nogil=True)
@@ -305,12 +338,21 @@ def _top_of_column(
     cell_y = geometry[1]
     top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
     y = min((top_level + 1) * cell_y - 1, max_y - 1)
-    while y >= min_y:
-        density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
-        if density > 0.0:
-            break
-        y -= 1
-    if y < min_y:
+    level0 = geometry[2]
+    found = False
+    while y >= min_y and not found:
+        # The voxels from y down to the bottom of its lattice cell, unless none can be solid.
+        cell_bottom = max((y // cell_y) * cell_y, min_y)
+        if _cell_can_be_solid(packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache):
+            while y >= cell_bottom:
+                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
+                if density > 0.0:
+                    found = True
+                    break
+                y -= 1
+        if not found:
+            y = cell_bottom - 1
+    if not found:
         return min_y - 1, materials.AIR, 0
     sea_level = int(scalars[params.SEA_LEVEL])
     water = 0
@@ -404,8 +446,8 @@ def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.in
     cache = (
         np.zeros((_RING, mx, 3), dtype=np.float64),
         np.full((_RING, mx), -1, dtype=np.int64),
-        np.zeros((_RING, mx, levels, 2), dtype=np.float64),
-        np.full((_RING, mx, levels), -1, dtype=np.int64),
+        np.zeros((levels, _RING, mx, 2), dtype=np.float64),
+        np.full((levels, _RING, mx), -1, dtype=np.int64),
     )
     arrays = (
         packed.layers,
