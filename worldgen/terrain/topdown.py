@@ -29,10 +29,13 @@ import functools
 import io
 import math
 import os
+from collections.abc import Callable
+from typing import Any, cast
 
 import numba
 import numpy as np
 import numpy.typing as npt
+from numba.extending import intrinsic
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
@@ -380,6 +383,30 @@ def _top_of_column(
     return y, surface_material(0, float(y), normal_y, scalars), water
 
 
+def _borrow(typingctx: Any, array: Any) -> tuple[Any, Callable[..., Any]]:
+    """``array`` with a null meminfo: a reference to its memory that is not counted.
+
+    numba counts every array reference a kernel binds or passes with an atomic increment and
+    decrement (for a null meminfo these are skipped); in the surface kernel those atomics
+    cost more than the interpolation itself. Only for arrays the caller keeps alive for the
+    whole call (the kernel's arguments).
+    """
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        source = context.make_array(signature.args[0])(context, builder, args[0])
+        view = context.make_array(signature.return_type)(context, builder)
+        for field in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+            setattr(view, field, getattr(source, field))
+        view.meminfo = source.meminfo.type(None)  # the null constant of its pointer type
+        return view._getvalue()
+
+    return array(array), codegen
+
+
+_borrowed = cast(Callable[[Any], Any], intrinsic(_borrow))
+"""The numba intrinsic of :func:`_borrow`: ``_borrowed(array)`` in a kernel."""
+
+
 @numba.njit(cache=True, nogil=True)
 def _surface_kernel(
     packed: Packed,
@@ -397,6 +424,15 @@ def _surface_kernel(
 
     Returns height (nz, nx) int64, material (nz, nx) uint8, water depth (nz, nx) int64.
     """
+    # Uncounted views of the arguments, which the caller holds for the whole call.
+    packed = (
+        _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
+        _borrowed(packed[3]), _borrowed(packed[4]), _borrowed(packed[5]),
+    )  # fmt: skip
+    cache = (_borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]))
+    lat_x, lat_z = _borrowed(lat_x), _borrowed(lat_z)
+    x_slots, x_fracs = _borrowed(x_slots), _borrowed(x_fracs)
+    z_slots, z_fracs = _borrowed(z_slots), _borrowed(z_fracs)
     nz = z_slots.shape[1]
     nx = x_slots.shape[1]
     height = np.zeros((nz, nx), dtype=np.int64)
