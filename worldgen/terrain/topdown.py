@@ -60,6 +60,8 @@ _TERRAIN, _FINAL = 0, 1
 """Slots of the two densities (terrain, final) in the lattice cache."""
 _LEVEL_MARGIN = 1
 """Extra lattice levels scanned above the bound, against rounding at the bound itself."""
+_SKIP_MARGIN = 1e-6
+"""Blocks of slack in the per-corner bound of a cell's scan, against rounding at the bound."""
 
 LIGHT_AZIMUTH_DEGREES = 315.0
 """Hillshade light from the north-west (upper left), the cartographic convention."""
@@ -292,21 +294,30 @@ def _cell_can_be_solid(
 ) -> bool:
     """Whether a voxel of lattice cell (xs, zs, level slot j) can be solid: a final corner > 0.
 
-    The eight corners are evaluated into the cache. Where all are <= 0 every voxel of the
+    The corners that can be positive are evaluated into the cache, stopping at the first
+    positive one (a corner whose column bound ``height + amplitude`` is below its level cannot
+    be; the cell's voxels evaluate the rest if needed). Where all are <= 0 every voxel of the
     cell is too: each ``a + f * (b - a)`` step with a, b <= 0 and f in [0, 1] rounds to at
     most 0 (rounding is monotonic and ``b - a <= -a``), and so does its float32.
     """
-    values, value_tags = cache[2], cache[3]
-    solid = False
+    columns, values, value_tags = cache[0], cache[2], cache[3]
+    cell_y, level0 = geometry[1], geometry[2]
     for dk in range(2):
         ring = (zs + dk) % _RING
         for dj in range(2):
+            y = float((j + dj + level0) * cell_y)
             for di in range(2):
                 if value_tags[j + dj, ring, xs + di] != zs + dk:
+                    # Unevaluated: skipped where its terrain <= height - y + amplitude <= 0
+                    # (the overhang noise is in [-1, 1]; final <= terrain).
+                    height = columns[ring, xs + di, 0]
+                    amplitude = max(columns[ring, xs + di, 1], 0.0)
+                    if height - y + amplitude + _SKIP_MARGIN <= 0.0:
+                        continue
                     _fill_lattice(packed, lat_x, lat_z, xs + di, zs + dk, j + dj, geometry, cache)
                 if values[j + dj, ring, xs + di, _FINAL] > 0.0:
-                    solid = True
-    return solid
+                    return True
+    return False
 
 
 @numba.njit(cache=True, nogil=True)
