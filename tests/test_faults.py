@@ -106,12 +106,14 @@ REDIS_STALL_P99_TARGET_MS = 250.0
 """The issue's target: the Redis breaker opens fast enough that a stall costs little latency.
 Asserted as what the stall adds to the baseline's p99 under the same load, which on a quiet
 machine is tens of milliseconds (cold generation of the players' first views)."""
-FAILURES_BEFORE_OPEN_BOUND = DEFAULT_FAILURE_THRESHOLD + PLAYERS * (
-    loadtest.REQUESTS_IN_FLIGHT_PER_PLAYER
+FAILURES_BEFORE_OPEN_BOUND = 2 * (
+    DEFAULT_FAILURE_THRESHOLD + PLAYERS * loadtest.REQUESTS_IN_FLIGHT_PER_PLAYER
 )
-"""Redis errors a worker may count before its breaker shows open: the threshold, plus calls
-already started when Redis froze (at most every player's requests in flight, all at one
-worker) that fail after the threshold was reached."""
+"""Redis errors a worker may count before its breaker shows open. The tier's error counter
+adds up its two breakers, reads and writes (each has its own), and each may count its threshold
+plus the calls already started when Redis froze that fail after the threshold was reached: at
+most every player's requests in flight, all at one worker, and as many write-behind puts of the
+chunks they generated."""
 PROBE_SEED = 77
 """The world of the chunks asked on each watcher connection after the stall."""
 PROBE_ERRORS_PER_COOLDOWN = 1
