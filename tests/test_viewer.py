@@ -20,10 +20,11 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 from conftest import load_script
-from pages_browser import LiveServer, PageLog, chromium, undocumented, watch
+from pages_browser import PageLog, chromium, live_server, undocumented, watch
 from PIL import Image
 
 from worldgen.terrain import World, topdown
+from worldgen.tools.servers import AppThread
 
 pytestmark = pytest.mark.slow
 
@@ -40,8 +41,8 @@ MOVE_BLOCKS = 320  # farther than the view distance plus the hysteresis: nothing
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    with LiveServer(tmp_path_factory.mktemp("viewer-cache")) as running:
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[AppThread]:
+    with live_server(tmp_path_factory.mktemp("viewer-cache")) as running:
         yield running
 
 
@@ -73,7 +74,7 @@ def surface_y(x: int, z: int) -> int:
     return int(surface.height[0, 0])
 
 
-def open_viewer(context: Any, server: LiveServer, hash_: str) -> tuple[Any, PageLog]:
+def open_viewer(context: Any, server: AppThread, hash_: str) -> tuple[Any, PageLog]:
     page = context.new_page()
     log = watch(page)
     page.goto(f"{server.url}/viewer#{hash_}")
@@ -106,7 +107,7 @@ def sky_and_terrain(pixels: npt.NDArray[np.uint8]) -> tuple[float, float]:
 
 
 def test_viewer_draws_terrain_and_streams_around_the_camera(
-    context: Any, server: LiveServer
+    context: Any, server: AppThread
 ) -> None:
     x, z = 400, -200
     y = surface_y(x, z) + 40
@@ -164,7 +165,7 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
     assert decoded_meshopt > 0 if "meshopt" in compact_glb_query() else decoded_meshopt == 0
 
 
-def test_requests_out_of_range_are_cancelled(context: Any, server: LiveServer) -> None:
+def test_requests_out_of_range_are_cancelled(context: Any, server: AppThread) -> None:
     page, log = open_viewer(context, server, f"seed={SEED}&x=-3000&y=60&z=3000&d={DISTANCE}")
     page.wait_for_function("window.worldgenViewer.state().counters.inFlight >= 4")
     # In one task: no response can arrive between reading the count and the jump.
@@ -185,7 +186,7 @@ def test_requests_out_of_range_are_cancelled(context: Any, server: LiveServer) -
     assert log.errors == []
 
 
-def test_the_pixel_statistics_tell_sky_from_terrain(context: Any, server: LiveServer) -> None:
+def test_the_pixel_statistics_tell_sky_from_terrain(context: Any, server: AppThread) -> None:
     # Looking up from high above the terrain: nothing but sky, which the test must see.
     page, log = open_viewer(context, server, f"seed={SEED}&x=0&y=370&z=0&pitch=60&d={DISTANCE}")
     wait_complete(page)
@@ -206,15 +207,31 @@ LAND_VIEW = (48, -104)
 """Block (x, z) of seed 42 with dry land for 96 blocks around."""
 
 
+DRAWN_POLLS = 50
+"""Looks at the canvas, 100 ms apart, for the last arrived chunks to be drawn (the page draws
+on demand, at most ten times a second)."""
+
+
 def water_fraction(pixels: npt.NDArray[np.uint8]) -> float:
-    """Fraction of pixels that are water-coloured."""
+    """Fraction of pixels that are water-coloured (the sky is blue too: not counted)."""
     channels = pixels.astype(np.int32)
-    return float((channels[..., 2] - channels[..., 0] > WATER_BLUE_MARGIN).mean())
+    sky = np.all(np.abs(channels - np.array(SKY_RGB)) <= SKY_TOLERANCE, axis=-1)
+    return float(((channels[..., 2] - channels[..., 0] > WATER_BLUE_MARGIN) & ~sky).mean())
+
+
+def drawn_ground(page: Any) -> npt.NDArray[np.uint8]:
+    """The canvas once no sky shows any more (the camera looks straight down)."""
+    for _ in range(DRAWN_POLLS):
+        pixels = canvas_pixels(page)
+        if sky_and_terrain(pixels)[0] < 0.01:
+            return pixels
+        page.wait_for_timeout(100)
+    raise AssertionError(f"sky still shows looking down: {sky_and_terrain(pixels)[0]:.0%}")
 
 
 @pytest.mark.parametrize(("where", "wet"), [(SEA_VIEW, True), (LAND_VIEW, False)])
 def test_the_pixel_statistics_tell_water_from_land(
-    context: Any, server: LiveServer, where: tuple[int, int], wet: bool
+    context: Any, server: AppThread, where: tuple[int, int], wet: bool
 ) -> None:
     x, z = where
     world = World(SEED, "default")
@@ -225,7 +242,7 @@ def test_the_pixel_statistics_tell_water_from_land(
         context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-89&d={DISTANCE}"
     )
     wait_complete(page)
-    water = water_fraction(canvas_pixels(page))
+    water = water_fraction(drawn_ground(page))
     if wet:
         assert water > 0.8, f"only {water:.0%} of the view over the sea is water"
     else:
@@ -233,7 +250,7 @@ def test_the_pixel_statistics_tell_water_from_land(
     assert log.errors == []
 
 
-def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: LiveServer) -> None:
+def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: AppThread) -> None:
     page, log = open_viewer(context, server, "seed=9223372036854775808&d=64")
     assert "64-bit integer" in page.locator("#message").inner_text()
     assert page.evaluate("window.worldgenViewer.state().counters.requested") == 0
