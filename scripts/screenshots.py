@@ -14,18 +14,16 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import socket
 import sys
 import tempfile
-import threading
 import time
 from typing import Any
 
-import uvicorn
 from playwright.sync_api import Browser, ViewportSize, sync_playwright
 
 from app.main import create_app
 from app.settings import Settings
+from worldgen.tools.servers import AppThread
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -50,32 +48,9 @@ COMPLETE_TIMEOUT_S = 3600  # a cold 512-block view on a busy two-core machine
 PROGRESS_INTERVAL_MS = 30_000
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
-class Service:
-    """The service on a free port in a thread, with its own cache directory."""
-
-    def __init__(self, cache_dir: pathlib.Path) -> None:
-        self.port = _free_port()
-        settings = Settings(cache_dir=cache_dir, port=self.port, warmup=True)
-        config = uvicorn.Config(create_app(settings), port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-
-    def __enter__(self) -> str:
-        self.thread.start()
-        while not self.server.started:
-            time.sleep(0.05)
-        return f"http://127.0.0.1:{self.port}"
-
-    def __exit__(self, *exc: object) -> None:
-        self.server.should_exit = True
-        self.thread.join()
+def service(cache_dir: pathlib.Path) -> AppThread:
+    """The service in a thread of this script, warming up at start, its cache in ``cache_dir``."""
+    return AppThread(lambda port: create_app(Settings(cache_dir=cache_dir, port=port, warmup=True)))
 
 
 def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) -> dict[str, Any]:
@@ -126,9 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     with (
         tempfile.TemporaryDirectory() as cache,
-        Service(pathlib.Path(cache)) as url,
+        service(pathlib.Path(cache)) as running,
         sync_playwright() as playwright,
     ):
+        url = running.url
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         if args.page == "viewer":
             cold = measure_viewer(browser, url, ROOT / "docs" / "viewer.png")

@@ -13,19 +13,16 @@ import dataclasses
 import json
 import os
 import re
-import threading
-import time
 import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 
 from app.main import create_app
 from app.settings import Settings
-from worldgen.tools.servers import free_port
+from worldgen.tools.servers import AppThread
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("WORLDGEN_TEST_CHROMIUM", "/usr/bin/chromium")
@@ -54,34 +51,11 @@ def unavailable(reason: str) -> None:
     pytest.skip(reason)
 
 
-class LiveServer:
-    """The service under uvicorn on a free loopback port, in a background thread."""
-
-    def __init__(self, cache_dir: Path) -> None:
-        self.port = free_port()
-        settings = Settings(cache_dir=cache_dir, port=self.port, warmup=False)
-        config = uvicorn.Config(
-            create_app(settings), host="127.0.0.1", port=self.port, log_level="warning"
-        )
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def __enter__(self) -> LiveServer:
-        self.thread.start()
-        deadline = time.monotonic() + SERVER_START_SECONDS
-        while not self.server.started:
-            assert self.thread.is_alive(), "uvicorn stopped while starting"
-            assert time.monotonic() < deadline, "uvicorn did not start"
-            time.sleep(0.02)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=60)
+def live_server(cache_dir: Path) -> AppThread:
+    """The service (not warming up: kernels compile on first use) in a thread of the test."""
+    return AppThread(
+        lambda port: create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
+    )
 
 
 def chromium() -> Iterator[Any]:

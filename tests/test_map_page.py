@@ -13,10 +13,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from pages_browser import LiveServer, chromium, undocumented, watch
+from pages_browser import chromium, live_server, undocumented, watch
 from PIL import Image
 
 from worldgen.terrain import World, tiles
+from worldgen.tools.servers import AppThread
 
 pytestmark = pytest.mark.slow
 
@@ -27,8 +28,8 @@ TILE_TIMEOUT_MS = 240_000  # cold tiles on a busy two-core machine
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    with LiveServer(tmp_path_factory.mktemp("map-cache")) as running:
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[AppThread]:
+    with live_server(tmp_path_factory.mktemp("map-cache")) as running:
         yield running
 
 
@@ -38,7 +39,7 @@ def browser() -> Iterator[Any]:
 
 
 def test_map_shows_tiles_reads_out_blocks_and_opens_the_viewer(
-    browser: Any, server: LiveServer
+    browser: Any, server: AppThread
 ) -> None:
     context = browser.new_context(viewport=VIEWPORT)
     page = context.new_page()
@@ -92,7 +93,7 @@ def test_map_shows_tiles_reads_out_blocks_and_opens_the_viewer(
     context.close()
 
 
-def test_a_bad_seed_in_the_link_is_reported(browser: Any, server: LiveServer) -> None:
+def test_a_bad_seed_in_the_link_is_reported(browser: Any, server: AppThread) -> None:
     context = browser.new_context(viewport=VIEWPORT)
     page = context.new_page()
     log = watch(page)

@@ -25,7 +25,7 @@ import schemathesis
 from conftest import load_script
 from hypothesis import HealthCheck
 from schemathesis.specs.openapi.checks import positive_data_acceptance
-from test_server import ServerThread
+from test_server import server_thread
 
 from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PRESET_LENGTH
 from app.settings import Settings
@@ -33,6 +33,7 @@ from worldgen.errors import UnknownPreset
 from worldgen.noise import texture
 from worldgen.terrain import presets, tiles, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.tools.servers import AppThread
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONTRACT = ROOT / "openapi" / "openapi.json"
@@ -144,8 +145,8 @@ def test_the_batch_length_is_the_servers_limit() -> None:
 
 
 @pytest.fixture(scope="module")
-def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerThread]:
-    server = ServerThread(tmp_path_factory.mktemp("cache"), memory_cache_mb=64)
+def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[AppThread]:
+    server = server_thread(tmp_path_factory.mktemp("cache"), memory_cache_mb=64)
     server.start()
     try:
         yield server
@@ -239,7 +240,7 @@ def _integer(text: str) -> int | None:
 @hypothesis.settings(
     max_examples=EXAMPLES_PER_OPERATION, deadline=None, suppress_health_check=list(HealthCheck)
 )
-def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> None:
+def test_api_conforms_to_its_contract(case: Any, live_server: AppThread) -> None:
     # Every check, on every response (status, content type, headers, body, and that valid
     # requests are accepted and invalid ones refused); the cross-parameter cases above are let
     # off the acceptance check alone.
@@ -249,7 +250,7 @@ def test_api_conforms_to_its_contract(case: Any, live_server: ServerThread) -> N
     )
 
 
-def test_stateful_scenarios_conform_to_the_contract(live_server: ServerThread) -> None:
+def test_stateful_scenarios_conform_to_the_contract(live_server: AppThread) -> None:
     # Sequences of calls along the contract's links (inferred by schemathesis), every step's
     # response checked as above.
     contract = _contract()

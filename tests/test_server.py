@@ -2,62 +2,31 @@
 
 from __future__ import annotations
 
-import socket
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 from app.main import create_app
 from app.settings import Settings
 from worldgen.formats.batchstream import read_frames
 from worldgen.tools.client import ApiError, WorldgenClient
+from worldgen.tools.servers import AppThread
 
 
-class ServerThread:
-    """A uvicorn server running the app in a background thread, on a loopback port of its own.
-
-    The listening socket is bound before uvicorn starts (port 0: the system picks a free one),
-    so no other process can take the port in between.
-    """
-
-    def __init__(self, cache_dir: Path, **settings: Any) -> None:
-        self.socket = socket.socket()
-        self.socket.bind(("127.0.0.1", 0))
-        self.port: int = self.socket.getsockname()[1]
-        app = create_app(Settings(cache_dir=cache_dir, port=self.port, warmup=False, **settings))
-        config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=30)
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(
-            target=self.server.run, kwargs={"sockets": [self.socket]}, daemon=True
-        )
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self) -> None:
-        self.thread.start()
-        deadline = time.monotonic() + 60
-        while not self.server.started:
-            assert time.monotonic() < deadline, "uvicorn did not start"
-            assert self.thread.is_alive(), "uvicorn exited"
-            time.sleep(0.02)
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=60)
-        self.socket.close()
+def server_thread(cache_dir: Path, **settings: Any) -> AppThread:
+    """The app with ``settings`` (and its cache in ``cache_dir``), not warming up, in a thread."""
+    return AppThread(
+        lambda port: create_app(Settings(cache_dir=cache_dir, port=port, warmup=False, **settings))
+    )
 
 
 @pytest.fixture
-def server(tmp_path: Path) -> Iterator[ServerThread]:
-    running = ServerThread(tmp_path / "cache")
+def server(tmp_path: Path) -> Iterator[AppThread]:
+    running = server_thread(tmp_path / "cache")
     running.start()
     try:
         yield running
@@ -65,7 +34,7 @@ def server(tmp_path: Path) -> Iterator[ServerThread]:
         running.stop()
 
 
-def test_client_round_trip_with_revalidation(server: ServerThread) -> None:
+def test_client_round_trip_with_revalidation(server: AppThread) -> None:
     with WorldgenClient(server.url) as client:
         ids = client.voxels(42, 0, 0, 0)
         assert ids.shape == (32, 32, 32)
@@ -82,7 +51,7 @@ def test_client_round_trip_with_revalidation(server: ServerThread) -> None:
         assert info.value.problem["parameter"] == "cy"
 
 
-def test_revalidation_over_the_wire(server: ServerThread) -> None:
+def test_revalidation_over_the_wire(server: AppThread) -> None:
     with httpx.Client(base_url=server.url) as http:
         first = http.get("/v1/worlds/1/chunks/0/0/0.glb")
         again = http.get(
@@ -93,7 +62,7 @@ def test_revalidation_over_the_wire(server: ServerThread) -> None:
 
 
 def test_graceful_shutdown_finishes_an_in_flight_batch(tmp_path: Path) -> None:
-    server = ServerThread(tmp_path / "cache")
+    server = server_thread(tmp_path / "cache")
     server.start()
     chunks = [[x, 0, z] for x in range(8) for z in range(8)]
     received: list[bytes] = []
@@ -111,6 +80,6 @@ def test_graceful_shutdown_finishes_an_in_flight_batch(tmp_path: Path) -> None:
     stopper.join(timeout=60)
     frames = list(read_frames(received))
     assert frames[-1].header == {"end": True, "chunks": 64, "errors": 0, "length": 0}
-    assert not server.thread.is_alive()
+    assert not server.running
     with pytest.raises(httpx.ConnectError):
         httpx.get(f"{server.url}/healthz")

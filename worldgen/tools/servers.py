@@ -27,10 +27,15 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import uvicorn
 
 LOOPBACK = "127.0.0.1"
 """Every server here listens on loopback only."""
@@ -261,3 +266,76 @@ def redis_process(
         log=log,
         scheme="redis",
     )
+
+
+class AppThread:
+    """An ASGI application under uvicorn in a background thread of this process, on a loopback
+    port of its own (for tests and scripts that drive the app in-process, e.g. with a browser).
+
+    The listening socket is bound before uvicorn starts (port 0: the kernel picks a free one),
+    so no other process can take the port in between. ``make_app(port)`` builds the app for
+    that port. uvicorn is imported when the thread starts (it is the server extra's).
+    """
+
+    def __init__(
+        self, make_app: Callable[[int], Callable[..., Any]], *, graceful_seconds: int = 30
+    ) -> None:
+        self.socket = socket.socket()
+        self.socket.bind((LOOPBACK, 0))
+        self.port: int = self.socket.getsockname()[1]
+        self._make_app = make_app
+        self._graceful_seconds = graceful_seconds
+        self._server: uvicorn.Server | None = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def url(self) -> str:
+        """``http://127.0.0.1:PORT``."""
+        return f"http://{LOOPBACK}:{self.port}"
+
+    @property
+    def running(self) -> bool:
+        """Whether the server's thread is alive."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def start(self, timeout: float = READY_TIMEOUT_SECONDS) -> None:
+        """Start serving; return once uvicorn listens, or raise ``RuntimeError``."""
+        import uvicorn
+
+        config = uvicorn.Config(
+            self._make_app(self.port),
+            log_level="warning",
+            timeout_graceful_shutdown=self._graceful_seconds,
+        )
+        server = uvicorn.Server(config)
+        self._server = server
+        self._thread = threading.Thread(
+            target=server.run, kwargs={"sockets": [self.socket]}, daemon=True
+        )
+        self._thread.start()
+        deadline = time.monotonic() + timeout
+        while not server.started:
+            if not self._thread.is_alive():
+                raise RuntimeError(f"uvicorn on port {self.port} exited while starting")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"uvicorn on port {self.port} did not start in {timeout} s")
+            time.sleep(POLL_SECONDS / 5)
+
+    def stop(self, timeout: float = STOP_TIMEOUT_SECONDS) -> None:
+        """Ask uvicorn to finish (graceful shutdown), wait for the thread, close the socket."""
+        if self._server is not None and self._thread is not None:
+            self._server.should_exit = True
+            self._thread.join(timeout=timeout)
+        self.socket.close()
+
+    def __enter__(self) -> AppThread:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.stop()
