@@ -8,6 +8,7 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
     │   ├── InvalidArgumentType        (also a TypeError) a float seed, a bool coordinate, ...
     │   ├── InvalidArgumentValue       (also a ValueError) out of range, NaN or infinite
     │   │   ├── ChunkOutOfBounds       a chunk outside the world's bounds, naming the bound
+    │   │   ├── LevelOutOfRange        a level of detail outside [0, MAX_LOD], naming the bound
     │   │   └── InvalidConfig          a WorldConfig field outside its allowed range
     │   ├── UnknownPreset              (also a LookupError) no preset of that name
     │   ├── UnknownFormat              (also a LookupError) no output format of that name
@@ -49,6 +50,10 @@ class InvalidArgumentValue(InvalidRequest, ValueError):
 
 class ChunkOutOfBounds(InvalidArgumentValue):
     """A chunk lies (partly) outside the world's bounds; the message names the bound."""
+
+
+class LevelOutOfRange(InvalidArgumentValue):
+    """A level of detail outside [0, MAX_LOD]; the message names the bound."""
 
 
 class InvalidConfig(InvalidArgumentValue):

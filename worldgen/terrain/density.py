@@ -366,3 +366,187 @@ def interpolate(
             for i in range(nx):
                 out[j, k, i] = plane0[k, i] + fy * (plane1[k, i] - plane0[k, i])
     return out
+
+
+# --- sparse sampling (level-of-detail chunks) ------------------------------------------------
+#
+# A LOD-k chunk samples every 2^k blocks. Its points are a tensor product of three axis lists,
+# so only the lattice coordinates those points' cells use are evaluated: per axis a sorted
+# list of lattice coordinates, and per sample its cell's lower and upper slot in that list.
+#
+# A sample whose fraction is 0 (lattice-aligned) needs no upper point: `a + 0 * (b - a)` is
+# `a` bit for bit unless `a` is -0.0 (then the sign of `b - a` decides), and no lattice value
+# is ever -0.0: `height` is `sea_level + ...` (a sum is -0.0 only if every term is, and
+# float(int) never is), `height - y` is -0.0 only if `height` is, so `base` and thus `terrain`
+# never are; `lift >= +0` so `min(cheese, spaghetti) + lift` never is; and clamping to
+# +-L (L > 0) yields a value or a bound. An interpolation `a + f * (b - a)` of values that are
+# never -0.0 is never -0.0 either, so the rule holds in every pass.
+
+
+@numba.njit(cache=True, nogil=True)
+def axis_cells(points: Ints, cell: int) -> tuple[Ints, Ints, Ints, Floats]:
+    """The lattice coordinates sample points ``points`` need along one axis, and how.
+
+    points : (n,) int64 world coordinates, ascending.
+    Returns ``(lattice, lower, upper, fractions)``: ``lattice`` the needed lattice
+    coordinates (world blocks, ascending, multiples of ``cell``); for sample i, ``lower[i]``
+    and ``upper[i]`` the slots in ``lattice`` of its cell's ends (``upper[i] == -1`` when the
+    fraction is 0 and the upper end is not needed) and ``fractions[i] = (p - c*cell) / cell``
+    with ``c = floor(p / cell)``, exactly as the dense interpolation computes it.
+    """
+    n = points.size
+    needed = np.empty(2 * n, dtype=np.int64)  # the first `count` elements are written below
+    count = 0
+    for i in range(n):
+        c = points[i] // cell
+        ends = 1 if points[i] == c * cell else 2
+        for end in range(ends):
+            coordinate = (c + end) * cell
+            # Points ascend, so cells do: a coordinate not above the last listed one is
+            # already listed.
+            if count == 0 or needed[count - 1] < coordinate:
+                needed[count] = coordinate
+                count += 1
+    lattice = needed[:count].copy()
+    lower = np.empty(n, dtype=np.int64)  # every element written below
+    upper = np.empty(n, dtype=np.int64)
+    fractions = np.empty(n, dtype=np.float64)
+    slot = 0
+    for i in range(n):
+        p = points[i]
+        c = p // cell
+        while lattice[slot] < c * cell:
+            slot += 1
+        lower[i] = slot
+        upper[i] = -1 if p == c * cell else slot + 1
+        fractions[i] = (p - c * cell) / cell
+    return lattice, lower, upper, fractions
+
+
+@numba.njit(cache=True, nogil=True)
+def sparse_column_grid(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    xs: Ints,
+    zs: Ints,
+) -> tuple[Floats, Floats, Floats]:
+    """Column fields at the columns (xs[i], zs[k]): :func:`column_grid` on arbitrary lists.
+
+    Returns three (len(zs), len(xs)) float64 arrays: height, overhang amplitude, cave ceiling.
+    """
+    nz, nx = zs.size, xs.size
+    height = np.empty((nz, nx), dtype=np.float64)  # every element written below
+    amplitude = np.empty((nz, nx), dtype=np.float64)
+    ceiling = np.empty((nz, nx), dtype=np.float64)
+    for k in range(nz):
+        for i in range(nx):
+            h, a, c = column_fields(
+                layers, seeds, tables, splines, counts, scalars, float(xs[i]), float(zs[k])
+            )
+            height[k, i] = h
+            amplitude[k, i] = a
+            ceiling[k, i] = c
+    return height, amplitude, ceiling
+
+
+@numba.njit(cache=True, nogil=True)
+def sparse_lattice_grid(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    scalars: Floats,
+    xs: Ints,
+    ys: Ints,
+    zs: Ints,
+    height: Floats,
+    amplitude: Floats,
+    ceiling: Floats,
+) -> tuple[Floats, Floats]:
+    """Terrain and final density at the lattice points (xs[i], ys[j], zs[k]).
+
+    The column arrays are (len(zs), len(xs)) from :func:`sparse_column_grid`. Returns two
+    (len(ys), len(zs), len(xs)) float64 arrays, the values :func:`lattice_grid` gives there.
+    """
+    nz, nx = height.shape
+    ny = ys.size
+    terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
+    final = np.empty((ny, nz, nx), dtype=np.float64)
+    for j in range(ny):
+        y = float(ys[j])
+        for k in range(nz):
+            z = float(zs[k])
+            for i in range(nx):
+                t, d = lattice_density(
+                    layers,
+                    seeds,
+                    tables,
+                    scalars,
+                    float(xs[i]),
+                    y,
+                    z,
+                    height[k, i],
+                    amplitude[k, i],
+                    ceiling[k, i],
+                )
+                terrain[j, k, i] = t
+                final[j, k, i] = d
+    return terrain, final
+
+
+@numba.njit(cache=True, nogil=True)
+def _lerp(lower: float, upper_slot: int, upper: float, fraction: float) -> float:
+    # `upper` is read only when `upper_slot >= 0`; see the note above on skipping it.
+    if upper_slot < 0:
+        return lower
+    return lower + fraction * (upper - lower)
+
+
+@numba.njit(cache=True, nogil=True)
+def sparse_interpolate(
+    lattice: Floats,
+    x_cells: tuple[Ints, Ints, Floats],
+    y_cells: tuple[Ints, Ints, Floats],
+    z_cells: tuple[Ints, Ints, Floats],
+) -> npt.NDArray[np.float32]:
+    """Trilinear interpolation of a sparse lattice onto sample points, as float32.
+
+    lattice : (LY, LZ, LX) float64 at the lattice coordinates of :func:`axis_cells`.
+    *_cells : ``(lower, upper, fractions)`` of :func:`axis_cells` for each axis.
+    Returns (ny, nz, nx) float32 [y, z, x]: bit for bit what :func:`interpolate` gives at
+    those points (same passes x, z, y; same ``a + f * (b - a)``).
+    """
+    x_lower, x_upper, fxs = x_cells
+    y_lower, y_upper, fys = y_cells
+    z_lower, z_upper, fzs = z_cells
+    nx, ny, nz = fxs.size, fys.size, fzs.size
+    lattice_y, lattice_z = lattice.shape[0], lattice.shape[1]
+    along_x = np.empty((lattice_y, lattice_z, nx), dtype=np.float64)  # all written below
+    for j in range(lattice_y):
+        for k in range(lattice_z):
+            row = lattice[j, k]
+            for i in range(nx):
+                up = x_upper[i]
+                along_x[j, k, i] = _lerp(row[x_lower[i]], up, row[max(up, 0)], fxs[i])
+    along_z = np.empty((lattice_y, nz, nx), dtype=np.float64)  # all written below
+    for j in range(lattice_y):
+        for k in range(nz):
+            fz = fzs[k]
+            up = z_upper[k]
+            row0 = along_x[j, z_lower[k]]
+            row1 = along_x[j, max(up, 0)]
+            for i in range(nx):
+                along_z[j, k, i] = _lerp(row0[i], up, row1[i], fz)
+    out = np.empty((ny, nz, nx), dtype=np.float32)  # every element written below
+    for j in range(ny):
+        fy = fys[j]
+        up = y_upper[j]
+        plane0 = along_z[y_lower[j]]
+        plane1 = along_z[max(up, 0)]
+        for k in range(nz):
+            for i in range(nx):
+                out[j, k, i] = _lerp(plane0[k, i], up, plane1[k, i], fy)
+    return out

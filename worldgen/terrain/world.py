@@ -8,6 +8,11 @@ in the bytes.
 
 Generation is a pure function of (config, seed, coordinates): any process, thread or order
 gives the same bytes.
+
+Level of detail: a LOD-k chunk (``World.chunk(cx, cy, cz, lod=k)``) holds the same arrays
+with samples ``s = 2^k`` blocks apart, so it covers [c*N*s, (c + 1)*N*s) per axis. Each
+density sample is the LOD-0 density at that world point bit for bit, computed there directly
+from only the lattice points it needs (``density.axis_cells``).
 """
 
 from __future__ import annotations
@@ -16,21 +21,23 @@ import dataclasses
 import functools
 import hashlib
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from worldgen import _warmup
-from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType
+from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
 from worldgen.mesh import Mesh, marching_cubes_with_halo
 from worldgen.noise import check_seed
 from worldgen.terrain import density as density_field
 from worldgen.terrain import materials, presets
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
+from worldgen.terrain.lod import FACES, MAX_LOD
 from worldgen.terrain.params import PackedWorld, pack
-from worldgen.terrain.surface import assign_materials
+from worldgen.terrain.surface import assign_materials, surface_scan
 
 ArrayT = TypeVar("ArrayT", bound=np.ndarray)
 
@@ -54,21 +61,52 @@ def _check_coordinate(name: str, value: object) -> int:
     return int(value)
 
 
+def _check_lod(value: object) -> int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InvalidArgumentType(
+            f"level of detail lod must be an int in [0, {MAX_LOD}], "
+            f"got {type(value).__name__} {value!r}",
+            parameter="lod",
+        )
+    if not 0 <= value <= MAX_LOD:
+        raise LevelOutOfRange(
+            f"level of detail lod={value} is out of range: lod must be in [0, {MAX_LOD}] "
+            f"(samples 1 to {2**MAX_LOD} blocks apart)",
+            parameter="lod",
+        )
+    return int(value)
+
+
+def _axis(start: int, count: int, spacing: int) -> npt.NDArray[np.int64]:
+    """(count,) int64 world coordinates start, start + spacing, ..."""
+    return start + spacing * np.arange(count, dtype=np.int64)
+
+
 @dataclass(eq=False)
 class Chunk:
-    """One generated chunk.
+    """One generated chunk, at level of detail ``lod`` (samples ``spacing = 2^lod`` apart).
 
-    coords : (cx, cy, cz) chunk coordinates.
-    origin : (x, y, z) world coordinates of its minimum corner, ``coords * size``.
+    coords : (cx, cy, cz) chunk coordinates at its level.
+    origin : (x, y, z) world coordinates (blocks) of its minimum corner, ``coords * size *
+        spacing``.
     size : N, voxels per axis.
-    density : (N+1, N+1, N+1) float32, [y, z, x], world points [origin, origin + N].
+    lod, spacing : the level k and s = 2^k, the blocks between neighbouring samples.
+    density : (N+1, N+1, N+1) float32, [y, z, x], world points origin + s * [0, N]; each
+        the LOD-0 density at that point, bit for bit.
     materials : (N, N, N) uint8, [y, z, x], palette ids of ``worldgen.terrain.materials``.
-    density_halo : (N+3, N+3, N+3) float32, world points [origin - 1, origin + N + 1]; what the
+        At LOD 0 the surface rules per block; at LOD k the same rules applied to the LOD
+        samples (``worldgen.terrain.surface``): depth below open air in LOD voxels (a surface
+        depth while ``depth * s < dirt_depth``), steepness from the LOD gradient, height bands
+        at the world height ``top = y + depth * s``, water and bedrock by world y. So the top
+        of a LOD column shows the material of the LOD-0 top (grass, snow, sand), where the
+        LOD-0 voxel at the LOD voxel's minimum corner, up to s - 1 blocks under the surface,
+        would mostly show dirt.
+    density_halo : (N+3, N+3, N+3) float32, world points origin + s * [-1, N + 1]; what the
         mesher needs for central-difference normals.
-    materials_halo : (N+2, N+2, N+2) uint8, voxels [origin - 1, origin + N].
+    materials_halo : (N+2, N+2, N+2) uint8, voxels origin + s * [-1, N].
     uniform : the density value if the whole chunk (halo included) was provably uniform and
         produced without noise, else None.
-    generation_ms : wall time generation took.
+    generation_ms : wall time generation took (``face_density`` not included).
     """
 
     coords: tuple[int, int, int]
@@ -78,6 +116,9 @@ class Chunk:
     materials_halo: npt.NDArray[np.uint8]
     uniform: float | None = None
     generation_ms: float = 0.0
+    lod: int = 0
+    spacing: int = 1
+    _faces: Callable[[], npt.NDArray[np.float32]] | None = field(default=None, repr=False)
 
     @functools.cached_property
     def density(self) -> npt.NDArray[np.float32]:
@@ -91,13 +132,28 @@ class Chunk:
         n = self.size
         return _readonly(np.ascontiguousarray(self.materials_halo[1 : n + 1, 1 : n + 1, 1 : n + 1]))
 
+    @functools.cached_property
+    def face_density(self) -> npt.NDArray[np.float32] | None:
+        """(6, 2N+1, 2N+1) float32 density on the six face planes at spacing s/2; None at LOD 0.
+
+        Faces in the order ``worldgen.terrain.lod.FACES`` ("-x", "+x", "-y", "+y", "-z",
+        "+z"); plane coordinate origin (min faces) or origin + N*s (max faces); in-plane axes
+        those of [y, z, x] without the normal: x faces [y, z], y faces [z, x], z faces [y, x],
+        entry m at origin + m * s/2. Even entries are this chunk's own density on the face,
+        odd ones the finer level's; all bit for bit the LOD-0 density there. Computed on first
+        use (what a transition mesher needs), read-only.
+        """
+        if self._faces is None:
+            return None
+        return _readonly(self._faces())
+
     def mesh(self) -> Mesh:
         """The chunk's surface: seamless marching cubes with per-vertex material and colour.
 
-        Positions are chunk-local (0..N); normals come from central differences that use the
-        density halo, so they agree across seams. Each vertex carries the material of the solid
-        sample of its edge and that material's palette colour (opaque RGBA). A uniform chunk
-        gives an empty mesh without meshing.
+        Positions are chunk-local in blocks (0..N*s); normals come from central differences
+        that use the density halo, so they agree across seams. Each vertex carries the
+        material of the solid sample of its edge and that material's palette colour (opaque
+        RGBA). A uniform chunk gives an empty mesh without meshing.
         """
         if self.uniform is not None:
             mesh = Mesh.empty()
@@ -106,6 +162,8 @@ class Chunk:
             mesh = marching_cubes_with_halo(self.density_halo, materials=self.materials_halo)
             assert mesh.materials is not None  # asked for by passing materials
             vertex_materials = mesh.materials
+            if self.spacing != 1:
+                mesh = dataclasses.replace(mesh, positions=mesh.positions * self.spacing)
         return dataclasses.replace(
             mesh, materials=vertex_materials, colors=materials.COLOR_TABLE_RGBA[vertex_materials]
         )
@@ -160,46 +218,69 @@ class World:
 
     # --- bounds ---------------------------------------------------------------------------
 
-    def check_chunk(self, cx: object, cy: object, cz: object) -> tuple[int, int, int]:
-        """Validate chunk coordinates; return them as ints.
+    def check_chunk(
+        self, cx: object, cy: object, cz: object, lod: object = 0
+    ) -> tuple[int, int, int]:
+        """Validate chunk coordinates at level of detail ``lod``; return them as ints.
 
         Raises ``InvalidArgumentType`` for non-integers (floats, bools, strings: never
-        truncated) and ``ChunkOutOfBounds`` naming the bound for a chunk outside the world.
+        truncated), ``LevelOutOfRange`` for a level outside [0, MAX_LOD] and
+        ``ChunkOutOfBounds`` naming the bound (at that level) for a chunk outside the world.
+        Bounds scale with s = 2^lod: cx and cz in [-2^25 / (N*s), 2^25 / (N*s)), cy from
+        floor(min_y / (N*s)) to ceil(max_y / (N*s)) - 1, so the levels cover the same world.
         """
         coords = (
             _check_coordinate("cx", cx),
             _check_coordinate("cy", cy),
             _check_coordinate("cz", cz),
         )
+        level = _check_lod(lod)
         n = self.chunk_size
-        limit = WORLD_XZ_LIMIT // n
+        span = n << level
+        at = f"chunk size {n}" if level == 0 else f"chunk size {n} at lod {level} ({span} blocks)"
+        limit = WORLD_XZ_LIMIT // span
         for name, value in (("cx", coords[0]), ("cz", coords[2])):
             if not -limit <= value < limit:
                 raise ChunkOutOfBounds(
                     f"chunk {name}={value} lies outside the world: |{name[1]}| of every block "
                     f"must stay below 2^25 = {WORLD_XZ_LIMIT}, so {name} must be in "
-                    f"[{-limit}, {limit - 1}] for chunk size {n}",
+                    f"[{-limit}, {limit - 1}] for {at}",
                     parameter=name,
                 )
-        low, high = self.config.min_y // n, self.config.max_y // n
+        low, high = self.config.min_y // span, -(-self.config.max_y // span)
         if not low <= coords[1] < high:
             raise ChunkOutOfBounds(
                 f"chunk cy={coords[1]} lies outside the world: y must be in "
                 f"[{self.config.min_y}, {self.config.max_y}) for preset {self.config.name!r}, "
-                f"so cy must be in [{low}, {high - 1}] for chunk size {n}",
+                f"so cy must be in [{low}, {high - 1}] for {at}",
                 parameter="cy",
             )
         return coords
 
     # --- generation -----------------------------------------------------------------------
 
-    def chunk(self, cx: object, cy: object, cz: object) -> Chunk:
-        """Generate chunk (cx, cy, cz): density, materials and their halos."""
-        coords = self.check_chunk(cx, cy, cz)
+    def chunk(self, cx: object, cy: object, cz: object, lod: object = 0) -> Chunk:
+        """Generate chunk (cx, cy, cz) at level of detail ``lod``: density, materials, halos.
+
+        ``lod`` k in [0, MAX_LOD] samples every s = 2^k blocks (see ``Chunk``); coordinates
+        are validated as by :meth:`check_chunk`. A LOD-k chunk is computed at its own sample
+        points (never from LOD-0 chunks); its densities equal LOD 0's at the same world
+        points bit for bit, its materials follow the surface rules applied to its samples
+        (``Chunk.materials``), and for k >= 1 ``face_density`` gives the face planes at the
+        finer spacing.
+        """
+        coords = self.check_chunk(cx, cy, cz, lod)
+        level = _check_lod(lod)
         started = time.perf_counter()
         n = self.chunk_size
-        origin = (coords[0] * n, coords[1] * n, coords[2] * n)
-        density, ids, uniform = self._generate(origin)
+        spacing = 1 << level
+        origin = (coords[0] * n * spacing, coords[1] * n * spacing, coords[2] * n * spacing)
+        if level == 0:
+            density, ids, uniform = self._generate(origin)
+            faces = None
+        else:
+            density, ids, uniform = self._generate_sparse(origin, spacing)
+            faces = functools.partial(self._face_density, origin, spacing)
         return Chunk(
             coords=coords,
             origin=origin,
@@ -208,6 +289,9 @@ class World:
             materials_halo=ids,
             uniform=uniform,
             generation_ms=(time.perf_counter() - started) * 1000.0,
+            lod=level,
+            spacing=spacing,
+            _faces=faces,
         )
 
     def _fine_extent(
@@ -298,16 +382,134 @@ class World:
             terrain_lattice, lattice_origin, cell, cell_y, fine_origin, shape
         )
         voxel_origin = (origin[0] - 1, origin[1] - 1, origin[2] - 1)
-        ids = assign_materials(density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars)
+        ids = assign_materials(
+            density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars, 1
+        )
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
 
+    def _generate_sparse(
+        self, origin: tuple[int, int, int], spacing: int, *, skip_uniform: bool = True
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float | None]:
+        """:meth:`_generate` for a LOD chunk whose samples lie ``spacing`` blocks apart.
+
+        The sample grid is LOD 0's fine grid in sample units: HALO samples around the chunk
+        and the materials' look-ahead above it, every sample at origin + spacing * index.
+        """
+        n = self.chunk_size
+        lookahead = max(HALO, surface_scan(self.config.surface.dirt_depth, spacing))
+        side = n + 2 * HALO + 1
+        fine_origin = (
+            origin[0] - HALO * spacing,
+            origin[1] - HALO * spacing,
+            origin[2] - HALO * spacing,
+        )
+        xs = _axis(fine_origin[0], side, spacing)
+        ys = _axis(fine_origin[1], n + HALO + 1 + lookahead, spacing)
+        zs = _axis(fine_origin[2], side, spacing)
+        fields = self._sparse_density(xs, ys, zs, skip_uniform=skip_uniform)
+        if isinstance(fields, float):
+            return self._uniform(origin, fields, open_air=fields < 0, spacing=spacing)
+        density, terrain = fields
+        voxel_origin = (origin[0] - spacing, origin[1] - spacing, origin[2] - spacing)
+        ids = assign_materials(
+            density, terrain, fine_origin, voxel_origin, n + 2, self._packed.scalars, spacing
+        )
+        return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
+
+    def _sparse_density(
+        self,
+        xs: npt.NDArray[np.int64],
+        ys: npt.NDArray[np.int64],
+        zs: npt.NDArray[np.int64],
+        *,
+        skip_uniform: bool = True,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | float:
+        """Final and terrain density (each (ny, nz, nx) float32) at the points (xs, ys, zs).
+
+        xs, ys, zs : ascending int64 world coordinates. Only the lattice points those points'
+        cells use are evaluated. Returns instead the value (+L or -L) every point provably
+        has when the needed lattice lies wholly above every surface or below every surface
+        and cave (the same bounds as :meth:`_generate`, over the needed lattice only; a
+        trilinear mix of equal corners is that value exactly).
+        """
+        config = self.config
+        packed = self._packed
+        cell, cell_y = config.cell_width, config.cell_height
+        limit = config.density_limit
+        lattice_x, x_lower, x_upper, x_fractions = density_field.axis_cells(xs, cell)
+        lattice_y, y_lower, y_upper, y_fractions = density_field.axis_cells(ys, cell_y)
+        lattice_z, z_lower, z_upper, z_fractions = density_field.axis_cells(zs, cell)
+        cells = (
+            (x_lower, x_upper, x_fractions),
+            (y_lower, y_upper, y_fractions),
+            (z_lower, z_upper, z_fractions),
+        )
+        ly0, ly_top = int(lattice_y[0]), int(lattice_y[-1])
+        caves_reach = config.caves.min_y if config.caves.enabled else np.inf
+        if skip_uniform and ly0 >= self._surface_high:
+            return -limit
+        if skip_uniform and ly_top <= self._surface_low and ly_top < caves_reach:
+            return limit
+        heights, amplitudes, ceilings = density_field.sparse_column_grid(
+            packed.layers,
+            packed.seeds,
+            packed.tables,
+            packed.splines,
+            packed.spline_counts,
+            packed.scalars,
+            lattice_x,
+            lattice_z,
+        )
+        if skip_uniform and ly0 >= float((heights + amplitudes).max()) + limit:
+            return -limit
+        if (
+            skip_uniform
+            and ly_top <= float((heights - amplitudes).min()) - limit
+            and ly_top < caves_reach
+        ):
+            return limit
+        terrain_lattice, final_lattice = density_field.sparse_lattice_grid(
+            packed.layers,
+            packed.seeds,
+            packed.tables,
+            packed.scalars,
+            lattice_x,
+            lattice_y,
+            lattice_z,
+            heights,
+            amplitudes,
+            ceilings,
+        )
+        density = density_field.sparse_interpolate(final_lattice, *cells)
+        terrain = density_field.sparse_interpolate(terrain_lattice, *cells)
+        return density, terrain
+
+    def _face_density(self, origin: tuple[int, int, int], spacing: int) -> npt.NDArray[np.float32]:
+        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``."""
+        n = self.chunk_size
+        half = spacing // 2
+        span = n * spacing
+        fine = [_axis(origin[a], 2 * n + 1, half) for a in range(3)]
+        faces = np.empty((len(FACES), 2 * n + 1, 2 * n + 1), dtype=np.float32)
+        for axis in range(3):  # x, y, z: one pair of opposite planes per call
+            points = list(fine)
+            points[axis] = np.array([origin[axis], origin[axis] + span], dtype=np.int64)
+            fields = self._sparse_density(*points)
+            planes = (
+                np.full((2, 2 * n + 1, 2 * n + 1), fields, dtype=np.float32)
+                if isinstance(fields, float)
+                else np.moveaxis(fields[0], (2, 0, 1)[axis], 0)
+            )
+            faces[2 * axis : 2 * axis + 2] = planes
+        return faces
+
     def _uniform(
-        self, origin: tuple[int, int, int], value: float, *, open_air: bool
+        self, origin: tuple[int, int, int], value: float, *, open_air: bool, spacing: int = 1
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float]:
         """Density and materials of a chunk whose lattice is all ``value`` (+L or -L)."""
         n = self.chunk_size
         density = np.full((n + 3, n + 3, n + 3), value, dtype=np.float32)
-        ys = np.arange(origin[1] - 1, origin[1] + n + 1)
+        ys = _axis(origin[1] - spacing, n + 2, spacing)
         if open_air:
             rows = np.where(ys < self.config.sea_level, materials.WATER, materials.AIR)
         else:
