@@ -1,0 +1,178 @@
+"""The column index against generated chunks (LOD 0 and LOD k), the region form, the bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from worldgen import World
+from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
+from worldgen.formats.chunk_mesh import water_mesh
+from worldgen.terrain import Chunk, materials
+from worldgen.terrain.columns import (
+    REGION_COLUMNS,
+    ColumnIndex,
+    column_index,
+    column_region,
+)
+from worldgen.terrain.lod import MAX_LOD
+
+COLUMNS = [
+    ("default", 42, 0, 0),  # coast
+    ("default", 42, -20, 11),  # deep sea
+    ("default", 7, 100, -3),  # hills with cliffs
+    ("islands", 7, 2, -5),
+    ("caves", 3, -4, 9),  # huge caverns
+    ("perlin", 5, -9, -2),
+    ("flat", 1, -3, 4),
+]
+
+
+def cy_range(world: World, lod: int) -> range:
+    """Every cy of the world at level ``lod`` (the chunks' own bounds)."""
+    span = world.chunk_size << lod
+    return range(world.config.min_y // span, -(-world.config.max_y // span))
+
+
+def has_both_signs(chunk: Chunk) -> bool:
+    """Whether the chunk's samples (face samples at s/2 included) hold solid and non-solid:
+    true of every chunk with a terrain triangle, its transition parts' included."""
+    samples = [chunk.density.ravel()]
+    if chunk.face_density is not None:
+        samples.append(chunk.face_density.ravel())
+    values = np.concatenate(samples)
+    return bool((values > 0).any() and (values <= 0).any())
+
+
+def meshed(chunk: Chunk) -> bool:
+    """Whether the chunk has triangles: terrain (or could, by its samples' signs) or water."""
+    return has_both_signs(chunk) or water_mesh(chunk).triangle_count > 0
+
+
+def inside(cy: int, bounds: tuple[int, int]) -> bool:
+    return bounds[0] <= cy <= bounds[1]
+
+
+@pytest.mark.parametrize(("preset", "seed", "cx", "cz"), COLUMNS)
+def test_every_lod0_chunk_with_triangles_is_listed(
+    preset: str, seed: int, cx: int, cz: int
+) -> None:
+    world = World(seed, preset)
+    index = column_index(world, 0, cx, cz)
+    assert inside(index.surface[0], index.any_surface)
+    assert inside(index.surface[1], index.any_surface)
+    with_triangles = []
+    for cy in cy_range(world, 0):
+        chunk = world.chunk(cx, cy, cz)
+        if chunk.mesh().triangle_count or meshed(chunk):
+            with_triangles.append(cy)
+            assert inside(cy, index.any_surface), (cy, index)
+    assert with_triangles  # every column of these worlds has a surface
+    # Not vacuous: the ends of the range are chunks with triangles, or at most one off.
+    assert index.any_surface[1] - max(with_triangles) <= 1
+    assert min(with_triangles) - index.any_surface[0] <= 1
+
+
+@pytest.mark.parametrize(("preset", "seed", "cx", "cz"), COLUMNS)
+def test_the_top_surface_lies_in_the_surface_range(
+    preset: str, seed: int, cx: int, cz: int
+) -> None:
+    # The top solid voxel of every column open to the sky (not stone under cave air), and the
+    # water surface above it, lie in chunks of the surface range.
+    world = World(seed, preset)
+    index = column_index(world, 0, cx, cz)
+    n = world.chunk_size
+    top = np.full((n, n), world.config.min_y - 1)
+    top_material = np.zeros((n, n), dtype=np.uint8)
+    water = np.zeros((n, n), dtype=bool)
+    for cy in cy_range(world, 0):
+        chunk = world.chunk(cx, cy, cz)
+        solid = chunk.density[:-1, :-1, :-1] > 0
+        for j in range(n):
+            top = np.where(solid[j], cy * n + j, top)
+            top_material = np.where(solid[j], chunk.materials[j], top_material)
+            water |= chunk.materials[j] == materials.WATER
+    open_to_sky = top_material != materials.STONE
+    for cy in np.unique(top[open_to_sky] // n):
+        assert inside(int(cy), index.surface), (cy, index)
+    if water.any():
+        assert inside((world.config.sea_level - 1) // n, index.surface)
+
+
+@pytest.mark.parametrize("lod", range(1, MAX_LOD + 1))
+@pytest.mark.parametrize(
+    ("preset", "seed", "cx", "cz"),
+    [("default", 42, 0, 0), ("caves", 3, -1, 2), ("islands", 7, -1, -1)],
+)
+def test_every_lod_chunk_with_triangles_is_listed(
+    preset: str, seed: int, cx: int, cz: int, lod: int
+) -> None:
+    world = World(seed, preset)
+    index = column_index(world, lod, cx, cz)
+    with_triangles = [
+        cy for cy in cy_range(world, lod) if meshed(world.chunk(cx, cy, cz, lod=lod))
+    ]
+    assert with_triangles
+    for cy in with_triangles:
+        assert inside(cy, index.any_surface), (cy, index)
+
+
+@pytest.mark.parametrize("lod", [0, 2, 5])
+@pytest.mark.parametrize(("rx", "rz"), [(0, 0), (-1, 2)])
+def test_region_equals_its_columns(lod: int, rx: int, rz: int) -> None:
+    world = World(42, "default")
+    region = column_region(world, lod, rx, rz)
+    assert region.surface_min.shape == (REGION_COLUMNS, REGION_COLUMNS)
+    for j in range(0, REGION_COLUMNS, 5):
+        for i in range(0, REGION_COLUMNS, 3):
+            cx, cz = rx * REGION_COLUMNS + i, rz * REGION_COLUMNS + j
+            assert region.column(i, j) == column_index(world, lod, cx, cz)
+
+
+def test_flat_world_is_one_chunk() -> None:
+    # Grass at y = 0 with air above: only chunk 0 (voxels 0..31) has triangles, at every level.
+    world = World(1, "flat")
+    for lod in range(MAX_LOD + 1):
+        assert column_index(world, lod, -5, 7) == ColumnIndex(lod, -5, 7, (0, 0), (0, 0))
+
+
+@pytest.mark.parametrize(
+    ("lod", "cx", "cz", "error", "parameter"),
+    [
+        (7, 0, 0, LevelOutOfRange, "lod"),
+        (-1, 0, 0, LevelOutOfRange, "lod"),
+        (1.0, 0, 0, InvalidArgumentType, "lod"),
+        (0, 2**20, 0, ChunkOutOfBounds, "cx"),
+        (6, 0, -(2**25 // 2048) - 1, ChunkOutOfBounds, "cz"),
+        (0, True, 0, InvalidArgumentType, "cx"),
+    ],
+)
+def test_bad_columns(
+    lod: object, cx: object, cz: object, error: type[Exception], parameter: str
+) -> None:
+    with pytest.raises(error) as caught:
+        column_index(World(1, "default"), lod, cx, cz)
+    assert getattr(caught.value, "parameter", None) == parameter
+
+
+def test_column_bounds_scale_with_the_level() -> None:
+    world = World(1, "default")
+    limit = 2**25 // (32 << 6)
+    column_index(world, 6, limit - 1, -limit)
+    with pytest.raises(ChunkOutOfBounds, match=r"\[-16384, 16383\]"):
+        column_index(world, 6, limit, 0)
+
+
+@pytest.mark.parametrize(
+    ("lod", "rx", "error", "parameter"),
+    [
+        (0, 2**25 // 32 // REGION_COLUMNS, ChunkOutOfBounds, "rx"),
+        (6, -(2**25 // 2048 // REGION_COLUMNS) - 1, ChunkOutOfBounds, "rx"),
+        (0, 0.5, InvalidArgumentType, "rx"),
+        (9, 0, LevelOutOfRange, "lod"),
+    ],
+)
+def test_bad_regions(lod: object, rx: object, error: type[Exception], parameter: str) -> None:
+    with pytest.raises(error) as caught:
+        column_region(World(1, "default"), lod, rx, 0)
+    assert getattr(caught.value, "parameter", None) == parameter
