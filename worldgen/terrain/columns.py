@@ -278,7 +278,7 @@ def _ranges(world: World, lod: int, cx0: int, cz0: int, count: int) -> tuple[Int
     surface_min = np.clip(bottom, low_world, high_world)
     surface_max = np.clip(top, low_world, high_world)
 
-    any_min, any_max = surface_min, surface_max
+    any_min = surface_min
     caves = config.caves
     lowest = min(
         (caves.cheese_threshold - 1.0) * caves.cheese_sharpness,
@@ -286,17 +286,14 @@ def _ranges(world: World, lod: int, cx0: int, cz0: int, count: int) -> tuple[Int
     )
     if caves.enabled and lowest < MARGIN:
         # Caves may carve at levels Y in [min_y, ceiling + (MARGIN - lowest) / fade] (one
-        # block more against rounding of the lift).
+        # block more against rounding of the lift), and only below the terrain's top: the
+        # chunks above surface_max are air whatever the caves do (final <= terrain).
         ceiling = _block_extremes(ceilings, count, per, lowest=False)
         reach = ceiling + (MARGIN - lowest) / caves.fade + 1.0
         carved = reach >= caves.min_y
-        cave_low = math.ceil(caves.min_y / span) - 1
-        cave_high = np.floor(reach / span).astype(np.int64)
-        any_min = np.where(carved, np.minimum(any_min, np.clip(cave_low, low_world, None)), any_min)
-        any_max = np.where(
-            carved, np.maximum(any_max, np.clip(cave_high, None, high_world)), any_max
-        )
-    return surface_min, surface_max, any_min, any_max
+        cave_low = max(math.ceil(caves.min_y / span) - 1, low_world)
+        any_min = np.where(carved, np.minimum(any_min, cave_low), any_min)
+    return surface_min, surface_max, any_min, surface_max
 
 
 def height_tile(world: World, lod: object, cx: object, cz: object) -> HeightTile:
