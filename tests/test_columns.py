@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
 import numpy as np
 import pytest
+from fastapi import FastAPI
 
+from app.main import create_app
+from app.routes import columns as column_routes
+from app.settings import Settings
 from worldgen import World
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
 from worldgen.formats.chunk_mesh import water_mesh
+from worldgen.service.columns import ColumnRequest, prepare_columns
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.columns import (
     REGION_COLUMNS,
@@ -16,6 +25,7 @@ from worldgen.terrain.columns import (
     column_region,
 )
 from worldgen.terrain.lod import MAX_LOD
+from worldgen.tools.servers import AppThread
 
 COLUMNS = [
     ("default", 42, 0, 0),  # coast
@@ -109,9 +119,7 @@ def test_every_lod_chunk_with_triangles_is_listed(
 ) -> None:
     world = World(seed, preset)
     index = column_index(world, lod, cx, cz)
-    with_triangles = [
-        cy for cy in cy_range(world, lod) if meshed(world.chunk(cx, cy, cz, lod=lod))
-    ]
+    with_triangles = [cy for cy in cy_range(world, lod) if meshed(world.chunk(cx, cy, cz, lod=lod))]
     assert with_triangles
     for cy in with_triangles:
         assert inside(cy, index.any_surface), (cy, index)
@@ -176,3 +184,91 @@ def test_bad_regions(lod: object, rx: object, error: type[Exception], parameter:
     with pytest.raises(error) as caught:
         column_region(World(1, "default"), lod, rx, 0)
     assert getattr(caught.value, "parameter", None) == parameter
+
+
+# --- HTTP ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[AppThread]:
+    cache_dir: Path = tmp_path_factory.mktemp("columns-cache")
+
+    def make_app(port: int) -> FastAPI:
+        # The column routes on the service (until app/main.py registers them).
+        app = create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
+        app.include_router(column_routes.router)
+        return app
+
+    with AppThread(make_app) as running:
+        yield running
+
+
+def test_http_column_document(server: AppThread) -> None:
+    url = f"{server.url}/v1/worlds/42/lod/3/columns/-1/2.json?preset=caves"
+    with httpx.Client() as client:
+        first = client.get(url)
+        assert first.status_code == 200, first.text
+        assert first.headers["content-type"] == "application/json"
+        assert first.headers["cache-control"] == "public, max-age=31536000, immutable"
+        index = column_index(World(42, "caves"), 3, -1, 2)
+        assert first.json() == {
+            "lod": 3,
+            "cx": -1,
+            "cz": 2,
+            "chunk_size": 32,
+            "spacing": 8,
+            "exact": False,
+            "surface": {"cy_min": index.surface[0], "cy_max": index.surface[1]},
+            "any_surface": {"cy_min": index.any_surface[0], "cy_max": index.any_surface[1]},
+        }
+        etag = first.headers["etag"]
+        assert client.get(url, headers={"If-None-Match": etag}).status_code == 304
+        assert client.get(url).headers["x-cache"] == "memory"
+        head = client.head(url)
+        assert head.status_code == 200
+        assert head.content == b""
+        other = client.get(url.replace("?preset=caves", ""))
+        assert other.headers["etag"] != etag
+
+
+def test_http_region_document(server: AppThread) -> None:
+    response = httpx.get(f"{server.url}/v1/worlds/7/lod/1/columns/regions/-1/0.json")
+    assert response.status_code == 200, response.text
+    document = response.json()
+    assert (document["cx_min"], document["cz_min"], document["columns"]) == (-16, 0, 16)
+    region = column_region(World(7, "default"), 1, -1, 0)
+    for name in ("surface_min", "surface_max", "any_min", "any_max"):
+        assert document[name] == getattr(region, name).tolist()
+
+
+def test_http_304_before_any_work(server: AppThread) -> None:
+    # A revalidation with the right ETag is answered without computing: the ETag of a column
+    # never requested before (taken from the library) gets a 304 at once.
+    prepared = prepare_columns(ColumnRequest(11, 5, 3, -4, "column", "json", "islands"))
+    response = httpx.get(
+        f"{server.url}/v1/worlds/11/lod/5/columns/3/-4.json?preset=islands",
+        headers={"If-None-Match": prepared.etag},
+    )
+    assert response.status_code == 304
+
+
+@pytest.mark.parametrize(
+    ("path", "status", "parameter"),
+    [
+        ("/v1/worlds/42/lod/7/columns/0/0.json", 422, "lod"),
+        ("/v1/worlds/42/lod/-1/columns/0/0.json", 422, "lod"),
+        ("/v1/worlds/42/lod/01/columns/0/0.json", 422, "lod"),
+        ("/v1/worlds/42/lod/0/columns/1048576/0.json", 422, "cx"),
+        ("/v1/worlds/42/lod/4/columns/0/-65537.json", 422, "cz"),
+        ("/v1/worlds/42/lod/4/columns/0/1.5.json", 422, "cz"),
+        ("/v1/worlds/42/lod/6/columns/regions/1024/0.json", 422, "rx"),
+        ("/v1/worlds/42/lod/0/columns/regions/0/-65537.json", 422, "rz"),
+        ("/v1/worlds/42/lod/9/columns/regions/0/0.json", 422, "lod"),
+        ("/v1/worlds/42/lod/0/columns/0/0.json?preset=nope", 404, "preset"),
+    ],
+)
+def test_http_problems(server: AppThread, path: str, status: int, parameter: str) -> None:
+    response = httpx.get(server.url + path)
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    assert response.json().get("parameter") == parameter

@@ -16,7 +16,7 @@ varies fastest), each starting at a multiple of its item size::
     8             4      origin x (int32): block x of column [0][0], cx * N * 2^k
     12            4      origin z (int32)
     16            4 N^2  heights (int32): y of the top solid voxel (min_y - 1 where none)
-    16 + 4 N^2    2 N^2  water depths (uint16): water voxels above the top (0: dry)
+    16 + 4 N^2    2 N^2  water depths (uint16): depth of the water surface above the top
     16 + 6 N^2    N^2    materials (uint8): palette ids of ``worldgen.terrain.materials``
 
 so a tile is 16 + 7 N^2 bytes (7,184 for N = 32). Worked example: the tile of chunk column

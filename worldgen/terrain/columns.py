@@ -11,7 +11,7 @@ The column index
 - ``surface``: the chunks the **top surface** may pass through: the terrain surface before
   caves carve it (hills, mountains, overhangs) and the sea's water surface;
 - ``any_surface``: every chunk that may have **any** triangle, caves included (it contains
-  ``surface``).
+  ``surface``; caves only extend it downwards: above the terrain's top all is air).
 
 Both are **conservative**: a listed chunk may turn out empty, a chunk with triangles (terrain,
 water, or a transition part) is never left out of ``any_surface``, nor one crossed by the
@@ -129,7 +129,10 @@ class HeightTile:
 
     height : (N, N) int32, [z][x], y of the top solid voxel (``min_y - 1`` if none).
     material : (N, N) uint8, its palette id (``worldgen.terrain.materials``; air if none).
-    water_depth : (N, N) uint16, water voxels between it and sea level (0: dry).
+    water_depth : (N, N) uint16, depth of the water surface above it: ``sea_level - 1 -
+        height`` where the voxel just below sea level is water, else 0 (dry land, or a roof
+        over the water). That counts the water voxels above the top, and also the rare pocket
+        of dry cave air the caves leave right on a sea floor.
     """
 
     lod: int
@@ -177,8 +180,7 @@ def check_region(world: World, lod: object, rx: object, rz: object) -> tuple[int
     for name, value in (("rx", rx), ("rz", rz)):
         if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
             raise InvalidArgumentType(
-                f"region coordinate {name} must be an int, got {type(value).__name__} "
-                f"{value!r}",
+                f"region coordinate {name} must be an int, got {type(value).__name__} {value!r}",
                 parameter=name,
             )
         span = world.chunk_size << level

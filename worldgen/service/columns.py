@@ -1,0 +1,200 @@
+"""Column index and height tile requests: validated and keyed without I/O, then computed once.
+
+``prepare_columns`` checks a :class:`ColumnRequest` (seed, preset, level, coordinates and
+format, each naming its bound) and computes its key and strong ETag, so revalidation (304)
+costs nothing; ``fetch_columns`` answers it from the service's store or computes it (in a
+worker thread) and stores it. Key layout::
+
+    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:columns:<kind>:<lod>:<x>,<z>:<format>
+
+``kind`` is ``column`` (x, z = cx, cz), ``region`` (x, z = rx, rz) or ``heights``; the
+``columns`` field keeps these keys apart from chunk, map and tile keys.
+
+The documents (``column`` and ``region``, JSON, compact, keys in a fixed order)::
+
+    {"lod": 0, "cx": 3, "cz": -2, "chunk_size": 32, "spacing": 1, "exact": false,
+     "surface": {"cy_min": 0, "cy_max": 2}, "any_surface": {"cy_min": -8, "cy_max": 2}}
+
+    {"lod": 0, "rx": 0, "rz": -1, "columns": 16, "cx_min": 0, "cz_min": -16,
+     "chunk_size": 32, "spacing": 1, "exact": false,
+     "surface_min": [[...16 ints...], ...16 rows], "surface_max": ..., "any_min": ...,
+     "any_max": ...}
+
+Region arrays are [z][x]: ``surface_min[j][i]`` is column (cx_min + i, cz_min + j).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import functools
+import json
+import time
+
+from worldgen.errors import InvalidArgumentType, UnknownFormat
+from worldgen.formats.heights import MEDIA_TYPES, encode_heights
+from worldgen.noise import check_seed
+from worldgen.service.chunks import ChunkService
+from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
+from worldgen.service.request import ChunkResult, cached_world
+from worldgen.store.base import StoredValue
+from worldgen.store.tiered import Answer
+from worldgen.terrain import World, columns
+from worldgen.version import GENERATOR_VERSION
+
+JSON = "application/json"
+KINDS = ("column", "region", "heights")
+"""What a request asks for: one column's index, a region's, or a height tile."""
+PREPARED_CACHE_SIZE = 4096
+"""Validated requests kept: a horizon's worth of columns at every level."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ColumnRequest:
+    """``kind`` of chunk column (x, z) = (cx, cz), or region (x, z) = (rx, rz), at ``lod``.
+
+    ``fmt`` is ``json`` for the index kinds and ``bin``, ``npy`` or ``png`` for heights.
+    """
+
+    seed: int
+    lod: int
+    x: int
+    z: int
+    kind: str = "column"
+    fmt: str = "json"
+    preset: str = "default"
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedColumns:
+    """A validated request with its key and media type (its world: the service's cache)."""
+
+    request: ColumnRequest
+    key: ChunkKey
+    media_type: str
+
+    @property
+    def world(self) -> World:
+        """The request's world (``cached_world``)."""
+        return cached_world(self.request.seed, self.request.preset)
+
+    @property
+    def etag(self) -> str:
+        """The strong ETag of the body."""
+        return self.key.etag
+
+
+def prepare_columns(request: ColumnRequest) -> PreparedColumns:
+    """Validate ``request`` and compute its key; cached.
+
+    Raises ``InvalidArgumentType`` (a field of the wrong type), ``UnknownPreset``,
+    ``UnknownFormat``, ``LevelOutOfRange`` or ``ChunkOutOfBounds`` (naming the bound at the
+    request's level), each naming the parameter.
+    """
+    for name in ("seed", "lod", "x", "z"):
+        value = getattr(request, name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InvalidArgumentType(
+                f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
+            )
+    for name in ("kind", "fmt", "preset"):
+        if not isinstance(getattr(request, name), str):
+            raise InvalidArgumentType(
+                f"{name} must be a string, got {getattr(request, name)!r}", parameter=name
+            )
+    return _prepare(request)
+
+
+@functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
+def _prepare(request: ColumnRequest) -> PreparedColumns:
+    check_seed(request.seed)
+    world = cached_world(request.seed, request.preset)  # UnknownPreset before any work
+    if request.kind not in KINDS:
+        raise UnknownFormat(
+            f"unknown column request kind {request.kind!r}: use one of {', '.join(KINDS)}",
+            parameter="kind",
+        )
+    formats = tuple(MEDIA_TYPES) if request.kind == "heights" else ("json",)
+    if request.fmt not in formats:
+        raise UnknownFormat(
+            f"unknown {request.kind} format {request.fmt!r}: use one of {', '.join(formats)}",
+            parameter="format",
+        )
+    if request.kind == "region":
+        lod, x, z = columns.check_region(world, request.lod, request.x, request.z)
+    else:
+        lod, x, z = columns.check_column(world, request.lod, request.x, request.z)
+    fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "columns")
+    key = ":".join((*fields, request.kind, str(lod), f"{x},{z}", request.fmt))
+    media_type = MEDIA_TYPES[request.fmt] if request.kind == "heights" else JSON
+    return PreparedColumns(request, ChunkKey(key=key, etag=etag_of(key)), media_type)
+
+
+def _document(data: dict[str, object]) -> bytes:
+    return json.dumps(data, separators=(",", ":")).encode()
+
+
+def render_columns(prepared: PreparedColumns) -> bytes:
+    """The body of ``prepared``: the JSON document (module docstring) or the height tile."""
+    request, world = prepared.request, prepared.world
+    common = {"chunk_size": world.chunk_size, "spacing": 1 << request.lod, "exact": False}
+    if request.kind == "heights":
+        tile = columns.height_tile(world, request.lod, request.x, request.z)
+        return encode_heights(tile, request.fmt)
+    if request.kind == "region":
+        region = columns.column_region(world, request.lod, request.x, request.z)
+        return _document(
+            {
+                "lod": request.lod,
+                "rx": request.x,
+                "rz": request.z,
+                "columns": columns.REGION_COLUMNS,
+                "cx_min": request.x * columns.REGION_COLUMNS,
+                "cz_min": request.z * columns.REGION_COLUMNS,
+                **common,
+                "surface_min": region.surface_min.tolist(),
+                "surface_max": region.surface_max.tolist(),
+                "any_min": region.any_min.tolist(),
+                "any_max": region.any_max.tolist(),
+            }
+        )
+    index = columns.column_index(world, request.lod, request.x, request.z)
+    return _document(
+        {
+            "lod": index.lod,
+            "cx": index.cx,
+            "cz": index.cz,
+            **common,
+            "surface": {"cy_min": index.surface[0], "cy_max": index.surface[1]},
+            "any_surface": {"cy_min": index.any_surface[0], "cy_max": index.any_surface[1]},
+        }
+    )
+
+
+def render_columns_value(prepared: PreparedColumns) -> StoredValue:
+    """:func:`render_columns` on this thread, as the value to store."""
+    started = time.perf_counter()
+    data = render_columns(prepared)
+    elapsed_ms = (time.perf_counter() - started) * 1000.0
+    return StoredValue(data, prepared.media_type, prepared.etag, elapsed_ms)
+
+
+def _result(prepared: PreparedColumns, value: StoredValue, answered_by: Answer) -> ChunkResult:
+    return ChunkResult(
+        value.data, prepared.media_type, prepared.etag, "identity", answered_by, value.generation_ms
+    )
+
+
+async def fetch_columns(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
+    """The body from ``service``'s store, or computed in a thread and stored behind.
+
+    An index costs milliseconds (a region up to about a second, a height tile tens of
+    ms), so concurrent misses of one key are not joined: both compute the same bytes.
+    """
+    key = prepared.key.key
+    lookup = await service.store.lookup(key)
+    if lookup.value is not None:
+        return _result(prepared, lookup.value, lookup.answered_by)
+    value = await asyncio.to_thread(render_columns_value, prepared)
+    await service.store.put(key, value, behind=True)
+    return _result(prepared, value, "miss")
