@@ -10,9 +10,13 @@ Level-of-detail chunks (samples ``s = 2^k`` blocks apart) apply the same rules t
 samples, each LOD voxel taking the sample at its minimum corner: depth below open air counted
 in LOD voxels (a voxel ``d`` LOD voxels down lies ``d * s`` blocks down, so only depths with
 ``d * s < dirt_depth`` are surface depths), steepness from the gradient of the LOD samples,
-height bands judged at the same world height ``top = y + depth * s``, and water and bedrock by
-the world y of the voxel. So the top LOD voxel of a column is grass where the LOD-0 top is,
-although the LOD-0 voxel at its corner usually lies a few blocks under the surface (dirt).
+height bands judged at the world height of the column's top block, and water and bedrock by
+the world y of the voxel. That top block is ``top = y + depth * s + o``: the top solid
+sample plus ``o = min(floor(s * d0 / (d0 - d1)), s - 1)`` blocks up to where the surface
+crosses between it (density d0 > 0) and the open air sample above it (d1 <= 0), the crossing
+the mesh shows. So the top LOD voxel of a column is grass where the LOD-0 top is, although
+the LOD-0 voxel at its corner usually lies a few blocks under the surface (dirt), and a beach
+or the sea floor's bands fall where LOD 0 has them.
 """
 
 from __future__ import annotations
@@ -88,6 +92,23 @@ def surface_material_at(depth: int, top: float, normal_y: float, scalars: Scalar
 
 
 @numba.njit(cache=True, nogil=True)
+def _surface_offset(density: Densities, j: int, k: int, i: int, spacing: int) -> int:
+    """Blocks from solid sample (j, k, i) up to the top block under the surface above it.
+
+    The sample above is open air; the surface crosses between them where the linear
+    interpolation of the two densities is 0, as the mesh draws it. The top solid block lies
+    below that crossing: ``floor(spacing * d0 / (d0 - d1))``, at most ``spacing - 1``, so 0
+    at LOD 0 (where the sample itself is the top block).
+    """
+    if spacing == 1:
+        return 0
+    below = float(density[j, k, i])
+    above = float(density[j + 1, k, i])
+    # The ratio lies in (0, spacing]: truncation is the floor.
+    return min(int(spacing * below / (below - above)), spacing - 1)
+
+
+@numba.njit(cache=True, nogil=True)
 def surface_scan(dirt_depth: int, spacing: int) -> int:
     """Samples above a voxel the rules look at: those with ``depth * spacing < dirt_depth``.
 
@@ -139,9 +160,10 @@ def assign_materials(
                         material = materials.STONE
                     else:
                         normal_y = _normal_y(density, j, k, i)
-                        material = surface_material_at(
-                            depth, y + depth * spacing, normal_y, scalars
+                        top = (
+                            y + depth * spacing + _surface_offset(density, j + depth, k, i, spacing)
                         )
+                        material = surface_material_at(depth, top, normal_y, scalars)
                 elif y < sea_level and terrain[j, k, i] <= 0.0:
                     material = materials.WATER
                 out[vj, vk, vi] = material
