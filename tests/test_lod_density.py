@@ -85,7 +85,7 @@ def _assert_matches_lod0(world: World, chunk_coords: tuple[int, int, int], lod: 
     n = world.chunk_size
     # Every sample inside three LOD-0 chunks (at the minimum corner, the middle and the far
     # halo corner), plus random samples anywhere in the halo.
-    chosen: list[tuple[int, int, int]] = []
+    chosen: list[tuple[int, ...]] = []
     for corner in (points[0, 0, 0], points[N // 2, N // 2, N // 2], points[-1, -1, -1]):
         low = (np.asarray(corner) // n) * n
         inside = np.all((points >= low) & (points <= low + n), axis=-1)
@@ -244,9 +244,9 @@ def test_axis_cells_skip_the_upper_point_only_when_aligned() -> None:
 
 def test_skipping_the_upper_point_keeps_the_sign_of_zero() -> None:
     """``a + 0 * (b - a)`` is ``a`` except for a == -0.0, which the lattice never holds."""
-    _, *x = density_field.axis_cells(np.array([0, 2], dtype=np.int64), 4)
-    _, *one = density_field.axis_cells(np.array([0], dtype=np.int64), 4)
-    cells = (tuple(x), tuple(one), tuple(one))
+    _, x_lower, x_upper, x_fractions = density_field.axis_cells(np.array([0, 2], np.int64), 4)
+    _, lower, upper, fractions = density_field.axis_cells(np.array([0], np.int64), 4)
+    cells = ((x_lower, x_upper, x_fractions), (lower, upper, fractions), (lower, upper, fractions))
     for a, b in ((0.0, 1.0), (0.0, -1.0), (1.5, -2.0), (-2.0, 0.0), (-0.0, 1.0)):
         lattice = np.broadcast_to(np.array([a, b]), (2, 2, 2)).copy()
         sparse = density_field.sparse_interpolate(lattice, *cells)
