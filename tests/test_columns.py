@@ -125,6 +125,39 @@ def test_every_lod_chunk_with_triangles_is_listed(
         assert inside(cy, index.any_surface), (cy, index)
 
 
+@pytest.mark.parametrize("lod", range(1, MAX_LOD + 1))
+@pytest.mark.parametrize(
+    ("preset", "seed", "cx", "cz"),
+    [("default", 42, -1, 0), ("caves", 3, 1, -2), ("islands", 7, 0, 1)],
+)
+def test_the_lod_top_surface_lies_in_the_surface_range(
+    preset: str, seed: int, cx: int, cz: int, lod: int
+) -> None:
+    # The top solid sample of every LOD sample column open to the sky (its material is not
+    # stone), and the water's top sample, lie in chunks of the surface range.
+    world = World(seed, preset)
+    index = column_index(world, lod, cx, cz)
+    n = world.chunk_size
+    span = n << lod
+    top = np.full((n, n), np.iinfo(np.int64).min)
+    top_material = np.zeros((n, n), dtype=np.uint8)
+    water_chunks = set()
+    for cy in cy_range(world, lod):
+        chunk = world.chunk(cx, cy, cz, lod=lod)
+        solid = chunk.density[:-1, :-1, :-1] > 0
+        for j in range(n):
+            top = np.where(solid[j], cy * span + j * chunk.spacing, top)
+            top_material = np.where(solid[j], chunk.materials[j], top_material)
+            if (chunk.materials[j] == materials.WATER).any():
+                water_chunks.add(cy)
+    open_to_sky = (top_material != materials.STONE) & (top > np.iinfo(np.int64).min)
+    assert open_to_sky.any()
+    for cy in np.unique(top[open_to_sky] // span):
+        assert inside(int(cy), index.surface), (cy, index)
+    if water_chunks:  # the highest water sample's chunk holds the water surface
+        assert inside(max(water_chunks), index.surface)
+
+
 @pytest.mark.parametrize("lod", [0, 2, 5])
 @pytest.mark.parametrize(("rx", "rz"), [(0, 0), (-1, 2)])
 def test_region_equals_its_columns(lod: int, rx: int, rz: int) -> None:

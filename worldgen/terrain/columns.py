@@ -56,8 +56,10 @@ the LOD-0 chunks have them (:func:`worldgen.terrain.topdown.top_surface`).
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
+import os
 
 import numpy as np
 import numpy.typing as npt
@@ -74,6 +76,10 @@ REGION_COLUMNS = 16
 MARGIN = 1e-6
 """Blocks of density slack in every proof, against rounding at the bound itself (the lattice
 density is computed in float64 from the same fields; its rounding error is ~1e-13 blocks)."""
+
+BAND_ROWS = 128
+"""Rows of column fields one thread computes at a time in a region (a chunk column's own
+grid, at most 65 rows, takes one band: no thread is started for it)."""
 
 Ints = npt.NDArray[np.int64]
 
@@ -240,28 +246,48 @@ def _block_extremes(
     return out
 
 
+def _column_fields(
+    world: World, x0: int, z0: int, side: int, step: int
+) -> tuple[npt.NDArray[np.float64], ...]:
+    """Height, overhang amplitude and cave ceiling, each (side, side) float64 [z][x], of the
+    columns x0 + i*step, z0 + j*step: ``density.column_grid`` in bands of ``BAND_ROWS`` rows
+    on ``os.cpu_count()`` threads (the kernel releases the GIL; each column is computed on
+    its own, so the bands change no bit)."""
+    packed = world._packed
+
+    def band(start: int) -> tuple[npt.NDArray[np.float64], ...]:
+        rows = min(BAND_ROWS, side - start)
+        return density_field.column_grid(
+            packed.layers,
+            packed.seeds,
+            packed.tables,
+            packed.splines,
+            packed.spline_counts,
+            packed.scalars,
+            x0,
+            z0 + start * step,
+            side,
+            rows,
+            step,
+        )
+
+    starts = range(0, side, BAND_ROWS)
+    if len(starts) == 1:
+        return band(0)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        bands = list(pool.map(band, starts))
+    return tuple(np.concatenate([part[field] for part in bands]) for field in range(3))
+
+
 def _ranges(world: World, lod: int, cx0: int, cz0: int, count: int) -> tuple[Ints, ...]:
     """surface_min, surface_max, any_min, any_max: (count, count) int64 [z][x] of the chunk
     columns cx0 + i, cz0 + j at level ``lod`` (the proof of the module docstring)."""
     config = world.config
-    packed = world._packed
     span = world.chunk_size << lod
     step = max(config.cell_width, (1 << lod) // 2)
     per = span // step  # lattice columns per chunk column, minus one
     side = count * per + 1
-    heights, amplitudes, ceilings = density_field.column_grid(
-        packed.layers,
-        packed.seeds,
-        packed.tables,
-        packed.splines,
-        packed.spline_counts,
-        packed.scalars,
-        cx0 * span,
-        cz0 * span,
-        side,
-        side,
-        step,
-    )
+    heights, amplitudes, ceilings = _column_fields(world, cx0 * span, cz0 * span, side, step)
     amplitudes = np.maximum(amplitudes, 0.0)
     upper = _block_extremes(heights + amplitudes, count, per, lowest=False)
     lower = _block_extremes(heights - amplitudes, count, per, lowest=True)
