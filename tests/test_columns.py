@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -14,9 +15,11 @@ from app.main import create_app
 from app.routes import columns as column_routes
 from app.settings import Settings
 from worldgen import World
-from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
+from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange, Overloaded
 from worldgen.formats.chunk_mesh import water_mesh
-from worldgen.service.columns import ColumnRequest, prepare_columns
+from worldgen.service import ChunkService
+from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
+from worldgen.store import MemoryStore, TieredStore
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.columns import (
     REGION_COLUMNS,
@@ -305,3 +308,32 @@ def test_http_problems(server: AppThread, path: str, status: int, parameter: str
     assert response.status_code == status, response.text
     assert response.headers["content-type"] == "application/problem+json"
     assert response.json().get("parameter") == parameter
+
+
+# --- the service ----------------------------------------------------------------------------
+
+
+@pytest.mark.anyio
+async def test_concurrent_identical_requests_compute_once() -> None:
+    service = ChunkService(TieredStore(memory=MemoryStore()), workers=1)
+    prepared = prepare_columns(ColumnRequest(3, 2, -1, 0, "region", "json", "caves"))
+    results = await asyncio.gather(*(fetch_columns(service, prepared) for _ in range(20)))
+    assert len({id(result) for result in results}) == 1  # one computation's one result
+    assert results[0].cache == "miss"
+    again = await fetch_columns(service, prepared)
+    await service.close()
+    assert again.cache == "memory"
+    assert again.data == results[0].data
+
+
+@pytest.mark.anyio
+async def test_too_many_computations_raise_overloaded() -> None:
+    service = ChunkService(TieredStore(memory=MemoryStore()), workers=1, queue_limit=2)
+    requests = [ColumnRequest(3, 3, i, 0, "region", "json") for i in range(6)]
+    outcomes = await asyncio.gather(
+        *(fetch_columns(service, prepare_columns(r)) for r in requests), return_exceptions=True
+    )
+    await service.close()
+    rejected = [outcome for outcome in outcomes if isinstance(outcome, Overloaded)]
+    assert len(rejected) == 4
+    assert all(outcome.retry_after > 0 for outcome in rejected)

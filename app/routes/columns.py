@@ -113,6 +113,10 @@ def _responses(content: dict[str, Any], what: str) -> dict[int | str, dict[str, 
             "description": "Bad seed or level, or coordinates outside the world at that level.",
             **PROBLEM_RESPONSE,
         },
+        503: {
+            "description": "Overloaded: retry after the Retry-After seconds.",
+            **PROBLEM_RESPONSE,
+        },
     }
 
 

@@ -30,11 +30,12 @@ import dataclasses
 import functools
 import json
 import time
+import weakref
 
-from worldgen.errors import InvalidArgumentType, UnknownFormat
+from worldgen.errors import InvalidArgumentType, Overloaded, UnknownFormat
 from worldgen.formats.heights import MEDIA_TYPES, encode_heights
 from worldgen.noise import check_seed
-from worldgen.service.chunks import ChunkService
+from worldgen.service.chunks import OVERLOAD_RETRY_SECONDS, ChunkService
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
 from worldgen.service.request import ChunkResult, cached_world
 from worldgen.store.base import StoredValue
@@ -185,16 +186,47 @@ def _result(prepared: PreparedColumns, value: StoredValue, answered_by: Answer) 
     )
 
 
-async def fetch_columns(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
-    """The body from ``service``'s store, or computed in a thread and stored behind.
+@dataclasses.dataclass
+class _Work:
+    """A service's column computations in flight (single flight: one task per key)."""
 
-    An index costs milliseconds (a region up to about a second, a height tile tens of
-    ms), so concurrent misses of one key are not joined: both compute the same bytes.
+    inflight: dict[str, asyncio.Task[ChunkResult]] = dataclasses.field(default_factory=dict)
+
+
+_WORK: weakref.WeakKeyDictionary[ChunkService, _Work] = weakref.WeakKeyDictionary()
+"""Per service, what is being computed; dropped with the service."""
+
+
+async def fetch_columns(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
+    """The body from ``service``'s store, or computed once (single flight) and stored.
+
+    The computation runs in a thread (an index costs milliseconds, a region up to about a
+    second, a height tile tens of ms); at most ``service.queue_limit`` are in flight, beyond
+    that ``Overloaded`` is raised at once (HTTP 503 with Retry-After). A caller that goes
+    away does not cancel a computation: its result is still stored.
     """
     key = prepared.key.key
-    lookup = await service.store.lookup(key)
-    if lookup.value is not None:
-        return _result(prepared, lookup.value, lookup.answered_by)
+    work = _WORK.setdefault(service, _Work())
+    task = work.inflight.get(key)
+    if task is None:
+        lookup = await service.store.lookup(key)
+        if lookup.value is not None:
+            return _result(prepared, lookup.value, lookup.answered_by)
+        task = work.inflight.get(key)  # started while the store was asked
+    if task is None:
+        if len(work.inflight) >= service.queue_limit:
+            raise Overloaded(
+                f"{len(work.inflight)} column computations are in flight (limit "
+                f"{service.queue_limit}); retry in a moment",
+                retry_after=OVERLOAD_RETRY_SECONDS,
+            )
+        task = asyncio.create_task(_compute(service, prepared))
+        work.inflight[key] = task
+        task.add_done_callback(lambda _: work.inflight.pop(key, None))
+    return await asyncio.shield(task)
+
+
+async def _compute(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
     value = await asyncio.to_thread(render_columns_value, prepared)
-    await service.store.put(key, value, behind=True)
+    await service.store.put(prepared.key.key, value, behind=True)
     return _result(prepared, value, "miss")
