@@ -283,7 +283,7 @@ def test_http_304_before_any_work(server: AppThread) -> None:
     prepared = prepare_columns(ColumnRequest(11, 5, 3, -4, "column", "json", "islands"))
     response = httpx.get(
         f"{server.url}/v1/worlds/11/lod/5/columns/3/-4.json?preset=islands",
-        headers={"If-None-Match": prepared.etag},
+        headers={"If-None-Match": prepared.etag, "Accept-Encoding": "identity"},
     )
     assert response.status_code == 304
 

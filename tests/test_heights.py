@@ -192,7 +192,7 @@ def test_http_tile_etag_304_and_formats(server: AppThread) -> None:
         head = client.head(url)
         assert head.status_code == 200
         assert head.content == b""
-        assert head.headers["content-length"] == str(len(first.content))
+        assert head.headers["content-length"] == first.headers["content-length"]
         npy = client.get(url.replace(".bin", ".npy"))
         assert npy.headers["content-type"] == "application/x-npy"
         png = client.get(url.replace(".bin", ".png") + "?preset=islands")
@@ -224,3 +224,19 @@ def test_http_tile_redirects_non_canonical_integers(server: AppThread) -> None:
     response = httpx.get(f"{server.url}/v1/worlds/42/lod/1/heights/+3/05.png?preset=caves")
     assert response.status_code == 308
     assert response.headers["location"] == "/v1/worlds/42/lod/1/heights/3/5.png?preset=caves"
+
+
+def test_http_tiles_are_compressed_as_accepted(server: AppThread) -> None:
+    url = f"{server.url}/v1/worlds/42/lod/0/heights/3/-3"
+    tile = height_tile(World(42, "default"), 0, 3, -3)
+    with httpx.Client() as client:
+        plain = client.get(url + ".bin", headers={"Accept-Encoding": "identity"})
+        gzipped = client.get(url + ".bin", headers={"Accept-Encoding": "gzip"})
+        png = client.get(url + ".png", headers={"Accept-Encoding": "gzip"})
+    assert "content-encoding" not in plain.headers
+    assert gzipped.headers["content-encoding"] == "gzip"
+    assert gzipped.headers["vary"] == "Accept-Encoding"
+    assert int(gzipped.headers["content-length"]) < len(plain.content)
+    assert gzipped.content == plain.content == encode_bin(tile)  # httpx decodes the gzip
+    assert gzipped.headers["etag"] != plain.headers["etag"]
+    assert "content-encoding" not in png.headers  # its pixels are deflated already

@@ -8,19 +8,21 @@
   material and the water depth of the 32 x 32 columns of chunk column (cx, cz), 2^lod blocks
   apart, as ``bin``, ``npy`` or ``png`` (:mod:`worldgen.formats.heights`).
 
-Strong ETag known before any work, 304, immutable caching, X-Cache, the ``preset`` query and
-308 redirects of non-canonical integers, as for chunks; bad input is a problem document.
+Strong ETag known before any work, 304, immutable caching, X-Cache, compression by
+Accept-Encoding (not of ``png``), the ``preset`` query and 308 redirects of non-canonical
+integers, as for chunks; bad input is a problem document.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 
 from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
-from app.negotiation import none_match
+from app.negotiation import choose_encoding, none_match
 from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.heights import MEDIA_TYPES
@@ -87,6 +89,7 @@ PresetQuery = Annotated[
 _HEADERS = {
     "ETag": {"description": "Strong ETag of the body.", "schema": {"type": "string"}},
     "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
+    "Vary": {"description": "Accept-Encoding", "schema": {"type": "string"}},
     "X-Cache": {
         "description": "Which tier answered: memory, disk, redis, postgres or miss (computed).",
         "schema": {"type": "string", "enum": ["memory", "disk", "redis", "postgres", "miss"]},
@@ -105,7 +108,7 @@ def _responses(content: dict[str, Any], what: str) -> dict[int | str, dict[str, 
         200: {"description": what, "headers": _HEADERS, "content": content},
         304: {
             "description": "Not modified: the If-None-Match ETag is current.",
-            "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control")},
+            "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
         },
         308: _REDIRECT,
         404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
@@ -148,7 +151,8 @@ async def _serve(
         return redirect_response(
             canonical, request.scope["query_string"], tuple(integers), request.scope["path"]
         )
-    prepared = prepare_columns(columns)
+    encoding = choose_encoding(request.headers.get("accept-encoding"))
+    prepared = prepare_columns(dataclasses.replace(columns, encoding=encoding))
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return chunk_response(request.method, prepared.etag)
     result = await fetch_columns(service, prepared)

@@ -5,10 +5,12 @@ format, each naming its bound) and computes its key and strong ETag, so revalida
 costs nothing; ``fetch_columns`` answers it from the service's store or computes it (in a
 worker thread) and stores it. Key layout::
 
-    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:columns:<kind>:<lod>:<x>,<z>:<format>
+    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:columns:<kind>:<lod>:<x>,<z>:<format>:<encoding>
 
 ``kind`` is ``column`` (x, z = cx, cz), ``region`` (x, z = rx, rz) or ``heights``; the
-``columns`` field keeps these keys apart from chunk, map and tile keys.
+``columns`` field keeps these keys apart from chunk, map and tile keys. ``encoding`` is the
+content coding the body is stored in (``identity``, ``gzip``, ``br``, ``zstd``): ``png`` is
+always ``identity`` (its pixels are deflated already).
 
 The documents (``column`` and ``region``, JSON, compact, keys in a fixed order)::
 
@@ -32,7 +34,8 @@ import json
 import time
 import weakref
 
-from worldgen.errors import InvalidArgumentType, Overloaded, UnknownFormat
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, UnknownFormat
+from worldgen.formats import compression
 from worldgen.formats.heights import MEDIA_TYPES, encode_heights
 from worldgen.noise import check_seed
 from worldgen.service.chunks import OVERLOAD_RETRY_SECONDS, ChunkService
@@ -54,7 +57,8 @@ PREPARED_CACHE_SIZE = 4096
 class ColumnRequest:
     """``kind`` of chunk column (x, z) = (cx, cz), or region (x, z) = (rx, rz), at ``lod``.
 
-    ``fmt`` is ``json`` for the index kinds and ``bin``, ``npy`` or ``png`` for heights.
+    ``fmt`` is ``json`` for the index kinds and ``bin``, ``npy`` or ``png`` for heights;
+    ``encoding`` a content coding of :mod:`worldgen.formats.compression` (``png`` ignores it).
     """
 
     seed: int
@@ -64,15 +68,18 @@ class ColumnRequest:
     kind: str = "column"
     fmt: str = "json"
     preset: str = "default"
+    encoding: str = compression.IDENTITY
 
 
 @dataclasses.dataclass(frozen=True)
 class PreparedColumns:
-    """A validated request with its key and media type (its world: the service's cache)."""
+    """A validated request with its key, media type and the content coding of its body (its
+    world: the service's cache)."""
 
     request: ColumnRequest
     key: ChunkKey
     media_type: str
+    encoding: str
 
     @property
     def world(self) -> World:
@@ -98,7 +105,7 @@ def prepare_columns(request: ColumnRequest) -> PreparedColumns:
             raise InvalidArgumentType(
                 f"{name} must be an int, got {type(value).__name__} {value!r}", parameter=name
             )
-    for name in ("kind", "fmt", "preset"):
+    for name in ("kind", "fmt", "preset", "encoding"):
         if not isinstance(getattr(request, name), str):
             raise InvalidArgumentType(
                 f"{name} must be a string, got {getattr(request, name)!r}", parameter=name
@@ -125,10 +132,13 @@ def _prepare(request: ColumnRequest) -> PreparedColumns:
         lod, x, z = columns.check_region(world, request.lod, request.x, request.z)
     else:
         lod, x, z = columns.check_column(world, request.lod, request.x, request.z)
+    encoding = compression.IDENTITY if request.fmt == "png" else request.encoding
+    if encoding != compression.IDENTITY and encoding not in compression.available_encodings():
+        raise InvalidArgumentValue(f"unknown content encoding {encoding!r}", parameter="encoding")
     fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "columns")
-    key = ":".join((*fields, request.kind, str(lod), f"{x},{z}", request.fmt))
+    key = ":".join((*fields, request.kind, str(lod), f"{x},{z}", request.fmt, encoding))
     media_type = MEDIA_TYPES[request.fmt] if request.kind == "heights" else JSON
-    return PreparedColumns(request, ChunkKey(key=key, etag=etag_of(key)), media_type)
+    return PreparedColumns(request, ChunkKey(key=key, etag=etag_of(key)), media_type, encoding)
 
 
 def _document(data: dict[str, object]) -> bytes:
@@ -136,7 +146,8 @@ def _document(data: dict[str, object]) -> bytes:
 
 
 def render_columns(prepared: PreparedColumns) -> bytes:
-    """The body of ``prepared``: the JSON document (module docstring) or the height tile."""
+    """The body of ``prepared``: the JSON document (module docstring) or the height tile,
+    before content coding."""
     request, world = prepared.request, prepared.world
     common = {"chunk_size": world.chunk_size, "spacing": 1 << request.lod, "exact": False}
     if request.kind == "heights":
@@ -175,14 +186,19 @@ def render_columns(prepared: PreparedColumns) -> bytes:
 def render_columns_value(prepared: PreparedColumns) -> StoredValue:
     """:func:`render_columns` on this thread, as the value to store."""
     started = time.perf_counter()
-    data = render_columns(prepared)
+    data = compression.compress(render_columns(prepared), prepared.encoding)
     elapsed_ms = (time.perf_counter() - started) * 1000.0
     return StoredValue(data, prepared.media_type, prepared.etag, elapsed_ms)
 
 
 def _result(prepared: PreparedColumns, value: StoredValue, answered_by: Answer) -> ChunkResult:
     return ChunkResult(
-        value.data, prepared.media_type, prepared.etag, "identity", answered_by, value.generation_ms
+        value.data,
+        prepared.media_type,
+        prepared.etag,
+        prepared.encoding,
+        answered_by,
+        value.generation_ms,
     )
 
 
