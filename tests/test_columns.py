@@ -279,13 +279,17 @@ def test_http_region_document(server: AppThread) -> None:
 
 def test_http_304_before_any_work(server: AppThread) -> None:
     # A revalidation with the right ETag is answered without computing: the ETag of a column
-    # never requested before (taken from the library) gets a 304 at once.
+    # never requested before (taken from the library) gets a 304, and the column is still
+    # not in the store afterwards (the next GET computes it).
     prepared = prepare_columns(ColumnRequest(11, 5, 3, -4, "column", "json", "islands"))
-    response = httpx.get(
-        f"{server.url}/v1/worlds/11/lod/5/columns/3/-4.json?preset=islands",
-        headers={"If-None-Match": prepared.etag, "Accept-Encoding": "identity"},
-    )
-    assert response.status_code == 304
+    url = f"{server.url}/v1/worlds/11/lod/5/columns/3/-4.json?preset=islands"
+    with httpx.Client(headers={"Accept-Encoding": "identity"}) as client:
+        revalidated = client.get(url, headers={"If-None-Match": prepared.etag})
+        assert revalidated.status_code == 304
+        assert revalidated.headers["etag"] == prepared.etag
+        fetched = client.get(url)
+    assert fetched.headers["x-cache"] == "miss"
+    assert fetched.headers["etag"] == prepared.etag
 
 
 @pytest.mark.parametrize(
