@@ -167,6 +167,9 @@ def test_region_equals_its_columns(lod: int, rx: int, rz: int) -> None:
     world = World(42, "default")
     region = column_region(world, lod, rx, rz)
     assert region.surface_min.shape == (REGION_COLUMNS, REGION_COLUMNS)
+    assert (region.any_min <= region.surface_min).all()
+    assert (region.surface_min <= region.surface_max).all()
+    assert (region.surface_max <= region.any_max).all()
     for j in range(0, REGION_COLUMNS, 5):
         for i in range(0, REGION_COLUMNS, 3):
             cx, cz = rx * REGION_COLUMNS + i, rz * REGION_COLUMNS + j
@@ -268,8 +271,13 @@ def test_http_column_document(server: AppThread) -> None:
 
 
 def test_http_region_document(server: AppThread) -> None:
-    response = httpx.get(f"{server.url}/v1/worlds/7/lod/1/columns/regions/-1/0.json")
+    url = f"{server.url}/v1/worlds/7/lod/1/columns/regions/-1/0.json"
+    response = httpx.get(url)
     assert response.status_code == 200, response.text
+    head = httpx.head(url)
+    assert head.status_code == 200
+    assert head.content == b""
+    assert head.headers["etag"] == response.headers["etag"]
     document = response.json()
     assert (document["cx_min"], document["cz_min"], document["columns"]) == (-16, 0, 16)
     region = column_region(World(7, "default"), 1, -1, 0)
