@@ -17,6 +17,16 @@ fBm evaluated at the same 33^3 points (its coordinate array built before the clo
 
 Targets (issue 3): a surface chunk in at most 1.5 ms on one thread, at least 3x faster than the
 fBm alone; sky chunks at most 0.05 ms.
+
+Levels of detail (issue 10): for each level k, at least ``LOD_CHUNKS`` distinct top-surface
+chunks of that level (the highest chunk of a random column holding both solid and air
+samples), the median of ``world.chunk(cx, cy, cz, lod=k)`` (density and materials), of that
+plus ``face_density`` (what a transition mesher needs), and of the body with its
+marching-cubes mesh (``Chunk.mesh``, the mesher there is today), each as a ratio to a LOD-0
+surface chunk (the median above). Targets: a body at most 1.3x, with transitions at most 2x
+(the issue counts meshing in both). The work per chunk is counted too: lattice columns
+(four 2D fBm each) and lattice points (up to four 3D fBm each, fewer where the noise
+provably cannot change the clamped value).
 """
 
 from __future__ import annotations
@@ -42,9 +52,14 @@ import worldgen
 from worldgen import World
 from worldgen.terrain import density as density_field
 from worldgen.terrain import world as world_module
+from worldgen.terrain.lod import MAX_LOD
 
 SEED = 42
 SURFACE_CHUNKS = 120
+LOD_CHUNKS = 40
+LOD_REPEATS = 3
+TARGET_LOD_BODY = 1.3
+TARGET_LOD_TRANSITIONS = 2.0
 UNIFORM_CHUNKS = 200
 REPEATS = 7
 TARGET_SURFACE_MS = 1.5
@@ -54,6 +69,12 @@ STAGES = {
     "columns": (density_field, "column_grid"),
     "lattice": (density_field, "lattice_grid"),
     "interpolation": (density_field, "interpolate"),
+    "materials": (world_module, "assign_materials"),
+}
+SPARSE_STAGES = {
+    "columns": (density_field, "sparse_column_grid"),
+    "lattice": (density_field, "sparse_lattice_grid"),
+    "interpolation": (density_field, "sparse_interpolate"),
     "materials": (world_module, "assign_materials"),
 }
 
@@ -73,13 +94,62 @@ def surface_chunks(world: World, count: int) -> list[tuple[int, int, int]]:
     return sorted(found)
 
 
-def median_ms(world: World, coords: list[tuple[int, int, int]]) -> float:
-    """Median over the chunks of the best of REPEATS generations of each."""
-    per_chunk = []
-    for c in coords:
-        best = min(_time(functools.partial(world.chunk, *c)) for _ in range(REPEATS))
-        per_chunk.append(best)
+def lod_surface_chunks(world: World, lod: int, count: int) -> list[tuple[int, int, int]]:
+    """``count`` distinct top-surface chunks of level ``lod`` (or as many as the area holds)."""
+    rng = random.Random(7 + lod)
+    span = world.chunk_size << lod
+    low, high = world.config.min_y // span, -(-world.config.max_y // span)
+    reach = max(200 >> lod, 4)
+    found: set[tuple[int, int, int]] = set()
+    for _ in range(count * 4):
+        if len(found) >= count:
+            break
+        cx, cz = rng.randrange(-reach, reach), rng.randrange(-reach, reach)
+        for cy in range(high - 1, low - 1, -1):
+            density = world.chunk(cx, cy, cz, lod=lod).density
+            if (density > 0).any() and (density <= 0).any():
+                found.add((cx, cy, cz))
+                break
+    return sorted(found)
+
+
+def median_ms(
+    world: World, coords: list[tuple[int, int, int]], *, lod: int = 0, work: str = "body"
+) -> float:
+    """Median over the chunks of the best of REPEATS runs of ``work`` on each.
+
+    work: ``body`` (density and materials), ``faces`` (that and ``face_density``) or
+    ``mesh`` (the body and its marching-cubes mesh).
+    """
+
+    def run(c: tuple[int, int, int]) -> None:
+        chunk = world.chunk(*c, lod=lod)
+        if work == "faces":
+            _ = chunk.face_density
+        elif work == "mesh":
+            chunk.mesh()
+
+    repeats = REPEATS if lod == 0 else LOD_REPEATS
+    per_chunk = [min(_time(functools.partial(run, c)) for _ in range(repeats)) for c in coords]
     return statistics.median(per_chunk) * 1000.0
+
+
+def lattice_work(world: World, coords: tuple[int, int, int], lod: int) -> tuple[int, int]:
+    """(lattice columns, lattice points) the body of a chunk evaluates (before shortcuts)."""
+    n = world.chunk_size
+    config = world.config
+    s = 1 << lod
+    origin = [c * n * s for c in coords]
+    lookahead = max(world_module.HALO, -(-config.surface.dirt_depth // s))
+    counts = []
+    for axis, count, cell in (
+        (0, n + 2 * world_module.HALO + 1, config.cell_width),
+        (1, n + world_module.HALO + 1 + lookahead, config.cell_height),
+        (2, n + 2 * world_module.HALO + 1, config.cell_width),
+    ):
+        points = origin[axis] - world_module.HALO * s + s * np.arange(count, dtype=np.int64)
+        counts.append(density_field.axis_cells(points, cell)[0].size)
+    return counts[0] * counts[2], counts[0] * counts[1] * counts[2]
 
 
 def _time(run: Callable[[], Any]) -> float:
@@ -88,10 +158,13 @@ def _time(run: Callable[[], Any]) -> float:
     return time.perf_counter() - started
 
 
-def stage_shares(world: World, coords: list[tuple[int, int, int]]) -> dict[str, float]:
+def stage_shares(
+    world: World, coords: list[tuple[int, int, int]], *, lod: int = 0
+) -> dict[str, float]:
     """Milliseconds per chunk spent in each stage (median chunk), by wrapping the stages."""
-    spent: dict[str, list[float]] = {name: [] for name in STAGES}
-    originals = {name: getattr(module, attr) for name, (module, attr) in STAGES.items()}
+    stages = STAGES if lod == 0 else SPARSE_STAGES
+    spent: dict[str, list[float]] = {name: [] for name in stages}
+    originals = {name: getattr(module, attr) for name, (module, attr) in stages.items()}
 
     def timed(name: str, function: Callable[..., Any]) -> Callable[..., Any]:
         def wrapper(*args: Any) -> Any:
@@ -103,14 +176,14 @@ def stage_shares(world: World, coords: list[tuple[int, int, int]]) -> dict[str, 
         return wrapper
 
     try:
-        for name, (module, attr) in STAGES.items():
+        for name, (module, attr) in stages.items():
             setattr(module, attr, timed(name, originals[name]))
         for c in coords:
-            for name in STAGES:
+            for name in stages:
                 spent[name].append(0.0)
-            world.chunk(*c)
+            world.chunk(*c, lod=lod)
     finally:
-        for name, (module, attr) in STAGES.items():
+        for name, (module, attr) in stages.items():
             setattr(module, attr, originals[name])
     return {name: statistics.median(values) * 1000.0 for name, values in spent.items()}
 
@@ -181,6 +254,50 @@ def main() -> None:
     for name, ms in shares.items():
         print(f"| {name} | {ms:.3f} | {ms / total:.0%} |")
     print(f"| rest (bounds, allocation, Python) | {max(surface_ms - total, 0.0):.3f} | |")
+    lod_table(world, surface, surface_ms)
+
+
+def lod_table(world: World, surface: list[tuple[int, int, int]], surface_ms: float) -> None:
+    """The level-of-detail rows: cost per level against a LOD-0 surface chunk."""
+    mesh_ms = median_ms(world, surface, work="mesh")
+    columns0, points0 = (
+        statistics.median(w)
+        for w in zip(*(lattice_work(world, c, 0) for c in surface), strict=True)
+    )
+    print(
+        f"\nlevels of detail: top-surface chunks per level, ratios to a LOD-0 surface chunk "
+        f"({surface_ms:.3f} ms body, {mesh_ms:.3f} ms with its mesh)\n"
+    )
+    print(
+        "| lod | chunks | body ms | x | +faces ms | x | body+mesh ms | x | columns | points "
+        "| targets |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    shares = {}
+    for lod in range(MAX_LOD + 1):
+        coords = surface if lod == 0 else lod_surface_chunks(world, lod, LOD_CHUNKS)
+        body = median_ms(world, coords, lod=lod)
+        faces = median_ms(world, coords, lod=lod, work="faces") if lod else body
+        meshed = median_ms(world, coords, lod=lod, work="mesh")
+        columns, points = (
+            statistics.median(w)
+            for w in zip(*(lattice_work(world, c, lod) for c in coords), strict=True)
+        )
+        met = body / surface_ms <= TARGET_LOD_BODY and faces / surface_ms <= TARGET_LOD_TRANSITIONS
+        print(
+            f"| {lod} | {len(coords)} | {body:.3f} | {body / surface_ms:.2f} | {faces:.3f} | "
+            f"{faces / surface_ms:.2f} | {meshed:.3f} | {meshed / mesh_ms:.2f} | "
+            f"{columns:.0f} ({columns / columns0:.1f}x) | {points:.0f} ({points / points0:.1f}x) | "
+            f"{'met' if met else 'missed'} (density: body <= {TARGET_LOD_BODY}x, "
+            f"faces <= {TARGET_LOD_TRANSITIONS}x) |"
+        )
+        if lod:
+            shares[lod] = stage_shares(world, coords, lod=lod)
+    print("\nLOD body stages, ms per chunk (median chunk):\n")
+    print("| lod | " + " | ".join(SPARSE_STAGES) + " |")
+    print("|---:|" + "---:|" * len(SPARSE_STAGES))
+    for lod, values in shares.items():
+        print(f"| {lod} | " + " | ".join(f"{v:.3f}" for v in values.values()) + " |")
 
 
 if __name__ == "__main__":

@@ -280,7 +280,7 @@ class World:
             faces = None
         else:
             density, ids, uniform = self._generate_sparse(origin, spacing)
-            faces = functools.partial(self._face_density, origin, spacing)
+            faces = functools.partial(self._face_density, origin, spacing, density)
         return Chunk(
             coords=coords,
             origin=origin,
@@ -484,23 +484,44 @@ class World:
         terrain = density_field.sparse_interpolate(terrain_lattice, *cells)
         return density, terrain
 
-    def _face_density(self, origin: tuple[int, int, int], spacing: int) -> npt.NDArray[np.float32]:
-        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``."""
+    def _face_density(
+        self,
+        origin: tuple[int, int, int],
+        spacing: int,
+        density_halo: npt.NDArray[np.float32],
+    ) -> npt.NDArray[np.float32]:
+        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``.
+
+        The even entries are the chunk's own samples (``density_halo``, copied); only the
+        others are computed, in two tensor products per pair of opposite planes: odd rows by
+        every column, then even rows by odd columns.
+        """
         n = self.chunk_size
         half = spacing // 2
-        span = n * spacing
-        fine = [_axis(origin[a], 2 * n + 1, half) for a in range(3)]
-        faces = np.empty((len(FACES), 2 * n + 1, 2 * n + 1), dtype=np.float32)
-        for axis in range(3):  # x, y, z: one pair of opposite planes per call
-            points = list(fine)
-            points[axis] = np.array([origin[axis], origin[axis] + span], dtype=np.int64)
-            fields = self._sparse_density(*points)
-            planes = (
-                np.full((2, 2 * n + 1, 2 * n + 1), fields, dtype=np.float32)
-                if isinstance(fields, float)
-                else np.moveaxis(fields[0], (2, 0, 1)[axis], 0)
+        side = 2 * n + 1
+        faces = np.empty((len(FACES), side, side), dtype=np.float32)
+        density = density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2]
+        every = [_axis(origin[a], side, half) for a in range(3)]
+        for axis in range(3):  # x, y, z: one pair of opposite planes at a time
+            array_axis = (2, 0, 1)[axis]
+            # World axes of the in-plane array axes, in array order ([y, z, x] minus normal).
+            rows, columns = (a for a in (1, 2, 0) if a != axis)
+            pair = faces[2 * axis : 2 * axis + 2]
+            pair[:, ::2, ::2] = np.stack(
+                [np.take(density, 0, array_axis), np.take(density, n, array_axis)]
             )
-            faces[2 * axis : 2 * axis + 2] = planes
+            for row_step, column_step, target in (
+                ((1, 2), (0, 1), (slice(1, None, 2), slice(None))),
+                ((0, 2), (1, 2), (slice(None, None, 2), slice(1, None, 2))),
+            ):
+                points = list(every)
+                points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
+                points[rows] = every[rows][row_step[0] :: row_step[1]]
+                points[columns] = every[columns][column_step[0] :: column_step[1]]
+                fields = self._sparse_density(*points)
+                pair[(slice(None), *target)] = (
+                    fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
+                )
         return faces
 
     def _uniform(
