@@ -475,11 +475,28 @@ def sparse_lattice_grid(
     ny = ys.size
     terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
     final = np.empty((ny, nz, nx), dtype=np.float64)
+    limit = scalars[params.DENSITY_LIMIT]
+    caves_below = scalars[params.CAVE_MIN_Y] if scalars[params.CAVES_ENABLED] != 0.0 else np.inf
     for j in range(ny):
         y = float(ys[j])
         for k in range(nz):
             z = float(zs[k])
             for i in range(nx):
+                # Open sky, or rock where no cave reaches, without calling lattice_density
+                # (whose array arguments cost more than these points' arithmetic): there the
+                # overhang noise is skipped (|base| >= A + L or A <= 0) and the clamp gives
+                # -L (sky: the caves are skipped too) or +L (below caves.min_y), as it would.
+                base = height[k, i] - y
+                a = amplitude[k, i]
+                if a <= 0.0 or not abs(base) < a + limit:
+                    if base <= -limit:
+                        terrain[j, k, i] = -limit
+                        final[j, k, i] = -limit
+                        continue
+                    if base >= limit and y < caves_below:
+                        terrain[j, k, i] = limit
+                        final[j, k, i] = limit
+                        continue
                 t, d = lattice_density(
                     layers,
                     seeds,
