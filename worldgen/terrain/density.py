@@ -22,6 +22,11 @@ How a chunk's density is made, step by step:
 A chunk whose lattice is provably all ``+L`` or all ``-L`` (deep rock, open sky) is uniform:
 its density is that constant exactly, so it needs no noise at all.
 
+Level-of-detail chunks sample every ``2^k`` blocks. Their points are computed directly, by
+the same steps on only the lattice coordinates their cells use (``axis_cells``,
+``sparse_column_grid``, ``sparse_lattice_grid``, ``sparse_interpolate``), so each equals the
+dense result at that world point bit for bit.
+
 All arithmetic is float64 (no fastmath, fixed order); the fine grid is stored as float32.
 """
 

@@ -410,6 +410,7 @@ class World:
         if isinstance(fields, float):
             return self._uniform(origin, fields, open_air=fields < 0, spacing=spacing)
         density, terrain = fields
+        assert terrain is not None  # asked for
         voxel_origin = (origin[0] - spacing, origin[1] - spacing, origin[2] - spacing)
         ids = assign_materials(
             density, terrain, fine_origin, voxel_origin, n + 2, self._packed.scalars, spacing
@@ -423,11 +424,13 @@ class World:
         zs: npt.NDArray[np.int64],
         *,
         skip_uniform: bool = True,
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | float:
+        terrain: bool = True,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32] | None] | float:
         """Final and terrain density (each (ny, nz, nx) float32) at the points (xs, ys, zs).
 
         xs, ys, zs : ascending int64 world coordinates. Only the lattice points those points'
-        cells use are evaluated. Returns instead the value (+L or -L) every point provably
+        cells use are evaluated. ``terrain=False`` leaves the terrain density out (None).
+        Returns instead the value (+L or -L) every point provably
         has when the needed lattice lies wholly above every surface or below every surface
         and cave (the same bounds as :meth:`_generate`, over the needed lattice only; a
         trilinear mix of equal corners is that value exactly).
@@ -481,8 +484,9 @@ class World:
             ceilings,
         )
         density = density_field.sparse_interpolate(final_lattice, *cells)
-        terrain = density_field.sparse_interpolate(terrain_lattice, *cells)
-        return density, terrain
+        if not terrain:
+            return density, None
+        return density, density_field.sparse_interpolate(terrain_lattice, *cells)
 
     def _face_density(
         self,
@@ -492,9 +496,11 @@ class World:
     ) -> npt.NDArray[np.float32]:
         """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``.
 
-        The even entries are the chunk's own samples (``density_halo``, copied); only the
-        others are computed, in two tensor products per pair of opposite planes: odd rows by
-        every column, then even rows by odd columns.
+        The even entries are the chunk's own samples (``density_halo``, copied). Where the
+        finer spacing is at least a lattice cell the odd entries need lattice points of their
+        own, so only they are computed, in two tensor products per pair of opposite planes
+        (odd rows by every column, even rows by odd columns); finer, both share the lattice
+        and one product computes each pair whole.
         """
         n = self.chunk_size
         half = spacing // 2
@@ -510,15 +516,18 @@ class World:
             pair[:, ::2, ::2] = np.stack(
                 [np.take(density, 0, array_axis), np.take(density, n, array_axis)]
             )
-            for row_step, column_step, target in (
-                ((1, 2), (0, 1), (slice(1, None, 2), slice(None))),
-                ((0, 2), (1, 2), (slice(None, None, 2), slice(1, None, 2))),
-            ):
+            products = (
+                (((1, 2), (0, 1), (slice(1, None, 2), slice(None))),
+                 ((0, 2), (1, 2), (slice(None, None, 2), slice(1, None, 2))))
+                if half >= max(self.config.cell_width, self.config.cell_height)
+                else (((0, 1), (0, 1), (slice(None), slice(None))),)
+            )  # fmt: skip
+            for row_step, column_step, target in products:
                 points = list(every)
                 points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
                 points[rows] = every[rows][row_step[0] :: row_step[1]]
                 points[columns] = every[columns][column_step[0] :: column_step[1]]
-                fields = self._sparse_density(*points)
+                fields = self._sparse_density(*points, terrain=False)
                 pair[(slice(None), *target)] = (
                     fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
                 )
