@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import random
 
@@ -405,3 +406,51 @@ def test_lod_materials_look_like_lod0_from_afar(lod: int) -> None:
     )
     assert ours >= corner + 0.4
     assert ours >= 0.75
+
+
+@pytest.mark.parametrize(("cell_width", "cell_height", "chunk_size"), [(2, 8, 16), (8, 2, 64)])
+@pytest.mark.parametrize("lod", [1, 2, 3])
+def test_other_lattices_and_chunk_sizes(
+    cell_width: int, cell_height: int, chunk_size: int, lod: int
+) -> None:
+    """Cells of unequal width and height, and other N: the identity and the faces still hold."""
+    config = dataclasses.replace(
+        presets.get("default"),
+        cell_width=cell_width,
+        cell_height=cell_height,
+        chunk_size=chunk_size,
+    )
+    world = World.from_config(config, 99)
+    cy = _surface_cy(world, -1, 0, lod)
+    fine = Fine(world)
+    chunk = world.chunk(-1, cy, 0, lod=lod)
+    n, s = chunk_size, chunk.spacing
+    rng = random.Random(lod)
+    for _ in range(60):
+        j, k, i = (rng.randrange(n + 3) for _ in range(3))
+        x, y, z = (chunk.origin[a] + (index - 1) * s for a, index in ((0, i), (1, j), (2, k)))
+        assert chunk.density_halo[j, k, i].tobytes() == fine.density(x, y, z).tobytes()
+    faces = chunk.face_density
+    assert faces is not None
+    assert faces.shape == (6, 2 * n + 1, 2 * n + 1)
+    half = s // 2
+    for face in range(6):
+        axis, high = divmod(face, 2)
+        rows, columns = (a for a in (1, 2, 0) if a != axis)
+        for _ in range(20):
+            m, p = rng.randrange(2 * n + 1), rng.randrange(2 * n + 1)
+            point = [0, 0, 0]
+            point[axis] = chunk.origin[axis] + (n * s if high else 0)
+            point[rows] = chunk.origin[rows] + m * half
+            point[columns] = chunk.origin[columns] + p * half
+            assert faces[face, m, p].tobytes() == fine.density(*point).tobytes()
+
+
+@pytest.mark.parametrize("lod", [3, 6])
+def test_chunks_at_the_edge_of_the_world(lod: int) -> None:
+    world = _world("default")
+    limit = 2**25 // (N << lod)
+    for cx, cz in ((limit - 1, -limit), (-limit, limit - 1)):
+        cy = _surface_cy(world, cx, cz, lod)
+        _assert_matches_lod0(world, (cx, cy, cz), lod)
+        assert world.chunk(cx, cy, cz, lod=lod).face_density is not None
