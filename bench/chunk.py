@@ -136,19 +136,27 @@ def median_ms(
 
 def lattice_work(world: World, coords: tuple[int, int, int], lod: int) -> tuple[int, int]:
     """(lattice columns, lattice points) the body of a chunk evaluates (before shortcuts)."""
-    n = world.chunk_size
     config = world.config
     s = 1 << lod
-    origin = [c * n * s for c in coords]
-    lookahead = max(world_module.HALO, -(-config.surface.dirt_depth // s))
-    counts = []
-    for axis, count, cell in (
-        (0, n + 2 * world_module.HALO + 1, config.cell_width),
-        (1, n + world_module.HALO + 1 + lookahead, config.cell_height),
-        (2, n + 2 * world_module.HALO + 1, config.cell_width),
-    ):
-        points = origin[axis] - world_module.HALO * s + s * np.arange(count, dtype=np.int64)
-        counts.append(density_field.axis_cells(points, cell)[0].size)
+    origin = (
+        coords[0] * world.chunk_size * s,
+        coords[1] * world.chunk_size * s,
+        coords[2] * world.chunk_size * s,
+    )
+    if lod == 0:
+        fine_origin, (ny, nz, nx) = world._fine_extent(origin)
+        axes = [
+            fine_origin[a] + np.arange(count, dtype=np.int64)
+            for a, count in ((0, nx), (1, ny), (2, nz))
+        ]
+    else:
+        axes = list(world.sample_axes(origin, s))
+    counts = [
+        density_field.axis_cells(points, cell)[0].size
+        for points, cell in zip(
+            axes, (config.cell_width, config.cell_height, config.cell_width), strict=True
+        )
+    ]
     return counts[0] * counts[2], counts[0] * counts[1] * counts[2]
 
 

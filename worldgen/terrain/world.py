@@ -390,22 +390,10 @@ class World:
     def _generate_sparse(
         self, origin: tuple[int, int, int], spacing: int, *, skip_uniform: bool = True
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float | None]:
-        """:meth:`_generate` for a LOD chunk whose samples lie ``spacing`` blocks apart.
-
-        The sample grid is LOD 0's fine grid in sample units: HALO samples around the chunk
-        and the materials' look-ahead above it, every sample at origin + spacing * index.
-        """
+        """:meth:`_generate` for a LOD chunk whose samples lie ``spacing`` blocks apart."""
         n = self.chunk_size
-        lookahead = max(HALO, surface_scan(self.config.surface.dirt_depth, spacing))
-        side = n + 2 * HALO + 1
-        fine_origin = (
-            origin[0] - HALO * spacing,
-            origin[1] - HALO * spacing,
-            origin[2] - HALO * spacing,
-        )
-        xs = _axis(fine_origin[0], side, spacing)
-        ys = _axis(fine_origin[1], n + HALO + 1 + lookahead, spacing)
-        zs = _axis(fine_origin[2], side, spacing)
+        xs, ys, zs = self.sample_axes(origin, spacing)
+        fine_origin = (int(xs[0]), int(ys[0]), int(zs[0]))
         fields = self._sparse_density(xs, ys, zs, skip_uniform=skip_uniform)
         if isinstance(fields, float):
             return self._uniform(origin, fields, open_air=fields < 0, spacing=spacing)
@@ -416,6 +404,23 @@ class World:
             density, terrain, fine_origin, voxel_origin, n + 2, self._packed.scalars, spacing
         )
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
+
+    def sample_axes(
+        self, origin: tuple[int, int, int], spacing: int
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """World x, y, z (int64, ascending) of the samples a LOD chunk at ``origin`` computes.
+
+        In sample units from -HALO to N + 1 on x and z (the density halo reaches N + 1, and
+        so do the normals of the materials halo's last voxel) and to N + max(1, scan) on y,
+        scan being the surface rules' look-ahead (``surface.surface_scan``).
+        """
+        n = self.chunk_size
+        scan = surface_scan(self.config.surface.dirt_depth, spacing)
+        return (
+            _axis(origin[0] - HALO * spacing, n + HALO + 2, spacing),
+            _axis(origin[1] - HALO * spacing, n + HALO + 1 + max(1, scan), spacing),
+            _axis(origin[2] - HALO * spacing, n + HALO + 2, spacing),
+        )
 
     def _sparse_density(
         self,
