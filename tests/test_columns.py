@@ -20,7 +20,7 @@ from worldgen.formats.chunk_mesh import water_mesh
 from worldgen.service import ChunkService
 from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
 from worldgen.store import MemoryStore, TieredStore
-from worldgen.terrain import Chunk, materials
+from worldgen.terrain import Chunk, materials, presets
 from worldgen.terrain.columns import (
     REGION_COLUMNS,
     ColumnIndex,
@@ -84,6 +84,19 @@ def test_every_lod0_chunk_with_triangles_is_listed(
     # Not vacuous: the ends of the range are chunks with triangles, or at most one off.
     assert index.any_surface[1] - max(with_triangles) <= 1
     assert min(with_triangles) - index.any_surface[0] <= 1
+
+
+@pytest.mark.parametrize("lod", [0, 3])
+@pytest.mark.parametrize("preset", presets.names())
+def test_every_preset_is_covered(preset: str, lod: int) -> None:
+    # Every preset, those added later included: the proof reads the density's terms (terrain,
+    # overhangs, caves, sea); content that adds others must extend it, or this fails.
+    world = World(11, preset)
+    for cx, cz in [(1, -2), (-6, 3)]:
+        index = column_index(world, lod, cx, cz)
+        for cy in cy_range(world, lod):
+            if meshed(world.chunk(cx, cy, cz, lod=lod)):
+                assert inside(cy, index.any_surface), (cy, index)
 
 
 @pytest.mark.parametrize(("preset", "seed", "cx", "cz"), COLUMNS)
