@@ -24,7 +24,7 @@ from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, health, maps, meta, noise, pages, tiles
+from app.routes import batch, chunks, columns, health, maps, meta, noise, pages, tiles
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
@@ -163,6 +163,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     contract.install(app, settings)
     for router in (
         chunks.router,
+        columns.router,
         maps.router,
         tiles.router,
         batch.router,
