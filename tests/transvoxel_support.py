@@ -1,0 +1,187 @@
+"""Shared helpers of the transvoxel tests: exact LOD inputs from a field, and seam checks.
+
+A LOD-k sample equals the LOD-0 density at the same world point, so a LOD-k chunk's inputs are
+the field sampled at spacing ``2**k`` (and at half that on its faces). Meshes are joined in
+float64 world coordinates and welded within :func:`weld_tolerance`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from worldgen.mesh import marching_cubes_with_halo
+from worldgen.mesh.transvoxel import FACES, LodMesh, lod_mesh
+
+Field = Callable[
+    [npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]],
+    npt.NDArray[np.float64],
+]
+"""A density function of world (x, y, z), vectorised; float32 of it is the sample."""
+
+FACE_AXES = {face: (index // 2, index % 2) for index, face in enumerate(FACES)}
+"""(normal axis x=0/y=1/z=2, 0 = min face / 1 = max face) of each face."""
+IN_PLANE = {0: (1, 2), 1: (2, 0), 2: (1, 0)}
+"""(p, q) axes of the face arrays for each normal axis (x faces [y, z], y [z, x], z [y, x])."""
+
+
+def grid(field: Field, origin: Sequence[float], start: int, count: int, step: float) -> np.ndarray:
+    """float32 [y, z, x] samples at origin + (start + i) * step, i in 0..count-1, per axis."""
+    axis = [origin[a] + (start + np.arange(count)) * step for a in range(3)]
+    y, z, x = np.meshgrid(axis[1], axis[2], axis[0], indexing="ij")
+    return np.asarray(field(x, y, z), dtype=np.float32)
+
+
+def materials_of(origin: Sequence[int], n: int, step: int) -> npt.NDArray[np.uint8]:
+    """A deterministic (N+2)^3 [y, z, x] material pattern of the voxels at origin + (i-1)*step."""
+    axis = [(origin[a] // step - 1 + np.arange(n + 2)) for a in range(3)]
+    y, z, x = np.meshgrid(axis[1], axis[2], axis[0], indexing="ij")
+    return ((x + 3 * y + 7 * z) % 5 + 1).astype(np.uint8)
+
+
+def face_density(field: Field, origin: Sequence[int], n: int, step: int) -> np.ndarray:
+    """(6, 2N+1, 2N+1) float32 density on the chunk's face planes at spacing step / 2."""
+    out = np.empty((6, 2 * n + 1, 2 * n + 1), dtype=np.float32)
+    offsets = np.arange(2 * n + 1) * (step / 2)
+    for index, face in enumerate(FACES):
+        axis, side = FACE_AXES[face]
+        p_axis, q_axis = IN_PLANE[axis]
+        coords: list[np.ndarray] = [np.zeros(1)] * 3
+        coords[axis] = np.array([origin[axis] + side * n * step], dtype=np.float64)
+        coords[p_axis] = origin[p_axis] + offsets
+        coords[q_axis] = origin[q_axis] + offsets
+        mesh = np.meshgrid(coords[p_axis], coords[q_axis], indexing="ij")
+        xyz: list[np.ndarray] = [np.empty(0)] * 3
+        xyz[p_axis], xyz[q_axis] = mesh
+        xyz[axis] = np.full(mesh[0].shape, coords[axis][0])
+        out[index] = np.asarray(field(xyz[0], xyz[1], xyz[2]), dtype=np.float32)
+    return out
+
+
+@dataclass(frozen=True)
+class Part:
+    """One mesh in world coordinates: (V, 3) float64 positions, (F, 3) int64 indices."""
+
+    positions: np.ndarray
+    indices: np.ndarray
+
+
+def chunk_meshes(field: Field, origin: Sequence[int], n: int, level: int) -> LodMesh | Part:
+    """The LOD-``level`` chunk at ``origin``: a LodMesh for level >= 1, else the LOD-0 mesh."""
+    step = 2**level
+    density = grid(field, origin, -1, n + 3, step)
+    if level == 0:
+        mesh = marching_cubes_with_halo(density)
+        return Part(mesh.positions.astype(np.float64) + origin, mesh.indices.astype(np.int64))
+    return lod_mesh(density, materials_of(origin, n, step), face_density(field, origin, n, step), step)
+
+
+def placed(chunk: LodMesh | Part, origin: Sequence[int], finer: Sequence[str] = ()) -> list[Part]:
+    """The parts a client draws for ``chunk`` when its faces ``finer`` have finer neighbours."""
+    if isinstance(chunk, Part):
+        return [chunk]
+    shift = np.zeros_like(chunk.body.positions)
+    for face in finer:
+        shift = shift + chunk.body_shifts[FACES.index(face)]
+    parts = [
+        Part(
+            (chunk.body.positions + shift).astype(np.float64) + origin,
+            chunk.body.indices.astype(np.int64),
+        )
+    ]
+    for face in finer:
+        mesh = chunk.transitions[FACES.index(face)]
+        parts.append(Part(mesh.positions.astype(np.float64) + origin, mesh.indices.astype(np.int64)))
+    return parts
+
+
+def weld_tolerance(n: int, level: int) -> float:
+    """Welding distance in blocks: float32 rounding of local coordinates up to N * 2**level."""
+    return float(max(n * 2**level * 2.0**-20, 2.0**-16))
+
+
+@dataclass(frozen=True)
+class Report:
+    """What the seam checks found in a union of meshes (lists of offending items)."""
+
+    open_edges: list[tuple[np.ndarray, np.ndarray]]
+    crowded_edges: int
+    misoriented_edges: int
+    zero_area: int
+    collapsed: int
+    triangles: int
+
+
+def check_union(
+    parts: Sequence[Part], tolerance: float, allowed_open: Callable[[np.ndarray], np.ndarray]
+) -> Report:
+    """Weld ``parts`` and look for open, crowded or misoriented edges and zero-area triangles.
+
+    ``allowed_open`` maps (E, 2, 3) endpoint pairs to a bool mask of edges that may be open (on
+    the union's outer boundary). Triangles that the weld collapses (two corners closer than
+    ``tolerance``) are counted in ``collapsed`` and dropped before the edge checks.
+    """
+    positions = np.concatenate([part.positions for part in parts])
+    offsets = np.cumsum([0] + [len(part.positions) for part in parts])
+    indices = np.concatenate([part.indices + offsets[k] for k, part in enumerate(parts)])
+    parent = np.arange(len(positions))
+    pairs = cKDTree(positions).query_pairs(tolerance, output_type="ndarray")
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for a, b in pairs:
+        ra, rb = root(int(a)), root(int(b))
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    canonical = np.array([root(i) for i in range(len(positions))], dtype=np.int64)
+    welded = canonical[indices]
+    collapsed = (
+        (welded[:, 0] == welded[:, 1])
+        | (welded[:, 1] == welded[:, 2])
+        | (welded[:, 0] == welded[:, 2])
+    )
+    kept = welded[~collapsed]
+    corners = positions[kept]
+    area = 0.5 * np.linalg.norm(
+        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+    )
+    directed = np.concatenate([kept[:, [0, 1]], kept[:, [1, 2]], kept[:, [2, 0]]])
+    undirected = np.sort(directed, axis=1)
+    unique, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
+    forward = directed[:, 0] < directed[:, 1]
+    forward_count = np.bincount(inverse.ravel(), weights=forward, minlength=len(unique))
+    shared = counts == 2
+    misoriented = int(np.sum(shared & (forward_count != 1)))
+    single = unique[counts == 1]
+    ends = positions[single]
+    open_mask = ~allowed_open(ends)
+    return Report(
+        open_edges=[(ends[k, 0], ends[k, 1]) for k in np.nonzero(open_mask)[0]],
+        crowded_edges=int(np.sum(counts > 2)),
+        misoriented_edges=misoriented,
+        zero_area=int(np.sum(area <= 0.0)),
+        collapsed=int(np.sum(collapsed)),
+        triangles=len(kept),
+    )
+
+
+def box_boundary(
+    low: Sequence[float], high: Sequence[float], tolerance: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    """``allowed_open`` for edges lying in one face plane of the box [low, high]."""
+    lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+
+    def allowed(ends: np.ndarray) -> np.ndarray:
+        on_low = np.abs(ends - lo) <= tolerance  # (E, 2, 3)
+        on_high = np.abs(ends - hi) <= tolerance
+        return np.asarray((on_low.all(axis=1) | on_high.all(axis=1)).any(axis=1))
+
+    return allowed
