@@ -64,10 +64,12 @@ def face_density(field: Field, origin: Sequence[int], n: int, step: int) -> np.n
 
 @dataclass(frozen=True)
 class Part:
-    """One mesh in world coordinates: (V, 3) float64 positions, (F, 3) int64 indices."""
+    """One mesh in world coordinates: (V, 3) float64 positions, (F, 3) int64 indices, and
+    whether it is a transition part."""
 
     positions: np.ndarray
     indices: np.ndarray
+    transition: bool = False
 
 
 def chunk_meshes(field: Field, origin: Sequence[int], n: int, level: int) -> LodMesh | Part:
@@ -77,7 +79,9 @@ def chunk_meshes(field: Field, origin: Sequence[int], n: int, level: int) -> Lod
     if level == 0:
         mesh = marching_cubes_with_halo(density)
         return Part(mesh.positions.astype(np.float64) + origin, mesh.indices.astype(np.int64))
-    return lod_mesh(density, materials_of(origin, n, step), face_density(field, origin, n, step), step)
+    return lod_mesh(
+        density, materials_of(origin, n, step), face_density(field, origin, n, step), step
+    )
 
 
 def placed(chunk: LodMesh | Part, origin: Sequence[int], finer: Sequence[str] = ()) -> list[Part]:
@@ -95,7 +99,13 @@ def placed(chunk: LodMesh | Part, origin: Sequence[int], finer: Sequence[str] = 
     ]
     for face in finer:
         mesh = chunk.transitions[FACES.index(face)]
-        parts.append(Part(mesh.positions.astype(np.float64) + origin, mesh.indices.astype(np.int64)))
+        parts.append(
+            Part(
+                mesh.positions.astype(np.float64) + origin,
+                mesh.indices.astype(np.int64),
+                transition=True,
+            )
+        )
     return parts
 
 
@@ -113,6 +123,7 @@ class Report:
     misoriented_edges: int
     zero_area: int
     collapsed: int
+    collapsed_outside_transitions: int
     triangles: int
 
 
@@ -123,11 +134,13 @@ def check_union(
 
     ``allowed_open`` maps (E, 2, 3) endpoint pairs to a bool mask of edges that may be open (on
     the union's outer boundary). Triangles that the weld collapses (two corners closer than
-    ``tolerance``) are counted in ``collapsed`` and dropped before the edge checks.
+    ``tolerance``: slivers bridging a fine and a coarse crossing that coincide on a chunk's
+    edge line) are counted in ``collapsed`` and dropped before the edge checks.
     """
     positions = np.concatenate([part.positions for part in parts])
     offsets = np.cumsum([0] + [len(part.positions) for part in parts])
     indices = np.concatenate([part.indices + offsets[k] for k, part in enumerate(parts)])
+    in_transition = np.concatenate([np.full(len(part.indices), part.transition) for part in parts])
     parent = np.arange(len(positions))
     pairs = cKDTree(positions).query_pairs(tolerance, output_type="ndarray")
 
@@ -169,6 +182,7 @@ def check_union(
         misoriented_edges=misoriented,
         zero_area=int(np.sum(area <= 0.0)),
         collapsed=int(np.sum(collapsed)),
+        collapsed_outside_transitions=int(np.sum(collapsed & ~in_transition)),
         triangles=len(kept),
     )
 
@@ -180,8 +194,8 @@ def box_boundary(
     lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
 
     def allowed(ends: np.ndarray) -> np.ndarray:
-        on_low = np.abs(ends - lo) <= tolerance  # (E, 2, 3)
-        on_high = np.abs(ends - hi) <= tolerance
-        return np.asarray((on_low.all(axis=1) | on_high.all(axis=1)).any(axis=1))
+        on_low = np.all(np.abs(ends - lo) <= tolerance, axis=1)  # (E, 3): both ends on a plane
+        on_high = np.all(np.abs(ends - hi) <= tolerance, axis=1)
+        return np.asarray(np.any(on_low | on_high, axis=1))
 
     return allowed
