@@ -31,7 +31,7 @@ from transvoxel_support import (
     weld_tolerance,
 )
 
-from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, InvalidArgumentValue
 from worldgen.mesh import GRID_CLEARANCE, marching_cubes_with_halo
 from worldgen.mesh.transition_tables import (
     CASE_COUNT,
@@ -72,14 +72,28 @@ def test_every_case_is_closed_and_consistently_wound() -> None:
                 assert directed[b, a] == 1, (case, a, b)
 
 
-def test_no_triangle_side_joins_two_vertices_of_one_face() -> None:
+def test_no_triangle_side_joins_two_vertices_of_a_shared_face() -> None:
+    """Other than segments, no triangle side joins two vertices of the back or of one side
+    (faces a body cube or the next transition cell shares)."""
     for case in range(CASE_COUNT):
         segments = {frozenset(s) for s in case_segments(case)}
         for t in _triangles(case):
             for k in range(3):
                 a, b = t[k], t[(k + 1) % 3]
                 if frozenset((a, b)) not in segments:
-                    assert not EDGE_FACES[a] & EDGE_FACES[b], (case, a, b)
+                    assert not (EDGE_FACES[a] & EDGE_FACES[b]) - FRONT_FACES, (case, a, b)
+
+
+def test_no_triangle_is_flat_with_vertices_at_edge_midpoints() -> None:
+    """Saturated densities (both samples at the density limit) put vertices at midpoints."""
+    midpoints = {}
+    for edge, faces in enumerate(EDGE_FACES):
+        del faces
+        midpoints[edge] = _midpoint(edge)
+    for case in range(CASE_COUNT):
+        for t in _triangles(case):
+            a, b, c = (midpoints[v] for v in t)
+            assert np.cross(b - a, c - a).any(), (case, t)
 
 
 def test_cases_without_crossings_have_no_triangles_and_the_others_do() -> None:
@@ -131,6 +145,17 @@ def test_flat_caps_only_where_a_loop_lies_wholly_on_the_front() -> None:
                 assert all(EDGE_FACES[v] & FRONT_FACES for v in loop), case
                 caps += 1
     assert caps > 0
+
+
+def _midpoint(edge: int) -> np.ndarray:
+    """(p, q, d) midpoint of a vertex slot, from the slot numbering in the table's docstring."""
+    if edge < 6:
+        return np.array([edge // 3 + 0.5, edge % 3, 0.0])
+    if edge < 12:
+        return np.array([(edge - 6) // 2, (edge - 6) % 2 + 0.5, 0.0])
+    if edge < 14:
+        return np.array([1.0, 2 * (edge - 12), 1.0])
+    return np.array([2 * (edge - 14), 1.0, 1.0])
 
 
 # --- seams: a coarse chunk and the four finer chunks on one face --------------------------------
@@ -217,6 +242,29 @@ def test_coarse_chunk_and_four_finer_ones_close(face: str, level: int) -> None:
         _assert_closed(_face_union(field, origin, SMALL, level, face))
 
 
+def test_the_seam_opens_when_the_rule_is_not_followed() -> None:
+    """Controls: the checks see cracks with the transition hidden, or shown without its shift."""
+    level, face = 2, "+z"
+    extent = SMALL * 2**level
+    origin = (0, 0, -extent)
+    field = _waves(1.0)
+    coarse = chunk_meshes(field, origin, SMALL, level)
+    assert isinstance(coarse, LodMesh)
+    fine = []
+    for i in range(2):
+        for j in range(2):
+            corner = (origin[0] + j * extent // 2, origin[1] + i * extent // 2, 0)
+            fine += placed(chunk_meshes(field, corner, SMALL, level - 1), corner)
+    tolerance = weld_tolerance(SMALL, level)
+    allowed = box_boundary(origin, (extent, extent, extent // 2), tolerance)
+    hidden = placed(coarse, origin)
+    assert check_union(hidden + fine, tolerance, allowed).open_edges
+    body, transition = placed(coarse, origin, [face])
+    unshifted = Part(body.positions - coarse.body_shifts[FACES.index(face)], body.indices)
+    assert check_union([unshifted, transition, *fine], tolerance, allowed).open_edges
+    assert not check_union([body, transition, *fine], tolerance, allowed).open_edges
+
+
 @pytest.mark.parametrize("face", FACES)
 def test_a_linear_field_closes_with_only_collapsed_slivers(face: str) -> None:
     """A plane: fine and coarse crossings coincide on every edge, so the triangles bridging
@@ -233,51 +281,57 @@ def test_a_linear_field_closes_with_only_collapsed_slivers(face: str) -> None:
 # --- nested square rings of levels 0-1-2, as a client lays them out ------------------------------
 
 
-def _rings(field: Field, n: int, low: Sequence[int], top: int = 2) -> Report:
-    """A 4x4 block of level-``top`` columns in x/z, its middle 2x2 replaced by level top-1,
-    whose middle 2x2 is replaced by level top-2; each column one level-``top`` chunk high."""
-    big = n * 2**top
+def _ring_level(x: float, z: float, low: Sequence[int], big: int, top: int = 2) -> int | None:
+    """Level at (x, z) in a 4x4 block of level-``top`` columns of width ``big`` from ``low``
+    whose middle 2x2 is one level finer, recursively down to ``top - 2``; None outside."""
     span = 4 * big
-    x0, y0, z0 = low
+    if not (low[0] <= x < low[0] + span and low[2] <= z < low[2] + span):
+        return None
+    level = top
+    u, w = (x - low[0]) / big, (z - low[2]) / big
+    while level > top - 2 and 1 <= u < 3 and 1 <= w < 3:
+        u, w = (u - 1) * 2, (w - 1) * 2
+        level -= 1
+    return level
 
-    def level_at(x: float, z: float) -> int | None:
-        if not (x0 <= x < x0 + span and z0 <= z < z0 + span):
-            return None
-        level = top
-        u, w, size = (x - x0) / big, (z - z0) / big, big
-        while level > top - 2 and 1 <= u < 3 and 1 <= w < 3:
-            u, w, size = (u - 1) * 2, (w - 1) * 2, size / 2
-            level -= 1
-        return level
 
+def _finer_faces(x: int, z: int, size: int, level: int, low: Sequence[int], big: int) -> list[str]:
+    """The x/z faces of the column at (x, z) whose neighbour is one level finer."""
+    middle = size / 2
+    across = {
+        "-x": (x - 0.5, z + middle),
+        "+x": (x + size + 0.5, z + middle),
+        "-z": (x + middle, z - 0.5),
+        "+z": (x + middle, z + size + 0.5),
+    }
+    finer = []
+    for face, point in across.items():
+        other = _ring_level(*point, low, big)
+        if other is not None and other < level:
+            assert other == level - 1
+            finer.append(face)
+    return finer
+
+
+def _rings(field: Field, n: int, low: Sequence[int], top: int = 2) -> Report:
+    """Nested rings (see :func:`_ring_level`) of chunks sampled from ``field``, each column one
+    level-``top`` chunk high."""
+    big = n * 2**top
     parts: list[Part] = []
     for level in range(top - 2, top + 1):
         size = n * 2**level
-        for i in range(span // size):
-            for k in range(span // size):
-                x, z = x0 + i * size, z0 + k * size
-                if level_at(x + size / 2, z + size / 2) != level:
+        for i in range(4 * big // size):
+            for k in range(4 * big // size):
+                x, z = low[0] + i * size, low[2] + k * size
+                if _ring_level(x + size / 2, z + size / 2, low, big, top) != level:
                     continue
-                middle = size / 2
-                across = {
-                    "-x": (x - 0.5, z + middle),
-                    "+x": (x + size + 0.5, z + middle),
-                    "-z": (x + middle, z - 0.5),
-                    "+z": (x + middle, z + size + 0.5),
-                }
-                finer = []
-                for face, point in across.items():
-                    other = level_at(*point)
-                    if other is not None and other < level:
-                        assert other == level - 1
-                        finer.append(face)
+                finer = _finer_faces(x, z, size, level, low, big)
                 for j in range(big // size):
-                    origin = (x, y0 + j * size, z)
+                    origin = (x, low[1] + j * size, z)
                     parts += placed(chunk_meshes(field, origin, n, level), origin, finer)
     tolerance = weld_tolerance(n, top)
-    return check_union(
-        parts, tolerance, box_boundary(low, (x0 + span, y0 + big, z0 + span), tolerance)
-    )
+    high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
+    return check_union(parts, tolerance, box_boundary(low, high, tolerance))
 
 
 @pytest.mark.parametrize("n", [4, 8])
@@ -349,6 +403,97 @@ def test_real_terrain_level_2_against_level_1() -> None:
     region, start = _terrain_region(1234, (-7, -1, -1), (8, 6, 6))
     report = _face_union(_lookup(region, start), (-4 * n, 0, 0), n, 2, "-x")
     _assert_closed(report, collapsed_allowed=True)
+
+
+# --- real LOD chunks from World.chunk(..., lod=k) ------------------------------------------------
+
+
+@cache
+def _world() -> World:
+    return World(1234, "default")
+
+
+@cache
+def _world_chunk(coords: tuple[int, int, int], level: int) -> LodMesh | Part:
+    """What the client gets for one chunk: LOD 0's mesh, or the LodMesh of a LOD-k chunk."""
+    chunk = _world().chunk(*coords, lod=level)
+    if level == 0:
+        mesh = chunk.mesh()
+        return Part(mesh.positions.astype(np.float64) + chunk.origin, mesh.indices.astype(np.int64))
+    assert chunk.face_density is not None
+    return lod_mesh(chunk.density_halo, chunk.materials_halo, chunk.face_density, chunk.spacing)
+
+
+def _origin(coords: Sequence[int], level: int) -> tuple[int, int, int]:
+    n = _world().chunk_size * 2**level
+    return (coords[0] * n, coords[1] * n, coords[2] * n)
+
+
+@pytest.mark.parametrize("face", FACES)
+@pytest.mark.parametrize("level", range(1, 7))
+def test_world_lod_chunks_close_on_every_face(face: str, level: int) -> None:
+    """``default`` at seed 1234: the LOD-``level`` chunk (-1, cy, 0) (cy = -1, or 0 for the -y
+    face so its finer neighbours are in the world) and the four LOD-(level-1) chunks on one
+    face, as ``World.chunk`` makes them; every level 1..6. At levels 4..6 a chunk is taller
+    than the world, and finer neighbours outside its height range do not exist."""
+    axis, side = FACE_AXES[face]
+    p_axis, q_axis = IN_PLANE[axis]
+    coarse = [-1, 0 if face == "-y" else -1, 0]
+    origin = _origin(coarse, level)
+    mesh = _world_chunk((coarse[0], coarse[1], coarse[2]), level)
+    assert isinstance(mesh, LodMesh)
+    assert not mesh.transitions[FACES.index(face)].is_empty
+    parts = placed(mesh, origin, [face])
+    for i in range(2):
+        for j in range(2):
+            fine = [2 * c for c in coarse]
+            fine[axis] += -1 if side == 0 else 2
+            fine[p_axis] += i
+            fine[q_axis] += j
+            fine_coords = (fine[0], fine[1], fine[2])
+            try:
+                fine_mesh = _world_chunk(fine_coords, level - 1)
+            except ChunkOutOfBounds:
+                continue  # beyond the world's height: no surface there to close
+            parts += placed(fine_mesh, _origin(fine_coords, level - 1))
+    extent = _world().chunk_size * 2**level
+    low = [float(o) for o in origin]
+    high = [float(o + extent) for o in origin]
+    if side == 0:
+        low[axis] -= extent / 2
+    else:
+        high[axis] += extent / 2
+    tolerance = weld_tolerance(_world().chunk_size, level)
+    report = check_union(parts, tolerance, box_boundary(low, high, tolerance))
+    _assert_closed(report, collapsed_allowed=True)
+
+
+def test_world_nested_rings_of_levels_0_1_2_close() -> None:
+    """A client's layout of real chunks: a 4x4 block of LOD-2 columns (one chunk high) whose
+    middle 2x2 is LOD 1, whose middle 2x2 is LOD 0, around chunk (-1, -1, -1) of LOD 2."""
+    n = _world().chunk_size
+    low = (-8 * n, -4 * n, -8 * n)
+
+    def world_rings() -> Report:
+        big = 4 * n
+        parts: list[Part] = []
+        for level in range(3):
+            size = n * 2**level
+            for i in range(4 * big // size):
+                for k in range(4 * big // size):
+                    x, z = low[0] + i * size, low[2] + k * size
+                    if _ring_level(x + size / 2, z + size / 2, low, big) != level:
+                        continue
+                    finer = _finer_faces(x, z, size, level, low, big)
+                    for j in range(big // size):
+                        coords = (x // size, (low[1] + j * size) // size, z // size)
+                        chunk = _world_chunk(coords, level)
+                        parts += placed(chunk, _origin(coords, level), finer)
+        tolerance = weld_tolerance(n, 2)
+        high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
+        return check_union(parts, tolerance, box_boundary(low, high, tolerance))
+
+    _assert_closed(world_rings(), collapsed_allowed=True)
 
 
 # --- the mesh's contents ------------------------------------------------------------------------

@@ -1,13 +1,18 @@
-"""Meshing: marching cubes over density grids and open water surfaces, into a :class:`Mesh`."""
+"""Meshing: marching cubes over density grids, LOD transitions, open water; into a Mesh."""
 
 from worldgen.mesh.marching_cubes import GRID_CLEARANCE, marching_cubes, marching_cubes_with_halo
+from worldgen.mesh.transvoxel import FACES, TRANSITION_WIDTH, LodMesh, lod_mesh
 from worldgen.mesh.types import Mesh
 from worldgen.mesh.water import SURFACE_HEIGHT, water_surface
 
 __all__ = [
+    "FACES",
     "GRID_CLEARANCE",
     "SURFACE_HEIGHT",
+    "TRANSITION_WIDTH",
+    "LodMesh",
     "Mesh",
+    "lod_mesh",
     "marching_cubes",
     "marching_cubes_with_halo",
     "water_surface",

@@ -22,10 +22,11 @@ each crossing where the walk enters solid to the next crossing (solid corners of
 square are separated). That depends only on the face's own samples, so a fine square of the
 front is cut exactly as the finer chunk's cube face on it, the back exactly as the coarse
 chunk's cube face, and a side exactly as the side of the neighbouring transition cell. Segments
-chain into closed loops, each triangulated with no diagonal joining two vertices of one face
-(so an edge never gets more than two triangles) and, where possible, none joining two front
-vertices (triangles lying in the face plane are kept to loops that lie wholly on the front, the
-caps over the finer chunk's bumps). Segments leave solid on their right seen from outside, so
+chain into closed loops, each triangulated with no diagonal joining two vertices of the back or
+of one side (so an edge never gets more than two triangles) and, where possible, none joining
+two front vertices (triangles lying in the face plane are kept to loops that lie wholly on the
+front, the flat caps over the finer chunk's bumps, and those avoid triangles that are flat when
+the vertices sit at edge midpoints). Segments leave solid on their right seen from outside, so
 the triangles run counter-clockwise seen from the air side, normals from solid into air.
 
 Vertex slots (edge ids), each a pair of samples, lower coordinate first:
@@ -54,6 +55,7 @@ FRONT_SAMPLES = 9
 CASE_COUNT = 1 << FRONT_SAMPLES  # one case per solid/air pattern of the 9 front samples
 _BACK_CORNERS = ((0, 0), (0, 2), (2, 0), (2, 2))
 _FRONT_PLANE_PENALTY = 1000.0  # cost of a diagonal joining two front vertices (see module doc)
+_FLAT_PENALTY = 1.0e6  # cost of a triangle whose corners are collinear at the edge midpoints
 
 Sample = tuple[str, int, int]  # ("f" | "b", p, q)
 
@@ -184,9 +186,13 @@ def _on_front(edge: int) -> bool:
 def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
     """Triangulate one loop, keeping its winding (as ``tables._triangulate``).
 
-    A diagonal joining two vertices of one face is forbidden; one joining two front vertices
-    costs :data:`_FRONT_PLANE_PENALTY` on top of its length; the cheapest triangulation wins,
-    ties to the lowest apex.
+    A diagonal joining two vertices of the back or of one side is forbidden (those faces are
+    shared with a body cube or the next transition cell, which might join the same two
+    vertices); on the front, which only the finer chunk's cube faces share and they never
+    join two vertices of one face, a diagonal is allowed but costs
+    :data:`_FRONT_PLANE_PENALTY` on top of its length, and a triangle that is flat when its
+    corners sit at the edge midpoints (where saturated densities put them) costs
+    :data:`_FLAT_PENALTY`. The cheapest triangulation wins, ties to the lowest apex.
     """
     n = len(polygon)
 
@@ -194,10 +200,14 @@ def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
         if j - i == 1 or (i, j) == (0, n - 1):
             return 0.0
         a, b = polygon[i], polygon[j]
-        if EDGE_FACES[a] & EDGE_FACES[b]:
+        if (EDGE_FACES[a] & EDGE_FACES[b]) - FRONT_FACES:
             return math.inf
         penalty = _FRONT_PLANE_PENALTY if _on_front(a) and _on_front(b) else 0.0
         return penalty + math.dist(_MIDPOINTS[a], _MIDPOINTS[b])
+
+    def flatness(i: int, k: int, j: int) -> float:
+        a, b, c = (np.asarray(_MIDPOINTS[polygon[m]]) for m in (i, k, j))
+        return _FLAT_PENALTY if not np.cross(b - a, c - a).any() else 0.0
 
     cost: dict[tuple[int, int], float] = {(i, i + 1): 0.0 for i in range(n - 1)}
     apex: dict[tuple[int, int], int] = {}
@@ -205,7 +215,8 @@ def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
         for i in range(n - span):
             j = i + span
             cost[i, j], apex[i, j] = min(
-                (cost[i, k] + cost[k, j] + weight(i, k) + weight(k, j), k) for k in range(i + 1, j)
+                (cost[i, k] + cost[k, j] + weight(i, k) + weight(k, j) + flatness(i, k, j), k)
+                for k in range(i + 1, j)
             )
     if math.isinf(cost[0, n - 1]):
         raise AssertionError(f"transition loop {polygon} has no manifold triangulation")
