@@ -42,13 +42,15 @@ client layout (nested square rings in x and z) never needs it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
+from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh.marching_cubes import GRID_CLEARANCE, _as_density, marching_cubes_with_halo
+from worldgen.mesh.marching_cubes import _as_density, _edge_fraction, _march
 from worldgen.mesh.transition_tables import TRANSITION_TRIANGLE_COUNT, TRANSITION_TRIANGLES
 from worldgen.mesh.types import Mesh
 
@@ -68,9 +70,9 @@ _FACE_AXES = (
     (2, 0, 1, 0),
     (2, 1, 1, 0),
 )
-_T = TypeVar("_T", bound=np.generic)
+_FACE_AXES_ARRAY = np.array(_FACE_AXES, dtype=np.int64)
+_FACE_AXES_ARRAY.flags.writeable = False
 _SLOTS = 16  # vertex slots of a transition cell
-_CORNER_STRIDE = 2  # fine samples per coarse sample spacing
 
 
 @dataclass(frozen=True)
@@ -140,98 +142,40 @@ def lod_mesh(
         )
     materials = _as_materials(materials_halo, n)
     faces = _as_face_density(face_density, density, n)
-    body = marching_cubes_with_halo(density, materials=materials)
-    positions = body.positions * np.float32(step)
-    body = Mesh(positions, body.normals, body.indices, body.materials)
-    shifts = np.stack([_face_shift(positions, face, n, step) for face in range(len(FACES))])
+    positions, normals, indices, vertex_materials = _march(density, 0.0, 1, materials, True)
+    positions *= np.float32(step)
+    body = Mesh(positions, normals, indices, vertex_materials)
+    shifts = np.zeros((len(FACES), len(positions), 3), dtype=np.float32)
+    _body_shifts(positions, n * step, step, _FACE_AXES_ARRAY, shifts)
     transitions = tuple(
         _transition(density, materials, faces[face], face, n, step) for face in range(len(FACES))
     )
     return LodMesh(body=body, body_shifts=shifts, transitions=transitions)
 
 
-def _face_shift(
-    positions: npt.NDArray[np.float32], face: int, n: int, step: int
-) -> npt.NDArray[np.float32]:
-    """(V, 3) float32 displacement of ``positions`` for face ``face`` (see the module doc)."""
-    axis, side, _, _ = _FACE_AXES[face]
-    extent = np.float32(n * step)
+@numba.njit(cache=True, nogil=True)
+def _body_shifts(
+    positions: np.ndarray, extent: int, step: int, face_axes: np.ndarray, out: np.ndarray
+) -> None:
+    """Write into ``out`` (6, V, 3) every face's shift of every position (float32 arithmetic;
+    see the module doc)."""
+    far = np.float32(extent)
     s = np.float32(step)
     width = np.float32(TRANSITION_WIDTH)
-    coord = positions[:, axis]
-    on_other = np.zeros(len(positions), dtype=bool)
-    for other in range(3):
-        if other != axis:
-            on_other |= (positions[:, other] == 0) | (positions[:, other] == extent)
-    if side == 0:
-        inside = coord < s
-        moved = width * (s - coord)
-    else:
-        inside = coord > extent - s
-        moved = -width * (coord - (extent - s))
-    shift = np.zeros(positions.shape, dtype=np.float32)
-    shift[:, axis] = np.where(inside & ~on_other, moved, np.float32(0))
-    return shift
-
-
-def _plane(array: npt.NDArray[_T], face: int, index: int) -> npt.NDArray[_T]:
-    """The 2-D slice [p, q] of a [y, z, x] array at ``index`` along the face's normal axis."""
-    axis = _FACE_AXES[face][0]
-    plane: npt.NDArray[_T] = np.moveaxis(array, _AXIS_DIMENSION[axis], 0)[index]
-    return plane
-
-
-def _edge_fractions(
-    lower: npt.NDArray[np.float64], upper: npt.NDArray[np.float64]
-) -> npt.NDArray[np.float64]:
-    """Where 0 lies between two samples, clamped as marching cubes' ``_edge_fraction``."""
-    t = (0.0 - lower) / (upper - lower)
-    return np.minimum(np.maximum(t, GRID_CLEARANCE), 1.0 - GRID_CLEARANCE)
-
-
-@dataclass(frozen=True)
-class _Crossings:
-    """The crossed edges of one direction of a 2-D sample grid.
-
-    ``ids`` is the vertex id of every edge (-1 where not crossed); ``p``, ``q`` are the
-    float64 in-plane coordinates (grid units of that grid) of each crossing, ``solid_p``,
-    ``solid_q`` the grid indices of its solid sample, ``lower_solid`` whether that is the
-    edge's lower sample.
-    """
-
-    ids: npt.NDArray[np.int64]
-    p: npt.NDArray[np.float64]
-    q: npt.NDArray[np.float64]
-    solid_p: npt.NDArray[np.int64]
-    solid_q: npt.NDArray[np.int64]
-    lower_solid: npt.NDArray[np.bool_]
-
-
-def _crossings(grid: npt.NDArray[np.float32], along: int, first: int) -> _Crossings:
-    """Crossed edges of ``grid`` along dimension ``along`` (0 = p, 1 = q), ids from ``first``."""
-    solid = grid > 0
-    crossed = solid[:-1, :] != solid[1:, :] if along == 0 else solid[:, :-1] != solid[:, 1:]
-    a, b = np.nonzero(crossed)
-    a2, b2 = (a + 1, b) if along == 0 else (a, b + 1)
-    lower = grid[a, b].astype(np.float64)
-    upper = grid[a2, b2].astype(np.float64)
-    t = _edge_fractions(lower, upper)
-    ids = np.full(crossed.shape, -1, dtype=np.int64)
-    ids[a, b] = np.arange(first, first + len(a))
-    lower_solid = lower > 0
-    start_p, start_q = a.astype(np.float64), b.astype(np.float64)
-    if along == 0:
-        start_p = start_p + t
-    else:
-        start_q = start_q + t
-    return _Crossings(
-        ids=ids,
-        p=start_p,
-        q=start_q,
-        solid_p=np.where(lower_solid, a, a2),
-        solid_q=np.where(lower_solid, b, b2),
-        lower_solid=lower_solid,
-    )
+    for v in range(len(positions)):
+        on_plane = 0  # how many face planes of the chunk the vertex lies on
+        for other in range(3):
+            on_plane += positions[v, other] == 0 or positions[v, other] == far
+        for face in range(len(face_axes)):
+            axis, side = face_axes[face, 0], face_axes[face, 1]
+            coord = positions[v, axis]
+            own = coord == 0 or coord == far
+            if on_plane - own > 0:
+                continue  # on another face plane: never moves for this face
+            if side == 0 and coord < s:
+                out[face, v, axis] = width * (s - coord)
+            elif side == 1 and coord > far - s:
+                out[face, v, axis] = -(width * (coord - (far - s)))
 
 
 def _transition(
@@ -244,80 +188,244 @@ def _transition(
 ) -> Mesh:
     """The transition part of one face: a layer of N x N transition cells."""
     axis, side, p_axis, q_axis = _FACE_AXES[face]
-    half = step / 2
-    coarse = fine[::_CORNER_STRIDE, ::_CORNER_STRIDE]
-    # 1. Vertices: fine edges of the front, then coarse edges of the back, p before q.
-    front_p = _crossings(fine, 0, 0)
-    front_q = _crossings(fine, 1, len(front_p.p))
-    back_p = _crossings(coarse, 0, len(front_p.p) + len(front_q.p))
-    back_q = _crossings(coarse, 1, len(front_p.p) + len(front_q.p) + len(back_p.p))
-    groups = (front_p, front_q, back_p, back_q)
-    vertex_count = sum(len(group.p) for group in groups)
-    if vertex_count == 0:
-        return Mesh(*_empty_arrays())
-    plane = np.float32(0 if side == 0 else n * step)
-    positions = np.empty((vertex_count, 3), dtype=np.float32)
-    positions[:, axis] = plane
-    # Front: (start + t) rounded to float32 in fine units, then scaled, as the finer chunk
-    # does; back: the same in coarse units, as the body does.
-    fine_p = np.concatenate([front_p.p, front_q.p])
-    fine_q = np.concatenate([front_p.q, front_q.q])
-    coarse_p = np.concatenate([back_p.p, back_q.p])
-    coarse_q = np.concatenate([back_p.q, back_q.q])
-    front = len(fine_p)
-    positions[:front, p_axis] = fine_p.astype(np.float32) * np.float32(half)
-    positions[:front, q_axis] = fine_q.astype(np.float32) * np.float32(half)
-    positions[front:, p_axis] = coarse_p.astype(np.float32) * np.float32(step)
-    positions[front:, q_axis] = coarse_q.astype(np.float32) * np.float32(step)
-    positions[front:] += _face_shift(positions[front:], face, n, step)
-    # 2. Normals: the coarse gradient on the face plane, interpolated at each vertex.
-    at_p = np.concatenate([fine_p / _CORNER_STRIDE, coarse_p])
-    at_q = np.concatenate([fine_q / _CORNER_STRIDE, coarse_q])
-    normals = _normals(density, face, n, at_p, at_q, groups)
-    # 3. Materials: the coarse voxel holding each edge's solid sample.
-    layer = _plane(materials, face, 1 + (0 if side == 0 else n))[1 : n + 2, 1 : n + 2]
-    solid_p = np.concatenate(
-        [front_p.solid_p // 2, front_q.solid_p // 2, back_p.solid_p, back_q.solid_p]
+    positions, normals, indices, vertex_materials = _transition_kernel(
+        fine, density, materials, n, step, axis, side, p_axis, q_axis, _FLIPS[face]
     )
-    solid_q = np.concatenate(
-        [front_p.solid_q // 2, front_q.solid_q // 2, back_p.solid_q, back_q.solid_q]
-    )
-    vertex_materials = np.ascontiguousarray(layer[solid_p, solid_q], dtype=np.uint8)
-    # 4. Triangles from the case table.
-    indices = _cell_triangles(fine, groups, n)
-    if _flips_winding(face):
-        indices = np.ascontiguousarray(indices[:, ::-1])
     return Mesh(positions, normals, indices, vertex_materials)
 
 
-def _cell_triangles(
-    fine: npt.NDArray[np.float32], groups: tuple[_Crossings, ...], n: int
-) -> npt.NDArray[np.uint32]:
-    """(F, 3) uint32 triangles of the N x N transition cells of one face."""
-    solid = (fine > 0).astype(np.int64)
-    cases = np.zeros((n, n), dtype=np.int64)
-    for p in range(3):
-        for q in range(3):
-            cases |= solid[p::2, q::2][:n, :n] << (3 * p + q)
-    front_p, front_q, back_p, back_q = (group.ids for group in groups)
-    slots = np.empty((_SLOTS, n, n), dtype=np.int64)
-    for p in range(2):
-        for q in range(3):
-            slots[3 * p + q] = front_p[p::2, q::2][:n, :n]
-    for p in range(3):
-        for q in range(2):
-            slots[6 + 2 * p + q] = front_q[p::2, q::2][:n, :n]
-    slots[12], slots[13] = back_p[:, :n], back_p[:, 1:]
-    slots[14], slots[15] = back_q[:n, :], back_q[1:, :]
-    flat_cases = cases.ravel()
-    counts = TRANSITION_TRIANGLE_COUNT[flat_cases]
-    cells = np.nonzero(counts)[0]
-    counts = counts[cells].astype(np.int64)
-    table = TRANSITION_TRIANGLES[flat_cases[cells]].astype(np.int64)
-    used = np.arange(table.shape[1])[None, :] < counts[:, None]
-    cell_ids = slots.reshape(_SLOTS, -1)[:, cells].T
-    owner = np.repeat(np.arange(len(cells)), counts)
-    return np.ascontiguousarray(cell_ids[owner[:, None], table[used]], dtype=np.uint32)
+@numba.njit(cache=True, nogil=True)
+def _number_edges(solid: np.ndarray, ids: np.ndarray, along: int, first: int) -> int:
+    """Give each crossed edge of ``solid`` along ``along`` (0 = p, 1 = q) an id from ``first``.
+
+    ``ids`` has the edge grid's shape and gets -1 where the edge is not crossed; returns the
+    next free id. Ids run in [p, q] order.
+    """
+    count = first
+    rows, cols = ids.shape
+    for a in range(rows):
+        for b in range(cols):
+            if along == 0:
+                crossed = solid[a, b] != solid[a + 1, b]
+            else:
+                crossed = solid[a, b] != solid[a, b + 1]
+            ids[a, b] = count if crossed else -1
+            count += crossed
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _ensure_gradient(
+    density: np.ndarray,
+    index: int,
+    axes: tuple[int, int, int],
+    p: int,
+    q: int,
+    gradient: np.ndarray,
+    known: np.ndarray,
+) -> None:
+    """Fill ``gradient[p, q]`` (x, y, z central differences at the face's sample (p, q), the
+    face at ``index`` on its normal axis) unless ``known[p, q]`` says it is there."""
+    if known[p, q]:
+        return
+    axis, p_axis, q_axis = axes
+    a, b = p + 1, q + 1
+    gradient[p, q, axis] = 0.5 * (
+        np.float64(_at(density, axes, index + 1, a, b)) - _at(density, axes, index - 1, a, b)
+    )
+    gradient[p, q, p_axis] = 0.5 * (
+        np.float64(_at(density, axes, index, a + 1, b)) - _at(density, axes, index, a - 1, b)
+    )
+    gradient[p, q, q_axis] = 0.5 * (
+        np.float64(_at(density, axes, index, a, b + 1)) - _at(density, axes, index, a, b - 1)
+    )
+    known[p, q] = True
+
+
+@numba.njit(cache=True, nogil=True)
+def _write_vertices(
+    grid: np.ndarray,
+    ids: np.ndarray,
+    along: int,
+    unit: float,
+    coarse: bool,
+    density: np.ndarray,
+    gradient: np.ndarray,
+    known: np.ndarray,
+    layer: np.ndarray,
+    frame: tuple[int, int, int, int, int, int],
+    positions: np.ndarray,
+    normals: np.ndarray,
+    vertex_materials: np.ndarray,
+) -> None:
+    """Position, normal and material of every crossed edge of ``grid`` along ``along``.
+
+    ``unit`` is the grid's spacing in blocks; ``coarse`` grids (the back) are the chunk's own
+    samples, shifted inward off the chunk's edge lines. ``gradient`` and ``known`` cache the
+    density gradient at the face's samples. ``frame`` is (axis, side, p axis, q axis, N,
+    spacing).
+    """
+    axis, side, p_axis, q_axis, n, step = frame
+    axes = (axis, p_axis, q_axis)
+    index = 1 + (0 if side == 0 else n)
+    extent = n * step
+    plane = np.float32(0 if side == 0 else extent)
+    inner = np.float32(TRANSITION_WIDTH * step if side == 0 else extent - TRANSITION_WIDTH * step)
+    ratio = 1 if coarse else 2  # grid samples per coarse sample
+    rows, cols = ids.shape
+    for a in range(rows):
+        for b in range(cols):
+            v = ids[a, b]
+            if v < 0:
+                continue
+            a2, b2 = (a + 1, b) if along == 0 else (a, b + 1)
+            lower, upper = np.float64(grid[a, b]), np.float64(grid[a2, b2])
+            t = _edge_fraction(lower, upper, 0.0)
+            if along == 0:
+                at_p, at_q = np.float32(a + t), np.float32(b)
+                edge_line = b == 0 or b == cols - 1
+            else:
+                at_p, at_q = np.float32(a), np.float32(b + t)
+                edge_line = a == 0 or a == rows - 1
+            positions[v, p_axis] = at_p * np.float32(unit)
+            positions[v, q_axis] = at_q * np.float32(unit)
+            positions[v, axis] = inner if coarse and not edge_line else plane
+            # Normal: minus the coarse gradient, bilinear at the vertex (coarse units).
+            cp = (a + (t if along == 0 else 0.0)) / ratio
+            cq = (b + (t if along == 1 else 0.0)) / ratio
+            p0, q0 = min(int(cp), n - 1), min(int(cq), n - 1)
+            fp, fq = cp - p0, cq - q0
+            for corner in range(4):
+                _ensure_gradient(
+                    density, index, axes, p0 + corner % 2, q0 + corner // 2, gradient, known
+                )
+            length = 0.0
+            for k in range(3):
+                g = (
+                    (1 - fp) * (1 - fq) * gradient[p0, q0, k]
+                    + fp * (1 - fq) * gradient[p0 + 1, q0, k]
+                    + (1 - fp) * fq * gradient[p0, q0 + 1, k]
+                    + fp * fq * gradient[p0 + 1, q0 + 1, k]
+                )
+                normals[v, k] = -g
+                length += g * g
+            lower_solid = lower > 0
+            if length > 0:
+                for k in range(3):
+                    normals[v, k] = normals[v, k] / np.sqrt(length)
+            else:  # no gradient: along the edge, from its solid sample to its air sample
+                normals[v, p_axis if along == 0 else q_axis] = 1.0 if lower_solid else -1.0
+            sa, sb = (a, b) if lower_solid else (a2, b2)
+            vertex_materials[v] = layer[sa // ratio, sb // ratio]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _at(array: np.ndarray, axes: tuple[int, int, int], normal: int, a: int, b: int) -> Any:
+    """``array[y, z, x]`` at index ``normal`` on the face's normal axis, ``a`` on its p axis
+    and ``b`` on its q axis (``axes`` = normal, p, q axis numbers)."""
+    axis, p_axis, _ = axes
+    ix = normal if axis == 0 else (a if p_axis == 0 else b)
+    iy = normal if axis == 1 else (a if p_axis == 1 else b)
+    iz = normal if axis == 2 else (a if p_axis == 2 else b)
+    return array[iy, iz, ix]
+
+
+@numba.njit(cache=True, nogil=True)
+def _transition_kernel(
+    fine: np.ndarray,
+    density: np.ndarray,
+    materials: np.ndarray,
+    n: int,
+    step: int,
+    axis: int,
+    side: int,
+    p_axis: int,
+    q_axis: int,
+    flip: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, normals, triangles and materials of one face's transition part.
+
+    ``fine`` is the (2N+1, 2N+1) face density, ``density`` and ``materials`` the chunk's
+    arrays with their halos.
+    """
+    size = 2 * n + 1
+    solid = np.empty((size, size), dtype=np.bool_)
+    solids = 0
+    for a in range(size):
+        for b in range(size):
+            solid[a, b] = fine[a, b] > 0
+            solids += solid[a, b]
+    if solids in (0, size * size):  # the surface does not cross the face
+        return (
+            np.zeros((0, 3), dtype=np.float32),
+            np.zeros((0, 3), dtype=np.float32),
+            np.zeros((0, 3), dtype=np.uint32),
+            np.zeros(0, dtype=np.uint8),
+        )
+    # The materials of the voxels at the face's samples, [p, q].
+    axes = (axis, p_axis, q_axis)
+    index = 1 + (0 if side == 0 else n)
+    layer = np.empty((n + 1, n + 1), dtype=np.uint8)
+    for a in range(n + 1):
+        for b in range(n + 1):
+            layer[a, b] = _at(materials, axes, index, a + 1, b + 1)
+    coarse = np.ascontiguousarray(fine[::2, ::2])
+    coarse_solid = np.ascontiguousarray(solid[::2, ::2])
+    # 1. Number the crossed edges: front p, front q, back p, back q.
+    front_p = np.empty((size - 1, size), dtype=np.int64)
+    front_q = np.empty((size, size - 1), dtype=np.int64)
+    back_p = np.empty((n, n + 1), dtype=np.int64)
+    back_q = np.empty((n + 1, n), dtype=np.int64)
+    count = _number_edges(solid, front_p, 0, 0)
+    count = _number_edges(solid, front_q, 1, count)
+    count = _number_edges(coarse_solid, back_p, 0, count)
+    count = _number_edges(coarse_solid, back_q, 1, count)
+    # 2. Vertices.
+    positions = np.empty((count, 3), dtype=np.float32)
+    normals = np.zeros((count, 3), dtype=np.float32)
+    vertex_materials = np.empty(count, dtype=np.uint8)
+    gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
+    known = np.zeros((n + 1, n + 1), dtype=np.bool_)
+    frame = (axis, side, p_axis, q_axis, n, step)
+    half = step / 2
+    out = (density, gradient, known, layer, frame, positions, normals, vertex_materials)
+    _write_vertices(fine, front_p, 0, half, False, *out)
+    _write_vertices(fine, front_q, 1, half, False, *out)
+    _write_vertices(coarse, back_p, 0, float(step), True, *out)
+    _write_vertices(coarse, back_q, 1, float(step), True, *out)
+    # 3. Triangles from the case table.
+    total = 0
+    cases = np.empty((n, n), dtype=np.int64)
+    for cp in range(n):
+        for cq in range(n):
+            case = np.int64(0)
+            for p in range(3):
+                for q in range(3):
+                    case |= np.int64(solid[2 * cp + p, 2 * cq + q]) << (3 * p + q)
+            cases[cp, cq] = case
+            total += TRANSITION_TRIANGLE_COUNT[case]
+    indices = np.empty((total, 3), dtype=np.uint32)
+    slots = np.empty(_SLOTS, dtype=np.int64)
+    triangle = 0
+    for cp in range(n):
+        for cq in range(n):
+            case = cases[cp, cq]
+            if TRANSITION_TRIANGLE_COUNT[case] == 0:
+                continue
+            for p in range(2):
+                for q in range(3):
+                    slots[3 * p + q] = front_p[2 * cp + p, 2 * cq + q]
+            for p in range(3):
+                for q in range(2):
+                    slots[6 + 2 * p + q] = front_q[2 * cp + p, 2 * cq + q]
+            slots[12], slots[13] = back_p[cp, cq], back_p[cp, cq + 1]
+            slots[14], slots[15] = back_q[cp, cq], back_q[cp + 1, cq]
+            for k in range(TRANSITION_TRIANGLE_COUNT[case]):
+                for corner in range(3):
+                    slot = TRANSITION_TRIANGLES[case, k, 2 - corner if flip else corner]
+                    indices[triangle, corner] = slots[slot]
+                triangle += 1
+    return positions, normals, indices, vertex_materials
 
 
 def _flips_winding(face: int) -> bool:
@@ -330,59 +438,21 @@ def _flips_winding(face: int) -> bool:
     return bool(np.linalg.det(frame) < 0)
 
 
-def _normals(
-    density: npt.NDArray[np.float32],
-    face: int,
-    n: int,
-    at_p: npt.NDArray[np.float64],
-    at_q: npt.NDArray[np.float64],
-    groups: tuple[_Crossings, ...],
-) -> npt.NDArray[np.float32]:
-    """Unit normals from the coarse gradient on the face, bilinear at (p, q) coarse units."""
-    axis, side, p_axis, q_axis = _FACE_AXES[face]
-    index = 1 + (0 if side == 0 else n)
-    inner = slice(1, n + 2)
-    gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
-    here = _plane(density, face, index).astype(np.float64)
-    gradient[..., axis] = 0.5 * (
-        _plane(density, face, index + 1)[inner, inner].astype(np.float64)
-        - _plane(density, face, index - 1)[inner, inner].astype(np.float64)
-    )
-    gradient[..., p_axis] = 0.5 * (here[2:, inner] - here[:-2, inner])
-    gradient[..., q_axis] = 0.5 * (here[inner, 2:] - here[inner, :-2])
-    p0 = np.minimum(np.floor(at_p).astype(np.int64), n - 1)
-    q0 = np.minimum(np.floor(at_q).astype(np.int64), n - 1)
-    fp = (at_p - p0)[:, None]
-    fq = (at_q - q0)[:, None]
-    blended = (
-        (1 - fp) * (1 - fq) * gradient[p0, q0]
-        + fp * (1 - fq) * gradient[p0 + 1, q0]
-        + (1 - fp) * fq * gradient[p0, q0 + 1]
-        + fp * fq * gradient[p0 + 1, q0 + 1]
-    )
-    length = np.linalg.norm(blended, axis=1)
-    normals = np.zeros((len(at_p), 3), dtype=np.float64)
-    good = length > 0
-    normals[good] = -blended[good] / length[good, None]
-    # No gradient: along the edge, from its solid sample to its air sample.
-    along = np.concatenate(
-        [np.full(len(group.p), a) for a, group in zip((p_axis, q_axis) * 2, groups, strict=True)]
-    )
-    lower_solid = np.concatenate([group.lower_solid for group in groups])
-    flat = np.nonzero(~good)[0]
-    normals[flat, along[flat]] = np.where(lower_solid[flat], 1.0, -1.0)
-    return normals.astype(np.float32)
+_FLIPS = tuple(_flips_winding(face) for face in range(len(FACES)))
 
 
-def _empty_arrays() -> tuple[
-    npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8]
-]:
-    return (
-        np.zeros((0, 3), dtype=np.float32),
-        np.zeros((0, 3), dtype=np.float32),
-        np.zeros((0, 3), dtype=np.uint32),
-        np.zeros(0, dtype=np.uint8),
-    )
+@numba.njit(cache=True, nogil=True)
+def _disagreeing_face(faces: np.ndarray, density: np.ndarray, n: int, face_axes: np.ndarray) -> int:
+    """The first face whose even-index samples differ from the chunk's own there, or -1."""
+    for face in range(len(face_axes)):
+        axis, side, p_axis, q_axis = face_axes[face]
+        axes = (axis, p_axis, q_axis)
+        index = 1 + (0 if side == 0 else n)
+        for a in range(n + 1):
+            for b in range(n + 1):
+                if faces[face, 2 * a, 2 * b] != _at(density, axes, index, a + 1, b + 1):
+                    return face
+    return -1
 
 
 def _as_spacing(spacing: object) -> int:
@@ -435,13 +505,25 @@ def _as_face_density(
         raise InvalidArgumentValue(
             "face_density must be finite, got NaN or infinity", parameter="face_density"
         )
-    for face in range(len(FACES)):
-        side = _FACE_AXES[face][1]
-        own = _plane(density, face, 1 + (0 if side == 0 else n))[1 : n + 2, 1 : n + 2]
-        if not np.array_equal(faces[face, ::2, ::2], own):
-            raise InvalidArgumentValue(
-                f"face_density[{face}] ({FACES[face]}) at even indices must equal the chunk's "
-                "own samples on that face",
-                parameter="face_density",
-            )
+    mismatch = _disagreeing_face(faces, density, n, _FACE_AXES_ARRAY)
+    if mismatch >= 0:
+        raise InvalidArgumentValue(
+            f"face_density[{mismatch}] ({FACES[mismatch]}) at even indices must equal the "
+            "chunk's own samples on that face",
+            parameter="face_density",
+        )
     return faces
+
+
+@_warmup.register
+def _compile() -> None:
+    """Compile the kernels (or load them from numba's cache) on a small sphere."""
+    n, step = 2, 2
+    axis = (np.arange(-1, n + 2, dtype=np.float32) - n / 2) * step
+    ball = 2.5 - np.sqrt(axis[:, None, None] ** 2 + axis[None, :, None] ** 2 + axis**2)
+    fine = (np.arange(2 * n + 1, dtype=np.float32) - n) * (step / 2)
+    faces = np.empty((len(FACES), 2 * n + 1, 2 * n + 1), dtype=np.float32)
+    for face in range(len(FACES)):
+        plane = np.float32(n * step / 2)
+        faces[face] = 2.5 - np.sqrt(fine[:, None] ** 2 + fine**2 + plane**2)
+    lod_mesh(ball, np.ones((n + 2,) * 3, dtype=np.uint8), faces, step)
