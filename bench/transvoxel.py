@@ -21,6 +21,7 @@ import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
+import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -78,15 +79,15 @@ def main() -> None:
             faces = chunk.face_density
             body_ms.append(
                 median_ms(
-                    lambda c=chunk: marching_cubes_with_halo(
-                        c.density_halo, materials=c.materials_halo
+                    functools.partial(
+                        marching_cubes_with_halo, chunk.density_halo, materials=chunk.materials_halo
                     )
                 )
             )
             full_ms.append(
                 median_ms(
-                    lambda c=chunk, f=faces: lod_mesh(
-                        c.density_halo, c.materials_halo, f, c.spacing
+                    functools.partial(
+                        lod_mesh, chunk.density_halo, chunk.materials_halo, faces, chunk.spacing
                     )
                 )
             )
