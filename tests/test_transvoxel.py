@@ -32,7 +32,7 @@ from transvoxel_support import (
 )
 
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import GRID_CLEARANCE, marching_cubes_with_halo
+from worldgen.mesh import marching_cubes_with_halo
 from worldgen.mesh.transition_tables import (
     CASE_COUNT,
     CELL_FACES,
@@ -357,6 +357,26 @@ def test_nested_rings_of_levels_0_1_2_close(n: int) -> None:
     _assert_closed(plane, collapsed_allowed=True)
 
 
+@pytest.mark.parametrize("level", [1, 3])
+def test_finer_neighbours_on_two_adjacent_faces_close(level: int) -> None:
+    """Not needed by the ring layout, but it closes too: finer chunks across -x and -z and in
+    the column diagonal to both. (Only the topology and areas are checked: the two transition
+    layers share the corner column [0, w*s]^2 and are not checked for intersecting.)"""
+    n = SMALL
+    extent = n * 2**level
+    half = extent // 2
+    for field in (_waves(4 / 2**level), _sphere((0, half, 0), 0.4 * extent)):
+        parts = placed(chunk_meshes(field, (0, 0, 0), n, level), (0, 0, 0), ["-x", "-z"])
+        for x in range(-half, extent, half):
+            for z in range(-half, extent, half):
+                if x < 0 or z < 0:
+                    for y in (0, half):
+                        parts += placed(chunk_meshes(field, (x, y, z), n, level - 1), (x, y, z))
+        tolerance = weld_tolerance(n, level)
+        allowed = box_boundary((-half, 0, -half), (extent, extent, extent), tolerance)
+        _assert_closed(check_union(parts, tolerance, allowed), collapsed_allowed=True)
+
+
 # --- real terrain -------------------------------------------------------------------------------
 
 
@@ -468,6 +488,21 @@ def test_world_lod_chunks_close_on_every_face(face: str, level: int) -> None:
     _assert_closed(report, collapsed_allowed=True)
 
 
+@pytest.mark.parametrize("level", range(1, 7))
+def test_world_transition_parts_have_no_zero_area_triangle(level: int) -> None:
+    """Terrain is often linear along an edge, so fine and coarse crossings on a chunk's edge
+    line coincide exactly; the bridging triangle would have no area and is left out."""
+    for coarse in ((-1, -1, 0), (-1, 0, 0), (0, -1, -1)):
+        mesh = _world_chunk(coarse, level)
+        assert isinstance(mesh, LodMesh)
+        for part in mesh.transitions:
+            corners = part.positions[part.indices].astype(np.float64)
+            area = np.linalg.norm(
+                np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+            )
+            assert (area > 0).all()
+
+
 def test_world_nested_rings_of_levels_0_1_2_close() -> None:
     """A client's layout of real chunks: a 4x4 block of LOD-2 columns (one chunk high) whose
     middle 2x2 is LOD 1, whose middle 2x2 is LOD 0, around chunk (-1, -1, -1) of LOD 2."""
@@ -570,6 +605,27 @@ def test_transition_vertices_lie_on_the_face_or_the_inner_plane_with_unit_normal
         np.testing.assert_allclose(np.linalg.norm(part.normals, axis=1), 1.0, atol=1e-6)
 
 
+def test_inner_vertices_are_the_shifted_body_vertices_bit_for_bit() -> None:
+    """Every transition vertex off the face plane is a body vertex of that face plus its shift
+    (float32, as a client adds a morph target with weight 1), and every such body vertex is
+    one; on the chunk's edge lines the body vertices do not move and the part has them too."""
+    level, n = 2, SMALL
+    extent = n * 2**level
+    mesh = _chunk(level, _waves(1.0), (0, -extent, 0))
+    for index, face in enumerate(FACES):
+        axis, side = FACE_AXES[face]
+        body = mesh.body.positions
+        on_face = body[:, axis] == side * extent
+        moved = body[on_face] + mesh.body_shifts[index][on_face]
+        part = mesh.transitions[index].positions
+        inner = part[part[:, axis] != side * extent]
+        expected = moved[moved[:, axis] != side * extent]
+        assert len(inner) > 0
+        assert {tuple(v) for v in inner.tolist()} == {tuple(v) for v in expected.tolist()}
+        still = {tuple(v) for v in moved[moved[:, axis] == side * extent].tolist()}
+        assert still <= {tuple(v) for v in part.tolist()}
+
+
 def test_transition_normals_point_from_solid_into_air() -> None:
     """On a sphere the normals point outward, and the triangles face the same way."""
     level, n = 2, SMALL
@@ -660,4 +716,3 @@ def test_bad_arguments_raise_specific_errors() -> None:
     nan[0, 1, 1] = np.nan
     with pytest.raises(InvalidArgumentValue, match="finite"):
         lod_mesh(density, materials, nan, step)
-    assert GRID_CLEARANCE > 0

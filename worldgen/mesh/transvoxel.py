@@ -27,16 +27,20 @@ after the shift, computed by the same float32 operations, so they coincide with 
 Where a transition cell's side lies on another face plane, its inner vertices do not move
 (the rule above), the side collapses onto the chunk's edge line, and its segment there is the
 one the neighbouring transition part (or the same-level chunk beyond) has too. Where the fine
-and the coarse crossing on such a line coincide (density linear along the edge) the triangle
-bridging them is a sliver of near-zero area; that is inherent to closing the seam there.
+and the coarse crossing on such a line coincide (density linear along the edge, common in
+terrain interpolated from a lattice) the triangle bridging them has two corners at one point:
+such zero-area triangles are left out (the neighbouring part leaves out its twin, and the
+surface stays closed by position). Where they nearly coincide the bridge is a sliver of
+near-zero area, inherent to closing the seam there.
 
 Normals of transition vertices are the negated coarse density gradient (central differences
 over the density halo, as the body), bilinearly interpolated on the face plane at the vertex.
 Each vertex's material is that of the coarse voxel holding its edge's solid sample (the voxel
 whose minimum corner is the coarse sample at or below it on the face).
 
-Not supported (untested): a chunk with finer neighbours on two faces that share an edge; the
-client layout (nested square rings in x and z) never needs it.
+Finer neighbours on two faces that share an edge (which the client layout, nested square rings
+in x and z, never has) close too in the tests, but the two transition layers then share the
+column ``[0, w*s]^2`` along that edge and may intersect there: not supported.
 """
 
 from __future__ import annotations
@@ -424,8 +428,23 @@ def _transition_kernel(
                 for corner in range(3):
                     slot = TRANSITION_TRIANGLES[case, k, 2 - corner if flip else corner]
                     indices[triangle, corner] = slots[slot]
-                triangle += 1
-    return positions, normals, indices, vertex_materials
+                if not _has_coincident_corners(positions, indices[triangle]):
+                    triangle += 1
+    return positions, normals, indices[:triangle], vertex_materials
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _has_coincident_corners(positions: np.ndarray, corners: np.ndarray) -> bool:
+    """Whether two corners of a triangle sit at the same point (a zero-area sliver)."""
+    for k in range(3):
+        a, b = corners[k], corners[(k + 1) % 3]
+        if (
+            positions[a, 0] == positions[b, 0]
+            and positions[a, 1] == positions[b, 1]
+            and positions[a, 2] == positions[b, 2]
+        ):
+            return True
+    return False
 
 
 def _flips_winding(face: int) -> bool:
