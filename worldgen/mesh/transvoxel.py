@@ -63,7 +63,6 @@ FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
 TRANSITION_WIDTH = 0.5
 """Depth of the transition cells as a fraction of the chunk's spacing ``s``."""
 
-_AXIS_DIMENSION = (2, 0, 1)  # array dimension of axis x, y, z: arrays are [y, z, x]
 _FACE_AXES = (
     # (normal axis, 0 = min face / 1 = max face, p axis, q axis): p, q are the face array's
     # dimensions, [y, z, x] without the normal axis.
@@ -90,7 +89,9 @@ class LodMesh:
         to the chunk origin (0..N*s), normals, triangles, ``materials`` (V,) uint8.
     body_shifts : (6, V, 3) float32
         Displacement of every body vertex for each face, :data:`FACES` order: the morph target
-        applied with weight 1 when that face's neighbour is one level finer.
+        applied with weight 1 when that face's neighbour is one level finer. Non-zero only
+        along the face's normal axis and only for vertices within one cell of the face (a few
+        per cent of V; a glTF sparse accessor holds it compactly).
     transitions : tuple of 6 Mesh
         Transition part of each face, :data:`FACES` order, positions final (already shifted),
         in blocks relative to the chunk origin, with ``materials``; empty where the surface
@@ -507,7 +508,8 @@ def _as_materials(materials: object, n: int) -> npt.NDArray[np.uint8]:
 def _as_face_density(
     face_density: npt.ArrayLike, density: npt.NDArray[np.float32], n: int
 ) -> npt.NDArray[np.float32]:
-    """``face_density`` as (6, 2N+1, 2N+1) float32 agreeing with the chunk's samples, or raise."""
+    """``face_density`` as read-only (6, 2N+1, 2N+1) float32 agreeing with the chunk's
+    samples, or raise."""
     array = np.asarray(face_density)
     if array.dtype.kind not in "iuf":
         raise InvalidArgumentType(
@@ -524,14 +526,17 @@ def _as_face_density(
         raise InvalidArgumentValue(
             "face_density must be finite, got NaN or infinity", parameter="face_density"
         )
-    mismatch = _disagreeing_face(faces, density, n, _FACE_AXES_ARRAY)
+    # A read-only view, as ``Chunk.face_density`` is: one compiled signature for both.
+    view = faces.view()
+    view.flags.writeable = False
+    mismatch = _disagreeing_face(view, density, n, _FACE_AXES_ARRAY)
     if mismatch >= 0:
         raise InvalidArgumentValue(
             f"face_density[{mismatch}] ({FACES[mismatch]}) at even indices must equal the "
             "chunk's own samples on that face",
             parameter="face_density",
         )
-    return faces
+    return view
 
 
 @_warmup.register
