@@ -215,7 +215,7 @@ def _face_union(field: Field, origin: Sequence[int], n: int, level: int, face: s
 
 def _assert_closed(report: Report, collapsed_allowed: bool = False) -> None:
     """No open edge inside the union, none crowded or misoriented, no zero-area triangle; the
-    only triangles the weld may collapse are transition slivers on chunk edge lines."""
+    only triangles the weld may collapse (where allowed) are transition slivers."""
     assert report.triangles > 0
     assert report.open_edges == []
     assert report.crowded_edges == 0
@@ -266,16 +266,16 @@ def test_the_seam_opens_when_the_rule_is_not_followed() -> None:
 
 
 @pytest.mark.parametrize("face", FACES)
-def test_a_linear_field_closes_with_only_collapsed_slivers(face: str) -> None:
-    """A plane: fine and coarse crossings coincide on every edge, so the triangles bridging
-    them where a transition cell's side lies on the chunk's edge line are slivers that the
-    weld collapses; everything else closes."""
+def test_a_linear_field_closes(face: str) -> None:
+    """A plane: fine and coarse crossings coincide on every edge, so where a transition cell's
+    side lies on the chunk's edge line the triangle bridging them would have no area; the
+    mesher leaves it out and the union still closes, with nothing left to collapse."""
     level = 2
     extent = SMALL * 2**level
     origin = (0, -extent, 0)
     center = [o + extent / 2 for o in origin]
     report = _face_union(_tilted(center, 1.0), origin, SMALL, level, face)
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 # --- nested square rings of levels 0-1-2, as a client lays them out ------------------------------
@@ -350,11 +350,13 @@ def test_nested_rings_of_levels_0_1_2_close(n: int) -> None:
         )
 
     _assert_closed(_rings(_waves(scale), n, low))
-    # Terrain is near-linear along many edges: slivers at chunk edge lines collapse in the weld.
+    # Where a fine and a coarse crossing on a chunk's edge line nearly coincide (here: closer
+    # than the weld tolerance without being equal) the sliver bridging them collapses in the
+    # weld; exactly coinciding ones are left out by the mesher (the plane below has many).
     report = _rings(terrain, n, low)
     _assert_closed(report, collapsed_allowed=True)
     plane = _rings(_tilted((0, y0 + 2 * n, 0), 1.0), n, low)
-    _assert_closed(plane, collapsed_allowed=True)
+    _assert_closed(plane)
 
 
 @pytest.mark.parametrize("level", [1, 3])
@@ -374,7 +376,7 @@ def test_finer_neighbours_on_two_adjacent_faces_close(level: int) -> None:
                         parts += placed(chunk_meshes(field, (x, y, z), n, level - 1), (x, y, z))
         tolerance = weld_tolerance(n, level)
         allowed = box_boundary((-half, 0, -half), (extent, extent, extent), tolerance)
-        _assert_closed(check_union(parts, tolerance, allowed), collapsed_allowed=True)
+        _assert_closed(check_union(parts, tolerance, allowed))
 
 
 # --- real terrain -------------------------------------------------------------------------------
@@ -414,7 +416,7 @@ def test_real_terrain_level_1_against_level_0(face: str) -> None:
     origin = (-2 * n, 2 * n * cy, 0)
     region, start = _terrain_region(1234, (-4, -2, -2), (6, 6, 6))
     report = _face_union(_lookup(region, start), origin, n, 1, face)
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 def test_real_terrain_level_2_against_level_1() -> None:
@@ -422,7 +424,7 @@ def test_real_terrain_level_2_against_level_1() -> None:
     n = 32
     region, start = _terrain_region(1234, (-7, -1, -1), (8, 6, 6))
     report = _face_union(_lookup(region, start), (-4 * n, 0, 0), n, 2, "-x")
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 # --- real LOD chunks from World.chunk(..., lod=k) ------------------------------------------------
@@ -485,7 +487,7 @@ def test_world_lod_chunks_close_on_every_face(face: str, level: int) -> None:
         high[axis] += extent / 2
     tolerance = weld_tolerance(_world().chunk_size, level)
     report = check_union(parts, tolerance, box_boundary(low, high, tolerance))
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 @pytest.mark.parametrize("level", range(1, 7))
@@ -528,7 +530,7 @@ def test_world_nested_rings_of_levels_0_1_2_close() -> None:
         high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
         return check_union(parts, tolerance, box_boundary(low, high, tolerance))
 
-    _assert_closed(world_rings(), collapsed_allowed=True)
+    _assert_closed(world_rings())
 
 
 # --- the mesh's contents ------------------------------------------------------------------------
