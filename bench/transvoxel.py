@@ -9,7 +9,11 @@ the median of 5 runs, thread CPU time):
 - **body**: ``marching_cubes_with_halo`` on the chunk's samples (what a LOD-0 chunk costs);
 - **lod_mesh**: :func:`worldgen.mesh.lod_mesh`, i.e. the body, its six morph-target shifts and
   the six transition parts;
-- the ratio, and the triangle counts of the body and of all six transition parts.
+- the ratio, and the triangle counts of the body and of all six transition parts;
+- for context, **chunk ms** and **faces ms**: ``World.chunk(..., lod=k)`` and its
+  ``face_density`` (owner: the terrain), and a row for LOD 0 (``World.chunk`` and
+  ``marching_cubes_with_halo``), against which the issue's "at most 2x a LOD-0 surface chunk,
+  generation and meshing" is judged.
 
 Target (lead's brief): the transition parts for all six faces cost at most as much as the
 body's meshing (ratio <= 2).
@@ -61,21 +65,48 @@ def surface_chunks(world: World, level: int) -> list[Any]:
                     continue
                 solid = chunk.density > 0
                 if solid.any() and not solid.all():
-                    assert chunk.face_density is not None  # generated here, off the clock
+                    if level:
+                        assert chunk.face_density is not None  # generated off the clock
                     found.append(chunk)
                 if len(found) == CHUNKS:
                     return found
     return found
 
 
+def generation_ms(world: World, chunk: Any) -> tuple[float, float]:
+    """Median ms of regenerating ``chunk`` and of computing its face density (0 at LOD 0)."""
+    coords, level = chunk.coords, chunk.lod
+    made = median_ms(functools.partial(world.chunk, *coords, lod=level))
+    if level == 0:
+        return made, 0.0
+    faces = median_ms(lambda: world.chunk(*coords, lod=level).face_density)
+    return made, faces - made
+
+
 def main() -> None:
     worldgen.warmup()
     world = World(SEED, "default")
-    print("level  chunks  body ms  lod_mesh ms  ratio  body tris  transition tris")
-    for level in range(1, 7):
+    print(
+        "level  chunks  chunk ms  faces ms  body ms  lod_mesh ms  ratio  body tris  transition tris"
+    )
+    for level in range(7):
         chunks = surface_chunks(world, level)
+        made = [generation_ms(world, chunk) for chunk in chunks]
+        chunk_ms = statistics.median(m[0] for m in made)
+        faces_ms = statistics.median(m[1] for m in made)
         body_ms, full_ms, body_tris, transition_tris = [], [], [], []
         for chunk in chunks:
+            if level == 0:
+                body_ms.append(
+                    median_ms(
+                        functools.partial(
+                            marching_cubes_with_halo,
+                            chunk.density_halo,
+                            materials=chunk.materials_halo,
+                        )
+                    )
+                )
+                continue
             faces = chunk.face_density
             body_ms.append(
                 median_ms(
@@ -94,9 +125,14 @@ def main() -> None:
             mesh = lod_mesh(chunk.density_halo, chunk.materials_halo, faces, chunk.spacing)
             body_tris.append(mesh.body.triangle_count)
             transition_tris.append(sum(part.triangle_count for part in mesh.transitions))
-        body, full = statistics.median(body_ms), statistics.median(full_ms)
+        body = statistics.median(body_ms)
+        head = f"{level:5d}  {len(chunks):6d}  {chunk_ms:8.2f}  {faces_ms:8.2f}  {body:7.2f}"
+        if level == 0:
+            print(head)
+            continue
+        full = statistics.median(full_ms)
         print(
-            f"{level:5d}  {len(chunks):6d}  {body:7.2f}  {full:11.2f}  {full / body:5.2f}"
+            f"{head}  {full:11.2f}  {full / body:5.2f}"
             f"  {statistics.median(body_tris):9.0f}  {statistics.median(transition_tris):15.0f}"
         )
 

@@ -76,6 +76,7 @@ _FACE_AXES = (
 _FACE_AXES_ARRAY = np.array(_FACE_AXES, dtype=np.int64)
 _FACE_AXES_ARRAY.flags.writeable = False
 _SLOTS = 16  # vertex slots of a transition cell
+_PACK = 10  # bits per grid index in a packed edge location: kind << 20 | a << 10 | b
 
 
 @dataclass(frozen=True)
@@ -199,27 +200,27 @@ def _transition(
     return Mesh(positions, normals, indices, vertex_materials)
 
 
-@numba.njit(cache=True, nogil=True)
-def _number_edges(solid: np.ndarray, ids: np.ndarray, along: int, first: int) -> int:
-    """Give each crossed edge of ``solid`` along ``along`` (0 = p, 1 = q) an id from ``first``.
-
-    ``ids`` has the edge grid's shape and gets -1 where the edge is not crossed; returns the
-    next free id. Ids run in [p, q] order.
-    """
-    count = first
-    rows, cols = ids.shape
-    for a in range(rows):
-        for b in range(cols):
-            if along == 0:
-                crossed = solid[a, b] != solid[a + 1, b]
-            else:
-                crossed = solid[a, b] != solid[a, b + 1]
-            ids[a, b] = count if crossed else -1
-            count += crossed
-    return count
+@numba.njit(cache=True, nogil=True, inline="always")
+def _at(array: np.ndarray, axes: tuple[int, int, int], normal: int, a: int, b: int) -> Any:
+    """``array[y, z, x]`` at index ``normal`` on the face's normal axis, ``a`` on its p axis
+    and ``b`` on its q axis (``axes`` = normal, p, q axis numbers)."""
+    axis, p_axis, _ = axes
+    ix = normal if axis == 0 else (a if p_axis == 0 else b)
+    iy = normal if axis == 1 else (a if p_axis == 1 else b)
+    iz = normal if axis == 2 else (a if p_axis == 2 else b)
+    return array[iy, iz, ix]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
+def _add_edge(ids: np.ndarray, kind: int, a: int, b: int, where: np.ndarray, count: int) -> int:
+    """Give the edge at (a, b) of the id grid of ``kind`` vertex id ``count``, noting where it
+    is in ``where`` (packed, see :data:`_PACK`); return the next id."""
+    ids[a, b] = count
+    where[count] = (kind << (2 * _PACK)) | (a << _PACK) | b
+    return count + 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _ensure_gradient(
     density: np.ndarray,
     index: int,
@@ -247,92 +248,81 @@ def _ensure_gradient(
     known[p, q] = True
 
 
-@numba.njit(cache=True, nogil=True)
-def _write_vertices(
+@numba.njit(cache=True, nogil=True, inline="always")
+def _write_vertex(
+    v: int,
+    a: int,
+    b: int,
     grid: np.ndarray,
-    ids: np.ndarray,
     along: int,
-    unit: float,
     coarse: bool,
     density: np.ndarray,
+    materials: np.ndarray,
     gradient: np.ndarray,
     known: np.ndarray,
-    layer: np.ndarray,
     frame: tuple[int, int, int, int, int, int],
     positions: np.ndarray,
     normals: np.ndarray,
     vertex_materials: np.ndarray,
 ) -> None:
-    """Position, normal and material of every crossed edge of ``grid`` along ``along``.
+    """Position, normal and material of vertex ``v``, on the edge of ``grid`` from (a, b)
+    along ``along`` (0 = p, 1 = q).
 
-    ``unit`` is the grid's spacing in blocks; ``coarse`` grids (the back) are the chunk's own
-    samples, shifted inward off the chunk's edge lines. ``gradient`` and ``known`` cache the
-    density gradient at the face's samples. ``frame`` is (axis, side, p axis, q axis, N,
-    spacing).
+    ``coarse`` grids (the back) are the chunk's own samples, spacing ``s``, shifted inward off
+    the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` and
+    ``known`` cache the density gradient at the face's samples. ``frame`` is (axis, side,
+    p axis, q axis, N, spacing).
     """
     axis, side, p_axis, q_axis, n, step = frame
     axes = (axis, p_axis, q_axis)
     index = 1 + (0 if side == 0 else n)
     extent = n * step
-    plane = np.float32(0 if side == 0 else extent)
-    inner = np.float32(TRANSITION_WIDTH * step if side == 0 else extent - TRANSITION_WIDTH * step)
     ratio = 1 if coarse else 2  # grid samples per coarse sample
-    rows, cols = ids.shape
-    for a in range(rows):
-        for b in range(cols):
-            v = ids[a, b]
-            if v < 0:
-                continue
-            a2, b2 = (a + 1, b) if along == 0 else (a, b + 1)
-            lower, upper = np.float64(grid[a, b]), np.float64(grid[a2, b2])
-            t = _edge_fraction(lower, upper, 0.0)
-            if along == 0:
-                at_p, at_q = np.float32(a + t), np.float32(b)
-                edge_line = b == 0 or b == cols - 1
-            else:
-                at_p, at_q = np.float32(a), np.float32(b + t)
-                edge_line = a == 0 or a == rows - 1
-            positions[v, p_axis] = at_p * np.float32(unit)
-            positions[v, q_axis] = at_q * np.float32(unit)
-            positions[v, axis] = inner if coarse and not edge_line else plane
-            # Normal: minus the coarse gradient, bilinear at the vertex (coarse units).
-            cp = (a + (t if along == 0 else 0.0)) / ratio
-            cq = (b + (t if along == 1 else 0.0)) / ratio
-            p0, q0 = min(int(cp), n - 1), min(int(cq), n - 1)
-            fp, fq = cp - p0, cq - q0
-            for corner in range(4):
-                _ensure_gradient(
-                    density, index, axes, p0 + corner % 2, q0 + corner // 2, gradient, known
-                )
-            length = 0.0
-            for k in range(3):
-                g = (
-                    (1 - fp) * (1 - fq) * gradient[p0, q0, k]
-                    + fp * (1 - fq) * gradient[p0 + 1, q0, k]
-                    + (1 - fp) * fq * gradient[p0, q0 + 1, k]
-                    + fp * fq * gradient[p0 + 1, q0 + 1, k]
-                )
-                normals[v, k] = -g
-                length += g * g
-            lower_solid = lower > 0
-            if length > 0:
-                for k in range(3):
-                    normals[v, k] = normals[v, k] / np.sqrt(length)
-            else:  # no gradient: along the edge, from its solid sample to its air sample
-                normals[v, p_axis if along == 0 else q_axis] = 1.0 if lower_solid else -1.0
-            sa, sb = (a, b) if lower_solid else (a2, b2)
-            vertex_materials[v] = layer[sa // ratio, sb // ratio]
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _at(array: np.ndarray, axes: tuple[int, int, int], normal: int, a: int, b: int) -> Any:
-    """``array[y, z, x]`` at index ``normal`` on the face's normal axis, ``a`` on its p axis
-    and ``b`` on its q axis (``axes`` = normal, p, q axis numbers)."""
-    axis, p_axis, _ = axes
-    ix = normal if axis == 0 else (a if p_axis == 0 else b)
-    iy = normal if axis == 1 else (a if p_axis == 1 else b)
-    iz = normal if axis == 2 else (a if p_axis == 2 else b)
-    return array[iy, iz, ix]
+    last = n * ratio  # the grid's last index on either axis
+    a2, b2 = (a + 1, b) if along == 0 else (a, b + 1)
+    lower, upper = np.float64(grid[a, b]), np.float64(grid[a2, b2])
+    t = _edge_fraction(lower, upper, 0.0)
+    unit = np.float32(step if coarse else step / 2)
+    if along == 0:
+        positions[v, p_axis] = np.float32(a + t) * unit
+        positions[v, q_axis] = np.float32(b) * unit
+        edge_line = b in (0, last)
+    else:
+        positions[v, p_axis] = np.float32(a) * unit
+        positions[v, q_axis] = np.float32(b + t) * unit
+        edge_line = a in (0, last)
+    if coarse and not edge_line:  # the body's face vertex after the face's shift
+        inner = TRANSITION_WIDTH * step
+        positions[v, axis] = np.float32(inner if side == 0 else extent - inner)
+    else:
+        positions[v, axis] = np.float32(0 if side == 0 else extent)
+    # Normal: minus the coarse gradient, bilinear at the vertex (coarse units).
+    cp = (a + (t if along == 0 else 0.0)) / ratio
+    cq = (b + (t if along == 1 else 0.0)) / ratio
+    p0, q0 = min(int(cp), n - 1), min(int(cq), n - 1)
+    fp, fq = cp - p0, cq - q0
+    for corner in range(4):
+        _ensure_gradient(density, index, axes, p0 + corner % 2, q0 + corner // 2, gradient, known)
+    length = 0.0
+    for k in range(3):
+        g = (
+            (1 - fp) * (1 - fq) * gradient[p0, q0, k]
+            + fp * (1 - fq) * gradient[p0 + 1, q0, k]
+            + (1 - fp) * fq * gradient[p0, q0 + 1, k]
+            + fp * fq * gradient[p0 + 1, q0 + 1, k]
+        )
+        normals[v, k] = -g
+        length += g * g
+    lower_solid = lower > 0
+    if length > 0:
+        scale = 1.0 / np.sqrt(length)
+        for k in range(3):
+            normals[v, k] = normals[v, k] * scale
+    else:  # no gradient: along the edge, from its solid sample to its air sample
+        normals[v, p_axis if along == 0 else q_axis] = 1.0 if lower_solid else -1.0
+    # Material: the coarse voxel holding the edge's solid sample.
+    sa, sb = (a, b) if lower_solid else (a2, b2)
+    vertex_materials[v] = _at(materials, axes, index, sa // ratio + 1, sb // ratio + 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -354,50 +344,58 @@ def _transition_kernel(
     arrays with their halos.
     """
     size = 2 * n + 1
+    # 1. Classify the face's samples and number the crossed edges in one pass: fine edges
+    # (front) and, between even samples, coarse edges (back).
     solid = np.empty((size, size), dtype=np.bool_)
-    solids = 0
+    # Vertex ids (int32, -1 where not crossed) of front p, front q, back p, back q edges.
+    front_p = np.full((size - 1, size), -1, dtype=np.int32)
+    front_q = np.full((size, size - 1), -1, dtype=np.int32)
+    back_p = np.full((n, n + 1), -1, dtype=np.int32)
+    back_q = np.full((n + 1, n), -1, dtype=np.int32)
+    where = np.empty(2 * size * (size - 1) + 2 * n * (n + 1), dtype=np.int32)
+    count = 0
     for a in range(size):
         for b in range(size):
-            solid[a, b] = fine[a, b] > 0
-            solids += solid[a, b]
-    if solids in (0, size * size):  # the surface does not cross the face
-        return (
-            np.zeros((0, 3), dtype=np.float32),
-            np.zeros((0, 3), dtype=np.float32),
-            np.zeros((0, 3), dtype=np.uint32),
-            np.zeros(0, dtype=np.uint8),
-        )
-    # The materials of the voxels at the face's samples, [p, q].
-    axes = (axis, p_axis, q_axis)
-    index = 1 + (0 if side == 0 else n)
-    layer = np.empty((n + 1, n + 1), dtype=np.uint8)
-    for a in range(n + 1):
-        for b in range(n + 1):
-            layer[a, b] = _at(materials, axes, index, a + 1, b + 1)
-    coarse = np.ascontiguousarray(fine[::2, ::2])
-    coarse_solid = np.ascontiguousarray(solid[::2, ::2])
-    # 1. Number the crossed edges: front p, front q, back p, back q.
-    front_p = np.empty((size - 1, size), dtype=np.int64)
-    front_q = np.empty((size, size - 1), dtype=np.int64)
-    back_p = np.empty((n, n + 1), dtype=np.int64)
-    back_q = np.empty((n + 1, n), dtype=np.int64)
-    count = _number_edges(solid, front_p, 0, 0)
-    count = _number_edges(solid, front_q, 1, count)
-    count = _number_edges(coarse_solid, back_p, 0, count)
-    count = _number_edges(coarse_solid, back_q, 1, count)
+            here = fine[a, b] > 0
+            solid[a, b] = here
+            if a > 0 and solid[a - 1, b] != here:
+                count = _add_edge(front_p, 0, a - 1, b, where, count)
+            if b > 0 and solid[a, b - 1] != here:
+                count = _add_edge(front_q, 1, a, b - 1, where, count)
+            if a % 2 == 0 and b % 2 == 0:
+                if a > 0 and solid[a - 2, b] != here:
+                    count = _add_edge(back_p, 2, a // 2 - 1, b // 2, where, count)
+                if b > 0 and solid[a, b - 2] != here:
+                    count = _add_edge(back_q, 3, a // 2, b // 2 - 1, where, count)
     # 2. Vertices.
     positions = np.empty((count, 3), dtype=np.float32)
     normals = np.zeros((count, 3), dtype=np.float32)
     vertex_materials = np.empty(count, dtype=np.uint8)
+    if count == 0:  # the surface does not cross the face
+        return positions, normals, np.zeros((0, 3), dtype=np.uint32), vertex_materials
+    coarse = np.ascontiguousarray(fine[::2, ::2])
     gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
     known = np.zeros((n + 1, n + 1), dtype=np.bool_)
     frame = (axis, side, p_axis, q_axis, n, step)
-    half = step / 2
-    out = (density, gradient, known, layer, frame, positions, normals, vertex_materials)
-    _write_vertices(fine, front_p, 0, half, False, *out)
-    _write_vertices(fine, front_q, 1, half, False, *out)
-    _write_vertices(coarse, back_p, 0, float(step), True, *out)
-    _write_vertices(coarse, back_q, 1, float(step), True, *out)
+    mask = (1 << _PACK) - 1
+    for v in range(count):
+        kind = where[v] >> (2 * _PACK)
+        _write_vertex(
+            v,
+            (where[v] >> _PACK) & mask,
+            where[v] & mask,
+            coarse if kind >= 2 else fine,
+            kind % 2,
+            kind >= 2,
+            density,
+            materials,
+            gradient,
+            known,
+            frame,
+            positions,
+            normals,
+            vertex_materials,
+        )
     # 3. Triangles from the case table.
     total = 0
     cases = np.empty((n, n), dtype=np.int64)
@@ -410,7 +408,7 @@ def _transition_kernel(
             cases[cp, cq] = case
             total += TRANSITION_TRIANGLE_COUNT[case]
     indices = np.empty((total, 3), dtype=np.uint32)
-    slots = np.empty(_SLOTS, dtype=np.int64)
+    slots = np.empty(_SLOTS, dtype=np.int32)
     triangle = 0
     for cp in range(n):
         for cq in range(n):
