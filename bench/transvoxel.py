@@ -75,11 +75,11 @@ def surface_chunks(world: World, level: int) -> list[Any]:
 
 def generation_ms(world: World, chunk: Any) -> tuple[float, float]:
     """Median ms of regenerating ``chunk`` and of computing its face density (0 at LOD 0)."""
-    coords, level = chunk.coords, chunk.lod
-    made = median_ms(functools.partial(world.chunk, *coords, lod=level))
+    (cx, cy, cz), level = chunk.coords, chunk.lod
+    made = median_ms(functools.partial(world.chunk, cx, cy, cz, lod=level))
     if level == 0:
         return made, 0.0
-    faces = median_ms(lambda: world.chunk(*coords, lod=level).face_density)
+    faces = median_ms(lambda: world.chunk(cx, cy, cz, lod=level).face_density)
     return made, faces - made
 
 
