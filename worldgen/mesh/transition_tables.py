@@ -46,6 +46,7 @@ Worked example: case 1 (only front corner (0, 0) solid) crosses front edges 0 (p
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -196,6 +197,7 @@ def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
     """
     n = len(polygon)
 
+    @functools.cache
     def weight(i: int, j: int) -> float:
         if j - i == 1 or (i, j) == (0, n - 1):
             return 0.0
@@ -206,8 +208,11 @@ def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
         return penalty + math.dist(_MIDPOINTS[a], _MIDPOINTS[b])
 
     def flatness(i: int, k: int, j: int) -> float:
-        a, b, c = (np.asarray(_MIDPOINTS[polygon[m]]) for m in (i, k, j))
-        return _FLAT_PENALTY if not np.cross(b - a, c - a).any() else 0.0
+        a, b, c = (_MIDPOINTS[polygon[m]] for m in (i, k, j))
+        u = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+        w = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
+        cross = (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0])
+        return _FLAT_PENALTY if cross == (0.0, 0.0, 0.0) else 0.0
 
     cost: dict[tuple[int, int], float] = {(i, i + 1): 0.0 for i in range(n - 1)}
     apex: dict[tuple[int, int], int] = {}
