@@ -326,6 +326,17 @@ def _write_vertex(
 
 
 @numba.njit(cache=True, nogil=True)
+def _uniform(fine: np.ndarray) -> bool:
+    """Whether every sample of the face is solid, or every one is air."""
+    first = fine[0, 0] > 0
+    for a in range(fine.shape[0]):
+        for b in range(fine.shape[1]):
+            if (fine[a, b] > 0) != first:
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
 def _transition_kernel(
     fine: np.ndarray,
     density: np.ndarray,
@@ -344,6 +355,13 @@ def _transition_kernel(
     arrays with their halos.
     """
     size = 2 * n + 1
+    if _uniform(fine):  # the surface does not cross the face
+        return (
+            np.zeros((0, 3), dtype=np.float32),
+            np.zeros((0, 3), dtype=np.float32),
+            np.zeros((0, 3), dtype=np.uint32),
+            np.zeros(0, dtype=np.uint8),
+        )
     # 1. Classify the face's samples and number the crossed edges in one pass: fine edges
     # (front) and, between even samples, coarse edges (back).
     solid = np.empty((size, size), dtype=np.bool_)
@@ -371,8 +389,6 @@ def _transition_kernel(
     positions = np.empty((count, 3), dtype=np.float32)
     normals = np.zeros((count, 3), dtype=np.float32)
     vertex_materials = np.empty(count, dtype=np.uint8)
-    if count == 0:  # the surface does not cross the face
-        return positions, normals, np.zeros((0, 3), dtype=np.uint32), vertex_materials
     coarse = np.ascontiguousarray(fine[::2, ::2])
     gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
     known = np.zeros((n + 1, n + 1), dtype=np.bool_)
