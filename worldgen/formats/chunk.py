@@ -16,6 +16,12 @@ json      application/json            metadata: origin, size, material counts, e
                                       encodings, generator version
 ========  ==========================  ============================================================
 
+Level of detail ``k >= 1`` (``World.chunk(..., lod=k)``): every format keeps its byte layout,
+its samples and voxels ``2**k`` blocks apart (voxel i of an axis is the block
+``origin + i * 2**k``); ``glb`` adds the six per-face transition parts and morph targets
+(:func:`worldgen.formats.gltf.encode_lod_glb`, :func:`worldgen.formats.chunk_mesh.lod_groups`),
+and ``json`` adds ``lod``, ``spacing`` and the triangles of every GLB part (``parts``).
+
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
 Every body is a pure function of the chunk, ``json`` included: the measured generation time
 travels in the ``Server-Timing`` header, not in the body, so every format has a strong ETag.
@@ -26,11 +32,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from typing import Any
 
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import chunk_mesh, gltf, voxels
+from worldgen.mesh.transvoxel import FACES
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -103,11 +111,28 @@ def check_options(
 def encode_chunk(
     world: World, chunk: Chunk, fmt: Format, *, quantize: bool = False, compression: str = "none"
 ) -> EncodedChunk:
-    """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately."""
+    """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
+
+    A chunk of level ``chunk.lod >= 1`` is meshed with its transition parts
+    (``Chunk.lod_mesh``) and its GLB has them as named nodes with morph targets
+    (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
+    LOD 0, samples ``chunk.spacing`` blocks apart.
+    """
     started = time.perf_counter()
-    mesh = chunk.mesh() if fmt.needs_mesh else None
+    lod = fmt.needs_mesh and chunk.lod > 0
+    surface = chunk.lod_mesh() if lod else None
+    mesh = chunk.mesh() if fmt.needs_mesh and not lod else None
     meshed = time.perf_counter()
-    if fmt.name == "glb":
+    if surface is not None:
+        data = gltf.encode_lod_glb(
+            chunk_mesh.lod_groups(chunk, surface),
+            chunk.origin,
+            chunk.spacing,
+            FACES,
+            quantize=quantize,
+            compression=compression,
+        )
+    elif fmt.name == "glb":
         assert mesh is not None
         groups = chunk_mesh.chunk_groups(chunk, mesh)
         data = gltf.encode_glb(groups, chunk.origin, quantize=quantize, compression=compression)
@@ -129,6 +154,8 @@ def encode_chunk(
 
 
 def _metadata(world: World, chunk: Chunk) -> bytes:
+    if chunk.lod:
+        return _lod_metadata(world, chunk)
     ids = chunk.materials
     counts = np.bincount(ids.ravel(), minlength=256)
     mesh = chunk.mesh()
@@ -152,6 +179,49 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
             "glb": len(gltf.encode_glb(groups, chunk.origin)),
             "glb_quantized": len(gltf.encode_glb(groups, chunk.origin, quantize=True)),
             "glb_meshopt": len(gltf.encode_glb(groups, chunk.origin, compression="meshopt")),
+        },
+    }
+    return json.dumps(document, separators=(",", ":")).encode()
+
+
+def _lod_metadata(world: World, chunk: Chunk) -> bytes:
+    """The ``json`` body of a LOD chunk: LOD 0's fields (``mesh`` and ``primitives`` of the
+    body) plus ``lod``, ``spacing`` and ``parts``, the triangles per material of every GLB
+    part (``body``, ``transition-x``, ...; parts without triangles left out)."""
+    ids = chunk.materials
+    counts = np.bincount(ids.ravel(), minlength=256)
+    surface = chunk.lod_mesh()
+    content = chunk_mesh.lod_groups(chunk, surface)
+
+    def glb(**options: Any) -> int:
+        return len(gltf.encode_lod_glb(content, chunk.origin, chunk.spacing, FACES, **options))
+
+    parts = chunk_mesh.lod_part_triangles(content)
+    document = {
+        "generator_version": GENERATOR_VERSION,
+        "preset": world.config.name,
+        "config_digest": world.digest,
+        "seed": world.seed,
+        "lod": chunk.lod,
+        "spacing": chunk.spacing,
+        "coords": list(chunk.coords),
+        "origin": list(chunk.origin),
+        "size": chunk.size,
+        "materials": {m.name: int(counts[m.id]) for m in materials.PALETTE if counts[m.id]},
+        "empty": chunk.is_empty,
+        "uniform": bool((ids == ids.flat[0]).all()),
+        "mesh": {
+            "vertices": surface.body.vertex_count,
+            "triangles": surface.body.triangle_count,
+        },
+        "primitives": parts[chunk_mesh.BODY_NODE],
+        "parts": {name: triangles for name, triangles in parts.items() if triangles},
+        "bytes": {
+            "voxels": ids.size,
+            "rle": len(voxels.encode_rle(ids)),
+            "glb": glb(),
+            "glb_quantized": glb(quantize=True),
+            "glb_meshopt": glb(compression="meshopt"),
         },
     }
     return json.dumps(document, separators=(",", ":")).encode()

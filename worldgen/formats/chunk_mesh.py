@@ -21,6 +21,8 @@ linear (glTF factors are linear), opaque for ground.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +30,7 @@ import numpy.typing as npt
 from worldgen.formats import meshopt_codec
 from worldgen.formats.gltf import Group, Material, Part
 from worldgen.mesh import Mesh, water_surface
+from worldgen.mesh.transvoxel import FACES
 from worldgen.terrain import Chunk, materials
 
 SHARED_VERTICES = True
@@ -93,22 +96,101 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
     ``terrain`` is ``chunk.mesh()``, passed in so a caller that has it meshes only once.
     """
     water = water_mesh(chunk)
-    terrain_ids = triangle_materials(terrain)
-    order = np.argsort(terrain_ids, kind="stable")
-    runs = _runs(terrain_ids[order])
-    sorted_terrain = dataclasses.replace(terrain, indices=terrain.indices[order], colors=None)
+    sorted_terrain, runs = _sorted_by_material(terrain)
     water_parts = [Part(MATERIALS[materials.WATER], water.triangle_count)]
     if shared:
-        ground = _reordered(sorted_terrain, [count for _, count in runs])
+        ground, _ = _reordered(sorted_terrain, [count for _, count in runs])
         parts = [Part(MATERIALS[i], count) for i, count in runs] + water_parts
         return [Group(_concatenate([ground, water]), tuple(parts))]
     groups = []
     start = 0
     for material_id, count in runs:
-        part = _reordered(_submesh(sorted_terrain, start, count), [count])
+        part, _ = _reordered(_submesh(sorted_terrain, start, count), [count])
         groups.append(Group(part, (Part(MATERIALS[material_id], count),)))
         start += count
     return [*groups, Group(water, tuple(water_parts))]
+
+
+class LodSurface(Protocol):
+    """A level-of-detail chunk's surface (``worldgen.mesh.transvoxel.lod_mesh``), positions in
+    blocks relative to the chunk origin, faces in the order of :data:`FACES`.
+
+    body : the chunk's own mesh; body_morph : (6, V, 3) float32, the displacement of each body
+        vertex when the neighbour on each face is one level finer.
+    transitions : six meshes, one per face, each drawn only when that face's neighbour is
+        finer; transition_morphs : six (6, V_t, 3) float32, their displacements per face (a
+        transition vertex near an edge moves with the other face's weight too).
+    """
+
+    @property
+    def body(self) -> Mesh: ...
+    @property
+    def body_morph(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def transitions(self) -> Sequence[Mesh]: ...
+    @property
+    def transition_morphs(self) -> Sequence[npt.NDArray[np.float32]]: ...
+
+
+BODY_NODE = "body"
+"""Name of the node (and mesh) of a LOD chunk's own surface and its water."""
+
+
+def transition_node(face: str) -> str:
+    """Name of the node (and mesh) of the transition part on ``face`` ("-x" gives
+    ``transition-x``)."""
+    return f"transition{face}"
+
+
+def lod_groups(chunk: Chunk, surface: LodSurface) -> list[tuple[str, list[Group]]]:
+    """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
+    vertex set) as ``body``, then each face's transition part (by material id) as
+    ``transition<face>``; every group carries the six morph targets (water: zero).
+
+    Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
+    """
+    water = water_mesh(chunk)
+    water = dataclasses.replace(water, positions=water.positions * np.float32(chunk.spacing))
+    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_morph)
+    body = Group(
+        _concatenate([ground, water]),
+        (*ground_parts, Part(MATERIALS[materials.WATER], water.triangle_count)),
+        np.concatenate(
+            [ground_morph, np.zeros((len(FACES), water.vertex_count, 3), np.float32)], axis=1
+        ),
+    )
+    content = [(BODY_NODE, [body])]
+    for face, mesh, morph in zip(
+        FACES, surface.transitions, surface.transition_morphs, strict=True
+    ):
+        if mesh.triangle_count:
+            part, parts, part_morph = _morphed_group(mesh, morph)
+            content.append((transition_node(face), [Group(part, parts, part_morph)]))
+    return content
+
+
+def lod_part_triangles(content: list[tuple[str, list[Group]]]) -> dict[str, dict[str, int]]:
+    """Triangles per material name of each named part of :func:`lod_groups`."""
+    return {name: part_triangles(groups) for name, groups in content}
+
+
+def _morphed_group(
+    mesh: Mesh, morph: npt.NDArray[np.float32]
+) -> tuple[Mesh, tuple[Part, ...], npt.NDArray[np.float32]]:
+    """``mesh`` sorted by material and reordered (:func:`_reordered`), its parts, and its
+    (6, V, 3) morph in the new vertex order."""
+    sorted_mesh, runs = _sorted_by_material(dataclasses.replace(mesh, colors=None))
+    reordered, order = _reordered(sorted_mesh, [count for _, count in runs])
+    parts = tuple(Part(MATERIALS[i], count) for i, count in runs)
+    return reordered, parts, np.ascontiguousarray(morph[:, order], dtype=np.float32)
+
+
+def _sorted_by_material(mesh: Mesh) -> tuple[Mesh, list[tuple[int, int]]]:
+    """``mesh`` without colours, triangles sorted (stably) by :func:`triangle_materials`,
+    and the (material id, triangles) of each run."""
+    ids = triangle_materials(mesh)
+    order = np.argsort(ids, kind="stable")
+    return dataclasses.replace(mesh, indices=mesh.indices[order], colors=None), _runs(ids[order])
 
 
 def part_triangles(groups: list[Group]) -> dict[str, int]:
@@ -130,18 +212,20 @@ def _runs(ids: npt.NDArray[np.uint8]) -> list[tuple[int, int]]:
     return [(int(ids[s]), int(n)) for s, n in zip(starts, lengths, strict=True)]
 
 
-def _reordered(mesh: Mesh, part_sizes: list[int]) -> Mesh:
-    """``mesh`` in meshoptimizer's order, each part's triangles kept together."""
+def _reordered(mesh: Mesh, part_sizes: list[int]) -> tuple[Mesh, npt.NDArray[np.int64]]:
+    """``mesh`` in meshoptimizer's order, each part's triangles kept together, and the (V,)
+    old index of each new vertex."""
     if mesh.is_empty:
-        return mesh
+        return mesh, np.arange(mesh.vertex_count, dtype=np.int64)
     indices, order = meshopt_codec.reorder(mesh.indices, mesh.vertex_count, part_sizes)
     assert mesh.materials is not None
-    return Mesh(
+    reordered = Mesh(
         positions=mesh.positions[order],
         normals=mesh.normals[order],
         indices=indices,
         materials=mesh.materials[order],
     )
+    return reordered, order
 
 
 def _concatenate(meshes: list[Mesh]) -> Mesh:

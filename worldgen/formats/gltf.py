@@ -83,7 +83,7 @@ ALIGNMENT = 4  # chunks, buffer views and vertex elements start on 4-byte bounda
 UINT16_VERTEX_LIMIT = 65_536  # uint16 indices below this many vertices (65,535 stays unused)
 
 # glTF enumerations
-BYTE, UNSIGNED_BYTE, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5123, 5125, 5126
+BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 TRIANGLES = 4
 
@@ -127,10 +127,15 @@ class Part:
 
 @dataclasses.dataclass(frozen=True)
 class Group:
-    """One vertex set with its parts; the parts' triangle counts add up to the mesh's."""
+    """One vertex set with its parts; the parts' triangle counts add up to the mesh's.
+
+    ``morph`` : (T, V, 3) float32 or None: T morph targets, each a POSITION displacement of
+    every vertex (same units as the positions); every primitive of the group gets them.
+    """
 
     mesh: Mesh
     parts: tuple[Part, ...]
+    morph: npt.NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         if sum(part.triangles for part in self.parts) != self.mesh.triangle_count:
@@ -138,6 +143,17 @@ class Group:
                 f"the parts hold {sum(p.triangles for p in self.parts)} triangles, the mesh "
                 f"{self.mesh.triangle_count}",
                 parameter="parts",
+            )
+        morph = self.morph
+        if morph is not None and (
+            morph.dtype != np.float32
+            or morph.ndim != 3
+            or morph.shape[1:] != (self.mesh.vertex_count, 3)
+        ):
+            raise InvalidArgumentValue(
+                f"morph must be (T, {self.mesh.vertex_count}, 3) float32, got "
+                f"{morph.shape} {morph.dtype}",
+                parameter="morph",
             )
 
     @classmethod
@@ -173,6 +189,64 @@ def encode_glb(
     bytes
         A glTF 2.0 binary file.
     """
+    groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
+    return _encode([(None, groups)], origin, quantize, compression, POSITION_STEP, ())
+
+
+def encode_lod_glb(
+    meshes: Sequence[tuple[str, Sequence[Group]]],
+    origin: Sequence[float],
+    spacing: int,
+    target_names: Sequence[str],
+    quantize: bool = False,
+    compression: str = "none",
+) -> bytes:
+    """Encode the named meshes of one level-of-detail chunk, each with the same morph targets.
+
+    The scene's one root node ``chunk`` holds the translation ``origin`` (and the quantization
+    scale) and has one child node per named mesh with triangles, in the given order, named as
+    given (``body``, ``transition-x``, ...). Every group must carry ``morph`` with one target
+    per name of ``target_names``; each mesh lists them in ``extras.targetNames`` and has
+    default ``weights`` of 0.
+
+    Positions are in blocks (chunk-local, ``0..N * spacing``); quantized, they are counts of
+    ``spacing * POSITION_STEP`` (the same 1/512 of a cell as LOD 0), and morph displacements
+    signed int16 counts of the same step, rounded so that position plus displacement lands on
+    the step grid where a vertex at the displaced point would.
+    """
+    for name, groups in meshes:
+        if any(g.morph is None or len(g.morph) != len(target_names) for g in groups):
+            raise InvalidArgumentValue(
+                f"every group of {name} needs {len(target_names)} morph targets",
+                parameter="morph",
+            )
+    step = POSITION_STEP * _check_spacing(spacing)
+    return _encode(meshes, origin, quantize, compression, step, tuple(target_names))
+
+
+def _check_spacing(spacing: object) -> int:
+    if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
+        raise InvalidArgumentValue(
+            f"spacing must be a positive int, got {spacing!r}", parameter="spacing"
+        )
+    if spacing & (spacing - 1):
+        raise InvalidArgumentValue(
+            f"spacing must be a power of two (quantized positions stay exact), got {spacing}",
+            parameter="spacing",
+        )
+    return spacing
+
+
+def _encode(
+    meshes: Sequence[tuple[str | None, Sequence[Group]]],
+    origin: Sequence[float],
+    quantize: bool,
+    compression: str,
+    step: float,
+    target_names: tuple[str, ...],
+) -> bytes:
+    """The GLB of ``meshes``: one node with the one unnamed mesh (``encode_glb``), or a root
+    ``chunk`` node with a child per named mesh (``encode_lod_glb``)."""
     translation = _as_origin(origin)
     if compression not in COMPRESSIONS:
         raise InvalidArgumentValue(
@@ -181,8 +255,8 @@ def encode_glb(
         )
     meshopt = compression == "meshopt"
     quantize = quantize or meshopt
-    groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
-    groups = [g for g in groups if not g.mesh.is_empty]
+    kept = [(name, [g for g in groups if not g.mesh.is_empty]) for name, groups in meshes]
+    kept = [(name, groups) for name, groups in kept if groups]
     node: dict[str, Any] = {"translation": translation}
     document: dict[str, Any] = {
         "asset": {"generator": GENERATOR, "version": "2.0"},
@@ -190,33 +264,52 @@ def encode_glb(
         "scene": 0,
         "scenes": [{"nodes": [0]}],
     }
-    if not groups:
+    named = any(name is not None for name, _ in meshes)
+    if named:
+        node["name"] = "chunk"
+    if not kept:
         return _glb(document, b"")
     extensions = [QUANTIZATION_EXTENSION] * quantize + [MESHOPT_EXTENSION] * meshopt
     if extensions:
         document["extensionsRequired"] = extensions
         document["extensionsUsed"] = extensions
     if quantize:
-        node["scale"] = [POSITION_STEP] * 3
+        node["scale"] = [step] * 3
     writer = _BufferWriter(meshopt)
     materials: list[Material] = []
-    primitives = []
-    for group in groups:
-        attributes = _write_attributes(writer, group.mesh, quantize)
-        first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
-        for number, part in enumerate(p for p in group.parts if p.triangles):
-            primitive: dict[str, Any] = {
-                "attributes": attributes,
-                "indices": first_accessor + number,
-                "mode": TRIANGLES,
-            }
-            if part.material is not None:
-                if part.material not in materials:
-                    materials.append(part.material)
-                primitive["material"] = materials.index(part.material)
-            primitives.append(primitive)
-    node["mesh"] = 0
-    document["meshes"] = [{"primitives": primitives}]
+    document["meshes"] = []
+    for name, groups in kept:
+        primitives = []
+        for group in groups:
+            attributes = _write_attributes(writer, group.mesh, quantize, step)
+            targets = _write_targets(writer, group, quantize, step)
+            first_accessor = writer.indices(
+                group.mesh.indices, group.mesh.vertex_count, group.parts
+            )
+            for number, part in enumerate(p for p in group.parts if p.triangles):
+                primitive: dict[str, Any] = {
+                    "attributes": attributes,
+                    "indices": first_accessor + number,
+                    "mode": TRIANGLES,
+                }
+                if targets:
+                    primitive["targets"] = targets
+                if part.material is not None:
+                    if part.material not in materials:
+                        materials.append(part.material)
+                    primitive["material"] = materials.index(part.material)
+                primitives.append(primitive)
+        mesh_json: dict[str, Any] = {"primitives": primitives}
+        if target_names:
+            mesh_json["weights"] = [0.0] * len(target_names)
+            mesh_json["extras"] = {"targetNames": list(target_names)}
+        if name is None:
+            node["mesh"] = len(document["meshes"])
+        else:
+            mesh_json["name"] = name
+            node.setdefault("children", []).append(len(document["nodes"]))
+            document["nodes"].append({"mesh": len(document["meshes"]), "name": name})
+        document["meshes"].append(mesh_json)
     if materials:
         document["materials"] = [m.to_json() for m in materials]
     document["accessors"] = writer.accessors
@@ -230,12 +323,46 @@ def encode_glb(
     return _glb(document, binary)
 
 
-def _write_attributes(writer: _BufferWriter, mesh: Mesh, quantize: bool) -> dict[str, int]:
+def _write_targets(
+    writer: _BufferWriter, group: Group, quantize: bool, step: float
+) -> list[dict[str, int]]:
+    """Add the group's morph targets (POSITION displacements); return the primitives'
+    ``targets`` (empty without morph)."""
+    if group.morph is None:
+        return []
+    targets = []
+    positions = group.mesh.positions
+    base = _quantized_positions(positions, step).astype(np.int32) if quantize else None
+    for displacement in group.morph:
+        if base is None:
+            values: npt.NDArray[Any] = displacement
+            accessor = writer.vertices(values, FLOAT, "VEC3", with_bounds=True)
+        else:
+            moved = np.rint((positions.astype(np.float64) + displacement) / step)
+            steps = moved.astype(np.int64) - base
+            if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
+                raise InvalidArgumentValue(
+                    f"quantized displacements must stay within {np.iinfo(np.int16).max} "
+                    f"steps of {step}, got {np.abs(steps).max()}",
+                    parameter="morph",
+                )
+            values = steps.astype(np.int16)
+            accessor = writer.vertices(values, SHORT, "VEC3", with_bounds=True)
+        targets.append({"POSITION": accessor})
+    return targets
+
+
+def _write_attributes(
+    writer: _BufferWriter, mesh: Mesh, quantize: bool, step: float
+) -> dict[str, int]:
     """Add the vertex attributes of ``mesh``; return the primitive's ``attributes``."""
     if quantize:
         attributes = {
             "POSITION": writer.vertices(
-                _quantized_positions(mesh.positions), UNSIGNED_SHORT, "VEC3", with_bounds=True
+                _quantized_positions(mesh.positions, step),
+                UNSIGNED_SHORT,
+                "VEC3",
+                with_bounds=True,
             ),
             "NORMAL": writer.normals(mesh.normals),
         }
@@ -392,13 +519,13 @@ def _glb(document: dict[str, Any], binary: bytes) -> bytes:
     return struct.pack("<III", GLB_MAGIC, GLB_VERSION, 12 + len(body)) + body
 
 
-def _quantized_positions(positions: npt.NDArray[np.float32]) -> npt.NDArray[np.uint16]:
-    """(V, 3) uint16 positions in steps of POSITION_STEP, or raise if one does not fit."""
-    steps = np.rint(positions.astype(np.float64) / POSITION_STEP)
+def _quantized_positions(positions: npt.NDArray[np.float32], step: float) -> npt.NDArray[np.uint16]:
+    """(V, 3) uint16 positions in counts of ``step``, or raise if one does not fit."""
+    steps = np.rint(positions.astype(np.float64) / step)
     if steps.size and (steps.min() < 0 or steps.max() > np.iinfo(np.uint16).max):
         raise InvalidArgumentValue(
-            f"quantized positions must lie in [0, {np.iinfo(np.uint16).max * POSITION_STEP}] "
-            f"grid units, got [{positions.min()}, {positions.max()}]",
+            f"quantized positions must lie in [0, {np.iinfo(np.uint16).max * step}] "
+            f"units, got [{positions.min()}, {positions.max()}]",
             parameter="mesh",
         )
     return steps.astype(np.uint16)

@@ -415,7 +415,7 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
     """Generate, mesh, encode and compress one chunk (runs in a worker thread)."""
     started = time.perf_counter()
     request = prepared.request
-    chunk = prepared.world.chunk(*prepared.coords)
+    chunk = prepared.world.chunk(*prepared.coords, lod=request.lod)
     encoded = encode_chunk(
         prepared.world,
         chunk,

@@ -8,6 +8,14 @@ or generating. The key is readable, for operators looking into Redis::
 
     wg:v1:9f86d081884c7d65:42:32:3,0,-7:glb:q=1&normals=true
 
+A chunk of level of detail ``k >= 1`` (``worldgen.terrain.World.chunk(..., lod=k)``) has one
+field more, ``lod<k>``, between the chunk size and the coordinates; a LOD-0 key has none, so
+LOD 0 keys (and ETags) are the ones chunks had before levels existed::
+
+    wg:v<version>:<config digest>:<seed>:<chunk size>:lod<k>:<cx>,<cy>,<cz>:<format>:<options>
+
+    wg:v1:9f86d081884c7d65:42:32:lod2:3,0,-7:glb:-
+
 - ``config digest`` is the world configuration's digest (``WorldConfig.digest()``), lowercase
   hex, kept whole (a truncated digest would let a crafted configuration collide with another).
 - ``seed`` and the coordinates are decimal integers, with a ``-`` when negative.
@@ -17,9 +25,10 @@ or generating. The key is readable, for operators looking into Redis::
   in the typed form the format layer uses (``q=1``, not ``q="1"``): the key distinguishes them.
 
 Every field is a token without ``:``, and option names and values have no ``&`` or ``=``, so
-different inputs always give different keys. The ETag is ``"`` + the first 32 hex digits of
-BLAKE2b-128 of the key's UTF-8 bytes + ``"``; any change of ``GENERATOR_VERSION`` changes every
-key and ETag at once.
+different inputs always give different keys (a LOD key has nine fields, a LOD-0 key eight, a
+map key eight with ``map`` where a chunk key has its chunk size). The ETag is ``"`` + the first
+32 hex digits of BLAKE2b-128 of the key's UTF-8 bytes + ``"``; any change of
+``GENERATOR_VERSION`` changes every key and ETag at once.
 """
 
 from __future__ import annotations
@@ -63,6 +72,7 @@ def chunk_key(
     coords: tuple[int, int, int],
     fmt: str,
     options: Mapping[str, OptionValue] | None = None,
+    lod: int = 0,
 ) -> ChunkKey:
     """Return the key and ETag of one encoded chunk.
 
@@ -80,6 +90,8 @@ def chunk_key(
         Output format name, e.g. ``glb``.
     options : mapping of str to bool, int, float or str, optional
         Format options; their order does not matter.
+    lod : int
+        Level of detail, 0 or more (validated by the world, not here): 0 adds no field.
 
     Raises ``InvalidArgumentType`` or ``InvalidArgumentValue`` naming the offending field.
     """
@@ -104,7 +116,11 @@ def chunk_key(
         raise InvalidArgumentValue(
             f"fmt must be a lowercase name like 'glb', got {fmt!r}", parameter="fmt"
         )
+    _check_int(lod, "lod")
+    if lod < 0:
+        raise InvalidArgumentValue(f"lod must not be negative, got {lod}", parameter="lod")
     cx, cy, cz = coords
+    level = (f"lod{lod}",) if lod else ()
     key = ":".join(
         (
             KEY_NAMESPACE,
@@ -112,6 +128,7 @@ def chunk_key(
             config_digest,
             str(seed),
             str(chunk_size),
+            *level,
             f"{cx},{cy},{cz}",
             fmt,
             canonical_options(options or {}),

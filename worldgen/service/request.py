@@ -32,7 +32,9 @@ class ChunkRequest:
     """What a client asks for: one chunk of one world in one format.
 
     ``encoding`` is a content coding of :mod:`worldgen.formats.compression` (``identity``, ``gzip``,
-    and ``br``/``zstd`` when installed); bodies are stored already encoded.
+    and ``br``/``zstd`` when installed); bodies are stored already encoded. ``lod`` is the
+    chunk's level of detail (0 to ``worldgen.terrain.MAX_LOD``): (cx, cy, cz) count chunks of
+    that level, ``N * 2**lod`` blocks on a side.
     """
 
     seed: int
@@ -44,6 +46,7 @@ class ChunkRequest:
     quantize: bool = False
     encoding: str = compression.IDENTITY
     compression: str = "none"  # glb only: "meshopt" for EXT_meshopt_compression
+    lod: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,7 +144,7 @@ def _check_preset_name(preset: object) -> str:
 def _check_field_types(request: ChunkRequest) -> None:
     """Reject wrongly typed fields before the cache: ``1.0 == 1 == True`` would otherwise
     find the entry of a valid request."""
-    for name in ("seed", "cx", "cy", "cz"):
+    for name in ("seed", "cx", "cy", "cz", "lod"):
         value = getattr(request, name)
         if isinstance(value, bool) or not isinstance(value, int):
             raise InvalidArgumentType(
@@ -166,7 +169,7 @@ def _check_field_types(request: ChunkRequest) -> None:
 def _prepare(request: ChunkRequest) -> PreparedRequest:
     fmt = get_format(request.fmt)
     world = cached_world(request.seed, request.preset)
-    coords = world.check_chunk(request.cx, request.cy, request.cz)
+    coords = world.check_chunk(request.cx, request.cy, request.cz, lod=request.lod)
     options: dict[str, OptionValue] = dict(
         check_options(fmt, request.quantize, request.compression)
     )
@@ -183,6 +186,7 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
         coords=coords,
         fmt=fmt.name,
         options=options,
+        lod=request.lod,
     )
     return PreparedRequest(request=request, format=fmt, coords=coords, key=key)
 
