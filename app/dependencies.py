@@ -62,6 +62,16 @@ CyPath = Annotated[
     int, _coordinate("cy", "Chunk y, within the preset's y range (see /v1/info); widest range")
 ]
 CzPath = Annotated[int, _coordinate("cz", "Chunk z: chunk cz owns blocks [cz*32, cz*32 + 32)")]
+_AT_LEVEL = "; at level k the range is divided by 2^k (the world's own bound at that level)"
+LodCxPath = Annotated[
+    int, _coordinate("cx", "Chunk x: owns blocks [cx*32*2^lod, (cx + 1)*32*2^lod)" + _AT_LEVEL)
+]
+LodCyPath = Annotated[
+    int, _coordinate("cy", "Chunk y, within the preset's y range at the level" + _AT_LEVEL)
+]
+LodCzPath = Annotated[
+    int, _coordinate("cz", "Chunk z: owns blocks [cz*32*2^lod, (cz + 1)*32*2^lod)" + _AT_LEVEL)
+]
 
 
 # Dependencies are coroutines: FastAPI runs plain functions (and classes) in a thread pool,

@@ -5,7 +5,9 @@ machinery costs about 300 us per request, several times the ~100 us of the whole
 stack, while a cache hit or a 304 needs only a few microseconds of actual work. So this pure
 ASGI layer answers the chunk requests whose URL it parses exactly as the route would: the path's
 integers in decimal digits (an optional ``-``, at most 19 or 10 digits) with a seed in range,
-and no query parameters but ``preset``, ``quantize`` and ``compression`` in their plain forms.
+and no query parameters but ``preset``, ``quantize`` and ``compression`` in their plain forms;
+the LOD URL (``/v1/worlds/{seed}/lod/{lod}/chunks/...``) too, its level one digit 0..6 (the
+route refuses any other spelling).
 It sends the route's responses (``app.responses``): a ``308`` to the canonical URL for a
 leading zero or ``-0``, else the chunk's ``200`` or ``304``, and the problem document of a
 library error raised by the store lookup or the generation (``Overloaded``, ``StoreError``).
@@ -34,20 +36,22 @@ from app.metrics import Metrics
 from app.negotiation import choose_encoding, none_match
 from app.responses import chunk_headers, redirect_response
 from app.routes import chunks
-from app.routes.chunks import CHUNK_INTEGERS, CHUNK_PATH
+from app.routes.chunks import CHUNK_INTEGERS, CHUNK_PATH, LEVELS, LOD_CHUNK_PATH
 from worldgen.errors import WorldgenError
 from worldgen.formats.gltf import COMPRESSIONS
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 
+_LEVEL = "(?:/lod/([" + "".join(LEVELS) + "]))?"
+"""The LOD URL's level, optional: one of the digits ``LEVELS``."""
 _CHUNK_URL = re.compile(
-    r"/v1/worlds/(0|-?[1-9][0-9]{0,18})/chunks/(0|-?[1-9][0-9]{0,9})/(0|-?[1-9][0-9]{0,9})"
-    r"/(0|-?[1-9][0-9]{0,9})\.([a-z]{1,16})"
+    r"/v1/worlds/(0|-?[1-9][0-9]{0,18})" + _LEVEL + r"/chunks/(0|-?[1-9][0-9]{0,9})"
+    r"/(0|-?[1-9][0-9]{0,9})/(0|-?[1-9][0-9]{0,9})\.([a-z]{1,16})"
 )
 """A chunk URL with canonical decimal integers: the hot path's one test of the spelling."""
 _LOOSE_CHUNK_URL = re.compile(
-    r"/v1/worlds/(-?[0-9]{1,19})/chunks/(-?[0-9]{1,10})/(-?[0-9]{1,10})/(-?[0-9]{1,10})"
-    r"\.([a-z]{1,16})"
+    r"/v1/worlds/(-?[0-9]{1,19})" + _LEVEL + r"/chunks/(-?[0-9]{1,10})/(-?[0-9]{1,10})"
+    r"/(-?[0-9]{1,10})\.([a-z]{1,16})"
 )
 """A chunk URL with decimal integers, some with leading zeros or ``-0`` when ``_CHUNK_URL``
 does not match it: redirected here. Any other spelling is left to the route."""
@@ -62,17 +66,21 @@ class ChunkFastPath:
         self.app = app
         self.fastapi_app = fastapi_app
         self.metrics: Metrics = fastapi_app.state.metrics
-        self.route = next(
-            route
-            for route in chunks.router.routes
-            if getattr(route, "path", None) == CHUNK_PATH and "GET" in getattr(route, "methods", ())
-        )
+        self.routes = {
+            path: next(
+                route
+                for route in chunks.router.routes
+                if getattr(route, "path", None) == path and "GET" in getattr(route, "methods", ())
+            )
+            for path in (CHUNK_PATH, LOD_CHUNK_PATH)
+        }
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http" and scope["method"] in ("GET", "HEAD"):
             parsed = _parse(scope)
             if parsed is not None:
-                request, canonical = parsed
+                request, template, canonical = parsed
+                scope["route"] = self.routes[template]  # for the request metrics' route label
                 if canonical is not None:
                     await self._redirect(scope, receive, send, canonical)
                     return
@@ -80,6 +88,7 @@ class ChunkFastPath:
                 if prepared is not None:
                     await self._serve(scope, receive, send, prepared)
                     return
+                del scope["route"]  # the route answers: FastAPI sets its own
         await self.app(scope, receive, send)
 
     def _prepare(self, request: ChunkRequest) -> PreparedRequest | None:
@@ -91,7 +100,6 @@ class ChunkFastPath:
             return None  # the route answers it, with its problem document
 
     async def _redirect(self, scope: Scope, receive: Receive, send: Send, canonical: str) -> None:
-        scope["route"] = self.route  # for the request metrics' route label
         response = redirect_response(
             canonical, scope["query_string"], CHUNK_INTEGERS, scope["path"]
         )
@@ -101,7 +109,6 @@ class ChunkFastPath:
     async def _serve(
         self, scope: Scope, receive: Receive, send: Send, prepared: PreparedRequest
     ) -> None:
-        scope["route"] = self.route  # for the request metrics' route label
         service: ChunkService = self.fastapi_app.state.service
         self.metrics.fast_path_answers += 1
         if none_match(_header(scope, b"if-none-match"), prepared.etag):
@@ -133,10 +140,11 @@ def _header(scope: Scope, name: bytes) -> str | None:
     return None
 
 
-def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
-    """The request of a chunk URL, and its canonical path when the URL spells an integer
-    otherwise (a leading zero, ``-0``); None when the route should judge the URL (as it
-    would reject it or find it well formed, this path redirects exactly when the route does).
+def _parse(scope: Scope) -> tuple[ChunkRequest, str, str | None] | None:
+    """The request of a chunk URL, its route's path template, and its canonical path when the
+    URL spells an integer otherwise (a leading zero, ``-0``); None when the route should judge
+    the URL (as it would reject it or find it well formed, this path redirects exactly when
+    the route does).
     """
     match = _CHUNK_URL.fullmatch(scope["path"])
     canonical_spelling = match is not None
@@ -144,7 +152,9 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
         match = _LOOSE_CHUNK_URL.fullmatch(scope["path"])
         if match is None:
             return None
-    seed, cx, cy, cz = int(match[1]), int(match[2]), int(match[3]), int(match[4])
+    seed, cx, cy, cz = int(match[1]), int(match[3]), int(match[4]), int(match[5])
+    template = CHUNK_PATH if match[2] is None else LOD_CHUNK_PATH
+    lod = 0 if match[2] is None else LEVELS[match[2]]
     if not SEED_MIN <= seed <= SEED_MAX:
         return None  # the route's 422 names the bound
     query: dict[str, Any] = {"preset": "default", "quantize": False, "compression": "none"}
@@ -169,12 +179,13 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str | None] | None:
         cx,
         cy,
         cz,
-        match[5],
+        match[6],
         query["preset"],
         query["quantize"],
         encoding,
         query["compression"],
+        lod,
     )
     if canonical_spelling:
-        return request, None
-    return request, CHUNK_PATH.format(seed=seed, cx=cx, cy=cy, cz=cz, fmt=match[5])
+        return request, template, None
+    return request, template, template.format(seed=seed, lod=lod, cx=cx, cy=cy, cz=cz, fmt=match[6])

@@ -33,7 +33,7 @@ from worldgen.errors import Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
-from worldgen.terrain import presets
+from worldgen.terrain import MAX_LOD, presets
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without
@@ -49,8 +49,13 @@ BATCH_RETRY_SECONDS = 2.0
 """Retry-After of a batch refused for the cap: a cold batch of 256 chunks takes a few seconds."""
 
 
+Coords = tuple[StrictInt, StrictInt, StrictInt] | tuple[StrictInt, StrictInt, StrictInt, StrictInt]
+"""A batch item: ``[cx, cy, cz]`` at the batch's level, or ``[cx, cy, cz, lod]`` at its own."""
+
+
 class BatchRequest(BaseModel):
-    """Chunks to fetch in one request, all of one format and preset.
+    """Chunks to fetch in one request, all of one format and preset; of one level of detail
+    (``lod``), or each of its own (``[cx, cy, cz, lod]``).
 
     The number of chunks is bounded by the server's ``batch_max_chunks`` (413 beyond it), and
     the body by the service's 1 MiB limit.
@@ -71,8 +76,19 @@ class BatchRequest(BaseModel):
     compression: Literal["none", "meshopt"] = Field(
         "none", description="glb only: EXT_meshopt_compression (implies quantize)."
     )
-    chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
-        description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
+    lod: StrictInt = Field(
+        0,
+        ge=0,
+        le=MAX_LOD,
+        description=f"Level of detail (0..{MAX_LOD}) of the chunks listed without their own.",
+    )
+    chunks: list[Coords] = Field(
+        description=(
+            "Chunk coordinates [cx, cy, cz] (at the batch's `lod`), or [cx, cy, cz, lod] (at "
+            "that level; a bad level is that chunk's problem frame); at most the server's "
+            "batch limit (/v1/info). Each frame's header gives the chunk's `chunk` "
+            "([cx, cy, cz]) and `lod`."
+        ),
         min_length=1,
         max_length=MAX_BATCH_CHUNKS,
     )
@@ -175,13 +191,20 @@ BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 
 async def _frame(
-    service: ChunkService, seed: int, batch: BatchRequest, coords: tuple[int, int, int]
+    service: ChunkService, seed: int, batch: BatchRequest, item: Coords
 ) -> tuple[bool, bytes]:
     """One chunk's frame, and whether it holds the chunk (else its problem document)."""
-    header: dict[str, object] = {"chunk": list(coords)}
+    coords, lod = item[:3], item[3] if len(item) == 4 else batch.lod
+    header: dict[str, object] = {"chunk": list(coords), "lod": lod}
     try:
         request = ChunkRequest(
-            seed, *coords, batch.format, batch.preset, batch.quantize, compression=batch.compression
+            seed,
+            *coords,
+            batch.format,
+            batch.preset,
+            batch.quantize,
+            compression=batch.compression,
+            lod=lod,
         )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:
@@ -199,7 +222,7 @@ async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> Asyn
     At most ``window`` chunks are started and not yet sent; the next starts after a send.
     """
     window = service.workers * CONCURRENCY_PER_WORKER
-    waiting: Iterator[tuple[int, int, int]] = iter(batch.chunks)
+    waiting: Iterator[Coords] = iter(batch.chunks)
     running: set[asyncio.Task[tuple[bool, bytes]]] = set()
 
     def start_next() -> None:

@@ -1,7 +1,15 @@
-"""``GET``/``HEAD /v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}``: one chunk, cached forever.
+"""``GET``/``HEAD /v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}``: one chunk, cached forever;
+and ``/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.{fmt}``: one chunk of a level of detail.
 
 The fast path (``app.fastpath``) answers most of these requests before FastAPI sees them, with
 the same responses (``app.responses``); this route answers the rest and documents the API.
+
+Levels: ``lod`` is one of the digits ``0`` to ``6`` (``worldgen.terrain.MAX_LOD``); any other
+spelling (``7``, ``-1``, ``x``, ``01``) is a 422 problem naming the bound. A level is a name
+from a short list, not a coordinate, so ``01`` is refused rather than redirected. Level 0 under
+the LOD URL is answered, not redirected: the same body and ETag as the LOD-0 URL (one key), so
+a client that builds every URL from its level pays no extra round trip; a cache in front may
+store such a chunk under both URLs.
 """
 
 from __future__ import annotations
@@ -15,6 +23,9 @@ from app.dependencies import (
     CxPath,
     CyPath,
     CzPath,
+    LodCxPath,
+    LodCyPath,
+    LodCzPath,
     SeedPath,
     chunk_query,
     get_service,
@@ -22,14 +33,33 @@ from app.dependencies import (
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
+from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkRequest, ChunkService
+from worldgen.terrain import MAX_LOD
 
 router = APIRouter(tags=["chunks"])
 
 CHUNK_PATH = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+LOD_CHUNK_PATH = "/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.{fmt}"
 CHUNK_INTEGERS = ("seed", "cx", "cy", "cz")
 """The integers of a chunk URL: spelt any other way than canonically, they get a 308."""
+LEVELS = {str(level): level for level in range(MAX_LOD + 1)}
+"""The spellings of a level in a URL: one digit each."""
+LodPath = Annotated[
+    str,
+    Path(
+        description=(
+            f"Level of detail, 0..{MAX_LOD}, one digit: a chunk of level k is 32 * 2^k blocks "
+            "on a side, its samples 2^k blocks apart (the same byte layouts as level 0). Level "
+            "0 is the chunk of the URL without `/lod/0`: the same body and ETag."
+        ),
+        examples=["1"],
+        json_schema_extra={"type": "integer", "minimum": 0, "maximum": MAX_LOD},
+    ),
+]
+"""A level as the URL spells it: read by :func:`parse_lod` (so that ``01`` and ``1.0`` are
+refused naming the bound, as pydantic would read them as 1); the contract declares the integer."""
 
 FORMAT_PATTERN = "^[a-z]{1,16}$"
 """How a format name is spelt: the last dot of the path starts it, so it holds none (the
@@ -94,6 +124,18 @@ CHUNK_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 
 
+def parse_lod(text: str) -> int:
+    """The level a URL spells (one digit, 0 to ``MAX_LOD``); else ``InvalidArgumentValue``
+    naming the bound."""
+    level = LEVELS.get(text)
+    if level is None:
+        raise InvalidArgumentValue(
+            f"lod must be an integer in [0, {MAX_LOD}] written as one digit, got {text!r}",
+            parameter="lod",
+        )
+    return level
+
+
 async def get_chunk(
     request: Request,
     seed: SeedPath,
@@ -105,8 +147,39 @@ async def get_chunk(
     service: Annotated[ChunkService, Depends(get_service)],
 ) -> Response:
     """Serve one chunk (GET), or only its headers (HEAD)."""
+    return await _serve(request, CHUNK_PATH, seed, (cx, cy, cz), 0, fmt, query, service)
+
+
+async def get_lod_chunk(
+    request: Request,
+    seed: SeedPath,
+    lod: LodPath,
+    cx: LodCxPath,
+    cy: LodCyPath,
+    cz: LodCzPath,
+    fmt: FormatPath,
+    query: Annotated[ChunkQuery, Depends(chunk_query)],
+    service: Annotated[ChunkService, Depends(get_service)],
+) -> Response:
+    """Serve one chunk of level ``lod`` (GET), or only its headers (HEAD)."""
+    level = parse_lod(lod)
+    return await _serve(request, LOD_CHUNK_PATH, seed, (cx, cy, cz), level, fmt, query, service)
+
+
+async def _serve(
+    request: Request,
+    template: str,
+    seed: int,
+    coords: tuple[int, int, int],
+    lod: int,
+    fmt: str,
+    query: ChunkQuery,
+    service: ChunkService,
+) -> Response:
+    """The 308 to the canonical spelling, else the chunk's 304 or 200 (problems raised)."""
+    cx, cy, cz = coords
     canonical = canonical_path(
-        CHUNK_PATH, request.path_params, {"seed": seed, "cx": cx, "cy": cy, "cz": cz}
+        template, request.path_params, {"seed": seed, "cx": cx, "cy": cy, "cz": cz}
     )
     if canonical is not None:
         return redirect_response(
@@ -115,7 +188,7 @@ async def get_chunk(
     encoding = choose_encoding(request.headers.get("accept-encoding"))
     prepared = service.prepare(
         ChunkRequest(
-            seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding, query.compression
+            seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding, query.compression, lod
         )
     )
     if none_match(request.headers.get("if-none-match"), prepared.etag):
@@ -146,6 +219,42 @@ router.add_api_route(
     operation_id="head_chunk",
     summary="The headers of one chunk (size, ETag) without its body",
     description=_DESCRIPTION,
+    responses=CHUNK_RESPONSES,
+    response_class=Response,
+)
+
+
+_LOD_DESCRIPTION = (
+    "The chunk (cx, cy, cz) of level of detail `lod` of world `seed`: 32 * 2^lod blocks on a "
+    "side, origin (cx, cy, cz) * 32 * 2^lod, its 33^3 density samples and 32^3 voxels 2^lod "
+    "blocks apart, every sample the level-0 density at that point. Every format keeps its "
+    "level-0 byte layout. The GLB's positions are in blocks relative to the origin (the root "
+    "node `chunk` is translated there); the node `body` is the chunk's surface, and each face "
+    "with triangles has a node `transition-x`, `transition+x`, `transition-y`, `transition+y`, "
+    "`transition-z` or `transition+z`. Every mesh has six morph targets named in "
+    "`extras.targetNames` (`-x`, `+x`, `-y`, `+y`, `-z`, `+z`). Client rule: for each face whose "
+    "neighbour chunk is one level finer, set that face's morph weight to 1 on every mesh of "
+    "the chunk and show that face's transition node; otherwise weight 0 and hide the node. "
+    "Coordinates are bounded at each level (the bounds divided by 2^lod). Caching, ETags, "
+    "304, compression and redirects are those of level 0."
+)
+router.add_api_route(
+    LOD_CHUNK_PATH,
+    get_lod_chunk,
+    methods=["GET"],
+    operation_id="get_lod_chunk",
+    summary="One chunk of a level of detail",
+    description=_LOD_DESCRIPTION,
+    responses=CHUNK_RESPONSES,
+    response_class=Response,
+)
+router.add_api_route(
+    LOD_CHUNK_PATH,
+    get_lod_chunk,
+    methods=["HEAD"],
+    operation_id="head_lod_chunk",
+    summary="The headers of one chunk of a level of detail",
+    description=_LOD_DESCRIPTION,
     responses=CHUNK_RESPONSES,
     response_class=Response,
 )
