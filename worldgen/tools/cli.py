@@ -50,7 +50,7 @@ def _chunk(args: argparse.Namespace) -> int:
     from worldgen.terrain import World
 
     world = World(args.seed, args.preset)
-    chunk = world.chunk(args.cx, args.cy, args.cz)
+    chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
         data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
     else:
@@ -83,6 +83,7 @@ def _pregen(args: argparse.Namespace) -> int:
         y_range=pregen.parse_range(args.y_range, "--y-range") if args.y_range else None,
         fmt=args.format,
         preset=args.preset,
+        lod=args.lod,
     )
     summary: PregenSummary
     if args.dask:
@@ -213,6 +214,16 @@ def _add_preset(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="default", help="world preset (default: default)")
 
 
+def _add_lod(parser: argparse.ArgumentParser, counted: str) -> None:
+    parser.add_argument(
+        "--lod",
+        type=int,
+        default=0,
+        help=f"level of detail 0..6: {counted} count chunks of 32 * 2^LOD blocks, samples "
+        "2^LOD blocks apart (default: 0)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(
@@ -240,6 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="%(choices)s",
     )
     _add_preset(chunk)
+    _add_lod(chunk, "CX, CY and CZ")
     chunk.add_argument("--quantize", action="store_true", help="KHR_mesh_quantization (glb)")
     chunk.add_argument(
         "--compression",
@@ -276,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="%(choices)s (default: %(default)s)",
     )
     _add_preset(pregen)
+    _add_lod(pregen, "--center, --radius and --y-range")
     pregen.add_argument("--workers", type=int, help="generation threads (default: one per core)")
     pregen.add_argument(
         "--store",

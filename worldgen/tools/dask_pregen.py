@@ -135,7 +135,9 @@ async def _pregen_region(job: PregenJob, spec: str | None, region: Region) -> Re
     try:
         outcomes = await asyncio.gather(
             *(
-                visit(ChunkRequest(job.seed, cx, cy, cz, fmt=job.fmt, preset=job.preset))
+                visit(
+                    ChunkRequest(job.seed, cx, cy, cz, fmt=job.fmt, preset=job.preset, lod=job.lod)
+                )
                 for cx, cz in region.columns
                 for cy in range(low, high + 1)
             )

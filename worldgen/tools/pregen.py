@@ -98,16 +98,17 @@ def spiral(radius: int) -> Iterator[tuple[int, int]]:
                     yield x, z
 
 
-def default_y_range(world: World) -> tuple[int, int]:
-    """Chunk rows [low, high] that can hold the surface; the rest is sky or deep rock.
+def default_y_range(world: World, lod: int = 0) -> tuple[int, int]:
+    """Chunk rows [low, high] of level ``lod`` that can hold the surface; the rest is sky or
+    deep rock.
 
     Sky chunks cost nothing (they are provably empty); rock below the surface band only
     matters to players who dig, who then generate it on demand.
     """
-    n = world.chunk_size
+    n = world.chunk_size * 2**lod
     low, high = world.config.surface_bounds()
     bottom = max(math.floor(low) // n, world.config.min_y // n)
-    top = min(math.ceil(high) // n, world.config.max_y // n - 1)
+    top = min(math.ceil(high) // n, -(-world.config.max_y // n) - 1)
     return bottom, top
 
 
@@ -240,7 +241,8 @@ class Progress:
 @dataclasses.dataclass
 class PregenJob:
     """What to pre-generate: seed, preset, format, centre column and radius (chunks),
-    chunk rows [y_low, y_high] (None: :func:`default_y_range`)."""
+    chunk rows [y_low, y_high] (None: :func:`default_y_range`), and the level of detail
+    (centre, radius and rows count chunks of that level)."""
 
     seed: int
     center: tuple[int, int]
@@ -248,6 +250,7 @@ class PregenJob:
     y_range: tuple[int, int] | None = None
     fmt: str = "glb"
     preset: str = "default"
+    lod: int = 0
 
     def rows(self) -> tuple[int, int]:
         """The job's chunk rows [low, high], after validating the whole job (library errors):
@@ -258,11 +261,11 @@ class PregenJob:
             )
         get_format(self.fmt)
         world = World(self.seed, self.preset)
-        low, high = self.y_range or default_y_range(world)
+        low, high = self.y_range or default_y_range(world, self.lod)
         cx0, cz0 = self.center
         for dx, dz in ((-1, -1), (1, 1)):
-            world.check_chunk(cx0 + dx * self.radius, low, cz0 + dz * self.radius)
-            world.check_chunk(cx0 + dx * self.radius, high, cz0 + dz * self.radius)
+            for cy in (low, high):
+                world.check_chunk(cx0 + dx * self.radius, cy, cz0 + dz * self.radius, lod=self.lod)
         return low, high
 
     def count(self) -> int:
@@ -282,7 +285,13 @@ class PregenJob:
         for dx, dz in spiral(self.radius):
             for cy in range(low, high + 1):
                 yield ChunkRequest(
-                    self.seed, cx0 + dx, cy, cz0 + dz, fmt=self.fmt, preset=self.preset
+                    self.seed,
+                    cx0 + dx,
+                    cy,
+                    cz0 + dz,
+                    fmt=self.fmt,
+                    preset=self.preset,
+                    lod=self.lod,
                 )
 
 
