@@ -79,9 +79,12 @@ class WorldgenClient:
         *,
         preset: str = "default",
         quantize: bool = False,
+        lod: int = 0,
     ) -> bytes:
-        """The chunk's body, revalidated with its ETag when seen before."""
-        path = f"/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+        """The chunk's body, revalidated with its ETag when seen before; ``lod`` >= 1 asks
+        for the chunk of that level of detail (its LOD URL)."""
+        level = f"/lod/{lod}" if lod else ""
+        path = f"/v1/worlds/{seed}{level}/chunks/{cx}/{cy}/{cz}.{fmt}"
         params = {"preset": preset, "quantize": str(quantize).lower()}
         cache_key = f"{path}?{preset}&{quantize}"
         headers = {}
@@ -105,17 +108,21 @@ class WorldgenClient:
     def batch(
         self,
         seed: int,
-        chunks: Iterable[tuple[int, int, int]],
+        chunks: Iterable[tuple[int, ...]],
         *,
         fmt: str = "glb",
         preset: str = "default",
         quantize: bool = False,
+        lod: int = 0,
     ) -> Iterator[Frame]:
-        """Stream the chunks' frames as the server completes them (the end frame last)."""
+        """Stream the chunks' frames as the server completes them (the end frame last).
+
+        ``chunks`` are (cx, cy, cz) at level ``lod``, or (cx, cy, cz, lod) at their own."""
         body = {
             "format": fmt,
             "preset": preset,
             "quantize": quantize,
+            "lod": lod,
             "chunks": [list(c) for c in chunks],
         }
         with self._http.stream("POST", f"/v1/worlds/{seed}/batch", json=body) as response:
