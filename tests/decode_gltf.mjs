@@ -4,7 +4,11 @@
 // coordinates (the node's translation and scale applied, in float64).
 // Usage: node decode_gltf.mjs FILE...
 // Output: [{"file", "meshes": [{"material": {"name", "color", "opacity", "transparent",
-//   "roughness", "metalness", "side"}, "positions", "normals", "indices", "materialIds"}]}]
+//   "roughness", "metalness", "side"}, "positions", "normals", "indices", "materialIds",
+//   "node", "targetNames", "morphPositions"}]}]
+// node: the name of the glTF node (null if none); targetNames: the morph target names three.js
+// read (extras.targetNames), in target order; morphPositions: per target, the decoded POSITION
+// displacements in world units (the node's scale applied, no translation), or [] without targets.
 import { readFile } from "node:fs/promises";
 import * as THREE from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
@@ -26,6 +30,20 @@ function flat(attribute, transform) {
   return out;
 }
 
+// A glTF node with several primitives becomes a Group of Meshes named after the node; a node
+// with one primitive becomes the Mesh itself.
+function nodeName(object) {
+  const owner = object.parent && object.parent.isGroup ? object.parent : object;
+  return owner.name || null;
+}
+
+function targetNames(object) {
+  const dictionary = object.morphTargetDictionary || {};
+  const names = [];
+  for (const [name, index] of Object.entries(dictionary)) names[index] = name;
+  return names;
+}
+
 async function decode(file) {
   const data = await readFile(file);
   const buffer = data.buffer.slice(data.byteOffset, data.byteOffset + data.byteLength);
@@ -38,6 +56,7 @@ async function decode(file) {
     if (!object.isMesh) return;
     const geometry = object.geometry;
     const material = object.material;
+    const linear = object.matrixWorld.clone().setPosition(0, 0, 0);
     meshes.push({
       material: {
         name: material.name,
@@ -52,6 +71,11 @@ async function decode(file) {
       normals: flat(geometry.getAttribute("normal"), null),
       indices: geometry.index ? Array.from(geometry.index.array) : null,
       materialIds: flat(geometry.getAttribute("_material"), null),
+      node: nodeName(object),
+      targetNames: targetNames(object),
+      morphPositions: (geometry.morphAttributes.position || []).map((attribute) =>
+        flat(attribute, linear),
+      ),
     });
   });
   return { file, meshes };

@@ -1,0 +1,294 @@
+"""GLB of level-of-detail chunks: named body and transition nodes, six morph targets per mesh,
+Khronos glTF-Validator clean in the plain, quantized and meshopt layouts, decoded back by
+pygltflib and three.js; LOD 0 unchanged.
+
+The surface here is built by hand (a few triangles with known displacements), so every decoded
+value has a reference; ``test_real_lod_chunks_validate`` runs the real chunks too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import struct
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pygltflib
+import pytest
+from gltf_validator import decode_with_three, validate
+
+from worldgen import World
+from worldgen.errors import InvalidArgumentValue
+from worldgen.formats import chunk_mesh, gltf
+from worldgen.formats.chunk import encode_chunk, get_format
+from worldgen.mesh import Mesh
+from worldgen.mesh.transvoxel import FACES
+from worldgen.terrain import Chunk, materials
+
+SEED = 42
+LOD = 2
+SPACING = 2**LOD
+SIDE = 32 * SPACING  # blocks on a side of a LOD-2 chunk
+VARIANTS = {"plain": (False, "none"), "quantized": (True, "none"), "meshopt": (False, "meshopt")}
+TRANSITION_NAMES = [
+    "transition-x",
+    "transition+x",
+    "transition-y",
+    "transition+y",
+    "transition-z",
+    "transition+z",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class HandSurface:
+    """A ``chunk_mesh.LodSurface`` written out by hand."""
+
+    body: Mesh
+    body_morph: npt.NDArray[np.float32]
+    transitions: Sequence[Mesh]
+    transition_morphs: Sequence[npt.NDArray[np.float32]]
+
+
+def _mesh(positions: list[list[float]], triangles: list[list[int]], material: int) -> Mesh:
+    count = len(positions)
+    normals = np.zeros((count, 3), np.float32)
+    normals[:, 1] = 1.0
+    return Mesh(
+        positions=np.array(positions, np.float32),
+        normals=normals,
+        indices=np.array(triangles, np.uint32),
+        materials=np.full(count, material, np.uint8),
+    )
+
+
+def hand_surface() -> HandSurface:
+    """A flat square at y = 40 blocks over the chunk, in two materials; its vertices on the -x
+    face move 1.5 blocks inward under target ``-x`` and its +z corner vertex 0.75 up under
+    ``+z``. A transition strip on -x (in the slab x in [0, 1.5]) whose inner vertices move with
+    the ``-z`` target; the other faces have no transition triangles."""
+    body = _mesh(
+        [[0, 40, 0], [SIDE, 40, 0], [SIDE, 40, SIDE], [0, 40, SIDE], [SIDE / 2, 40, SIDE / 2]],
+        [[0, 4, 1], [1, 4, 2], [2, 4, 3], [3, 4, 0]],
+        materials.GRASS,
+    )
+    assert body.materials is not None
+    body = dataclasses.replace(
+        body,
+        materials=np.array(
+            [materials.GRASS] * 2 + [materials.STONE, materials.GRASS, materials.STONE], np.uint8
+        ),
+    )
+    body_morph = np.zeros((6, body.vertex_count, 3), np.float32)
+    body_morph[FACES.index("-x"), [0, 3], 0] = 1.5
+    body_morph[FACES.index("+z"), 2, 1] = 0.75
+    strip = _mesh(
+        [[0, 40, 0], [1.5, 40, 0], [0, 40, SIDE / 2], [1.5, 40, SIDE], [0, 40, SIDE]],
+        [[0, 2, 1], [1, 2, 3], [2, 4, 3]],
+        materials.SAND,
+    )
+    strip_morph = np.zeros((6, strip.vertex_count, 3), np.float32)
+    strip_morph[FACES.index("-z"), 1, 2] = 0.25
+    empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
+    transitions = [strip if face == "-x" else empty for face in FACES]
+    morphs = [strip_morph if face == "-x" else np.zeros((6, 0, 3), np.float32) for face in FACES]
+    return HandSurface(body, body_morph, transitions, morphs)
+
+
+@pytest.fixture(scope="module")
+def chunk() -> Chunk:
+    """A LOD-2 chunk high in the sky (no water, no terrain: the hand surface is all there is)."""
+    return World(SEED).chunk(0, 1, 0, lod=LOD)
+
+
+def hand_glb(chunk: Chunk, variant: str) -> bytes:
+    quantize, compression = VARIANTS[variant]
+    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    return gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES, quantize, compression)
+
+
+def glb_json(glb: bytes) -> dict[str, Any]:
+    length, kind = struct.unpack_from("<II", glb, 12)
+    assert kind == gltf.CHUNK_JSON
+    document: dict[str, Any] = json.loads(glb[20 : 20 + length])
+    return document
+
+
+def accessor_values(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.float64]:
+    """(count, 3) float64 values of a VEC3 accessor of a plain or quantized GLB."""
+    accessor = document.accessors[index]
+    view = document.bufferViews[accessor.bufferView]
+    dtype = np.dtype(
+        {gltf.FLOAT: np.float32, gltf.SHORT: np.int16, gltf.UNSIGNED_SHORT: np.uint16}[
+            accessor.componentType
+        ]
+    )
+    blob = document.binary_blob()[view.byteOffset : view.byteOffset + view.byteLength]
+    rows = np.frombuffer(blob, np.uint8).reshape(accessor.count, view.byteStride)
+    values = np.ascontiguousarray(rows[:, : 3 * dtype.itemsize]).view(dtype)
+    return values.reshape(accessor.count, 3).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def files(chunk: Chunk, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The hand surface in every variant, and real LOD chunks (surface and sky) in each."""
+    folder = tmp_path_factory.mktemp("lod-glb")
+    world = World(SEED)
+    real = {"surface": world.chunk(0, 0, 0, lod=1), "sky": world.chunk(0, 1, 0, lod=3)}
+    paths = {}
+    for variant, (quantize, compression) in VARIANTS.items():
+        paths[f"hand {variant}"] = folder / f"hand-{variant}.glb"
+        paths[f"hand {variant}"].write_bytes(hand_glb(chunk, variant))
+        for name, real_chunk in real.items():
+            path = folder / f"{name}-{variant}.glb"
+            encoded = encode_chunk(
+                world, real_chunk, get_format("glb"), quantize=quantize, compression=compression
+            )
+            path.write_bytes(encoded.data)
+            paths[f"{name} {variant}"] = path
+    return paths
+
+
+@pytest.fixture(scope="module")
+def reports(files: dict[str, Path]) -> dict[str, dict[str, Any]]:
+    return dict(zip(files, validate(list(files.values())), strict=True))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("content", ["hand", "surface", "sky"])
+def test_validator_reports_no_errors_or_warnings(
+    reports: dict[str, dict[str, Any]], content: str, variant: str
+) -> None:
+    report = reports[f"{content} {variant}"]
+    problems = [m for m in report["messages"] if m["severity"] in ("error", "warning")]
+    assert (report["errors"], report["warnings"], problems) == (0, 0, [])
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant: str) -> None:
+    document = glb_json(hand_glb(chunk, variant))
+    root, *children = document["nodes"]
+    assert document["scenes"] == [{"nodes": [0]}]
+    assert root["name"] == "chunk"
+    assert root["translation"] == list(chunk.origin) == [0, SIDE, 0]
+    assert "mesh" not in root
+    quantized = variant != "plain"
+    assert root.get("scale") == ([SPACING * gltf.POSITION_STEP] * 3 if quantized else None)
+    assert [document["nodes"][i]["name"] for i in root["children"]] == ["body", "transition-x"]
+    assert [c["name"] for c in children] == ["body", "transition-x"]
+    for child in children:
+        mesh = document["meshes"][child["mesh"]]
+        assert mesh["name"] == child["name"]
+        assert mesh["extras"] == {"targetNames": list(FACES)}
+        assert mesh["weights"] == [0.0] * 6
+        for primitive in mesh["primitives"]:
+            assert len(primitive["targets"]) == 6
+            for target in primitive["targets"]:
+                accessor = document["accessors"][target["POSITION"]]
+                assert accessor["componentType"] == (gltf.SHORT if quantized else gltf.FLOAT)
+                assert "min" in accessor
+                assert "max" in accessor
+    names = [
+        [document["materials"][p["material"]]["name"] for p in m["primitives"]]
+        for m in document["meshes"]
+    ]
+    assert names == [["stone", "grass"], ["sand"]]  # by material id
+
+
+def test_transition_node_names_are_stable() -> None:
+    assert [chunk_mesh.transition_node(face) for face in FACES] == TRANSITION_NAMES
+    assert chunk_mesh.BODY_NODE == "body"
+
+
+def _decoded(document: pygltflib.GLTF2, mesh_index: int) -> tuple[Any, list[Any]]:
+    """(positions, [displacement per target]) of a mesh's first primitive, in blocks."""
+    scale = document.nodes[0].scale[0] if document.nodes[0].scale else 1.0
+    primitive = document.meshes[mesh_index].primitives[0]
+    positions = accessor_values(document, primitive.attributes.POSITION) * scale
+    targets = [accessor_values(document, t["POSITION"]) * scale for t in primitive.targets]
+    return positions, targets
+
+
+@pytest.mark.parametrize("variant", ["plain", "quantized"])
+def test_morph_targets_decode_to_the_displacements(chunk: Chunk, variant: str) -> None:
+    document = pygltflib.GLTF2.load_from_bytes(hand_glb(chunk, variant))
+    step = SPACING * gltf.POSITION_STEP if variant == "quantized" else 0.0
+    surface = hand_surface()
+    for mesh_index, (mesh, morph) in enumerate(
+        [(surface.body, surface.body_morph), (surface.transitions[0], surface.transition_morphs[0])]
+    ):
+        positions, targets = _decoded(document, mesh_index)
+        # Vertices are reordered: match them by position (all distinct in the hand surface).
+        order = [int(np.argmin(np.abs(mesh.positions - p).sum(axis=1))) for p in positions]
+        assert sorted(order) == list(range(mesh.vertex_count))
+        np.testing.assert_allclose(positions, mesh.positions[order], atol=step / 2)
+        for face, decoded in enumerate(targets):
+            moved = positions + decoded
+            np.testing.assert_allclose(moved, (mesh.positions + morph[face])[order], atol=step / 2)
+            if step:  # displaced positions land on the step grid, as a vertex there would
+                np.testing.assert_array_equal(np.rint(moved / step) * step, moved)
+
+
+def test_three_js_sees_nodes_targets_and_displacements(
+    files: dict[str, Path], chunk: Chunk
+) -> None:
+    variants = list(VARIANTS)
+    decoded = decode_with_three([files[f"hand {v}"] for v in variants])
+    surface = hand_surface()
+    for variant, result in zip(variants, decoded, strict=True):
+        tolerance = 1e-6 if variant == "plain" else SPACING * gltf.POSITION_STEP
+        meshes = result["meshes"]
+        assert [m["node"] for m in meshes] == ["body", "body", "transition-x"], variant
+        assert all(m["targetNames"] == list(FACES) for m in meshes)
+        # The -x target moves the body's two -x vertices 1.5 blocks in +x, nothing else.
+        body = meshes[0]
+        positions = np.array(body["positions"]).reshape(-1, 3) - chunk.origin
+        shift = np.array(body["morphPositions"][FACES.index("-x")]).reshape(-1, 3)
+        on_face = np.isclose(positions[:, 0], 0.0, atol=tolerance)
+        assert on_face.sum() == 2
+        np.testing.assert_allclose(shift[on_face], [[1.5, 0, 0]] * 2, atol=tolerance)
+        np.testing.assert_allclose(shift[~on_face], 0.0, atol=tolerance)
+        strip = meshes[2]
+        lift = np.array(strip["morphPositions"][FACES.index("-z")]).reshape(-1, 3)
+        np.testing.assert_allclose(sorted(lift[:, 2]), [0] * 4 + [0.25], atol=tolerance)
+        assert len(strip["positions"]) == 3 * surface.transitions[0].vertex_count
+
+
+def test_lod_0_glb_has_no_targets_and_no_names() -> None:
+    world = World(SEED)
+    chunk = world.chunk(0, 0, 0)
+    data = encode_chunk(world, chunk, get_format("glb")).data
+    assert data == gltf.encode_glb(chunk_mesh.chunk_groups(chunk, chunk.mesh()), chunk.origin)
+    document = glb_json(data)
+    assert [set(node) for node in document["nodes"]] == [{"mesh", "translation"}]
+    assert all("targets" not in p for m in document["meshes"] for p in m["primitives"])
+
+
+def test_every_group_needs_one_target_per_name(chunk: Chunk) -> None:
+    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    with pytest.raises(InvalidArgumentValue, match="morph targets"):
+        gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES[:5])
+    with pytest.raises(InvalidArgumentValue, match="power of two"):
+        gltf.encode_lod_glb(content, chunk.origin, 3, FACES)
+
+
+def test_json_lists_level_spacing_and_parts() -> None:
+    world = World(SEED)
+    chunk = world.chunk(0, 0, 0, lod=1)
+    document = json.loads(encode_chunk(world, chunk, get_format("json")).data)
+    assert (document["lod"], document["spacing"]) == (1, 2)
+    assert set(document["parts"]) <= {"body", *TRANSITION_NAMES}
+    assert document["parts"]["body"] == document["primitives"]
+    glb = glb_json(encode_chunk(world, chunk, get_format("glb")).data)
+    for mesh in glb["meshes"]:
+        counts: dict[str, int] = {}
+        for primitive in mesh["primitives"]:
+            name = glb["materials"][primitive["material"]]["name"]
+            counts[name] = (
+                counts.get(name, 0) + glb["accessors"][primitive["indices"]]["count"] // 3
+            )
+        assert document["parts"][mesh["name"]] == counts
