@@ -14,6 +14,10 @@
   cache order per part and its vertices in order of first use, which the codecs and GPUs both
   like; the water grid is already in such an order (see :mod:`worldgen.mesh.water`).
 
+Level-of-detail chunks (:func:`lod_groups`): the same parts from the body of
+``Chunk.lod_mesh()`` (positions in blocks, the water scaled to blocks too), then one group per
+face's transition part, each with its six morph targets (see :mod:`worldgen.formats.gltf`).
+
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
 linear (glTF factors are linear), opaque for ground.
 """

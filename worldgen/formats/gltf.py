@@ -41,6 +41,24 @@ the other on 4-byte boundaries; the buffer views point into buffer 1, a fallback
 data (``"fallback": true``) of the uncompressed size, as the extension specifies, so a decoder
 writes each view where the plain layout would have it.
 
+Level-of-detail chunks (:func:`encode_lod_glb`) have a different scene: a root node ``chunk``
+(the translation, and the quantization scale) without a mesh, and one child node per part with
+triangles, in this order and named so: ``body`` (the chunk's own surface and water), then
+``transition-x``, ``transition+x``, ``transition-y``, ``transition+y``, ``transition-z``,
+``transition+z`` (the transition part of each face; faces without triangles have no node).
+Each child's mesh has the child's name, one primitive per material as above, and six morph
+targets, POSITION displacements only, named in ``mesh.extras.targetNames`` as the faces
+``-x``, ``+x``, ``-y``, ``+y``, ``-z``, ``+z`` (three.js reads them into
+``morphTargetDictionary``), default ``weights`` 0. A target accessor follows each group's
+attributes, before its indices: float32 VEC3 (stride 12) plain; quantized, non-normalised int16
+VEC3 (stride 8) in the positions' steps, which KHR_mesh_quantization allows for morph targets;
+under meshopt the target views are compressed like the attributes (vertex codec, no filter).
+glTF cannot say "hidden by default", so the client applies the rule: for each face whose
+neighbour chunk is one level finer, set that face's weight to 1 on every mesh of the chunk and
+show that face's transition node; otherwise weight 0 and hide the node. Positions are in blocks
+relative to the origin; quantized, they are counts of ``spacing * POSITION_STEP`` (the same
+1/512 of a cell as level 0, and up to 32 * 512 counts for 32-cell chunks at any level).
+
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
 """
