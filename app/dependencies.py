@@ -62,7 +62,7 @@ CyPath = Annotated[
     int, _coordinate("cy", "Chunk y, within the preset's y range (see /v1/info); widest range")
 ]
 CzPath = Annotated[int, _coordinate("cz", "Chunk z: chunk cz owns blocks [cz*32, cz*32 + 32)")]
-_AT_LEVEL = "; at level k the range is divided by 2^k (the world's own bound at that level)"
+_AT_LEVEL = "; at level lod the world's range is level 0's divided by 2^lod; level 0's"
 LodCxPath = Annotated[
     int, _coordinate("cx", "Chunk x: owns blocks [cx*32*2^lod, (cx + 1)*32*2^lod)" + _AT_LEVEL)
 ]

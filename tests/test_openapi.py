@@ -4,8 +4,10 @@ The fuzzing runs schemathesis with all its checks (the response time's too, with
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
 uvicorn server, reading the committed file. Three cases alone are let off one check. The first:
 a cy inside the contract's range (the widest over the presets) but outside the range of the
-preset the query names. A schema cannot tie a path parameter's range to a query parameter, so
-that request is schema-valid and still rightly refused (422, naming the preset's own bound);
+preset the query names, or a chunk coordinate of a LOD URL inside the contract's range (level
+0's) but outside its level's (level 0's divided by 2^lod). A schema cannot tie a path
+parameter's range to a query parameter or to another path parameter, so that request is
+schema-valid and still rightly refused (422, naming the preset's or the level's own bound);
 every other check still runs on it. The second, likewise: a perlin or value texture whose
 period is not a whole number of lattice cells (the product of two query parameters). The
 third: a tile x or y inside the deepest zoom's range but outside its own zoom's.
@@ -31,7 +33,7 @@ from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PR
 from app.settings import Settings
 from worldgen.errors import UnknownPreset
 from worldgen.noise import texture
-from worldgen.terrain import presets, tiles, topdown
+from worldgen.terrain import MAX_LOD, presets, tiles, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 from worldgen.tools.servers import AppThread
 
@@ -99,23 +101,37 @@ def _parameter(path: str, method: str, name: str) -> dict[str, Any]:
 
 
 CHUNK = "/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+LOD_CHUNK = "/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.{fmt}"
 MAP = "/v1/worlds/{seed}/map.png"
 
 
+@pytest.mark.parametrize("path", [CHUNK, LOD_CHUNK])
 @pytest.mark.parametrize("method", ["get", "head"])
-def test_chunk_coordinates_are_bounded_by_the_world(method: str) -> None:
+def test_chunk_coordinates_are_bounded_by_the_world(path: str, method: str) -> None:
     # Reference values: |block| < 2^25 and chunks of 32 blocks; y from the presets' configs.
+    # A LOD URL declares level 0's ranges, which hold every level's (level 0's over 2^lod).
     assert {p.chunk_size for p in map(presets.get, presets.names())} == {32}
     for name in ("cx", "cz"):
-        schema = _parameter(CHUNK, method, name)
+        schema = _parameter(path, method, name)
         assert (schema["minimum"], schema["maximum"]) == (-(2**20), 2**20 - 1)
     low = min(presets.get(name).min_y for name in presets.names()) // 32
     high = max(presets.get(name).max_y for name in presets.names()) // 32 - 1
-    cy = _parameter(CHUNK, method, "cy")
+    cy = _parameter(path, method, "cy")
     assert (cy["minimum"], cy["maximum"]) == (low, high) == CHUNK_BOUNDS["cy"] == (-12, 11)
-    assert _parameter(CHUNK, method, "preset")["maxLength"] == MAX_PRESET_LENGTH
-    seed = _parameter(CHUNK, method, "seed")
+    assert _parameter(path, method, "preset")["maxLength"] == MAX_PRESET_LENGTH
+    seed = _parameter(path, method, "seed")
     assert (seed["minimum"], seed["maximum"]) == (-(2**63), 2**63 - 1)
+    if path == LOD_CHUNK:
+        lod = _parameter(path, method, "lod")
+        assert (
+            (lod["type"], lod["minimum"], lod["maximum"])
+            == ("integer", 0, MAX_LOD)
+            == (
+                "integer",
+                0,
+                6,
+            )
+        )
 
 
 def test_map_parameters_are_bounded_independently() -> None:
@@ -171,19 +187,31 @@ def _contract() -> Any:
 schema = _contract()
 
 
-def _cy_outside_its_preset(case: Any) -> bool:
-    """Whether ``case`` asks for a cy inside the contract's range but outside its preset's."""
+def _chunk_outside_its_preset_or_level(case: Any) -> bool:
+    """Whether ``case`` asks for a chunk coordinate inside the contract's range but outside
+    its preset's (cy) or its level's (a LOD URL's cx, cy, cz)."""
     # The coverage phase gives parameters as the strings it sends, the others as values.
-    cy = _integer(str((case.path_parameters or {}).get("cy")))
-    if cy is None:
+    parameters = case.path_parameters or {}
+    lod = _integer(str(parameters.get("lod", 0)))
+    if lod is None or not 0 <= lod <= MAX_LOD:
         return False
     try:
         config = presets.get((case.query or {}).get("preset", "default"))
     except UnknownPreset:
         return False
-    low, high = CHUNK_BOUNDS["cy"]
-    own = range(config.min_y // config.chunk_size, config.max_y // config.chunk_size)
-    return low <= cy <= high and cy not in own
+    side = config.chunk_size * 2**lod
+    xz = WORLD_XZ_LIMIT // side
+    own = {
+        "cx": range(-xz, xz),
+        "cy": range(config.min_y // side, -(-config.max_y // side)),
+        "cz": range(-xz, xz),
+    }
+    for name, values in own.items():
+        value = _integer(str(parameters.get(name)))
+        low, high = CHUNK_BOUNDS[name]
+        if value is not None and low <= value <= high and value not in values:
+            return True
+    return False
 
 
 def _texture_off_its_lattice(case: Any) -> bool:
@@ -221,7 +249,7 @@ def _tile_outside_its_zoom(case: Any) -> bool:
 def _cross_field(case: Any) -> bool:
     """The cases whose parameters are each valid but not together (see the three above)."""
     return (
-        _cy_outside_its_preset(case)
+        _chunk_outside_its_preset_or_level(case)
         or _texture_off_its_lattice(case)
         or _tile_outside_its_zoom(case)
     )

@@ -54,7 +54,7 @@ LodPath = Annotated[
             "on a side, its samples 2^k blocks apart (the same byte layouts as level 0). Level "
             "0 is the chunk of the URL without `/lod/0`: the same body and ETag."
         ),
-        examples=["1"],
+        examples=[1],
         json_schema_extra={"type": "integer", "minimum": 0, "maximum": MAX_LOD},
     ),
 ]
