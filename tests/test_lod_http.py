@@ -241,26 +241,28 @@ def _frames(client: TestClient, body: dict[str, Any]) -> list[Any]:
     return list(read_frames(iter([response.content])))
 
 
-def test_batch_takes_a_level_per_batch_and_per_chunk(client: TestClient) -> None:
-    items = [[3, 0, -7], [3, 0, -7, 0], [3, 0, -7, 1], [0, 99, 0], [3, 0, -7, 7]]
-    frames = _frames(client, {"format": "voxels", "lod": LOD, "chunks": items})
-    *chunks, end = frames
-    assert end.header == {"end": True, "chunks": 5, "errors": 2, "length": 0}
-    by_level = {(f.header["lod"], tuple(f.header["chunk"])): f for f in chunks}
-    assert set(by_level) == {(LOD, (3, 0, -7)), (0, (3, 0, -7)), (1, (3, 0, -7)),
-                             (LOD, (0, 99, 0)), (7, (3, 0, -7))}  # fmt: skip
+def test_batch_takes_a_level(client: TestClient) -> None:
     plain = {"Accept-Encoding": "identity"}
     for lod in (0, 1, LOD):
-        frame = by_level[(lod, (3, 0, -7))]
+        frames = _frames(
+            client, {"format": "voxels", "lod": lod, "chunks": [[3, 0, -7], [0, 99, 0]]}
+        )
+        *chunks, end = frames
+        assert end.header == {"end": True, "chunks": 2, "errors": 1, "length": 0}
+        by_chunk = {tuple(f.header["chunk"]): f for f in chunks}
+        assert {f.header["lod"] for f in chunks} == {lod}
+        frame = by_chunk[(3, 0, -7)]
         single = client.get(lod_path(lod, fmt="voxels"), headers=plain)
         assert frame.header["status"] == 200
         assert frame.header["etag"] == single.headers["etag"]
         assert frame.payload == single.content
-    assert by_level[(LOD, (0, 99, 0))].header["problem"]["parameter"] == "cy"
-    assert by_level[(7, (3, 0, -7))].header["problem"]["parameter"] == "lod"
+        assert by_chunk[(0, 99, 0)].header["problem"]["parameter"] == "cy"
+    # 1.0 is an integer to JSON (Schema): level 1.
+    frames = _frames(client, {"format": "voxels", "lod": 1.0, "chunks": [[3, 0, -7]]})
+    assert frames[0].header["lod"] == 1
 
 
-@pytest.mark.parametrize("lod", [-1, 7, True, 1.0])
+@pytest.mark.parametrize("lod", [-1, 7, True, 1.5, "1", None])
 def test_a_batch_of_a_bad_level_is_refused(client: TestClient, lod: object) -> None:
     response = client.post(f"/v1/worlds/{SEED}/batch", json={"lod": lod, "chunks": [[0, 0, 0]]})
     assert response.status_code == 422
@@ -330,7 +332,8 @@ def test_a_real_server_serves_levels_to_the_client(tmp_path: Path) -> None:
             assert first == second
             assert first[:4] == b"glTF"
             assert first != client.chunk(SEED, *COORDS, "glb")
-            frames = list(client.batch(SEED, [(3, 0, -7), (3, 0, -7, 0)], fmt="glb", lod=LOD))
-            assert [f.header.get("lod") for f in frames[:-1]].count(LOD) == 1
+            frames = list(client.batch(SEED, [(3, 0, -7)], fmt="glb", lod=LOD))
+            assert frames[0].header["lod"] == LOD
+            assert frames[0].payload == first
     finally:
         server.stop()

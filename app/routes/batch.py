@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import StreamingResponse
 from fastapi.routing import APIRoute
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, field_validator
 from starlette.types import Receive, Scope, Send
 
 from app.dependencies import SeedPath, get_service, get_settings
@@ -49,13 +49,9 @@ BATCH_RETRY_SECONDS = 2.0
 """Retry-After of a batch refused for the cap: a cold batch of 256 chunks takes a few seconds."""
 
 
-Coords = tuple[StrictInt, StrictInt, StrictInt] | tuple[StrictInt, StrictInt, StrictInt, StrictInt]
-"""A batch item: ``[cx, cy, cz]`` at the batch's level, or ``[cx, cy, cz, lod]`` at its own."""
-
-
 class BatchRequest(BaseModel):
-    """Chunks to fetch in one request, all of one format and preset; of one level of detail
-    (``lod``), or each of its own (``[cx, cy, cz, lod]``).
+    """Chunks to fetch in one request, all of one format, preset and level of detail (a client
+    of several levels sends a batch per level).
 
     The number of chunks is bounded by the server's ``batch_max_chunks`` (413 beyond it), and
     the body by the service's 1 MiB limit.
@@ -76,22 +72,27 @@ class BatchRequest(BaseModel):
     compression: Literal["none", "meshopt"] = Field(
         "none", description="glb only: EXT_meshopt_compression (implies quantize)."
     )
-    lod: StrictInt = Field(
+    lod: int = Field(
         0,
         ge=0,
         le=MAX_LOD,
-        description=f"Level of detail (0..{MAX_LOD}) of the chunks listed without their own.",
+        description=f"Level of detail of every chunk, 0..{MAX_LOD} (coordinates count chunks "
+        "of 32 * 2^lod blocks); each frame's header repeats it as `lod`.",
     )
-    chunks: list[Coords] = Field(
-        description=(
-            "Chunk coordinates [cx, cy, cz] (at the batch's `lod`), or [cx, cy, cz, lod] (at "
-            "that level; a bad level is that chunk's problem frame); at most the server's "
-            "batch limit (/v1/info). Each frame's header gives the chunk's `chunk` "
-            "([cx, cy, cz]) and `lod`."
-        ),
+    chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
+        description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
         min_length=1,
         max_length=MAX_BATCH_CHUNKS,
     )
+
+    @field_validator("lod", mode="before")
+    @classmethod
+    def _integer_lod(cls, value: object) -> object:
+        """A level is a JSON integer (``1`` or ``1.0``, as JSON Schema counts them), never a
+        string or a boolean."""
+        if isinstance(value, bool | str):
+            raise ValueError(f"lod must be an integer in [0, {MAX_LOD}], got {value!r}")
+        return value
 
 
 class _BoundedBatchBody(Request):
@@ -191,11 +192,10 @@ BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 
 async def _frame(
-    service: ChunkService, seed: int, batch: BatchRequest, item: Coords
+    service: ChunkService, seed: int, batch: BatchRequest, coords: tuple[int, int, int]
 ) -> tuple[bool, bytes]:
     """One chunk's frame, and whether it holds the chunk (else its problem document)."""
-    coords, lod = item[:3], item[3] if len(item) == 4 else batch.lod
-    header: dict[str, object] = {"chunk": list(coords), "lod": lod}
+    header: dict[str, object] = {"chunk": list(coords), "lod": batch.lod}
     try:
         request = ChunkRequest(
             seed,
@@ -204,7 +204,7 @@ async def _frame(
             batch.preset,
             batch.quantize,
             compression=batch.compression,
-            lod=lod,
+            lod=batch.lod,
         )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:
@@ -222,7 +222,7 @@ async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> Asyn
     At most ``window`` chunks are started and not yet sent; the next starts after a send.
     """
     window = service.workers * CONCURRENCY_PER_WORKER
-    waiting: Iterator[Coords] = iter(batch.chunks)
+    waiting: Iterator[tuple[int, int, int]] = iter(batch.chunks)
     running: set[asyncio.Task[tuple[bool, bytes]]] = set()
 
     def start_next() -> None:

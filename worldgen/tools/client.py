@@ -108,16 +108,15 @@ class WorldgenClient:
     def batch(
         self,
         seed: int,
-        chunks: Iterable[tuple[int, ...]],
+        chunks: Iterable[tuple[int, int, int]],
         *,
         fmt: str = "glb",
         preset: str = "default",
         quantize: bool = False,
         lod: int = 0,
     ) -> Iterator[Frame]:
-        """Stream the chunks' frames as the server completes them (the end frame last).
-
-        ``chunks`` are (cx, cy, cz) at level ``lod``, or (cx, cy, cz, lod) at their own."""
+        """Stream the chunks' frames as the server completes them (the end frame last); the
+        chunks are of level ``lod``."""
         body = {
             "format": fmt,
             "preset": preset,
