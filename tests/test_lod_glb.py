@@ -26,8 +26,8 @@ from worldgen.errors import InvalidArgumentValue
 from worldgen.formats import chunk_mesh, gltf
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.mesh import Mesh
-from worldgen.mesh.transvoxel import FACES
 from worldgen.terrain import Chunk, materials
+from worldgen.terrain.lod import FACES
 
 SEED = 42
 LOD = 2

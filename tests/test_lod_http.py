@@ -26,8 +26,9 @@ from worldgen.formats.chunk import FORMATS, encode_chunk, get_format
 from worldgen.service import ChunkRequest, ChunkService, prepare_chunk
 from worldgen.service.keys import chunk_key
 from worldgen.store import DiskStore, TieredStore
-from worldgen.terrain import MAX_LOD, presets
+from worldgen.terrain import presets
 from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.terrain.lod import MAX_LOD
 from worldgen.tools.client import WorldgenClient
 from worldgen.tools.pregen import Pregenerator, PregenJob
 

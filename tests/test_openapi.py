@@ -33,8 +33,9 @@ from app.dependencies import CHUNK_BOUNDS, MAP_MAX_CENTRE, MAP_MAX_SCALE, MAX_PR
 from app.settings import Settings
 from worldgen.errors import UnknownPreset
 from worldgen.noise import texture
-from worldgen.terrain import MAX_LOD, presets, tiles, topdown
+from worldgen.terrain import presets, tiles, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.terrain.lod import MAX_LOD
 from worldgen.tools.servers import AppThread
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

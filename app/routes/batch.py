@@ -33,7 +33,8 @@ from worldgen.errors import Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
-from worldgen.terrain import MAX_LOD, presets
+from worldgen.terrain import presets
+from worldgen.terrain.lod import MAX_LOD
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without

@@ -36,7 +36,7 @@ from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_re
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkRequest, ChunkService
-from worldgen.terrain import MAX_LOD
+from worldgen.terrain.lod import MAX_LOD
 
 router = APIRouter(tags=["chunks"])
 
@@ -231,10 +231,10 @@ _LOD_DESCRIPTION = (
     "level-0 byte layout. The GLB's positions are in blocks relative to the origin (the root "
     "node `chunk` is translated there); the node `body` is the chunk's surface, and each face "
     "with triangles has a node `transition-x`, `transition+x`, `transition-y`, `transition+y`, "
-    "`transition-z` or `transition+z`. Every mesh has six morph targets named in "
+    "`transition-z` or `transition+z`. The body's mesh has six morph targets named in "
     "`extras.targetNames` (`-x`, `+x`, `-y`, `+y`, `-z`, `+z`). Client rule: for each face whose "
-    "neighbour chunk is one level finer, set that face's morph weight to 1 on every mesh of "
-    "the chunk and show that face's transition node; otherwise weight 0 and hide the node. "
+    "neighbour chunk is one level finer, set that face's morph weight to 1 on the body and "
+    "show that face's transition node; otherwise weight 0 and hide the node. "
     "Coordinates are bounded at each level (the bounds divided by 2^lod). Caching, ETags, "
     "304, compression and redirects are those of level 0."
 )

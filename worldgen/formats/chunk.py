@@ -38,8 +38,8 @@ import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import chunk_mesh, gltf, voxels
-from worldgen.mesh.transvoxel import FACES
 from worldgen.terrain import Chunk, World, materials
+from worldgen.terrain.lod import FACES
 from worldgen.version import GENERATOR_VERSION
 
 

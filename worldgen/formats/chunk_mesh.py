@@ -16,7 +16,7 @@
 
 Level-of-detail chunks (:func:`lod_groups`): the same parts from the body of
 ``Chunk.lod_mesh()`` (positions in blocks, the water scaled to blocks too), then one group per
-face's transition part, each with its six morph targets (see :mod:`worldgen.formats.gltf`).
+face's transition part; the body carries six morph targets (see :mod:`worldgen.formats.gltf`).
 
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
 linear (glTF factors are linear), opaque for ground.
@@ -25,7 +25,6 @@ linear (glTF factors are linear), opaque for ground.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -34,8 +33,8 @@ import numpy.typing as npt
 from worldgen.formats import meshopt_codec
 from worldgen.formats.gltf import Group, Material, Part
 from worldgen.mesh import Mesh, water_surface
-from worldgen.mesh.transvoxel import FACES
 from worldgen.terrain import Chunk, materials
+from worldgen.terrain.lod import FACES
 
 SHARED_VERTICES = True
 """One vertex set for all parts rather than one per part: bench/mesh.py measures both; shared
@@ -116,24 +115,22 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
 
 
 class LodSurface(Protocol):
-    """A level-of-detail chunk's surface (``worldgen.mesh.transvoxel.lod_mesh``), positions in
+    """A level-of-detail chunk's surface (``worldgen.mesh.transvoxel.LodMesh``), positions in
     blocks relative to the chunk origin, faces in the order of :data:`FACES`.
 
-    body : the chunk's own mesh; body_morph : (6, V, 3) float32, the displacement of each body
-        vertex when the neighbour on each face is one level finer.
-    transitions : six meshes, one per face, each drawn only when that face's neighbour is
-        finer; transition_morphs : six (6, V_t, 3) float32, their displacements per face (a
-        transition vertex near an edge moves with the other face's weight too).
+    body : the chunk's own mesh (materials set); body_shifts : (6, V, 3) float32, the
+        displacement of each body vertex when the neighbour on each face is one level finer.
+    transitions : six meshes (materials set), one per face, each drawn only when that face's
+        neighbour is finer; their vertices never move (each lies on its own face's plane,
+        where no other face's displacement applies), so they carry no morph targets.
     """
 
     @property
     def body(self) -> Mesh: ...
     @property
-    def body_morph(self) -> npt.NDArray[np.float32]: ...
+    def body_shifts(self) -> npt.NDArray[np.float32]: ...
     @property
-    def transitions(self) -> Sequence[Mesh]: ...
-    @property
-    def transition_morphs(self) -> Sequence[npt.NDArray[np.float32]]: ...
+    def transitions(self) -> tuple[Mesh, ...]: ...
 
 
 BODY_NODE = "body"
@@ -148,14 +145,14 @@ def transition_node(face: str) -> str:
 
 def lod_groups(chunk: Chunk, surface: LodSurface) -> list[tuple[str, list[Group]]]:
     """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
-    vertex set) as ``body``, then each face's transition part (by material id) as
-    ``transition<face>``; every group carries the six morph targets (water: zero).
+    vertex set) with the six morph targets (water's zero) as ``body``, then each face's
+    non-empty transition part (by material id, no targets) as ``transition<face>``.
 
     Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
     """
     water = water_mesh(chunk)
     water = dataclasses.replace(water, positions=water.positions * np.float32(chunk.spacing))
-    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_morph)
+    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_shifts)
     body = Group(
         _concatenate([ground, water]),
         (*ground_parts, Part(MATERIALS[materials.WATER], water.triangle_count)),
@@ -164,12 +161,11 @@ def lod_groups(chunk: Chunk, surface: LodSurface) -> list[tuple[str, list[Group]
         ),
     )
     content = [(BODY_NODE, [body])]
-    for face, mesh, morph in zip(
-        FACES, surface.transitions, surface.transition_morphs, strict=True
-    ):
+    for face, mesh in zip(FACES, surface.transitions, strict=True):
         if mesh.triangle_count:
-            part, parts, part_morph = _morphed_group(mesh, morph)
-            content.append((transition_node(face), [Group(part, parts, part_morph)]))
+            no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
+            part, parts, _ = _morphed_group(mesh, no_targets)
+            content.append((transition_node(face), [Group(part, parts)]))
     return content
 
 
@@ -182,7 +178,7 @@ def _morphed_group(
     mesh: Mesh, morph: npt.NDArray[np.float32]
 ) -> tuple[Mesh, tuple[Part, ...], npt.NDArray[np.float32]]:
     """``mesh`` sorted by material and reordered (:func:`_reordered`), its parts, and its
-    (6, V, 3) morph in the new vertex order."""
+    (T, V, 3) morph in the new vertex order."""
     sorted_mesh, runs = _sorted_by_material(dataclasses.replace(mesh, colors=None))
     reordered, order = _reordered(sorted_mesh, [count for _, count in runs])
     parts = tuple(Part(MATERIALS[i], count) for i, count in runs)

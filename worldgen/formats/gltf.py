@@ -46,18 +46,22 @@ Level-of-detail chunks (:func:`encode_lod_glb`) have a different scene: a root n
 triangles, in this order and named so: ``body`` (the chunk's own surface and water), then
 ``transition-x``, ``transition+x``, ``transition-y``, ``transition+y``, ``transition-z``,
 ``transition+z`` (the transition part of each face; faces without triangles have no node).
-Each child's mesh has the child's name, one primitive per material as above, and six morph
-targets, POSITION displacements only, named in ``mesh.extras.targetNames`` as the faces
-``-x``, ``+x``, ``-y``, ``+y``, ``-z``, ``+z`` (three.js reads them into
-``morphTargetDictionary``), default ``weights`` 0. A target accessor follows each group's
-attributes, before its indices: float32 VEC3 (stride 12) plain; quantized, non-normalised int16
-VEC3 (stride 8) in the positions' steps, which KHR_mesh_quantization allows for morph targets;
-under meshopt the target views are compressed like the attributes (vertex codec, no filter).
+Each child's mesh has the child's name and one primitive per material as above; the body's
+has six morph targets, POSITION displacements only, named in ``mesh.extras.targetNames`` as
+the faces ``-x``, ``+x``, ``-y``, ``+y``, ``-z``, ``+z`` (three.js reads them into
+``morphTargetDictionary``), default ``weights`` 0. Transition meshes have none: each of their
+vertices lies on its own face's plane, which no other face's displacement moves.
+
+A target accessor follows its group's attributes, before the indices: float32 VEC3 (stride
+12) plain; quantized, non-normalised int16 VEC3 (stride 8) in the positions' steps (which
+KHR_mesh_quantization allows for morph targets); under meshopt its view is compressed like
+the attributes (vertex codec, no filter). Positions are in blocks relative to the origin;
+quantized, they are counts of ``spacing * POSITION_STEP`` (1/512 of a cell, as at level 0).
+
 glTF cannot say "hidden by default", so the client applies the rule: for each face whose
-neighbour chunk is one level finer, set that face's weight to 1 on every mesh of the chunk and
-show that face's transition node; otherwise weight 0 and hide the node. Positions are in blocks
-relative to the origin; quantized, they are counts of ``spacing * POSITION_STEP`` (the same
-1/512 of a cell as level 0, and up to 32 * 512 counts for 32-cell chunks at any level).
+neighbour chunk is one level finer, set that face's weight to 1 on the body mesh and show that
+face's transition node; otherwise weight 0 and hide the node (a face whose neighbour is
+coarser or of the same level needs nothing: the coarser chunk applies the rule).
 
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
@@ -219,13 +223,13 @@ def encode_lod_glb(
     quantize: bool = False,
     compression: str = "none",
 ) -> bytes:
-    """Encode the named meshes of one level-of-detail chunk, each with the same morph targets.
+    """Encode the named meshes of one level-of-detail chunk, some with the same morph targets.
 
     The scene's one root node ``chunk`` holds the translation ``origin`` (and the quantization
     scale) and has one child node per named mesh with triangles, in the given order, named as
-    given (``body``, ``transition-x``, ...). Every group must carry ``morph`` with one target
-    per name of ``target_names``; each mesh lists them in ``extras.targetNames`` and has
-    default ``weights`` of 0.
+    given (``body``, ``transition-x``, ...). A mesh's groups all carry ``morph`` with one
+    target per name of ``target_names`` (the mesh then lists them in ``extras.targetNames``,
+    default ``weights`` 0), or none do (a mesh without targets).
 
     Positions are in blocks (chunk-local, ``0..N * spacing``); quantized, they are counts of
     ``spacing * POSITION_STEP`` (the same 1/512 of a cell as LOD 0), and morph displacements
@@ -233,9 +237,11 @@ def encode_lod_glb(
     the step grid where a vertex at the displaced point would.
     """
     for name, groups in meshes:
-        if any(g.morph is None or len(g.morph) != len(target_names) for g in groups):
+        counts = {0 if g.morph is None else len(g.morph) for g in groups}
+        if counts - {0} - {len(target_names)} or len(counts) > 1:
             raise InvalidArgumentValue(
-                f"every group of {name} needs {len(target_names)} morph targets",
+                f"the groups of {name} need {len(target_names)} morph targets each, or none, "
+                f"got {sorted(counts)}",
                 parameter="morph",
             )
     step = POSITION_STEP * _check_spacing(spacing)
@@ -318,7 +324,7 @@ def _encode(
                     primitive["material"] = materials.index(part.material)
                 primitives.append(primitive)
         mesh_json: dict[str, Any] = {"primitives": primitives}
-        if target_names:
+        if target_names and groups[0].morph is not None:
             mesh_json["weights"] = [0.0] * len(target_names)
             mesh_json["extras"] = {"targetNames": list(target_names)}
         if name is None:
