@@ -1,4 +1,4 @@
-"""GLB of level-of-detail chunks: named body and transition nodes, six morph targets per mesh,
+"""GLB of level-of-detail chunks: named body and transition nodes, six morph targets on the body,
 Khronos glTF-Validator clean in the plain, quantized and meshopt layouts, decoded back by
 pygltflib and three.js; LOD 0 unchanged.
 
@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import struct
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +24,7 @@ from worldgen import World
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats import chunk_mesh, gltf
 from worldgen.formats.chunk import encode_chunk, get_format
-from worldgen.mesh import Mesh
+from worldgen.mesh import LodMesh, Mesh
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.lod import FACES
 
@@ -44,16 +43,6 @@ TRANSITION_NAMES = [
 ]
 
 
-@dataclasses.dataclass(frozen=True)
-class HandSurface:
-    """A ``chunk_mesh.LodSurface`` written out by hand."""
-
-    body: Mesh
-    body_morph: npt.NDArray[np.float32]
-    transitions: Sequence[Mesh]
-    transition_morphs: Sequence[npt.NDArray[np.float32]]
-
-
 def _mesh(positions: list[list[float]], triangles: list[list[int]], material: int) -> Mesh:
     count = len(positions)
     normals = np.zeros((count, 3), np.float32)
@@ -66,11 +55,11 @@ def _mesh(positions: list[list[float]], triangles: list[list[int]], material: in
     )
 
 
-def hand_surface() -> HandSurface:
+def hand_surface() -> LodMesh:
     """A flat square at y = 40 blocks over the chunk, in two materials; its vertices on the -x
     face move 1.5 blocks inward under target ``-x`` and its +z corner vertex 0.75 up under
-    ``+z``. A transition strip on -x (in the slab x in [0, 1.5]) whose inner vertices move with
-    the ``-z`` target; the other faces have no transition triangles."""
+    ``+z``. A transition strip on -x (in the slab x in [0, 1.5]); the other faces have no
+    transition triangles."""
     body = _mesh(
         [[0, 40, 0], [SIDE, 40, 0], [SIDE, 40, SIDE], [0, 40, SIDE], [SIDE / 2, 40, SIDE / 2]],
         [[0, 4, 1], [1, 4, 2], [2, 4, 3], [3, 4, 0]],
@@ -91,12 +80,9 @@ def hand_surface() -> HandSurface:
         [[0, 2, 1], [1, 2, 3], [2, 4, 3]],
         materials.SAND,
     )
-    strip_morph = np.zeros((6, strip.vertex_count, 3), np.float32)
-    strip_morph[FACES.index("-z"), 1, 2] = 0.25
     empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
-    transitions = [strip if face == "-x" else empty for face in FACES]
-    morphs = [strip_morph if face == "-x" else np.zeros((6, 0, 3), np.float32) for face in FACES]
-    return HandSurface(body, body_morph, transitions, morphs)
+    transitions = tuple(strip if face == "-x" else empty for face in FACES)
+    return LodMesh(body, body_morph, transitions)
 
 
 @pytest.fixture(scope="module")
@@ -180,9 +166,12 @@ def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant:
     assert root.get("scale") == ([SPACING * gltf.POSITION_STEP] * 3 if quantized else None)
     assert [document["nodes"][i]["name"] for i in root["children"]] == ["body", "transition-x"]
     assert [c["name"] for c in children] == ["body", "transition-x"]
-    for child in children:
-        mesh = document["meshes"][child["mesh"]]
-        assert mesh["name"] == child["name"]
+    body, strip = (document["meshes"][child["mesh"]] for child in children)
+    assert (body["name"], strip["name"]) == ("body", "transition-x")
+    assert all("targets" not in primitive for primitive in strip["primitives"])
+    assert "extras" not in strip
+    assert "weights" not in strip
+    for mesh in [body]:
         assert mesh["extras"] == {"targetNames": list(FACES)}
         assert mesh["weights"] == [0.0] * 6
         for primitive in mesh["primitives"]:
@@ -209,7 +198,7 @@ def _decoded(document: pygltflib.GLTF2, mesh_index: int) -> tuple[Any, list[Any]
     scale = document.nodes[0].scale[0] if document.nodes[0].scale else 1.0
     primitive = document.meshes[mesh_index].primitives[0]
     positions = accessor_values(document, primitive.attributes.POSITION) * scale
-    targets = [accessor_values(document, t["POSITION"]) * scale for t in primitive.targets]
+    targets = [accessor_values(document, t["POSITION"]) * scale for t in primitive.targets or []]
     return positions, targets
 
 
@@ -218,10 +207,12 @@ def test_morph_targets_decode_to_the_displacements(chunk: Chunk, variant: str) -
     document = pygltflib.GLTF2.load_from_bytes(hand_glb(chunk, variant))
     step = SPACING * gltf.POSITION_STEP if variant == "quantized" else 0.0
     surface = hand_surface()
+    no_targets = np.zeros((0, surface.transitions[0].vertex_count, 3), np.float32)
     for mesh_index, (mesh, morph) in enumerate(
-        [(surface.body, surface.body_morph), (surface.transitions[0], surface.transition_morphs[0])]
+        [(surface.body, surface.body_shifts), (surface.transitions[0], no_targets)]
     ):
         positions, targets = _decoded(document, mesh_index)
+        assert len(targets) == len(morph)
         # Vertices are reordered: match them by position (all distinct in the hand surface).
         order = [int(np.argmin(np.abs(mesh.positions - p).sum(axis=1))) for p in positions]
         assert sorted(order) == list(range(mesh.vertex_count))
@@ -243,7 +234,7 @@ def test_three_js_sees_nodes_targets_and_displacements(
         tolerance = 1e-6 if variant == "plain" else SPACING * gltf.POSITION_STEP
         meshes = result["meshes"]
         assert [m["node"] for m in meshes] == ["body", "body", "transition-x"], variant
-        assert all(m["targetNames"] == list(FACES) for m in meshes)
+        assert [m["targetNames"] for m in meshes] == [list(FACES)] * 2 + [[]]
         # The -x target moves the body's two -x vertices 1.5 blocks in +x, nothing else.
         body = meshes[0]
         positions = np.array(body["positions"]).reshape(-1, 3) - chunk.origin
@@ -252,9 +243,13 @@ def test_three_js_sees_nodes_targets_and_displacements(
         assert on_face.sum() == 2
         np.testing.assert_allclose(shift[on_face], [[1.5, 0, 0]] * 2, atol=tolerance)
         np.testing.assert_allclose(shift[~on_face], 0.0, atol=tolerance)
+        # The +z target lifts the body's +x+z corner 0.75.
+        lift = np.array(body["morphPositions"][FACES.index("+z")]).reshape(-1, 3)
+        corner = np.isclose(positions, [SIDE, 40, SIDE], atol=tolerance).all(axis=1)
+        np.testing.assert_allclose(lift[corner], [[0, 0.75, 0]], atol=tolerance)
+        np.testing.assert_allclose(lift[~corner], 0.0, atol=tolerance)
         strip = meshes[2]
-        lift = np.array(strip["morphPositions"][FACES.index("-z")]).reshape(-1, 3)
-        np.testing.assert_allclose(sorted(lift[:, 2]), [0] * 4 + [0.25], atol=tolerance)
+        assert strip["morphPositions"] == []
         assert len(strip["positions"]) == 3 * surface.transitions[0].vertex_count
 
 
@@ -270,8 +265,8 @@ def test_lod_0_glb_has_no_targets_and_no_names() -> None:
 
 def test_every_group_needs_one_target_per_name(chunk: Chunk) -> None:
     content = chunk_mesh.lod_groups(chunk, hand_surface())
-    with pytest.raises(InvalidArgumentValue, match="morph targets"):
-        gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES[:5])
+    with pytest.raises(InvalidArgumentValue, match="12 morph targets each, or none"):
+        gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES * 2)
     with pytest.raises(InvalidArgumentValue, match="power of two"):
         gltf.encode_lod_glb(content, chunk.origin, 3, FACES)
 
@@ -292,3 +287,23 @@ def test_json_lists_level_spacing_and_parts() -> None:
                 counts.get(name, 0) + glb["accessors"][primitive["indices"]]["count"] // 3
             )
         assert document["parts"][mesh["name"]] == counts
+
+
+def test_transition_vertices_in_air_voxels_take_a_solid_material() -> None:
+    # A transition vertex whose solid sample is a finer one can fall in a coarse voxel of air
+    # (common on real terrain: see the count); the GLB gives it a solid neighbour's material.
+    world = World(SEED)
+    chunk = world.chunk(0, -1, 0, lod=2)
+    surface = chunk_mesh.lod_surface(chunk)
+    in_air = sum(int(np.count_nonzero(t.materials == materials.AIR)) for t in surface.transitions)
+    assert in_air > 0
+    document = glb_json(encode_chunk(world, chunk, get_format("glb")).data)
+    names = {document["materials"][p["material"]]["name"] for m in document["meshes"]
+             for p in m["primitives"]}  # fmt: skip
+    assert "air" not in names
+    strip = _mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]], 0)
+    assert strip.materials is not None
+    solid = dataclasses.replace(strip, materials=np.array([0, materials.SAND, 0, 0], np.uint8))
+    filled = chunk_mesh._solid_materials(solid)
+    assert filled.materials is not None
+    assert filled.materials.tolist() == [materials.SAND] * 4

@@ -114,13 +114,14 @@ def encode_chunk(
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
     A chunk of level ``chunk.lod >= 1`` is meshed with its transition parts
-    (``Chunk.lod_mesh``) and its GLB has them as named nodes with morph targets
+    (:func:`worldgen.formats.chunk_mesh.lod_surface`); its GLB has them as named nodes and the
+    body's morph targets
     (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
     LOD 0, samples ``chunk.spacing`` blocks apart.
     """
     started = time.perf_counter()
     lod = fmt.needs_mesh and chunk.lod > 0
-    surface = chunk.lod_mesh() if lod else None
+    surface = chunk_mesh.lod_surface(chunk) if lod else None
     mesh = chunk.mesh() if fmt.needs_mesh and not lod else None
     meshed = time.perf_counter()
     if surface is not None:
@@ -190,7 +191,7 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
     part (``body``, ``transition-x``, ...; parts without triangles left out)."""
     ids = chunk.materials
     counts = np.bincount(ids.ravel(), minlength=256)
-    surface = chunk.lod_mesh()
+    surface = chunk_mesh.lod_surface(chunk)
     content = chunk_mesh.lod_groups(chunk, surface)
 
     def glb(**options: Any) -> int:

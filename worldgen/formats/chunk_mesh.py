@@ -15,7 +15,7 @@
   like; the water grid is already in such an order (see :mod:`worldgen.mesh.water`).
 
 Level-of-detail chunks (:func:`lod_groups`): the same parts from the body of
-``Chunk.lod_mesh()`` (positions in blocks, the water scaled to blocks too), then one group per
+:func:`lod_surface` (positions in blocks, the water scaled to blocks too), then one group per
 face's transition part; the body carries six morph targets (see :mod:`worldgen.formats.gltf`).
 
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
@@ -25,14 +25,13 @@ linear (glTF factors are linear), opaque for ground.
 from __future__ import annotations
 
 import dataclasses
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from worldgen.formats import meshopt_codec
 from worldgen.formats.gltf import Group, Material, Part
-from worldgen.mesh import Mesh, water_surface
+from worldgen.mesh import LodMesh, Mesh, lod_mesh, water_surface
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.lod import FACES
 
@@ -114,25 +113,6 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
     return [*groups, Group(water, tuple(water_parts))]
 
 
-class LodSurface(Protocol):
-    """A level-of-detail chunk's surface (``worldgen.mesh.transvoxel.LodMesh``), positions in
-    blocks relative to the chunk origin, faces in the order of :data:`FACES`.
-
-    body : the chunk's own mesh (materials set); body_shifts : (6, V, 3) float32, the
-        displacement of each body vertex when the neighbour on each face is one level finer.
-    transitions : six meshes (materials set), one per face, each drawn only when that face's
-        neighbour is finer; their vertices never move (each lies on its own face's plane,
-        where no other face's displacement applies), so they carry no morph targets.
-    """
-
-    @property
-    def body(self) -> Mesh: ...
-    @property
-    def body_shifts(self) -> npt.NDArray[np.float32]: ...
-    @property
-    def transitions(self) -> tuple[Mesh, ...]: ...
-
-
 BODY_NODE = "body"
 """Name of the node (and mesh) of a LOD chunk's own surface and its water."""
 
@@ -143,7 +123,19 @@ def transition_node(face: str) -> str:
     return f"transition{face}"
 
 
-def lod_groups(chunk: Chunk, surface: LodSurface) -> list[tuple[str, list[Group]]]:
+def lod_surface(chunk: Chunk) -> LodMesh:
+    """The surface of a LOD chunk (``chunk.lod >= 1``): :func:`worldgen.mesh.lod_mesh` over its
+    samples and face densities; a proved-uniform chunk gives empty meshes without meshing (its
+    face planes at the finer spacing lie inside the region proved uniform, so no transition
+    part could have a triangle either)."""
+    faces = None if chunk.uniform is not None else chunk.face_density
+    if faces is not None:
+        return lod_mesh(chunk.density_halo, chunk.materials_halo, faces, chunk.spacing)
+    empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
+    return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
+
+
+def lod_groups(chunk: Chunk, surface: LodMesh) -> list[tuple[str, list[Group]]]:
     """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
     vertex set) with the six morph targets (water's zero) as ``body``, then each face's
     non-empty transition part (by material id, no targets) as ``transition<face>``.
@@ -164,9 +156,32 @@ def lod_groups(chunk: Chunk, surface: LodSurface) -> list[tuple[str, list[Group]
     for face, mesh in zip(FACES, surface.transitions, strict=True):
         if mesh.triangle_count:
             no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
-            part, parts, _ = _morphed_group(mesh, no_targets)
+            part, parts, _ = _morphed_group(_solid_materials(mesh), no_targets)
             content.append((transition_node(face), [Group(part, parts)]))
     return content
+
+
+def _solid_materials(mesh: Mesh) -> Mesh:
+    """``mesh`` with no vertex of material air: a transition vertex whose edge's solid sample
+    is a finer sample can fall in a coarse voxel of air. Such a vertex takes the material of a
+    non-air vertex of a triangle it belongs to (the last one, in triangle order), and one in no
+    such triangle the mesh's most common non-air material (stone if there is none)."""
+    assert mesh.materials is not None
+    ids = mesh.materials.copy()
+    air = ids == materials.AIR
+    if not air.any():
+        return mesh
+    corners = mesh.indices.ravel()
+    solid_corner = np.repeat(ids[mesh.indices].reshape(-1, 3), 3, axis=0)
+    for column in range(3):  # each corner looks at the three corners of its triangle
+        donor = solid_corner[:, column]
+        take = air[corners] & (donor != materials.AIR)
+        ids[corners[take]] = donor[take]
+    left = ids == materials.AIR
+    if left.any():
+        counts = np.bincount(ids[~left], minlength=len(materials.PALETTE))
+        ids[left] = np.argmax(counts) if counts.any() else materials.STONE
+    return dataclasses.replace(mesh, materials=ids)
 
 
 def lod_part_triangles(content: list[tuple[str, list[Group]]]) -> dict[str, dict[str, int]]:
