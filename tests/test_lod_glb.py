@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import struct
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 import pygltflib
 import pytest
+import scipy.spatial
 from gltf_validator import decode_with_three, validate
 
 from worldgen import World
@@ -94,7 +96,8 @@ def chunk() -> Chunk:
 def hand_glb(chunk: Chunk, variant: str) -> bytes:
     quantize, compression = VARIANTS[variant]
     content = chunk_mesh.lod_groups(chunk, hand_surface())
-    return gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES, quantize, compression)
+    targets = chunk_mesh.lod_targets(chunk)
+    return gltf.encode_lod_glb(content, chunk.origin, SPACING, targets, quantize, compression)
 
 
 def glb_json(glb: bytes) -> dict[str, Any]:
@@ -163,7 +166,8 @@ def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant:
     assert root["translation"] == list(chunk.origin) == [0, SIDE, 0]
     assert "mesh" not in root
     quantized = variant != "plain"
-    assert root.get("scale") == ([SPACING * gltf.POSITION_STEP] * 3 if quantized else None)
+    # Quantized: counts of half the level's step (the finer level's step, where levels meet).
+    assert root.get("scale") == ([SPACING * gltf.POSITION_STEP / 2] * 3 if quantized else None)
     assert [document["nodes"][i]["name"] for i in root["children"]] == ["body", "transition-x"]
     assert [c["name"] for c in children] == ["body", "transition-x"]
     body, strip = (document["meshes"][child["mesh"]] for child in children)
@@ -266,9 +270,9 @@ def test_lod_0_glb_has_no_targets_and_no_names() -> None:
 def test_every_group_needs_one_target_per_name(chunk: Chunk) -> None:
     content = chunk_mesh.lod_groups(chunk, hand_surface())
     with pytest.raises(InvalidArgumentValue, match="12 morph targets each, or none"):
-        gltf.encode_lod_glb(content, chunk.origin, SPACING, FACES * 2)
+        gltf.encode_lod_glb(content, chunk.origin, SPACING, chunk_mesh.lod_targets(chunk) * 2)
     with pytest.raises(InvalidArgumentValue, match="power of two"):
-        gltf.encode_lod_glb(content, chunk.origin, 3, FACES)
+        gltf.encode_lod_glb(content, chunk.origin, 3, chunk_mesh.lod_targets(chunk))
 
 
 def test_json_lists_level_spacing_and_parts() -> None:
@@ -307,3 +311,154 @@ def test_transition_vertices_in_air_voxels_take_a_solid_material() -> None:
     filled = chunk_mesh._solid_materials(solid)
     assert filled.materials is not None
     assert filled.materials.tolist() == [materials.SAND] * 4
+
+
+# --- seams across levels, through the GLB bytes ---------------------------------------------
+
+PLAIN_WELD = 1e-3
+"""Blocks within which the plain layout's vertices are welded: its float32 local positions of
+the two levels agree only to float32 rounding (~2^-20 of the chunk's extent, ~1e-4 blocks at
+level 2, as the mesher's own seam tests allow). The quantized layouts are welded exactly."""
+
+
+def _world_triangles(glb: bytes, finer_faces: Sequence[str] = ()) -> npt.NDArray[np.float64]:
+    """(F, 3, 3) world positions of a GLB's ground triangles as a client following the rule
+    draws them when the neighbours on ``finer_faces`` are one level finer: those faces' morph
+    weights 1, their transition nodes shown, the other transition nodes hidden."""
+    document = pygltflib.GLTF2.load_from_bytes(glb)
+    root = document.nodes[0]
+    translation = np.array(root.translation, np.float64)
+    scale = root.scale[0] if root.scale else 1.0
+    if root.mesh is not None:
+        nodes = [root]
+    else:
+        shown = {"body", *(chunk_mesh.transition_node(face) for face in finer_faces)}
+        nodes = [document.nodes[i] for i in root.children or []]
+        nodes = [node for node in nodes if node.name in shown]
+    triangles = []
+    for node in nodes:
+        for primitive in document.meshes[node.mesh].primitives:
+            if document.materials[primitive.material].name == "water":
+                continue
+            positions = accessor_values(document, primitive.attributes.POSITION)
+            for face in finer_faces:
+                if primitive.targets:
+                    target = primitive.targets[FACES.index(face)]["POSITION"]
+                    positions = positions + accessor_values(document, target)
+            indices = _indices(document, primitive.indices)
+            triangles.append((translation + scale * positions)[indices])
+    return np.concatenate(triangles) if triangles else np.zeros((0, 3, 3))
+
+
+def _indices(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.int64]:
+    accessor = document.accessors[index]
+    view = document.bufferViews[accessor.bufferView]
+    dtype = np.uint16 if accessor.componentType == gltf.UNSIGNED_SHORT else np.uint32
+    start = view.byteOffset + (accessor.byteOffset or 0)
+    values = np.frombuffer(document.binary_blob(), dtype, accessor.count, start)
+    return values.astype(np.int64).reshape(-1, 3)
+
+
+def _weld(points: npt.NDArray[np.float64], tolerance: float) -> npt.NDArray[np.int64]:
+    """(P,) vertex ids: points closer than ``tolerance`` (transitively) share one; with a
+    tolerance of 0 only equal points do."""
+    if tolerance == 0:
+        _, ids = np.unique(points, axis=0, return_inverse=True)
+        return ids.reshape(-1).astype(np.int64)
+    parent = np.arange(len(points))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for i, j in scipy.spatial.cKDTree(points).query_pairs(tolerance):
+        parent[root(i)] = root(j)
+    return np.array([root(i) for i in range(len(points))], np.int64)
+
+
+def _open_edges(
+    triangles: npt.NDArray[np.float64],
+    tolerance: float,
+    box: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]],
+) -> list[tuple[Any, Any, int]]:
+    """Edges of the union (vertices welded within ``tolerance``) used by other than two
+    triangles, but for those used once on the outside of ``box`` ((low, high) corners in
+    blocks): where chunks left out of the union would join. Triangles with two corners welded
+    together are left out (zero-area slivers of the mesher, not of the encoding)."""
+    points = triangles.reshape(-1, 3)
+    ids = _weld(points, tolerance).reshape(-1, 3)
+    counts: dict[tuple[int, int], int] = {}
+    for corners in ids.tolist():
+        if len(set(corners)) < 3:
+            continue
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edge = (min(corners[a], corners[b]), max(corners[a], corners[b]))
+            counts[edge] = counts.get(edge, 0) + 1
+    first = {int(i): points[n] for n, i in enumerate(ids.reshape(-1))}
+    low, high = box
+    bad = []
+    for (a, b), count in counts.items():
+        pa, pb = first[a], first[b]
+        outside = any(
+            abs(pa[axis] - plane) <= tolerance and abs(pb[axis] - plane) <= tolerance
+            for axis in range(3)
+            for plane in (low[axis], high[axis])
+        )
+        if count != 2 and not (count == 1 and outside):
+            bad.append((pa, pb, count))
+    return bad
+
+
+SEAMS = [  # (coarse LOD-k chunk, k, the face whose neighbours are level k - 1)
+    ((1, 0, -4), 1, "-x"),
+    ((0, 0, -2), 2, "+x"),
+    ((0, 0, -1), 1, "-z"),
+]
+
+
+@pytest.mark.parametrize("variant", ["plain", "quantized"])
+@pytest.mark.parametrize(("coords", "lod", "face"), SEAMS)
+def test_glbs_of_two_levels_join_without_cracks(
+    coords: tuple[int, int, int], lod: int, face: str, variant: str
+) -> None:
+    """The coarse chunk with the rule applied on ``face``, and the four finer chunks on that
+    face, decoded from their GLBs: every edge is shared by exactly two triangles (but on the
+    outside of the block they fill), in the plain layout and the quantized one (whose steps
+    differ by level: the exactness comes from rounding where levels meet to the finer step)."""
+    world = World(SEED)
+    quantize = variant == "quantized"
+    fmt = get_format("glb")
+    coarse = world.chunk(*coords, lod=lod)
+    axis = "xyz".index(face[1])
+    side = 1 if face[0] == "+" else -1
+    fine_coords: list[tuple[int, int, int]] = []
+    for offset in np.ndindex(2, 2):
+        fine = [2 * c for c in coords]
+        others = [i for i in range(3) if i != axis]
+        fine[others[0]] += offset[0]
+        fine[others[1]] += offset[1]
+        fine[axis] += 2 if side > 0 else -1
+        fine_coords.append((fine[0], fine[1], fine[2]))
+    coarse_glb = encode_chunk(world, coarse, fmt, quantize=quantize).data
+    names = [node.get("name") for node in glb_json(coarse_glb)["nodes"]]
+    assert chunk_mesh.transition_node(face) in names, "the seam must have surface"
+    triangles = [_world_triangles(coarse_glb, [face])]
+    for neighbour in fine_coords:
+        chunk = world.chunk(*neighbour, lod=lod - 1)
+        triangles.append(_world_triangles(encode_chunk(world, chunk, fmt, quantize=quantize).data))
+    union = np.concatenate(triangles)
+    assert any(len(t) for t in triangles[1:])
+    n = coarse.size * coarse.spacing
+    low = np.array(coarse.origin, np.float64)
+    high = low + n
+    if side > 0:
+        high[axis] += n // 2
+    else:
+        low[axis] -= n // 2
+    tolerance = 0.0 if quantize else PLAIN_WELD
+    assert _open_edges(union, tolerance, (low, high)) == []
+    # Control: without the rule (weights 0, transition hidden) the check sees the cracks.
+    ignored = np.concatenate([_world_triangles(coarse_glb), *triangles[1:]])
+    assert _open_edges(ignored, tolerance, (low, high))

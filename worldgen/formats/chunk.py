@@ -39,7 +39,6 @@ import numpy as np
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import chunk_mesh, gltf, voxels
 from worldgen.terrain import Chunk, World, materials
-from worldgen.terrain.lod import FACES
 from worldgen.version import GENERATOR_VERSION
 
 
@@ -129,7 +128,7 @@ def encode_chunk(
             chunk_mesh.lod_groups(chunk, surface),
             chunk.origin,
             chunk.spacing,
-            FACES,
+            chunk_mesh.lod_targets(chunk),
             quantize=quantize,
             compression=compression,
         )
@@ -195,7 +194,8 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
     content = chunk_mesh.lod_groups(chunk, surface)
 
     def glb(**options: Any) -> int:
-        return len(gltf.encode_lod_glb(content, chunk.origin, chunk.spacing, FACES, **options))
+        targets = chunk_mesh.lod_targets(chunk)
+        return len(gltf.encode_lod_glb(content, chunk.origin, chunk.spacing, targets, **options))
 
     parts = chunk_mesh.lod_part_triangles(content)
     document = {

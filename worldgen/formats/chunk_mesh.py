@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.formats import meshopt_codec
-from worldgen.formats.gltf import Group, Material, Part
+from worldgen.formats.gltf import Group, LodPart, Material, Part
 from worldgen.mesh import LodMesh, Mesh, lod_mesh, water_surface
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.lod import FACES
@@ -113,6 +113,8 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
     return [*groups, Group(water, tuple(water_parts))]
 
 
+_FACE_AXES = {"x": 0, "y": 1, "z": 2}
+"""Position column (x, y, z) of each face's normal axis."""
 BODY_NODE = "body"
 """Name of the node (and mesh) of a LOD chunk's own surface and its water."""
 
@@ -135,10 +137,11 @@ def lod_surface(chunk: Chunk) -> LodMesh:
     return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
 
 
-def lod_groups(chunk: Chunk, surface: LodMesh) -> list[tuple[str, list[Group]]]:
+def lod_groups(chunk: Chunk, surface: LodMesh) -> list[LodPart]:
     """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
     vertex set) with the six morph targets (water's zero) as ``body``, then each face's
-    non-empty transition part (by material id, no targets) as ``transition<face>``.
+    non-empty transition part (by material id, no targets) as ``transition<face>``, with its
+    face plane as the ``fine_plane`` (quantized, it meets the finer chunks exactly).
 
     Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
     """
@@ -152,13 +155,20 @@ def lod_groups(chunk: Chunk, surface: LodMesh) -> list[tuple[str, list[Group]]]:
             [ground_morph, np.zeros((len(FACES), water.vertex_count, 3), np.float32)], axis=1
         ),
     )
-    content = [(BODY_NODE, [body])]
-    for face, mesh in zip(FACES, surface.transitions, strict=True):
+    content = [LodPart(BODY_NODE, [body])]
+    for (face, plane), mesh in zip(lod_targets(chunk), surface.transitions, strict=True):
         if mesh.triangle_count:
             no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
             part, parts, _ = _morphed_group(_solid_materials(mesh), no_targets)
-            content.append((transition_node(face), [Group(part, parts)]))
+            content.append(LodPart(transition_node(face), [Group(part, parts)], plane))
     return content
+
+
+def lod_targets(chunk: Chunk) -> list[tuple[str, tuple[int, float]]]:
+    """The morph targets of a LOD chunk's GLB: each face of :data:`FACES` with its plane
+    (position column 0, 1, 2 for x, y, z; coordinate 0 or N * spacing blocks)."""
+    side = float(chunk.size * chunk.spacing)
+    return [(face, (_FACE_AXES[face[1]], 0.0 if face[0] == "-" else side)) for face in FACES]
 
 
 def _solid_materials(mesh: Mesh) -> Mesh:
@@ -184,9 +194,9 @@ def _solid_materials(mesh: Mesh) -> Mesh:
     return dataclasses.replace(mesh, materials=ids)
 
 
-def lod_part_triangles(content: list[tuple[str, list[Group]]]) -> dict[str, dict[str, int]]:
+def lod_part_triangles(content: list[LodPart]) -> dict[str, dict[str, int]]:
     """Triangles per material name of each named part of :func:`lod_groups`."""
-    return {name: part_triangles(groups) for name, groups in content}
+    return {part.name: part_triangles(list(part.groups)) for part in content}
 
 
 def _morphed_group(

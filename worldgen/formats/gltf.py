@@ -56,7 +56,9 @@ A target accessor follows its group's attributes, before the indices: float32 VE
 12) plain; quantized, non-normalised int16 VEC3 (stride 8) in the positions' steps (which
 KHR_mesh_quantization allows for morph targets); under meshopt its view is compressed like
 the attributes (vertex codec, no filter). Positions are in blocks relative to the origin;
-quantized, they are counts of ``spacing * POSITION_STEP`` (1/512 of a cell, as at level 0).
+quantized, they are counts of half the chunk's step ``spacing * POSITION_STEP`` (1/512 of a
+cell, as at level 0), rounded to whole steps except where a vertex meets a finer chunk, so
+that quantized neighbours of every level pair join exactly (see :func:`encode_lod_glb`).
 
 glTF cannot say "hidden by default", so the client applies the rule: for each face whose
 neighbour chunk is one level finer, set that face's weight to 1 on the body mesh and show that
@@ -184,6 +186,21 @@ class Group:
         return cls(mesh, (Part(material, mesh.triangle_count),))
 
 
+@dataclasses.dataclass(frozen=True)
+class LodPart:
+    """One named mesh of a level-of-detail chunk (:func:`encode_lod_glb`): a child node.
+
+    fine_plane : (axis, coordinate) or None: the face plane (axis 0, 1, 2 for x, y, z; the
+        coordinate in the positions' units) that a transition part shares with the finer
+        chunks: quantized, its vertices on that plane round to the finer level's step (see
+        :func:`encode_lod_glb`). Such a part carries no morph targets.
+    """
+
+    name: str
+    groups: Sequence[Group]
+    fine_plane: tuple[int, float] | None = None
+
+
 def encode_glb(
     content: Mesh | Sequence[Group],
     origin: Sequence[float],
@@ -212,40 +229,76 @@ def encode_glb(
         A glTF 2.0 binary file.
     """
     groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
-    return _encode([(None, groups)], origin, quantize, compression, POSITION_STEP, ())
+    grid = _Grid(POSITION_STEP, lod=False)
+    return _encode([LodPart("", groups)], origin, quantize, compression, grid, ())
 
 
 def encode_lod_glb(
-    meshes: Sequence[tuple[str, Sequence[Group]]],
+    parts: Sequence[LodPart],
     origin: Sequence[float],
     spacing: int,
-    target_names: Sequence[str],
+    targets: Sequence[tuple[str, tuple[int, float]]],
     quantize: bool = False,
     compression: str = "none",
 ) -> bytes:
-    """Encode the named meshes of one level-of-detail chunk, some with the same morph targets.
+    """Encode the named parts of one level-of-detail chunk, some with the same morph targets.
 
     The scene's one root node ``chunk`` holds the translation ``origin`` (and the quantization
-    scale) and has one child node per named mesh with triangles, in the given order, named as
-    given (``body``, ``transition-x``, ...). A mesh's groups all carry ``morph`` with one
-    target per name of ``target_names`` (the mesh then lists them in ``extras.targetNames``,
-    default ``weights`` 0), or none do (a mesh without targets).
+    scale) and has one child node per part with triangles, in the given order, named as given
+    (``body``, ``transition-x``, ...). A part's groups all carry ``morph`` with one target per
+    name of ``target_names`` (its mesh then lists them in ``extras.targetNames``, default
+    ``weights`` 0), or none do (a mesh without targets).
 
-    Positions are in blocks (chunk-local, ``0..N * spacing``); quantized, they are counts of
-    ``spacing * POSITION_STEP`` (the same 1/512 of a cell as LOD 0), and morph displacements
-    signed int16 counts of the same step, rounded so that position plus displacement lands on
-    the step grid where a vertex at the displaced point would.
+    ``targets`` are the (name, face plane) of each morph target: the displacement for the
+    finer neighbour on that face, and the plane it shares with that neighbour.
+
+    Positions are in blocks (chunk-local, ``0..N * spacing``). Quantized, they are counts of
+    half the chunk's step ``spacing * POSITION_STEP`` (so up to N * 1024 counts: N <= 63),
+    rounded so that every level meets its neighbours' quantized vertices exactly:
+
+    - to whole steps (even counts), what a neighbour of the same level or a coarser one's
+      transition part rounds them to, except
+    - a transition vertex on its ``fine_plane``, and a body vertex displaced by a target that
+      lies on that target's plane after the displacement: to half steps, the finer level's
+      own step (``2**(k-1) * POSITION_STEP``), which the finer chunks round theirs to.
+
+    Morph displacements are signed int16 counts: the rounded displaced position less the
+    rounded position.
     """
-    for name, groups in meshes:
-        counts = {0 if g.morph is None else len(g.morph) for g in groups}
-        if counts - {0} - {len(target_names)} or len(counts) > 1:
+    for part in parts:
+        counts = {0 if g.morph is None else len(g.morph) for g in part.groups}
+        allowed = {0} if part.fine_plane is not None else {0, len(targets)}
+        if counts - allowed or len(counts) > 1:
             raise InvalidArgumentValue(
-                f"the groups of {name} need {len(target_names)} morph targets each, or none, "
-                f"got {sorted(counts)}",
+                f"the groups of {part.name} need {len(targets)} morph targets each, or "
+                f"none (a part with a fine plane: none), got {sorted(counts)}",
                 parameter="morph",
             )
-    step = POSITION_STEP * _check_spacing(spacing)
-    return _encode(meshes, origin, quantize, compression, step, tuple(target_names))
+    grid = _Grid(POSITION_STEP * _check_spacing(spacing) / 2, lod=True)
+    return _encode(parts, origin, quantize, compression, grid, tuple(targets))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Grid:
+    """How quantized positions are counted: in ``unit``s; for a LOD chunk (``lod``), ``unit``
+    is half the chunk's step and positions round to whole steps except on a fine plane."""
+
+    unit: float
+    lod: bool
+
+    def counts(
+        self, positions: npt.NDArray[np.float64], plane: tuple[int, float] | None
+    ) -> npt.NDArray[np.float64]:
+        """(V, 3) integral float64 counts of ``unit`` for (V, 3) ``positions``; with a
+        ``plane``, those of the points on it to the nearest unit."""
+        if not self.lod:
+            return np.rint(positions / self.unit)
+        whole = 2 * np.rint(positions / (2 * self.unit))
+        if plane is None:
+            return whole
+        axis, coordinate = plane
+        on_plane = (positions[:, axis] == coordinate)[:, None]
+        return np.where(on_plane, np.rint(positions / self.unit), whole)
 
 
 def _check_spacing(spacing: object) -> int:
@@ -262,15 +315,15 @@ def _check_spacing(spacing: object) -> int:
 
 
 def _encode(
-    meshes: Sequence[tuple[str | None, Sequence[Group]]],
+    parts: Sequence[LodPart],
     origin: Sequence[float],
     quantize: bool,
     compression: str,
-    step: float,
-    target_names: tuple[str, ...],
+    grid: _Grid,
+    targets: tuple[tuple[str, tuple[int, float]], ...],
 ) -> bytes:
-    """The GLB of ``meshes``: one node with the one unnamed mesh (``encode_glb``), or a root
-    ``chunk`` node with a child per named mesh (``encode_lod_glb``)."""
+    """The GLB of ``parts``: one node with the one unnamed mesh (``encode_glb``: one part
+    named ""), or a root ``chunk`` node with a child per named part (``encode_lod_glb``)."""
     translation = _as_origin(origin)
     if compression not in COMPRESSIONS:
         raise InvalidArgumentValue(
@@ -279,8 +332,12 @@ def _encode(
         )
     meshopt = compression == "meshopt"
     quantize = quantize or meshopt
-    kept = [(name, [g for g in groups if not g.mesh.is_empty]) for name, groups in meshes]
-    kept = [(name, groups) for name, groups in kept if groups]
+    named = any(part.name for part in parts)
+    kept = [
+        dataclasses.replace(part, groups=[g for g in part.groups if not g.mesh.is_empty])
+        for part in parts
+    ]
+    kept = [part for part in kept if part.groups]
     node: dict[str, Any] = {"translation": translation}
     document: dict[str, Any] = {
         "asset": {"generator": GENERATOR, "version": "2.0"},
@@ -288,7 +345,6 @@ def _encode(
         "scene": 0,
         "scenes": [{"nodes": [0]}],
     }
-    named = any(name is not None for name, _ in meshes)
     if named:
         node["name"] = "chunk"
     if not kept:
@@ -298,15 +354,21 @@ def _encode(
         document["extensionsRequired"] = extensions
         document["extensionsUsed"] = extensions
     if quantize:
-        node["scale"] = [step] * 3
+        node["scale"] = [grid.unit] * 3
     writer = _BufferWriter(meshopt)
     materials: list[Material] = []
     document["meshes"] = []
-    for name, groups in kept:
+    for lod_part in kept:
         primitives = []
-        for group in groups:
-            attributes = _write_attributes(writer, group.mesh, quantize, step)
-            targets = _write_targets(writer, group, quantize, step)
+        for group in lod_part.groups:
+            quantized = (
+                _quantized_positions(group.mesh.positions, grid, lod_part.fine_plane)
+                if quantize
+                else None
+            )
+            attributes = _write_attributes(writer, group.mesh, quantized)
+            planes = [plane for _, plane in targets]
+            accessors = _write_targets(writer, group, grid if quantize else None, planes)
             first_accessor = writer.indices(
                 group.mesh.indices, group.mesh.vertex_count, group.parts
             )
@@ -316,23 +378,23 @@ def _encode(
                     "indices": first_accessor + number,
                     "mode": TRIANGLES,
                 }
-                if targets:
-                    primitive["targets"] = targets
+                if accessors:
+                    primitive["targets"] = accessors
                 if part.material is not None:
                     if part.material not in materials:
                         materials.append(part.material)
                     primitive["material"] = materials.index(part.material)
                 primitives.append(primitive)
         mesh_json: dict[str, Any] = {"primitives": primitives}
-        if target_names and groups[0].morph is not None:
-            mesh_json["weights"] = [0.0] * len(target_names)
-            mesh_json["extras"] = {"targetNames": list(target_names)}
-        if name is None:
+        if targets and lod_part.groups[0].morph is not None:
+            mesh_json["weights"] = [0.0] * len(targets)
+            mesh_json["extras"] = {"targetNames": [name for name, _ in targets]}
+        if not named:
             node["mesh"] = len(document["meshes"])
         else:
-            mesh_json["name"] = name
+            mesh_json["name"] = lod_part.name
             node.setdefault("children", []).append(len(document["nodes"]))
-            document["nodes"].append({"mesh": len(document["meshes"]), "name": name})
+            document["nodes"].append({"mesh": len(document["meshes"]), "name": lod_part.name})
         document["meshes"].append(mesh_json)
     if materials:
         document["materials"] = [m.to_json() for m in materials]
@@ -348,46 +410,45 @@ def _encode(
 
 
 def _write_targets(
-    writer: _BufferWriter, group: Group, quantize: bool, step: float
+    writer: _BufferWriter,
+    group: Group,
+    grid: _Grid | None,
+    planes: Sequence[tuple[int, float]],
 ) -> list[dict[str, int]]:
-    """Add the group's morph targets (POSITION displacements); return the primitives'
+    """Add the group's morph targets (POSITION displacements; quantized on ``grid``, each
+    target's displaced points rounded finely on its plane); return the primitives'
     ``targets`` (empty without morph)."""
     if group.morph is None:
         return []
-    targets = []
-    positions = group.mesh.positions
-    base = _quantized_positions(positions, step).astype(np.int32) if quantize else None
-    for displacement in group.morph:
-        if base is None:
+    accessors = []
+    positions = group.mesh.positions.astype(np.float64)
+    base = None if grid is None else grid.counts(positions, None)
+    for displacement, plane in zip(group.morph, planes, strict=True):
+        if grid is None or base is None:
             values: npt.NDArray[Any] = displacement
             accessor = writer.vertices(values, FLOAT, "VEC3", with_bounds=True)
         else:
-            moved = np.rint((positions.astype(np.float64) + displacement) / step)
-            steps = moved.astype(np.int64) - base
+            steps = grid.counts(positions + displacement, plane) - base
             if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
                 raise InvalidArgumentValue(
                     f"quantized displacements must stay within {np.iinfo(np.int16).max} "
-                    f"steps of {step}, got {np.abs(steps).max()}",
+                    f"steps of {grid.unit}, got {np.abs(steps).max()}",
                     parameter="morph",
                 )
             values = steps.astype(np.int16)
             accessor = writer.vertices(values, SHORT, "VEC3", with_bounds=True)
-        targets.append({"POSITION": accessor})
-    return targets
+        accessors.append({"POSITION": accessor})
+    return accessors
 
 
 def _write_attributes(
-    writer: _BufferWriter, mesh: Mesh, quantize: bool, step: float
+    writer: _BufferWriter, mesh: Mesh, quantized: npt.NDArray[np.uint16] | None
 ) -> dict[str, int]:
-    """Add the vertex attributes of ``mesh``; return the primitive's ``attributes``."""
-    if quantize:
+    """Add the vertex attributes of ``mesh`` (its positions ``quantized``, when given); return
+    the primitive's ``attributes``."""
+    if quantized is not None:
         attributes = {
-            "POSITION": writer.vertices(
-                _quantized_positions(mesh.positions, step),
-                UNSIGNED_SHORT,
-                "VEC3",
-                with_bounds=True,
-            ),
+            "POSITION": writer.vertices(quantized, UNSIGNED_SHORT, "VEC3", with_bounds=True),
             "NORMAL": writer.normals(mesh.normals),
         }
     else:
@@ -543,9 +604,12 @@ def _glb(document: dict[str, Any], binary: bytes) -> bytes:
     return struct.pack("<III", GLB_MAGIC, GLB_VERSION, 12 + len(body)) + body
 
 
-def _quantized_positions(positions: npt.NDArray[np.float32], step: float) -> npt.NDArray[np.uint16]:
-    """(V, 3) uint16 positions in counts of ``step``, or raise if one does not fit."""
-    steps = np.rint(positions.astype(np.float64) / step)
+def _quantized_positions(
+    positions: npt.NDArray[np.float32], grid: _Grid, plane: tuple[int, float] | None
+) -> npt.NDArray[np.uint16]:
+    """(V, 3) uint16 counts of ``grid`` for ``positions``, or raise if one does not fit."""
+    steps = grid.counts(positions.astype(np.float64), plane)
+    step = grid.unit
     if steps.size and (steps.min() < 0 or steps.max() > np.iinfo(np.uint16).max):
         raise InvalidArgumentValue(
             f"quantized positions must lie in [0, {np.iinfo(np.uint16).max * step}] "
