@@ -2,6 +2,10 @@
 
 All three carry the (N, N, N) uint8 material ids of ``worldgen.terrain.materials`` in C order
 [y][z][x]: byte ``(y * N + z) * N + x`` is voxel (x, y, z) relative to the chunk origin.
+A chunk of level of detail k (``World.chunk(..., lod=k)``) has the same layouts: its voxel
+(x, y, z) stands for the 2^k-block cell whose minimum corner is the block
+``origin + (x, y, z) * 2^k`` (its material chosen by the terrain's LOD rule), so nothing in the
+bytes says the level: the URL (and the ``json`` metadata's ``lod`` and ``spacing``) does.
 
 **raw**: exactly N^3 bytes, nothing else.
 
