@@ -90,6 +90,11 @@ def test_lod_chunk_in_every_format(client: TestClient, fmt: str) -> None:
     assert plain.content == expected
 
 
+def test_info_names_the_levels_and_faces(client: TestClient) -> None:
+    info = client.get("/v1/info").json()
+    assert (info["max_lod"], info["lod_faces"]) == (MAX_LOD, ["-x", "+x", "-y", "+y", "-z", "+z"])
+
+
 def test_level_0_under_the_lod_url_is_the_level_0_chunk(client: TestClient) -> None:
     for fmt in FORMATS:
         old = client.get(f"{OLD}.{fmt}")

@@ -15,6 +15,7 @@ from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkService
 from worldgen.terrain import materials, presets
 from worldgen.terrain.config import CHUNK_SIZES, WORLD_XZ_LIMIT
+from worldgen.terrain.lod import FACES, MAX_LOD
 
 router = APIRouter(tags=["reference"])
 
@@ -57,7 +58,8 @@ async def info(
     settings: Annotated[Settings, Depends(get_settings)],
     service: Annotated[ChunkService, Depends(get_service)],
 ) -> dict[str, Any]:
-    """What a client needs to know before asking for chunks."""
+    """What a client needs to know before asking for chunks (``max_lod``: the levels of the LOD
+    chunk URLs are 0..max_lod; ``lod_faces``: the order of a LOD GLB's morph targets)."""
     return {
         "service": "worldgen",
         "version": __version__,
@@ -65,6 +67,8 @@ async def info(
         "chunk_size": presets.get("default").chunk_size,
         "chunk_sizes": list(CHUNK_SIZES),
         "axes": "Y up, right-handed; arrays [y][z][x], x fastest",
+        "max_lod": MAX_LOD,
+        "lod_faces": list(FACES),
         "bounds": {
             "x": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],
             "z": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],
