@@ -280,7 +280,7 @@ class World:
             faces = None
         else:
             density, ids, uniform = self._generate_sparse(origin, spacing)
-            faces = functools.partial(self._face_density, origin, spacing)
+            faces = functools.partial(self._face_density, origin, spacing, density)
         return Chunk(
             coords=coords,
             origin=origin,
@@ -390,31 +390,37 @@ class World:
     def _generate_sparse(
         self, origin: tuple[int, int, int], spacing: int, *, skip_uniform: bool = True
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8], float | None]:
-        """:meth:`_generate` for a LOD chunk whose samples lie ``spacing`` blocks apart.
-
-        The sample grid is LOD 0's fine grid in sample units: HALO samples around the chunk
-        and the materials' look-ahead above it, every sample at origin + spacing * index.
-        """
+        """:meth:`_generate` for a LOD chunk whose samples lie ``spacing`` blocks apart."""
         n = self.chunk_size
-        lookahead = max(HALO, surface_scan(self.config.surface.dirt_depth, spacing))
-        side = n + 2 * HALO + 1
-        fine_origin = (
-            origin[0] - HALO * spacing,
-            origin[1] - HALO * spacing,
-            origin[2] - HALO * spacing,
-        )
-        xs = _axis(fine_origin[0], side, spacing)
-        ys = _axis(fine_origin[1], n + HALO + 1 + lookahead, spacing)
-        zs = _axis(fine_origin[2], side, spacing)
+        xs, ys, zs = self.sample_axes(origin, spacing)
+        fine_origin = (int(xs[0]), int(ys[0]), int(zs[0]))
         fields = self._sparse_density(xs, ys, zs, skip_uniform=skip_uniform)
         if isinstance(fields, float):
             return self._uniform(origin, fields, open_air=fields < 0, spacing=spacing)
         density, terrain = fields
+        assert terrain is not None  # asked for
         voxel_origin = (origin[0] - spacing, origin[1] - spacing, origin[2] - spacing)
         ids = assign_materials(
             density, terrain, fine_origin, voxel_origin, n + 2, self._packed.scalars, spacing
         )
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
+
+    def sample_axes(
+        self, origin: tuple[int, int, int], spacing: int
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """World x, y, z (int64, ascending) of the samples a LOD chunk at ``origin`` computes.
+
+        In sample units from -HALO to N + 1 on x and z (the density halo reaches N + 1, and
+        so do the normals of the materials halo's last voxel) and to N + max(1, scan) on y,
+        scan being the surface rules' look-ahead (``surface.surface_scan``).
+        """
+        n = self.chunk_size
+        scan = surface_scan(self.config.surface.dirt_depth, spacing)
+        return (
+            _axis(origin[0] - HALO * spacing, n + HALO + 2, spacing),
+            _axis(origin[1] - HALO * spacing, n + HALO + 1 + max(1, scan), spacing),
+            _axis(origin[2] - HALO * spacing, n + HALO + 2, spacing),
+        )
 
     def _sparse_density(
         self,
@@ -423,11 +429,13 @@ class World:
         zs: npt.NDArray[np.int64],
         *,
         skip_uniform: bool = True,
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | float:
+        terrain: bool = True,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32] | None] | float:
         """Final and terrain density (each (ny, nz, nx) float32) at the points (xs, ys, zs).
 
         xs, ys, zs : ascending int64 world coordinates. Only the lattice points those points'
-        cells use are evaluated. Returns instead the value (+L or -L) every point provably
+        cells use are evaluated. ``terrain=False`` leaves the terrain density out (None).
+        Returns instead the value (+L or -L) every point provably
         has when the needed lattice lies wholly above every surface or below every surface
         and cave (the same bounds as :meth:`_generate`, over the needed lattice only; a
         trilinear mix of equal corners is that value exactly).
@@ -481,26 +489,53 @@ class World:
             ceilings,
         )
         density = density_field.sparse_interpolate(final_lattice, *cells)
-        terrain = density_field.sparse_interpolate(terrain_lattice, *cells)
-        return density, terrain
+        if not terrain:
+            return density, None
+        return density, density_field.sparse_interpolate(terrain_lattice, *cells)
 
-    def _face_density(self, origin: tuple[int, int, int], spacing: int) -> npt.NDArray[np.float32]:
-        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``."""
+    def _face_density(
+        self,
+        origin: tuple[int, int, int],
+        spacing: int,
+        density_halo: npt.NDArray[np.float32],
+    ) -> npt.NDArray[np.float32]:
+        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``.
+
+        The even entries are the chunk's own samples (``density_halo``, copied). Where the
+        finer spacing is at least a lattice cell the odd entries need lattice points of their
+        own, so only they are computed, in two tensor products per pair of opposite planes
+        (odd rows by every column, even rows by odd columns); finer, both share the lattice
+        and one product computes each pair whole.
+        """
         n = self.chunk_size
         half = spacing // 2
-        span = n * spacing
-        fine = [_axis(origin[a], 2 * n + 1, half) for a in range(3)]
-        faces = np.empty((len(FACES), 2 * n + 1, 2 * n + 1), dtype=np.float32)
-        for axis in range(3):  # x, y, z: one pair of opposite planes per call
-            points = list(fine)
-            points[axis] = np.array([origin[axis], origin[axis] + span], dtype=np.int64)
-            fields = self._sparse_density(*points)
-            planes = (
-                np.full((2, 2 * n + 1, 2 * n + 1), fields, dtype=np.float32)
-                if isinstance(fields, float)
-                else np.moveaxis(fields[0], (2, 0, 1)[axis], 0)
+        side = 2 * n + 1
+        faces = np.empty((len(FACES), side, side), dtype=np.float32)
+        density = density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2]
+        every = [_axis(origin[a], side, half) for a in range(3)]
+        for axis in range(3):  # x, y, z: one pair of opposite planes at a time
+            array_axis = (2, 0, 1)[axis]
+            # World axes of the in-plane array axes, in array order ([y, z, x] minus normal).
+            rows, columns = (a for a in (1, 2, 0) if a != axis)
+            pair = faces[2 * axis : 2 * axis + 2]
+            pair[:, ::2, ::2] = np.stack(
+                [np.take(density, 0, array_axis), np.take(density, n, array_axis)]
             )
-            faces[2 * axis : 2 * axis + 2] = planes
+            products = (
+                (((1, 2), (0, 1), (slice(1, None, 2), slice(None))),
+                 ((0, 2), (1, 2), (slice(None, None, 2), slice(1, None, 2))))
+                if half >= max(self.config.cell_width, self.config.cell_height)
+                else (((0, 1), (0, 1), (slice(None), slice(None))),)
+            )  # fmt: skip
+            for row_step, column_step, target in products:
+                points = list(every)
+                points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
+                points[rows] = every[rows][row_step[0] :: row_step[1]]
+                points[columns] = every[columns][column_step[0] :: column_step[1]]
+                fields = self._sparse_density(*points, terrain=False)
+                pair[(slice(None), *target)] = (
+                    fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
+                )
         return faces
 
     def _uniform(
