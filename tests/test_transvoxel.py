@@ -32,7 +32,7 @@ from transvoxel_support import (
 )
 
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, InvalidArgumentValue
-from worldgen.mesh import GRID_CLEARANCE, marching_cubes_with_halo
+from worldgen.mesh import marching_cubes_with_halo
 from worldgen.mesh.transition_tables import (
     CASE_COUNT,
     CELL_FACES,
@@ -215,7 +215,7 @@ def _face_union(field: Field, origin: Sequence[int], n: int, level: int, face: s
 
 def _assert_closed(report: Report, collapsed_allowed: bool = False) -> None:
     """No open edge inside the union, none crowded or misoriented, no zero-area triangle; the
-    only triangles the weld may collapse are transition slivers on chunk edge lines."""
+    only triangles the weld may collapse (where allowed) are transition slivers."""
     assert report.triangles > 0
     assert report.open_edges == []
     assert report.crowded_edges == 0
@@ -266,16 +266,16 @@ def test_the_seam_opens_when_the_rule_is_not_followed() -> None:
 
 
 @pytest.mark.parametrize("face", FACES)
-def test_a_linear_field_closes_with_only_collapsed_slivers(face: str) -> None:
-    """A plane: fine and coarse crossings coincide on every edge, so the triangles bridging
-    them where a transition cell's side lies on the chunk's edge line are slivers that the
-    weld collapses; everything else closes."""
+def test_a_linear_field_closes(face: str) -> None:
+    """A plane: fine and coarse crossings coincide on every edge, so where a transition cell's
+    side lies on the chunk's edge line the triangle bridging them would have no area; the
+    mesher leaves it out and the union still closes, with nothing left to collapse."""
     level = 2
     extent = SMALL * 2**level
     origin = (0, -extent, 0)
     center = [o + extent / 2 for o in origin]
     report = _face_union(_tilted(center, 1.0), origin, SMALL, level, face)
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 # --- nested square rings of levels 0-1-2, as a client lays them out ------------------------------
@@ -350,11 +350,33 @@ def test_nested_rings_of_levels_0_1_2_close(n: int) -> None:
         )
 
     _assert_closed(_rings(_waves(scale), n, low))
-    # Terrain is near-linear along many edges: slivers at chunk edge lines collapse in the weld.
+    # Where a fine and a coarse crossing on a chunk's edge line nearly coincide (here: closer
+    # than the weld tolerance without being equal) the sliver bridging them collapses in the
+    # weld; exactly coinciding ones are left out by the mesher (the plane below has many).
     report = _rings(terrain, n, low)
     _assert_closed(report, collapsed_allowed=True)
     plane = _rings(_tilted((0, y0 + 2 * n, 0), 1.0), n, low)
-    _assert_closed(plane, collapsed_allowed=True)
+    _assert_closed(plane)
+
+
+@pytest.mark.parametrize("level", [1, 3])
+def test_finer_neighbours_on_two_adjacent_faces_close(level: int) -> None:
+    """Not needed by the ring layout, but it closes too: finer chunks across -x and -z and in
+    the column diagonal to both. (Only the topology and areas are checked: the two transition
+    layers share the corner column [0, w*s]^2 and are not checked for intersecting.)"""
+    n = SMALL
+    extent = n * 2**level
+    half = extent // 2
+    for field in (_waves(4 / 2**level), _sphere((0, half, 0), 0.4 * extent)):
+        parts = placed(chunk_meshes(field, (0, 0, 0), n, level), (0, 0, 0), ["-x", "-z"])
+        for x in range(-half, extent, half):
+            for z in range(-half, extent, half):
+                if x < 0 or z < 0:
+                    for y in (0, half):
+                        parts += placed(chunk_meshes(field, (x, y, z), n, level - 1), (x, y, z))
+        tolerance = weld_tolerance(n, level)
+        allowed = box_boundary((-half, 0, -half), (extent, extent, extent), tolerance)
+        _assert_closed(check_union(parts, tolerance, allowed))
 
 
 # --- real terrain -------------------------------------------------------------------------------
@@ -394,7 +416,7 @@ def test_real_terrain_level_1_against_level_0(face: str) -> None:
     origin = (-2 * n, 2 * n * cy, 0)
     region, start = _terrain_region(1234, (-4, -2, -2), (6, 6, 6))
     report = _face_union(_lookup(region, start), origin, n, 1, face)
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 def test_real_terrain_level_2_against_level_1() -> None:
@@ -402,7 +424,7 @@ def test_real_terrain_level_2_against_level_1() -> None:
     n = 32
     region, start = _terrain_region(1234, (-7, -1, -1), (8, 6, 6))
     report = _face_union(_lookup(region, start), (-4 * n, 0, 0), n, 2, "-x")
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
 
 
 # --- real LOD chunks from World.chunk(..., lod=k) ------------------------------------------------
@@ -465,7 +487,22 @@ def test_world_lod_chunks_close_on_every_face(face: str, level: int) -> None:
         high[axis] += extent / 2
     tolerance = weld_tolerance(_world().chunk_size, level)
     report = check_union(parts, tolerance, box_boundary(low, high, tolerance))
-    _assert_closed(report, collapsed_allowed=True)
+    _assert_closed(report)
+
+
+@pytest.mark.parametrize("level", range(1, 7))
+def test_world_transition_parts_have_no_zero_area_triangle(level: int) -> None:
+    """Terrain is often linear along an edge, so fine and coarse crossings on a chunk's edge
+    line coincide exactly; the bridging triangle would have no area and is left out."""
+    for coarse in ((-1, -1, 0), (-1, 0, 0), (0, -1, -1)):
+        mesh = _world_chunk(coarse, level)
+        assert isinstance(mesh, LodMesh)
+        for part in mesh.transitions:
+            corners = part.positions[part.indices].astype(np.float64)
+            area = np.linalg.norm(
+                np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+            )
+            assert (area > 0).all()
 
 
 def test_world_nested_rings_of_levels_0_1_2_close() -> None:
@@ -493,7 +530,7 @@ def test_world_nested_rings_of_levels_0_1_2_close() -> None:
         high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
         return check_union(parts, tolerance, box_boundary(low, high, tolerance))
 
-    _assert_closed(world_rings(), collapsed_allowed=True)
+    _assert_closed(world_rings())
 
 
 # --- the mesh's contents ------------------------------------------------------------------------
@@ -568,6 +605,27 @@ def test_transition_vertices_lie_on_the_face_or_the_inner_plane_with_unit_normal
         assert (depth[on_edge_line] == 0).all()
         assert ((part.positions >= 0) & (part.positions <= extent)).all()
         np.testing.assert_allclose(np.linalg.norm(part.normals, axis=1), 1.0, atol=1e-6)
+
+
+def test_inner_vertices_are_the_shifted_body_vertices_bit_for_bit() -> None:
+    """Every transition vertex off the face plane is a body vertex of that face plus its shift
+    (float32, as a client adds a morph target with weight 1), and every such body vertex is
+    one; on the chunk's edge lines the body vertices do not move and the part has them too."""
+    level, n = 2, SMALL
+    extent = n * 2**level
+    mesh = _chunk(level, _waves(1.0), (0, -extent, 0))
+    for index, face in enumerate(FACES):
+        axis, side = FACE_AXES[face]
+        body = mesh.body.positions
+        on_face = body[:, axis] == side * extent
+        moved = body[on_face] + mesh.body_shifts[index][on_face]
+        part = mesh.transitions[index].positions
+        inner = part[part[:, axis] != side * extent]
+        expected = moved[moved[:, axis] != side * extent]
+        assert len(inner) > 0
+        assert {tuple(v) for v in inner.tolist()} == {tuple(v) for v in expected.tolist()}
+        still = {tuple(v) for v in moved[moved[:, axis] == side * extent].tolist()}
+        assert still <= {tuple(v) for v in part.tolist()}
 
 
 def test_transition_normals_point_from_solid_into_air() -> None:
@@ -660,4 +718,3 @@ def test_bad_arguments_raise_specific_errors() -> None:
     nan[0, 1, 1] = np.nan
     with pytest.raises(InvalidArgumentValue, match="finite"):
         lod_mesh(density, materials, nan, step)
-    assert GRID_CLEARANCE > 0
