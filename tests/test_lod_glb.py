@@ -462,3 +462,23 @@ def test_glbs_of_two_levels_join_without_cracks(
     # Control: without the rule (weights 0, transition hidden) the check sees the cracks.
     ignored = np.concatenate([_world_triangles(coarse_glb), *triangles[1:]])
     assert _open_edges(ignored, tolerance, (low, high))
+
+
+def test_vertices_no_triangle_uses_are_left_out(chunk: Chunk) -> None:
+    # The mesher drops zero-area transition triangles and may keep their vertices.
+    surface = hand_surface()
+    strip = surface.transitions[0]
+    assert strip.materials is not None
+    extra = Mesh(
+        positions=np.concatenate([strip.positions, [[0, 41, 3]]]).astype(np.float32),
+        normals=np.concatenate([strip.normals, [[0, 1, 0]]]).astype(np.float32),
+        indices=strip.indices,
+        materials=np.concatenate([strip.materials, [materials.SAND]]).astype(np.uint8),
+    )
+    loose = dataclasses.replace(surface, transitions=(extra, *surface.transitions[1:]))
+    parts = chunk_mesh.lod_groups(chunk, loose)
+    assert [p.name for p in parts] == ["body", "transition-x"]
+    assert parts[1].groups[0].mesh.vertex_count == strip.vertex_count
+    targets = chunk_mesh.lod_targets(chunk)
+    packed = gltf.encode_lod_glb(parts, chunk.origin, SPACING, targets, compression="meshopt")
+    assert packed[:4] == b"glTF"

@@ -202,8 +202,19 @@ def lod_part_triangles(content: list[LodPart]) -> dict[str, dict[str, int]]:
 def _morphed_group(
     mesh: Mesh, morph: npt.NDArray[np.float32]
 ) -> tuple[Mesh, tuple[Part, ...], npt.NDArray[np.float32]]:
-    """``mesh`` sorted by material and reordered (:func:`_reordered`), its parts, and its
-    (T, V, 3) morph in the new vertex order."""
+    """``mesh`` without vertices no triangle uses (the mesher may leave some, of a triangle it
+    dropped), sorted by material and reordered (:func:`_reordered`), its parts, and its
+    (T, V', 3) morph in the new vertex order."""
+    used = np.unique(mesh.indices)
+    if len(used) < mesh.vertex_count:
+        assert mesh.materials is not None
+        mesh = Mesh(
+            positions=mesh.positions[used],
+            normals=mesh.normals[used],
+            indices=np.searchsorted(used, mesh.indices).astype(np.uint32),
+            materials=mesh.materials[used],
+        )
+        morph = morph[:, used]
     sorted_mesh, runs = _sorted_by_material(dataclasses.replace(mesh, colors=None))
     reordered, order = _reordered(sorted_mesh, [count for _, count in runs])
     parts = tuple(Part(MATERIALS[i], count) for i, count in runs)
