@@ -107,19 +107,41 @@ def glb_json(glb: bytes) -> dict[str, Any]:
     return document
 
 
+_DTYPES = {
+    gltf.FLOAT: np.float32,
+    gltf.SHORT: np.int16,
+    gltf.UNSIGNED_SHORT: np.uint16,
+    gltf.UNSIGNED_INT: np.uint32,
+}
+
+
+def _view_bytes(document: pygltflib.GLTF2, index: int) -> bytes:
+    view = document.bufferViews[index]
+    return document.binary_blob()[view.byteOffset : view.byteOffset + view.byteLength]
+
+
 def accessor_values(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.float64]:
-    """(count, 3) float64 values of a VEC3 accessor of a plain or quantized GLB."""
+    """(count, 3) float64 values of a VEC3 accessor of a plain or quantized GLB: strided, or
+    sparse over zeros (as the LOD morph targets outside meshopt are)."""
     accessor = document.accessors[index]
+    dtype = np.dtype(_DTYPES[accessor.componentType])
+    if accessor.bufferView is None:
+        values = np.zeros((accessor.count, 3), np.float64)
+        sparse = accessor.sparse
+        if sparse is not None:
+            where = np.frombuffer(
+                _view_bytes(document, sparse.indices.bufferView),
+                _DTYPES[sparse.indices.componentType],
+                sparse.count,
+            )
+            moved = np.frombuffer(_view_bytes(document, sparse.values.bufferView), dtype)
+            values[where] = moved[: 3 * sparse.count].reshape(-1, 3)
+        return values
     view = document.bufferViews[accessor.bufferView]
-    dtype = np.dtype(
-        {gltf.FLOAT: np.float32, gltf.SHORT: np.int16, gltf.UNSIGNED_SHORT: np.uint16}[
-            accessor.componentType
-        ]
-    )
-    blob = document.binary_blob()[view.byteOffset : view.byteOffset + view.byteLength]
+    blob = _view_bytes(document, accessor.bufferView)
     rows = np.frombuffer(blob, np.uint8).reshape(accessor.count, view.byteStride)
-    values = np.ascontiguousarray(rows[:, : 3 * dtype.itemsize]).view(dtype)
-    return values.reshape(accessor.count, 3).astype(np.float64)
+    strided = np.ascontiguousarray(rows[:, : 3 * dtype.itemsize]).view(dtype)
+    return strided.reshape(accessor.count, 3).astype(np.float64)
 
 
 @pytest.fixture(scope="module")
@@ -183,6 +205,10 @@ def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant:
             for target in primitive["targets"]:
                 accessor = document["accessors"][target["POSITION"]]
                 assert accessor["componentType"] == (gltf.SHORT if quantized else gltf.FLOAT)
+                # Sparse over zeros (only moved vertices stored) but under meshopt, dense.
+                assert ("sparse" in accessor or "bufferView" not in accessor) == (
+                    variant != "meshopt"
+                )
                 assert "min" in accessor
                 assert "max" in accessor
     names = [

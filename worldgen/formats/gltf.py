@@ -52,13 +52,18 @@ the faces ``-x``, ``+x``, ``-y``, ``+y``, ``-z``, ``+z`` (three.js reads them in
 ``morphTargetDictionary``), default ``weights`` 0. Transition meshes have none: each of their
 vertices lies on its own face's plane, which no other face's displacement moves.
 
-A target accessor follows its group's attributes, before the indices: float32 VEC3 (stride
-12) plain; quantized, non-normalised int16 VEC3 (stride 8) in the positions' steps (which
-KHR_mesh_quantization allows for morph targets); under meshopt its view is compressed like
-the attributes (vertex codec, no filter). Positions are in blocks relative to the origin;
-quantized, they are counts of half the chunk's step ``spacing * POSITION_STEP`` (1/512 of a
-cell, as at level 0), rounded to whole steps except where a vertex meets a finer chunk, so
-that quantized neighbours of every level pair join exactly (see :func:`encode_lod_glb`).
+A group's target accessors follow its attributes, before the indices. Plain and quantized,
+each is sparse over zeros: only the vertices the target moves are stored (their uint16 or
+uint32 indices, then their values, tightly packed views; a target that moves nothing has no
+view), float32 VEC3 plain and non-normalised int16 VEC3 quantized (which KHR_mesh_quantization
+allows for morph targets). A LOD chunk's targets move about a fifth of its body vertices, so
+its plain GLB is about half as large as with dense targets (with brotli, 1-2 % larger). Under
+meshopt they are dense int16 VEC3 (stride 8), compressed like the attributes (vertex codec, no
+filter): there the zero rows cost next to nothing and dense is smaller.
+Positions are in blocks relative to the origin; quantized, they are counts of half the
+chunk's step ``spacing * POSITION_STEP`` (1/512 of a cell, as at level 0), rounded to whole
+steps except where a vertex meets a finer chunk, so that quantized neighbours of every level
+pair join exactly (see :func:`encode_lod_glb`).
 
 glTF cannot say "hidden by default", so the client applies the rule: for each face whose
 neighbour chunk is one level finer, set that face's weight to 1 on the body mesh and show that
@@ -425,8 +430,7 @@ def _write_targets(
     base = None if grid is None else grid.counts(positions, None)
     for displacement, plane in zip(group.morph, planes, strict=True):
         if grid is None or base is None:
-            values: npt.NDArray[Any] = displacement
-            accessor = writer.vertices(values, FLOAT, "VEC3", with_bounds=True)
+            accessor = writer.sparse(displacement, FLOAT)  # (never under meshopt)
         else:
             steps = grid.counts(positions + displacement, plane) - base
             if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
@@ -436,7 +440,10 @@ def _write_targets(
                     parameter="morph",
                 )
             values = steps.astype(np.int16)
-            accessor = writer.vertices(values, SHORT, "VEC3", with_bounds=True)
+            if writer.meshopt:  # zero rows cost the vertex codec next to nothing: dense
+                accessor = writer.vertices(values, SHORT, "VEC3", with_bounds=True)
+            else:
+                accessor = writer.sparse(values, SHORT)
         accessors.append({"POSITION": accessor})
     return accessors
 
@@ -538,6 +545,37 @@ class _BufferWriter:
                 self.accessors.append(accessor)
             start += part.triangles
         return first
+
+    def sparse(
+        self,
+        values: npt.NDArray[np.float32] | npt.NDArray[np.int16],
+        component_type: int,
+    ) -> int:
+        """Add (V, 3) POSITION displacements as a sparse accessor over zeros (not under
+        meshopt): only the rows that are not all zero, their indices (uint16 below 65,536
+        vertices, else uint32) then their values, each a tightly packed view (no rows: no
+        view at all); return the accessor."""
+        accessor: dict[str, Any] = {
+            "componentType": component_type,
+            "count": len(values),
+            "type": "VEC3",
+            "min": [_json_number(v) for v in values.min(axis=0)],
+            "max": [_json_number(v) for v in values.max(axis=0)],
+        }
+        moved = np.flatnonzero(values.any(axis=1))
+        if len(moved):
+            small = len(values) < UINT16_VERTEX_LIMIT
+            indices = moved.astype(np.uint16 if small else np.uint32)
+            accessor["sparse"] = {
+                "count": len(moved),
+                "indices": {
+                    "bufferView": self._view(indices.tobytes(), {}),
+                    "componentType": UNSIGNED_SHORT if small else UNSIGNED_INT,
+                },
+                "values": {"bufferView": self._view(values[moved].tobytes(), {})},
+            }
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
 
     def _add_vertices(
         self, rows: npt.NDArray[np.uint8], accessor: dict[str, Any], filter_name: str = "NONE"
