@@ -4,13 +4,14 @@ The fuzzing runs schemathesis with all its checks (the response time's too, with
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
 uvicorn server, reading the committed file. Three cases alone are let off one check. The first:
 a cy inside the contract's range (the widest over the presets) but outside the range of the
-preset the query names, or a chunk coordinate of a LOD URL inside the contract's range (level
-0's) but outside its level's (level 0's divided by 2^lod). A schema cannot tie a path
-parameter's range to a query parameter or to another path parameter, so that request is
-schema-valid and still rightly refused (422, naming the preset's or the level's own bound);
-every other check still runs on it. The second, likewise: a perlin or value texture whose
-period is not a whole number of lattice cells (the product of two query parameters). The
-third: a tile x or y inside the deepest zoom's range but outside its own zoom's.
+preset the query names, or a chunk or column-region coordinate of a LOD URL inside the
+contract's range (level 0's) but outside its level's (level 0's divided by 2^lod). A schema
+cannot tie a path parameter's range to a query parameter or to another path parameter, so
+that request is schema-valid and still rightly refused (422, naming the preset's or the
+level's own bound); every other check still runs on it. The second, likewise: a perlin or
+value texture whose period is not a whole number of lattice cells (the product of two query
+parameters). The third: a tile x or y inside the deepest zoom's range but outside its own
+zoom's.
 """
 
 from __future__ import annotations
@@ -188,9 +189,28 @@ def _contract() -> Any:
 schema = _contract()
 
 
+REGION_COLUMNS = 16
+"""Chunk columns per side of a column region (``/lod/{lod}/columns/regions/{rx}/{rz}``)."""
+
+
+def _level_ranges(config: Any, lod: int) -> dict[str, range]:
+    """The range of each chunk or region coordinate of a preset's world at a level."""
+    side = config.chunk_size * 2**lod
+    xz = WORLD_XZ_LIMIT // side
+    regions = WORLD_XZ_LIMIT // (REGION_COLUMNS * side)
+    return {
+        "cx": range(-xz, xz),
+        "cy": range(config.min_y // side, -(-config.max_y // side)),
+        "cz": range(-xz, xz),
+        "rx": range(-regions, regions),
+        "rz": range(-regions, regions),
+    }
+
+
 def _chunk_outside_its_preset_or_level(case: Any) -> bool:
-    """Whether ``case`` asks for a chunk coordinate inside the contract's range but outside
-    its preset's (cy) or its level's (a LOD URL's cx, cy, cz)."""
+    """Whether ``case`` asks for a chunk (or column region) coordinate inside the contract's
+    range (the widest: level 0's, over the presets) but outside its preset's (cy) or its
+    level's (a LOD URL's coordinates)."""
     # The coverage phase gives parameters as the strings it sends, the others as values.
     parameters = case.path_parameters or {}
     lod = _integer(str(parameters.get("lod", 0)))
@@ -200,17 +220,13 @@ def _chunk_outside_its_preset_or_level(case: Any) -> bool:
         config = presets.get((case.query or {}).get("preset", "default"))
     except UnknownPreset:
         return False
-    side = config.chunk_size * 2**lod
-    xz = WORLD_XZ_LIMIT // side
-    own = {
-        "cx": range(-xz, xz),
-        "cy": range(config.min_y // side, -(-config.max_y // side)),
-        "cz": range(-xz, xz),
-    }
-    for name, values in own.items():
+    level_0 = _level_ranges(config, 0)
+    for name, values in _level_ranges(config, lod).items():
         value = _integer(str(parameters.get(name)))
-        low, high = CHUNK_BOUNDS[name]
-        if value is not None and low <= value <= high and value not in values:
+        if value is None:
+            continue
+        low, high = CHUNK_BOUNDS.get(name, (level_0[name][0], level_0[name][-1]))
+        if low <= value <= high and value not in values:
             return True
     return False
 
