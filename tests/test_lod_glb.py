@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import meshopt
 import numpy as np
 import numpy.typing as npt
 import pygltflib
@@ -351,7 +352,7 @@ def _world_triangles(glb: bytes, finer_faces: Sequence[str] = ()) -> npt.NDArray
     """(F, 3, 3) world positions of a GLB's ground triangles as a client following the rule
     draws them when the neighbours on ``finer_faces`` are one level finer: those faces' morph
     weights 1, their transition nodes shown, the other transition nodes hidden."""
-    document = pygltflib.GLTF2.load_from_bytes(glb)
+    document = _load(glb)
     root = document.nodes[0]
     translation = np.array(root.translation, np.float64)
     scale = root.scale[0] if root.scale else 1.0
@@ -374,6 +375,28 @@ def _world_triangles(glb: bytes, finer_faces: Sequence[str] = ()) -> npt.NDArray
             indices = _indices(document, primitive.indices)
             triangles.append((translation + scale * positions)[indices])
     return np.concatenate(triangles) if triangles else np.zeros((0, 3, 3))
+
+
+def _load(glb: bytes) -> pygltflib.GLTF2:
+    """The GLB as pygltflib reads it; under EXT_meshopt_compression with the fallback buffer's
+    views decoded by meshoptimizer into the binary blob (where the views point)."""
+    document = pygltflib.GLTF2.load_from_bytes(glb)
+    if gltf.MESHOPT_EXTENSION not in (document.extensionsUsed or []):
+        return document
+    packed = document.binary_blob()
+    blob = bytearray(document.buffers[1].byteLength)
+    for view in document.bufferViews:
+        extension = view.extensions[gltf.MESHOPT_EXTENSION]
+        data = packed[extension["byteOffset"] : extension["byteOffset"] + extension["byteLength"]]
+        count, stride = extension["count"], extension["byteStride"]
+        if extension["mode"] == "TRIANGLES":
+            decoded = meshopt.decode_index_buffer(data, count, stride).astype(f"<u{stride}")
+        else:
+            decoded = meshopt.decode_vertex_buffer(data, count, stride, extension.get("filter"))
+        raw = np.ascontiguousarray(decoded).tobytes()
+        blob[view.byteOffset : view.byteOffset + len(raw)] = raw
+    document.set_binary_blob(bytes(blob))
+    return document
 
 
 def _indices(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.int64]:
@@ -444,7 +467,7 @@ SEAMS = [  # (coarse LOD-k chunk, k, the face whose neighbours are level k - 1)
 ]
 
 
-@pytest.mark.parametrize("variant", ["plain", "quantized"])
+@pytest.mark.parametrize("variant", ["plain", "quantized", "meshopt"])
 @pytest.mark.parametrize(("coords", "lod", "face"), SEAMS)
 def test_glbs_of_two_levels_join_without_cracks(
     coords: tuple[int, int, int], lod: int, face: str, variant: str
@@ -452,9 +475,10 @@ def test_glbs_of_two_levels_join_without_cracks(
     """The coarse chunk with the rule applied on ``face``, and the four finer chunks on that
     face, decoded from their GLBs: every edge is shared by exactly two triangles (but on the
     outside of the block they fill), in the plain layout and the quantized one (whose steps
-    differ by level: the exactness comes from rounding where levels meet to the finer step)."""
+    differ by level: the exactness comes from rounding where levels meet to the finer step),
+    and under meshopt (decoded by meshoptimizer: the quantized values, losslessly)."""
     world = World(SEED)
-    quantize = variant == "quantized"
+    quantize, compression = VARIANTS[variant]
     fmt = get_format("glb")
     coarse = world.chunk(*coords, lod=lod)
     axis = "xyz".index(face[1])
@@ -467,13 +491,14 @@ def test_glbs_of_two_levels_join_without_cracks(
         fine[others[1]] += offset[1]
         fine[axis] += 2 if side > 0 else -1
         fine_coords.append((fine[0], fine[1], fine[2]))
-    coarse_glb = encode_chunk(world, coarse, fmt, quantize=quantize).data
+    coarse_glb = encode_chunk(world, coarse, fmt, quantize=quantize, compression=compression).data
     names = [node.get("name") for node in glb_json(coarse_glb)["nodes"]]
     assert chunk_mesh.transition_node(face) in names, "the seam must have surface"
     triangles = [_world_triangles(coarse_glb, [face])]
     for neighbour in fine_coords:
         chunk = world.chunk(*neighbour, lod=lod - 1)
-        triangles.append(_world_triangles(encode_chunk(world, chunk, fmt, quantize=quantize).data))
+        encoded = encode_chunk(world, chunk, fmt, quantize=quantize, compression=compression)
+        triangles.append(_world_triangles(encoded.data))
     union = np.concatenate(triangles)
     assert any(len(t) for t in triangles[1:])
     n = coarse.size * coarse.spacing
@@ -483,7 +508,7 @@ def test_glbs_of_two_levels_join_without_cracks(
         high[axis] += n // 2
     else:
         low[axis] -= n // 2
-    tolerance = 0.0 if quantize else PLAIN_WELD
+    tolerance = PLAIN_WELD if variant == "plain" else 0.0
     assert _open_edges(union, tolerance, (low, high)) == []
     # Control: without the rule (weights 0, transition hidden) the check sees the cracks.
     ignored = np.concatenate([_world_triangles(coarse_glb), *triangles[1:]])
