@@ -290,6 +290,116 @@ class SurfaceConfig:
 
 
 @dataclass(frozen=True)
+class BiomeConfig:
+    """Climate biomes (``worldgen.terrain.biomes``): two more 2D fields and the border dither.
+
+    ``temperature`` and ``humidity`` are fBm of (x, z) like the height fields; together with
+    the continentalness, erosion, ridges and the river valley they place each column in the
+    biome table's parameter space, and the column takes the nearest biome. ``dither`` is the
+    half-width of a per-column hash jitter added to every parameter before the lookup (in
+    parameter units): borders become a dithered band some ``dither / gradient`` blocks wide
+    instead of a clean line. Biomes change surface materials (and, for the tree helper,
+    plants), never the density.
+    """
+
+    temperature: NoiseLayer
+    humidity: NoiseLayer
+    dither: float = 0.02
+
+    def validate(self, path: str) -> None:
+        """Validate both layers and the dither (in [0, 0.5])."""
+        self.temperature.validate(f"{path}.temperature")
+        self.humidity.validate(f"{path}.humidity")
+        _check_number(f"{path}.dither", self.dither, 0.0, 0.5)
+
+
+@dataclass(frozen=True)
+class RiverConfig:
+    """Rivers carved into the surface height along the zero set of a 2D noise.
+
+    With r the river noise at a column and C its continentalness, the channel is where
+    ``|r| <= width(C)`` (noise units), its floor at ``sea_level + bed(C)`` blocks; outside it
+    the height rises back to the terrain's over a bank of ``bank + bank_slope * (h - bed)``
+    noise units (smoothstep), so valleys in high land are wider. Where the bed lies below sea
+    level the channel holds water up to sea level (the ordinary water rule); upstream, where
+    ``bed(C) >= 0``, the valley runs dry (a source). The river only ever lowers the height,
+    and the overhang amplitude fades with the valley, so nothing overhangs the water.
+    Rough scale: a noise unit is about ``1 / (2 * frequency)`` blocks across a river.
+    """
+
+    noise: NoiseLayer
+    width: Spline
+    bed: Spline
+    bank: float = 0.04
+    bank_slope: float = 0.002
+
+    def validate(self, path: str) -> None:
+        """Validate the layer, the splines (width in [0, 0.5], bed in [-64, 64]) and banks."""
+        self.noise.validate(f"{path}.noise")
+        self.width.validate(f"{path}.width")
+        self.bed.validate(f"{path}.bed")
+        if self.width.low < 0.0 or self.width.high > 0.5:
+            raise _fail(f"{path}.width.points", "y values (noise units) must lie in [0, 0.5]")
+        if self.bed.low < -64.0 or self.bed.high > 64.0:
+            raise _fail(f"{path}.bed.points", "y values (blocks) must lie in [-64, 64]")
+        _check_number(f"{path}.bank", self.bank, 1e-3, 1.0)
+        _check_number(f"{path}.bank_slope", self.bank_slope, 0.0, 0.1)
+
+
+@dataclass(frozen=True)
+class OreBand:
+    """Where one ore occurs: voxels with ``min_y <= y < max_y`` whose ore field passes
+    ``threshold`` (see ``OreConfig``)."""
+
+    min_y: int
+    max_y: int
+    threshold: float
+
+    def validate(self, path: str) -> None:
+        """Validate the band (min_y < max_y) and the threshold (in [0, 1])."""
+        _check_int(f"{path}.min_y", self.min_y, WORLD_Y_MIN, WORLD_Y_MAX)
+        _check_int(f"{path}.max_y", self.max_y, self.min_y + 1, WORLD_Y_MAX)
+        _check_number(f"{path}.threshold", self.threshold, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class OreConfig:
+    """Ores in stone (``worldgen.terrain.ores``) and the deep-stone variant.
+
+    Two independent 3D fields A and B of ``noise`` are evaluated on the coarse lattice and
+    interpolated like the density; a stone voxel inside a band becomes coal where
+    ``A >= coal.threshold``, iron where ``A <= -iron.threshold``, copper where
+    ``B >= copper.threshold``, gold where ``B <= -gold.threshold`` (first match in that
+    order). Stone below ``deepslate_y`` is deepslate, the boundary dithered over
+    ``deepslate_blend`` blocks by a per-voxel hash (0: a flat boundary); a deepslate_y at or
+    below the world's floor means none.
+    """
+
+    noise: NoiseLayer
+    coal: OreBand
+    iron: OreBand
+    copper: OreBand
+    gold: OreBand
+    deepslate_y: int = -64
+    deepslate_blend: int = 8
+
+    def validate(self, path: str) -> None:
+        """Validate the layer, the bands and the deepslate level."""
+        self.noise.validate(f"{path}.noise")
+        for name in ORE_NAMES:
+            getattr(self, name).validate(f"{path}.{name}")
+        _check_int(f"{path}.deepslate_y", self.deepslate_y, WORLD_Y_MIN, WORLD_Y_MAX)
+        _check_int(f"{path}.deepslate_blend", self.deepslate_blend, 0, 64)
+
+
+ORE_NAMES = ("coal", "iron", "copper", "gold")
+"""The ores of ``OreConfig``, in the order their rules are tried."""
+
+MAX_VERSION = 999
+"""Highest ``WorldConfig.version``."""
+
+
+@dataclass(frozen=True)
 class WorldConfig:
     """Everything that shapes a world, apart from its seed.
 
@@ -298,6 +408,11 @@ class WorldConfig:
     chunks share are bit-identical). ``density_limit`` clamps the density (in blocks) at the
     lattice points, which makes chunks far from the surface exactly uniform and lets them be
     produced without any noise.
+
+    ``name`` and ``version`` label the config (a preset is pinned as ``name@version``, e.g.
+    ``default@2``); like ``description`` they are part of the digest but never change a
+    voxel. ``biomes``, ``rivers`` and ``ores`` switch those features on; None (the default)
+    is off.
     """
 
     name: str
@@ -313,6 +428,12 @@ class WorldConfig:
     cell_height: int = 4
     density_limit: float = 2.0
     description: str = field(default="", compare=True)
+    # Issue 13: every field below is absent from the JSON at its default, so first-wave
+    # configs keep their digest, and their worlds every byte.
+    version: int = field(default=1, metadata={"omit_default": True})
+    biomes: BiomeConfig | None = field(default=None, metadata={"omit_default": True})
+    rivers: RiverConfig | None = field(default=None, metadata={"omit_default": True})
+    ores: OreConfig | None = field(default=None, metadata={"omit_default": True})
 
     def __post_init__(self) -> None:
         self.validate()
@@ -338,10 +459,21 @@ class WorldConfig:
                 raise _fail(name, f"must be a multiple of chunk_size ({self.chunk_size})")
         _check_int("sea_level", self.sea_level, self.min_y, self.max_y)
         _check_number("density_limit", self.density_limit, 0.25, 64.0)
+        _check_int("version", self.version, 1, MAX_VERSION)
+        for name, kind in (("biomes", BiomeConfig), ("rivers", RiverConfig), ("ores", OreConfig)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise _fail(name, f"must be a {kind.__name__} or null, got {value!r}")
         self.height.validate("height")
         self.overhangs.validate("overhangs")
         self.caves.validate("caves")
         self.surface.validate("surface")
+        if self.biomes is not None:
+            self.biomes.validate("biomes")
+        if self.rivers is not None:
+            self.rivers.validate("rivers")
+        if self.ores is not None:
+            self.ores.validate("ores")
         low, high = self.surface_bounds()
         if low <= self.min_y + self.surface.bedrock_layers:
             raise _fail("height.continent", f"the surface can fall to {low:.1f}, below min_y")
@@ -353,6 +485,8 @@ class WorldConfig:
     def surface_bounds(self) -> tuple[float, float]:
         """Lowest and highest y any solid surface can reach, overhangs included, in blocks."""
         low, high = self.height.bounds()
+        if self.rivers is not None:  # a river only lowers the surface, to its bed at most
+            low = min(low, self.rivers.bed.low)
         reach = self.overhangs.amplitude.high + self.density_limit
         return self.sea_level + low - reach, self.sea_level + high + reach
 
@@ -404,8 +538,10 @@ def _from_plain(cls: type, data: object, path: str) -> object:
     values: dict[str, object] = {}
     for name, item in data.items():
         item_path = f"{path}.{name}".lstrip(".")
-        kind = _NESTED.get(str(fields[name].type))
-        if kind is Spline:
+        kind = _NESTED.get(str(fields[name].type).removesuffix(" | None"))
+        if item is None and str(fields[name].type).endswith(" | None"):
+            values[name] = None
+        elif kind is Spline:
             values[name] = _spline_from_plain(item, item_path)
         elif kind is not None:
             values[name] = _from_plain(kind, item, item_path)
@@ -436,6 +572,17 @@ def _spline_from_plain(data: object, path: str) -> Spline:
 
 _NESTED: dict[str, type] = {
     kind.__name__: kind
-    for kind in (Spline, NoiseLayer, HeightConfig, OverhangConfig, CaveConfig, SurfaceConfig)
+    for kind in (
+        Spline,
+        NoiseLayer,
+        HeightConfig,
+        OverhangConfig,
+        CaveConfig,
+        SurfaceConfig,
+        BiomeConfig,
+        RiverConfig,
+        OreBand,
+        OreConfig,
+    )
 }
 """Field annotations (strings under postponed evaluation) that name a nested config class."""

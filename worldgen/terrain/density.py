@@ -6,7 +6,8 @@ How a chunk's density is made, step by step:
    multiples) the climate-like fields are sampled: continentalness C, erosion E, ridges R and
    hills H, all OpenSimplex2S ``noise2`` fBm of (x, z). Splines map them to the surface height
    ``h`` and the overhang amplitude ``A(E)``; the cave ceiling follows ``h`` (see
-   ``CaveConfig``).
+   ``CaveConfig``). Where the config has rivers, the river valley lowers ``h`` and fades
+   ``A`` (:mod:`worldgen.terrain.rivers`) before the cave ceiling is taken.
 2. **Lattice.** At every coarse 3D point (``cell_height`` apart in y) the terrain density is
    ``t = clamp(h - y + A * fBm3(x, y * stretch, z), -L, L)`` (3D noise by
    ``noise3_improve_xz``, Y being up), and the final density
@@ -42,7 +43,7 @@ import numpy.typing as npt
 from worldgen.noise import perlin
 from worldgen.noise.fractal import fbm2_kernel, fbm3_kernel, ridged2_kernel
 from worldgen.noise.opensimplex2s import noise2_kernel, noise3_improve_xz_kernel
-from worldgen.terrain import params
+from worldgen.terrain import params, rivers
 
 Floats = npt.NDArray[np.float64]
 """The kernels' float64 arrays (the packed parameters of ``params``, lattices, columns)."""
@@ -136,6 +137,27 @@ def layer3(
 
 
 @numba.njit(cache=True, nogil=True)
+def river_channel(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    x: float,
+    z: float,
+    continentalness: float,
+) -> tuple[float, float]:
+    """(distance outside the river channel, valley in [0, 1]) of column (x, z).
+
+    See :mod:`worldgen.terrain.rivers`; ``continentalness`` is the column's C.
+    """
+    river = layer2(layers, seeds, tables, params.RIVER, x, z)
+    width = spline_value(splines, counts, params.RIVER_WIDTH, continentalness)
+    return rivers.channel(river, width, scalars[params.RIVER_BANK])
+
+
+@numba.njit(cache=True, nogil=True)
 def column_fields(
     layers: Floats,
     seeds: Ints,
@@ -161,6 +183,20 @@ def column_fields(
         + spline_value(splines, counts, params.HILLS, erosion) * hills
     )
     amplitude = spline_value(splines, counts, params.OVERHANG_AMPLITUDE, erosion)
+    if scalars[params.RIVERS_ENABLED] != 0.0:
+        # The river valley lowers the surface and fades the overhangs (worldgen.terrain.rivers).
+        distance, valley = river_channel(
+            layers, seeds, tables, splines, counts, scalars, x, z, continentalness
+        )
+        bed = sea_level + spline_value(splines, counts, params.RIVER_BED, continentalness)
+        height = rivers.carve(
+            height,
+            bed,
+            distance,
+            scalars[params.RIVER_BANK],
+            scalars[params.RIVER_BANK_SLOPE],
+        )
+        amplitude = amplitude * (1.0 - valley)
     # Sea-floor rule: the cave margin blends from sea_margin (surface under water) to
     # land_margin (surface above) over coast_blend blocks of surface height.
     land = min(max((height - sea_level) / scalars[params.COAST_BLEND], 0.0), 1.0)

@@ -21,6 +21,7 @@ from worldgen.terrain.config import (
     MAX_OCTAVES,
     MAX_SPLINE_POINTS,
     NOISE_FAMILIES,
+    ORE_NAMES,
     NoiseLayer,
     Spline,
     WorldConfig,
@@ -36,7 +37,13 @@ OVERHANG = 4
 CHEESE = 5
 SPAGHETTI_A = 6
 SPAGHETTI_B = 7  # same layer parameters as SPAGHETTI_A, its own seed
-LAYER_COUNT = 8
+# Issue 13 (appended, so the seeds of the layers above are unchanged; off: octaves 0).
+TEMPERATURE = 8
+HUMIDITY = 9
+RIVER = 10
+ORE_A = 11
+ORE_B = 12  # same layer parameters as ORE_A, its own seed
+LAYER_COUNT = 13
 
 FREQUENCY = 0
 OCTAVES = 1
@@ -57,7 +64,9 @@ MOUNTAINS = 2
 RIDGE_SHAPE = 3
 HILLS = 4
 OVERHANG_AMPLITUDE = 5
-SPLINE_COUNT = 6
+RIVER_WIDTH = 6
+RIVER_BED = 7
+SPLINE_COUNT = 8
 
 # Scalars: slots of ``scalars``.
 SEA_LEVEL = 0
@@ -81,7 +90,20 @@ SNOW_LINE = 17
 CLIFF_NORMAL_Y = 18
 GRAVEL_DEPTH = 19
 BEDROCK_LAYERS = 20
-SCALAR_COUNT = 21
+BIOMES_ENABLED = 21
+BIOME_DITHER = 22
+RIVERS_ENABLED = 23
+RIVER_BANK = 24
+RIVER_BANK_SLOPE = 25
+ORES_ENABLED = 26
+DEEPSLATE_Y = 27
+DEEPSLATE_BLEND = 28
+ORE_BANDS = 29
+"""Slots ORE_BANDS + 3 * n + (0, 1, 2): min_y, max_y, threshold of ore n (``ORE_NAMES``)."""
+SCALAR_COUNT = ORE_BANDS + 3 * len(ORE_NAMES)
+
+_OFF_LAYER = NoiseLayer(frequency=0.01, octaves=0)
+_OFF_SPLINE = Spline(((0.0, 0.0),))
 
 FIELD_SALT = 0x9E3779B97F4A7C15
 """The SplitMix64 increment (2**64 / golden ratio), also used to space the field salts."""
@@ -138,6 +160,8 @@ def _readonly(array: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
 def pack(config: WorldConfig, seed: int) -> PackedWorld:
     """Pack ``config`` and ``seed`` into the arrays the density and surface kernels read."""
     height, caves, surface = config.height, config.caves, config.surface
+    biomes, rivers, ores = config.biomes, config.rivers, config.ores
+    ore_noise = ores.noise if ores is not None else _OFF_LAYER
     layer_list = [
         height.continentalness,
         height.erosion,
@@ -147,6 +171,11 @@ def pack(config: WorldConfig, seed: int) -> PackedWorld:
         caves.cheese,
         caves.spaghetti,
         caves.spaghetti,
+        biomes.temperature if biomes is not None else _OFF_LAYER,
+        biomes.humidity if biomes is not None else _OFF_LAYER,
+        rivers.noise if rivers is not None else _OFF_LAYER,
+        ore_noise,
+        ore_noise,
     ]
     layers = np.array([_layer_row(layer) for layer in layer_list], dtype=np.float64)
     seeds = np.array([field_seed(seed, i) for i in range(LAYER_COUNT)], dtype=np.int64)
@@ -162,6 +191,8 @@ def pack(config: WorldConfig, seed: int) -> PackedWorld:
         height.ridge_shape,
         height.hills,
         config.overhangs.amplitude,
+        rivers.width if rivers is not None else _OFF_SPLINE,
+        rivers.bed if rivers is not None else _OFF_SPLINE,
     ]
     splines = np.zeros((SPLINE_COUNT, 2, MAX_SPLINE_POINTS), dtype=np.float64)
     counts = np.zeros(SPLINE_COUNT, dtype=np.int64)
@@ -193,6 +224,22 @@ def pack(config: WorldConfig, seed: int) -> PackedWorld:
     scalars[CLIFF_NORMAL_Y] = surface.cliff_normal_y
     scalars[GRAVEL_DEPTH] = surface.gravel_depth
     scalars[BEDROCK_LAYERS] = surface.bedrock_layers
+    if biomes is not None:
+        scalars[BIOMES_ENABLED] = 1.0
+        scalars[BIOME_DITHER] = biomes.dither
+    if rivers is not None:
+        scalars[RIVERS_ENABLED] = 1.0
+        scalars[RIVER_BANK] = rivers.bank
+        scalars[RIVER_BANK_SLOPE] = rivers.bank_slope
+    if ores is not None:
+        scalars[ORES_ENABLED] = 1.0
+        scalars[DEEPSLATE_Y] = ores.deepslate_y
+        scalars[DEEPSLATE_BLEND] = ores.deepslate_blend
+        for n, name in enumerate(ORE_NAMES):
+            band = getattr(ores, name)
+            scalars[ORE_BANDS + 3 * n] = band.min_y
+            scalars[ORE_BANDS + 3 * n + 1] = band.max_y
+            scalars[ORE_BANDS + 3 * n + 2] = band.threshold
     return PackedWorld(
         layers=_readonly(layers),  # type: ignore[arg-type]
         seeds=_readonly(seeds),  # type: ignore[arg-type]

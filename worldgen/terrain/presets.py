@@ -8,6 +8,17 @@
   at all. For tests and for client developers checking their integration.
 - ``perlin``: ``default`` with improved Perlin noise in every layer, to compare the families
   in the viewer and on maps (``docs/noise.md``).
+- ``default@2``: ``default``'s terrain with everything of issue 13 on: climate biomes,
+  rivers, ores and deepslate.
+
+Versions: every preset is pinned as ``name@version`` (``default@1``, ``islands@1``, ...,
+``default@2``), and a pinned name means the same config, so the same bytes, forever. A plain
+name is an alias of one pinned version (``ALIASES``); ``default`` may move to a newer
+version, the others stay at 1. A config's ``name`` is the plain name and its ``version``
+field the version (``WorldConfig.version``, left out of the JSON at 1): so ``default@1`` *is*
+the first wave's ``default`` object, with its digest (cache keys and ETags shared), and
+``default@2`` differs from it in its digest (its JSON carries ``"version": 2`` and the new
+sections) and in its bytes.
 
 Numbers in the splines are blocks relative to sea level (heights) or factors; the comments say
 what each shapes. Noise values of 4-octave fBm rarely leave [-0.6, 0.6], so splines are
@@ -20,10 +31,14 @@ import dataclasses
 
 from worldgen.errors import UnknownPreset
 from worldgen.terrain.config import (
+    BiomeConfig,
     CaveConfig,
     HeightConfig,
     NoiseLayer,
+    OreBand,
+    OreConfig,
     OverhangConfig,
+    RiverConfig,
     Spline,
     SurfaceConfig,
     WorldConfig,
@@ -260,19 +275,88 @@ PERLIN = _with_family(
     "OpenSimplex2S, for comparison: look for its square lattice in the map.",
 )
 
-_PRESETS: dict[str, WorldConfig] = {c.name: c for c in (DEFAULT, ISLANDS, CAVES, FLAT, PERLIN)}
+DEFAULT_2 = dataclasses.replace(
+    DEFAULT,
+    version=2,
+    description="Continents and seas, mountains, caves, with climate biomes, rivers and ores.",
+    biomes=BiomeConfig(
+        # Climate zones some 1-2 km across, wider than the continents' features.
+        temperature=NoiseLayer(frequency=1 / 1800, octaves=3),
+        humidity=NoiseLayer(frequency=1 / 1300, octaves=3),
+        dither=0.02,  # borders interleave over ~10-20 blocks
+    ),
+    rivers=RiverConfig(
+        # River lines some 500-1000 blocks apart; 2 octaves meander without small loops.
+        noise=NoiseLayer(frequency=1 / 1100, octaves=2, gain=0.4),
+        # Channel half-width in noise units (~550 blocks per unit across a river): ~15 blocks
+        # at the coast, ~6 well inland, nothing beyond (the source).
+        width=Spline(((-0.1, 0.03), (0.0, 0.022), (0.15, 0.012), (0.32, 0.0))),
+        # The bed sinks below sea level toward the coast (water), rises above it inland (dry).
+        bed=Spline(((-0.1, -7.0), (0.05, -5.0), (0.2, -3.0), (0.32, 1.0), (0.5, 6.0))),
+        bank=0.03,  # ~16 blocks of bank where the land is low
+        bank_slope=0.0005,  # plus ~14 blocks per 50 blocks of height: valleys, not canyons
+    ),
+    ores=OreConfig(
+        # One blob a few blocks across per ~24 blocks of field, at its extremes only.
+        noise=NoiseLayer(frequency=1 / 24, octaves=1),
+        coal=OreBand(min_y=-64, max_y=192, threshold=0.6),
+        iron=OreBand(min_y=-160, max_y=72, threshold=0.62),
+        copper=OreBand(min_y=-96, max_y=96, threshold=0.64),
+        gold=OreBand(min_y=-232, max_y=-32, threshold=0.66),
+        deepslate_y=-64,
+        deepslate_blend=8,
+    ),
+)
+
+DEFAULT_VERSION = 1
+"""The version plain ``default`` names: flip to 2 to move ``default`` to ``default@2``."""
+
+_PINNED: dict[str, WorldConfig] = {
+    f"{c.name}@{c.version}": c for c in (DEFAULT, ISLANDS, CAVES, FLAT, PERLIN, DEFAULT_2)
+}
+"""Every preset by pinned name, ``name@version``: these never change."""
+
+ALIASES: dict[str, str] = {
+    "default": f"default@{DEFAULT_VERSION}",
+    "islands": "islands@1",
+    "caves": "caves@1",
+    "flat": "flat@1",
+    "perlin": "perlin@1",
+}
+"""Plain preset names and the pinned version each stands for."""
 
 
 def names() -> list[str]:
-    """The names of every preset, ``default`` first."""
-    return list(_PRESETS)
+    """Every preset once: the plain names (``default`` first), then the pinned names no plain
+    name stands for (``default@2`` today). Each config appears under exactly one name."""
+    aliased = set(ALIASES.values())
+    return list(ALIASES) + [name for name in _PINNED if name not in aliased]
+
+
+def pinned_names() -> list[str]:
+    """Every pinned name, ``name@version``."""
+    return list(_PINNED)
+
+
+def pinned(name: str) -> str:
+    """The pinned name ``name`` stands for (itself if pinned); raises like :func:`get`."""
+    get(name)
+    return ALIASES.get(name, name)
+
+
+def version(name: str) -> int:
+    """The version of preset ``name`` (``default`` -> 1 while it stands for ``default@1``)."""
+    return get(name).version
 
 
 def get(name: str) -> WorldConfig:
-    """The config of preset ``name``; raises ``UnknownPreset`` (a LookupError) otherwise."""
+    """The config of preset ``name`` (plain or pinned); raises ``UnknownPreset`` (a
+    LookupError) otherwise."""
     try:
-        return _PRESETS[name]
+        return _PINNED[ALIASES.get(name, name)]
     except (KeyError, TypeError):
         raise UnknownPreset(
-            f"unknown preset {name!r}; presets are: {', '.join(_PRESETS)}", parameter="preset"
+            f"unknown preset {name!r}; presets are: {', '.join(names())} "
+            f"(pinned: {', '.join(_PINNED)})",
+            parameter="preset",
         ) from None

@@ -39,7 +39,7 @@ from numba.extending import intrinsic
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
-from worldgen.terrain import World, materials, params
+from worldgen.terrain import World, biomes, materials, params
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 from worldgen.terrain.density import column_fields, lattice_density
 from worldgen.terrain.surface import surface_material
@@ -547,6 +547,8 @@ def top_surface(
     workers = threads or os.cpu_count() or 1
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(run, tiles))
+    # Issue 13 (F): the top voxel's biome surface and ore, as the chunks apply them.
+    material = biomes.decorate_top(world, x_blocks, z_blocks, height, material)
     return Surface(height=height, material=material, water_depth=water)
 
 

@@ -33,7 +33,7 @@ from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRan
 from worldgen.mesh import Mesh, marching_cubes_with_halo
 from worldgen.noise import check_seed
 from worldgen.terrain import density as density_field
-from worldgen.terrain import materials, presets
+from worldgen.terrain import biomes, materials, presets
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.lod import FACES, MAX_LOD
 from worldgen.terrain.params import PackedWorld, pack
@@ -385,6 +385,7 @@ class World:
         ids = assign_materials(
             density, terrain, fine_origin, voxel_origin, n + 2, packed.scalars, 1
         )
+        ids = biomes.decorate(packed, config, ids, voxel_origin, 1)  # issue 13 content (F)
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
 
     def _generate_sparse(
@@ -403,6 +404,7 @@ class World:
         ids = assign_materials(
             density, terrain, fine_origin, voxel_origin, n + 2, self._packed.scalars, spacing
         )
+        ids = biomes.decorate(self._packed, self.config, ids, voxel_origin, spacing)  # (F)
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
 
     def sample_axes(
@@ -551,6 +553,9 @@ class World:
             floor = self.config.min_y + self.config.surface.bedrock_layers
             rows = np.where(ys < floor, materials.BEDROCK, materials.STONE)
         ids = np.broadcast_to(rows.astype(np.uint8)[:, None, None], (n + 2, n + 2, n + 2))
+        if not open_air:  # issue 13 content (F): ores and deepslate in solid rock
+            corner = (origin[0] - spacing, origin[1] - spacing, origin[2] - spacing)
+            ids = biomes.decorate(self._packed, self.config, ids, corner, spacing)
         return density, ids, value
 
 
