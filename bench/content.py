@@ -18,13 +18,16 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
 import statistics
 import time
-from typing import Any
+
+import numpy as np
+import numpy.typing as npt
 
 import worldgen
 from bench.chunk import lod_surface_chunks, median_ms, surface_chunks
 from worldgen import World
 from worldgen.terrain import biomes
-from worldgen.terrain import world as world_module
+from worldgen.terrain.config import WorldConfig
+from worldgen.terrain.params import PackedWorld
 
 SEED = 42
 SURFACE = 120
@@ -39,13 +42,19 @@ def decorate_share(world: World, coords: list[tuple[int, int, int]]) -> float:
     spent = [0.0]
     original = biomes.decorate
 
-    def timed(*args: Any) -> Any:
+    def timed(
+        packed: PackedWorld,
+        config: WorldConfig,
+        ids: npt.NDArray[np.uint8],
+        voxel_origin: tuple[int, int, int],
+        spacing: int,
+    ) -> npt.NDArray[np.uint8]:
         started = time.perf_counter()
-        result = original(*args)
+        result = original(packed, config, ids, voxel_origin, spacing)
         spent[0] += time.perf_counter() - started
         return result
 
-    world_module.biomes.decorate = timed  # type: ignore[assignment]
+    biomes.decorate = timed  # world.py looks it up per chunk
     try:
         shares = []
         for c in coords:
@@ -54,7 +63,7 @@ def decorate_share(world: World, coords: list[tuple[int, int, int]]) -> float:
             world.chunk(*c)
             shares.append(spent[0] / (time.perf_counter() - started))
     finally:
-        world_module.biomes.decorate = original  # type: ignore[assignment]
+        biomes.decorate = original
     return statistics.median(shares)
 
 

@@ -127,3 +127,109 @@ def test_other_chunk_sizes(size: int) -> None:
     chunk = world.chunk(1, 0, -1)
     assert chunk.density.shape == (size + 1,) * 3
     assert chunk.materials.shape == (size,) * 3
+
+
+# --- issue 13: versions, pinned names and the optional sections --------------------------
+
+FIRST_WAVE = ("default", "islands", "caves", "flat", "perlin")
+
+
+@pytest.mark.parametrize("name", FIRST_WAVE)
+def test_pinned_first_version_is_the_same_config(name: str) -> None:
+    assert presets.get(f"{name}@1") is presets.get(name)
+    assert presets.pinned(name) == f"{name}@1"
+    assert presets.version(name) == 1
+
+
+@pytest.mark.parametrize("name", FIRST_WAVE)
+def test_first_wave_json_has_none_of_the_new_fields(name: str) -> None:
+    data = presets.get(name).to_json()
+    assert not {"version", "biomes", "rivers", "ores"} & set(data)
+
+
+def test_default_2_is_versioned_and_has_everything_on() -> None:
+    config = presets.get("default@2")
+    assert (config.name, config.version) == ("default", 2)
+    assert config.biomes is not None
+    assert config.rivers is not None
+    assert config.ores is not None
+    data = config.to_json()
+    assert data["version"] == 2
+    assert {"biomes", "rivers", "ores"} <= set(data)
+    assert config.digest() != presets.get("default@1").digest()
+    # Its terrain is default's: only the new sections and the labels differ.
+    same = dataclasses.replace(
+        config,
+        version=1,
+        description=presets.DEFAULT.description,
+        biomes=None,
+        rivers=None,
+        ores=None,
+    )
+    assert same == presets.get("default@1")
+
+
+def test_names_list_every_config_once() -> None:
+    names = presets.names()
+    assert names[: len(FIRST_WAVE)] == list(FIRST_WAVE)
+    assert "default@2" in names
+    assert len({presets.get(n).digest() for n in names}) == len(names)
+    assert {presets.pinned(n) for n in names} == set(presets.pinned_names())
+
+
+def test_unknown_version_is_an_unknown_preset() -> None:
+    with pytest.raises(UnknownPreset, match="default@2"):
+        presets.get("default@3")
+
+
+def test_null_sections_read_as_off() -> None:
+    data = presets.get("default").to_json()
+    config = WorldConfig.from_json({**data, "biomes": None, "rivers": None, "ores": None})
+    assert config.digest() == presets.get("default").digest()
+
+
+def _with2(path: str, value: object) -> dict[str, object]:
+    data = presets.get("default@2").to_json()
+    node = data
+    parts = path.split(".")
+    for part in parts[:-1]:
+        node = node[part]
+    node[parts[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("version", 0, r"\[1, 999\]"),
+        ("biomes.dither", 0.7, r"\[0.0, 0.5\]"),
+        ("biomes.temperature.octaves", 9, r"\[0, 8\]"),
+        ("rivers.width", {"points": [[0.0, 0.6]]}, r"\[0, 0.5\]"),
+        ("rivers.bed", {"points": [[0.0, -80.0]]}, r"\[-64, 64\]"),
+        ("rivers.bank", 0.0, r"\[0.001, 1.0\]"),
+        ("ores.coal.max_y", -64, r"\[-63, 2048\]"),
+        ("ores.gold.threshold", 1.5, r"\[0.0, 1.0\]"),
+        ("ores.deepslate_blend", 65, r"\[0, 64\]"),
+    ],
+)
+def test_new_sections_name_the_field(path: str, value: object, message: str) -> None:
+    with pytest.raises(InvalidConfig, match=message) as caught:
+        WorldConfig.from_json(_with2(path, value))
+    expected = path if path.split(".")[-1] not in ("width", "bed") else f"{path}.points"
+    assert caught.value.parameter == expected
+
+
+def test_unknown_field_in_a_new_section() -> None:
+    with pytest.raises(InvalidConfig) as caught:
+        WorldConfig.from_json(_with2("ores.silver", 1))
+    assert caught.value.parameter == "ores.silver"
+
+
+def test_a_deep_river_bed_lowers_the_surface_bound() -> None:
+    config = presets.get("default@2")
+    assert config.rivers is not None
+    deep = dataclasses.replace(
+        config, rivers=dataclasses.replace(config.rivers, bed=Spline(((0.0, -60.0),)))
+    )
+    # default's lowest surface is -48 - 10 (hills): a bed at -60 is 2 blocks lower.
+    assert deep.surface_bounds()[0] == config.surface_bounds()[0] - 2.0

@@ -44,6 +44,10 @@ def chunk_column_top(world: World, cx: int, cz: int) -> tuple[np.ndarray, np.nda
         ("default", 42, 100, -3),  # hills with cliffs
         ("islands", 7, 2, -5),
         ("caves", 3, -4, 9),
+        ("default@2", 42, 0, 0),  # biomes, rivers, ores: the same top voxels
+        ("default@2", 42, -63, 40),  # a river channel
+        ("default@2", 42, 100, -3),
+        ("default@2", 7, 2, -5),
     ],
 )
 def test_surface_matches_the_chunks(preset: str, seed: int, cx: int, cz: int) -> None:

@@ -14,9 +14,9 @@ from worldgen.terrain import density as density_field
 SURFACE_CHUNKS = [(3, 0, -2), (-5, 0, -7), (-1, -1, -1), (0, 1, 0), (-9, -3, 4), (2, -6, -3)]
 
 
-@pytest.fixture(scope="module")
-def world() -> World:
-    return World(1234, "default")
+@pytest.fixture(scope="module", params=["default", "default@2"])
+def world(request: pytest.FixtureRequest) -> World:
+    return World(1234, request.param)
 
 
 @pytest.mark.parametrize("coords", SURFACE_CHUNKS)

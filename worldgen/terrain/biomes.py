@@ -189,9 +189,11 @@ SURFACE_MAP = _surface_map()
 """(len(BIOMES), 256) uint8: ``SURFACE_MAP[biome, material]`` is the material a biome shows
 where the surface rules give ``material`` (the identity for the ones it keeps)."""
 
-_BOXES = _readonly(np.array([BIOMES[b].box for b in LOOKUP_ORDER], dtype=np.float64))
-"""(len(BIOMES), P, 2) float64 boxes in lookup order."""
-_ORDER = _readonly(np.array(LOOKUP_ORDER, dtype=np.uint8))
+_BOXES: Floats = np.array([BIOMES[b].box for b in LOOKUP_ORDER], dtype=np.float64)
+"""(len(BIOMES), P, 2) float64 boxes in lookup order (read-only)."""
+_BOXES.setflags(write=False)
+_ORDER: npt.NDArray[np.uint8] = np.array(LOOKUP_ORDER, dtype=np.uint8)
+_ORDER.setflags(write=False)
 
 COLOR_TABLE = np.full((256, 3), (255, 0, 255), dtype=np.uint8)
 """(256, 3) uint8 map colour by biome id (read-only); unused ids are magenta, ``NO_BIOME``
@@ -338,9 +340,7 @@ def biome_kernel(
                 row = rows[held[end]]
                 for p in range(_P):
                     up = x_upper[i]
-                    along_x[end, p] = _lerp(
-                        row[x_lower[i], p], up, row[max(up, 0), p], fxs[i]
-                    )
+                    along_x[end, p] = _lerp(row[x_lower[i], p], up, row[max(up, 0), p], fxs[i])
             h = block_hash(hash_seed, xs[i], 0, z_block)
             for p in range(_P):
                 value = _lerp(along_x[0, p], z_upper[k], along_x[1, p], fzs[k])
@@ -442,9 +442,7 @@ def decorate(
         _resurface(out, biome_grid(packed, config.cell_width, xs, zs), SURFACE_MAP)
     if config.ores is not None:
         ys = _axis(voxel_origin[1], ny, spacing)
-        apply_ores(
-            out, xs, ys, zs, packed.layers, packed.seeds, packed.tables, packed.scalars
-        )
+        apply_ores(out, xs, ys, zs, packed.layers, packed.seeds, packed.tables, packed.scalars)
     return out
 
 
@@ -465,7 +463,9 @@ def _ores_at_points(
         if material[n] != materials.STONE:
             continue
         voxel[0, 0, 0] = material[n]
-        apply_ores(voxel, xs[n : n + 1], ys[n : n + 1], zs[n : n + 1], layers, seeds, tables, scalars)
+        apply_ores(
+            voxel, xs[n : n + 1], ys[n : n + 1], zs[n : n + 1], layers, seeds, tables, scalars
+        )
         material[n] = voxel[0, 0, 0]
 
 
@@ -490,9 +490,7 @@ def decorate_top(
     if config.biomes is not None:
         out = SURFACE_MAP[biome_ids(world, xs, zs), out]
     if config.ores is not None:
-        x_grid, z_grid = np.meshgrid(
-            np.asarray(xs, dtype=np.int64), np.asarray(zs, dtype=np.int64)
-        )
+        x_grid, z_grid = np.meshgrid(np.asarray(xs, dtype=np.int64), np.asarray(zs, dtype=np.int64))
         flat = np.ascontiguousarray(out.ravel())
         packed = world._packed
         _ores_at_points(

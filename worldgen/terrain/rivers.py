@@ -53,4 +53,5 @@ def carve(height: float, bed: float, distance: float, bank: float, bank_slope: f
     """The surface height ``height`` after a river valley ``distance`` away, bed at ``bed``."""
     if height <= bed:
         return height
-    return bed + (height - bed) * smoothstep(distance / (bank + bank_slope * (height - bed)))
+    carved = bed + (height - bed) * smoothstep(distance / (bank + bank_slope * (height - bed)))
+    return min(carved, height)  # bed + (height - bed) may round an ulp above height

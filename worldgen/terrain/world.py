@@ -32,8 +32,8 @@ from worldgen import _warmup
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
 from worldgen.mesh import Mesh, marching_cubes_with_halo
 from worldgen.noise import check_seed
-from worldgen.terrain import density as density_field
 from worldgen.terrain import biomes, materials, presets
+from worldgen.terrain import density as density_field
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.lod import FACES, MAX_LOD
 from worldgen.terrain.params import PackedWorld, pack
