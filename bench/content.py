@@ -4,7 +4,8 @@ Run ``python bench/content.py``. One thread, kernels compiled before timing; the
 and the timing (median over chunks of the best of several runs) are ``bench/chunk.py``'s.
 For each preset: surface chunks (density, materials, biome surfaces, ores), sky chunks,
 deep chunks, and the share of the content pass (``biomes.decorate``) in surface chunks; then
-LOD-k surface chunks of ``default@2`` as a ratio to its LOD-0 surface chunk.
+LOD-k top-surface chunks of ``default@2``, with ``default`` at the same coordinates, and the
+ratio to a ``default@2`` LOD-0 surface chunk.
 
 Targets (issue 13): a ``default`` surface chunk with everything on at most 1.2 ms on one
 thread, sky chunks at most 0.05 ms.
@@ -32,7 +33,7 @@ from worldgen.terrain.params import PackedWorld
 SEED = 42
 SURFACE = 120
 UNIFORM = 200
-LEVELS = (1, 2, 4)
+LEVELS = (1, 2, 3, 4)
 TARGET_SURFACE_MS = 1.2
 TARGET_SKY_MS = 0.05
 
@@ -91,15 +92,15 @@ def main() -> None:
             f"{deep_ms:.3f} | <= {TARGET_SURFACE_MS} / {TARGET_SKY_MS} ms: "
             f"{'met' if met else 'missed'} |"
         )
-    world = World(SEED, "default@2")
     print()
-    print("| default@2 level | chunks | body ms | / LOD-0 surface |")
+    print("| level | default body ms | default@2 body ms | default@2 / its LOD-0 surface |")
     print("|---|---|---|---|")
+    plain, full = World(SEED, "default"), World(SEED, "default@2")
     for lod in LEVELS:
-        coords = lod_surface_chunks(world, lod, 30)
-        ms = median_ms(world, coords, lod=lod)
-        print(f"| {lod} | {len(coords)} | {ms:.3f} | {ms / surface_ms['default@2']:.2f} |")
-
+        coords = lod_surface_chunks(full, lod, 30)
+        plain_ms = median_ms(plain, coords, lod=lod)
+        ms = median_ms(full, coords, lod=lod)
+        print(f"| {lod} | {plain_ms:.3f} | {ms:.3f} | {ms / surface_ms['default@2']:.2f} |")
 
 if __name__ == "__main__":
     main()

@@ -9,7 +9,7 @@ import pytest
 
 from worldgen import World
 from worldgen.errors import InvalidArgumentValue
-from worldgen.terrain import biomes, materials, presets
+from worldgen.terrain import biomes, materials, presets, topdown
 
 SEED = 42
 STONE_LIKE = [materials.STONE, materials.DEEPSLATE, materials.COAL_ORE, materials.IRON_ORE]
@@ -146,3 +146,26 @@ def test_surface_map_keeps_what_biomes_do_not_touch() -> None:
 def test_colorize_uses_the_table() -> None:
     ids = np.array([[biomes.OCEAN, biomes.NO_BIOME]], dtype=np.uint8)
     np.testing.assert_array_equal(biomes.colorize(ids), [[[30, 60, 160], [0, 0, 0]]])
+
+
+@pytest.mark.parametrize("seed", [42, -7])
+def test_settled_cells_take_the_biome_the_lookup_gives(seed: int) -> None:
+    world = World(seed, "default@2")
+    grid = np.arange(-3000, 3000, 3, dtype=np.int64)
+    for zs in (grid[:300], grid[1000:1300]):
+        fast = biomes.biome_grid(world._packed, grid, zs)
+        full = biomes.biome_grid(world._packed, grid, zs, shortcut=False)
+        np.testing.assert_array_equal(fast, full)
+
+
+def test_biome_map_png(world: World) -> None:
+    import io
+
+    from PIL import Image
+
+    png = biomes.render_map(world, 0, 0, 64, 16)
+    with Image.open(io.BytesIO(png)) as image:
+        pixels = np.asarray(image.convert("RGB"))
+    xs = topdown.sample_blocks(0, 64, 16, world.config.cell_width)
+    np.testing.assert_array_equal(pixels, biomes.colorize(biomes.biome_ids(world, xs, xs)))
+    assert biomes.render_map(world, 0, 0, 64, 16) == png

@@ -19,8 +19,8 @@ nearest box: the least sum over parameters of the squared distance outside the i
 (0 inside), ties to the earlier biome of ``LOOKUP_ORDER``. Since the terrain height is made
 from the same fields but never from the biome, the height is continuous across every border.
 
-Exactness: the six parameters are evaluated on the coarse lattice columns (every
-``cell_width`` blocks, the columns the density uses) and interpolated bilinearly to each
+Exactness: the six parameters are evaluated on lattice columns every ``BIOME_CELL`` blocks
+(aligned to world multiples) and interpolated bilinearly to each
 column, x then z, ``a + f * (b - a)``, the upper corner skipped where the fraction is 0 (the
 rule of ``density.axis_cells``). Chunks at every level of detail, maps and
 :func:`biome_ids` all run the one kernel below on the columns they need, so a column's biome
@@ -38,6 +38,7 @@ river and beach sand banks. Ocean, deep ocean, plains and forest keep the rules'
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -70,8 +71,7 @@ NO_BIOME = 255
 """The biome id of every column of a world without biomes (a first-wave config)."""
 
 _ANY = (-2.0, 2.0)
-"""An interval no fBm leaves: the parameter does not matter for the biome."""
-_UNIT = (0.0, 1.0)
+"""An interval no parameter leaves, jitter included: the parameter does not matter."""
 
 
 @dataclass(frozen=True)
@@ -96,8 +96,8 @@ def _box(
     humidity: tuple[float, float] = _ANY,
     continentalness: tuple[float, float] = (0.0, 2.0),
     erosion: tuple[float, float] = _ANY,
-    ridges: tuple[float, float] = _UNIT,
-    valley: tuple[float, float] = _UNIT,
+    ridges: tuple[float, float] = _ANY,
+    valley: tuple[float, float] = _ANY,
 ) -> tuple[tuple[float, float], ...]:
     """A box; the defaults are "any land column"."""
     return (temperature, humidity, continentalness, erosion, ridges, valley)
@@ -111,7 +111,7 @@ BIOMES: tuple[Biome, ...] = (
     # ocean to the shelf edge at -0.1, the coast to 0 (heights -3 to +2).
     Biome(OCEAN, "ocean", (30, 60, 160), _box(continentalness=(-0.35, -0.1))),
     Biome(DEEP_OCEAN, "deep_ocean", (18, 34, 110), _box(continentalness=(-2.0, -0.35))),
-    Biome(BEACH, "beach", (232, 218, 160), _box(continentalness=(-0.1, 0.02))),
+    Biome(BEACH, "beach", (232, 218, 160), _box(continentalness=(-0.1, 0.0))),
     Biome(PLAINS, "plains", (140, 182, 84), _box(temperature=(-0.15, 0.2), humidity=(-2.0, 0.0))),
     Biome(FOREST, "forest", (44, 120, 44), _box(temperature=(-0.15, 0.2), humidity=(0.0, 2.0))),
     Biome(DESERT, "desert", (236, 206, 120), _box(temperature=(0.35, 2.0), humidity=(-2.0, -0.1))),
@@ -134,9 +134,9 @@ BIOMES: tuple[Biome, ...] = (
         STONY_PEAKS,
         "stony_peaks",
         (150, 146, 140),
-        _box(continentalness=(0.05, 2.0), erosion=(-2.0, -0.2), ridges=(0.72, 1.0)),
+        _box(continentalness=(0.05, 2.0), erosion=(-2.0, -0.2), ridges=(0.72, 2.0)),
     ),
-    Biome(RIVER, "river", (60, 110, 220), _box(continentalness=(-0.05, 2.0), valley=(0.5, 1.0))),
+    Biome(RIVER, "river", (60, 110, 220), _box(continentalness=(-0.05, 2.0), valley=(0.5, 2.0))),
     Biome(
         BADLANDS,
         "badlands",
@@ -205,6 +205,12 @@ COLOR_TABLE.setflags(write=False)
 
 _JITTER_BITS = 10
 """Bits of the column hash per parameter's jitter (6 parameters use 60 of 64)."""
+_SETTLE_SLACK = 1e-9
+"""Parameter units of slack in :func:`_settled`, against rounding in the interpolation."""
+BIOME_CELL = 8
+"""Blocks between the lattice columns the biome parameters are evaluated on: climate
+varies over hundreds of blocks and the narrowest biome (a river's, some 30 blocks across) is
+several cells wide, so twice the density's usual cell costs a quarter of the noise."""
 
 
 @numba.njit(cache=True, nogil=True)
@@ -291,6 +297,40 @@ def _held_row(
 
 
 @numba.njit(cache=True, nogil=True)
+def _settled(rows: Floats, held: tuple[int, int], il: int, boxes: Floats, dither: float) -> int:
+    """Box (lookup index) every column of lattice cell ``il`` of the held rows takes, or -1.
+
+    A column's point is an interpolation of its cell's corners (within their range, up to
+    rounding) plus a jitter smaller than ``dither`` per parameter. Boxes are convex, so if
+    every corner lies inside box b by more than the dither, every column's point does
+    (distance 0); if every earlier box is separated from all corners by more than the dither
+    on one side of one parameter, every column's point is outside it (distance > 0). Then
+    the nearest box, ties to the earliest, is b for every column of the cell.
+    """
+    lx = rows.shape[1]
+    margin = dither + _SETTLE_SLACK
+    for b in range(boxes.shape[0]):
+        inside = True
+        separated = False
+        for p in range(_P):
+            low, high = np.inf, -np.inf
+            for end in range(2):
+                for di in range(2):
+                    v = rows[held[end], min(il + di, lx - 1), p]
+                    low = min(low, v)
+                    high = max(high, v)
+            if low < boxes[b, p, 0] + margin or high > boxes[b, p, 1] - margin:
+                inside = False
+            if high < boxes[b, p, 0] - margin or low > boxes[b, p, 1] + margin:
+                separated = True
+        if inside:
+            return b
+        if not separated:
+            return -1
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
 def biome_kernel(
     layers: Floats,
     seeds: Ints,
@@ -303,11 +343,14 @@ def biome_kernel(
     cell: int,
     boxes: Floats,
     order: npt.NDArray[np.uint8],
+    shortcut: bool = True,
 ) -> npt.NDArray[np.uint8]:
     """Biome ids (len(zs), len(xs)) uint8 of the columns (xs[i], zs[k]), both ascending.
 
     The lattice parameters are computed a lattice row at a time (two rows held), so maps of
-    any extent need memory for two rows only.
+    any extent need memory for two rows only. ``shortcut`` takes the biome of a settled cell
+    (:func:`_settled`) without the per-column lookup; the ids are the same either way (the
+    tests compare both).
     """
     lattice_x, x_lower, x_upper, fxs = axis_cells(xs, cell)
     lattice_z, z_lower, z_upper, fzs = axis_cells(zs, cell)
@@ -321,6 +364,8 @@ def biome_kernel(
     hash_seed = seeds[params.TEMPERATURE]
     scale = 2.0 / (1 << _JITTER_BITS)
     mask = (1 << _JITTER_BITS) - 1
+    cell_keys = np.full(lx, -1, dtype=np.int64)  # the row key each cell entry is of
+    cell_boxes = np.full(lx, -1, dtype=np.int64)
     for k in range(nz):
         upper_slot = z_upper[k]
         lower_row = _held_row(
@@ -335,7 +380,17 @@ def biome_kernel(
             )  # fmt: skip
         held = (lower_row, upper_row)
         z_block = zs[k]
+        # Cells of this lattice row whose biome the dither cannot change (see _settled).
+        key = 2 * z_lower[k] + (1 if upper_slot >= 0 else 0)
         for i in range(nx):
+            il = x_lower[i]
+            if shortcut:
+                if cell_keys[il] != key:
+                    cell_keys[il] = key
+                    cell_boxes[il] = _settled(rows, held, il, boxes, dither)
+                if cell_boxes[il] >= 0:
+                    out[k, i] = order[cell_boxes[il]]
+                    continue
             for end in range(2):
                 row = rows[held[end]]
                 for p in range(_P):
@@ -363,7 +418,9 @@ def _sorted_unique(values: npt.ArrayLike, name: str) -> tuple[Ints, Ints]:
     return unique, inverse.astype(np.int64)
 
 
-def biome_grid(packed: params.PackedWorld, cell: int, xs: Ints, zs: Ints) -> npt.NDArray[np.uint8]:
+def biome_grid(
+    packed: params.PackedWorld, xs: Ints, zs: Ints, *, shortcut: bool = True
+) -> npt.NDArray[np.uint8]:
     """:func:`biome_ids` on a world's packed parameters and ascending int64 columns."""
     return biome_kernel(
         packed.layers,
@@ -374,9 +431,10 @@ def biome_grid(packed: params.PackedWorld, cell: int, xs: Ints, zs: Ints) -> npt
         packed.scalars,
         xs,
         zs,
-        cell,
+        BIOME_CELL,
         _BOXES,
         _ORDER,
+        shortcut,
     )
 
 
@@ -391,7 +449,7 @@ def biome_ids(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> npt.NDArray
     z_unique, z_inverse = _sorted_unique(zs, "zs")
     if not enabled(world.config):
         return np.full((z_inverse.size, x_inverse.size), NO_BIOME, dtype=np.uint8)
-    grid = biome_grid(world._packed, world.config.cell_width, x_unique, z_unique)
+    grid = biome_grid(world._packed, x_unique, z_unique)
     return np.ascontiguousarray(grid[z_inverse][:, x_inverse])
 
 
@@ -439,7 +497,7 @@ def decorate(
     zs = _axis(voxel_origin[2], nz, spacing)
     out = np.array(ids, dtype=np.uint8, order="C")
     if config.biomes is not None:
-        _resurface(out, biome_grid(packed, config.cell_width, xs, zs), SURFACE_MAP)
+        _resurface(out, biome_grid(packed, xs, zs), SURFACE_MAP)
     if config.ores is not None:
         ys = _axis(voxel_origin[1], ny, spacing)
         apply_ores(out, xs, ys, zs, packed.layers, packed.seeds, packed.tables, packed.scalars)
@@ -505,3 +563,26 @@ def decorate_top(
         )
         out = flat.reshape(out.shape)
     return out
+
+
+def render_map(world: World, x: int, z: int, size: int, scale: int = 1) -> bytes:
+    """A ``size`` x ``size`` PNG of the biomes of ``world`` (``COLOR_TABLE``), centred on (x, z).
+
+    The same pixels, orientation and limits as ``topdown.render_map`` (what ``worldgen map
+    --biomes`` and a biome tile mode draw); each pixel the biome of its column, exactly.
+    """
+    from PIL import Image  # Pillow is only needed for pictures
+
+    # topdown imports this module (for the top voxels' biome surfaces): import it here.
+    from worldgen.terrain import topdown
+
+    x, z, size, scale = topdown.check_map_args(x, z, size, scale)
+    cell = world.config.cell_width
+    ids = biome_ids(
+        world,
+        topdown.sample_blocks(x, size, scale, cell),
+        topdown.sample_blocks(z, size, scale, cell),
+    )
+    buffer = io.BytesIO()
+    Image.fromarray(colorize(ids), mode="RGB").save(buffer, format="PNG")
+    return buffer.getvalue()
