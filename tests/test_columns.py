@@ -12,11 +12,11 @@ import pytest
 from fastapi import FastAPI
 
 from app.main import create_app
-from app.routes import columns as column_routes
 from app.settings import Settings
 from worldgen import World
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange, Overloaded
 from worldgen.formats.chunk_mesh import water_mesh
+from worldgen.mesh import lod_mesh
 from worldgen.service import ChunkService
 from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
 from worldgen.store import MemoryStore, TieredStore
@@ -143,6 +143,25 @@ def test_every_lod_chunk_with_triangles_is_listed(
 
 @pytest.mark.parametrize("lod", range(1, MAX_LOD + 1))
 @pytest.mark.parametrize(
+    ("preset", "seed", "cx", "cz"), [("default", 9, 2, -3), ("caves", 3, -1, 1)]
+)
+def test_every_lod_mesh_with_triangles_is_listed(
+    preset: str, seed: int, cx: int, cz: int, lod: int
+) -> None:
+    # The real meshes: body and all six transition parts of every chunk of the column.
+    world = World(seed, preset)
+    index = column_index(world, lod, cx, cz)
+    for cy in cy_range(world, lod):
+        chunk = world.chunk(cx, cy, cz, lod=lod)
+        assert chunk.face_density is not None  # every level above 0 has face samples
+        meshes = lod_mesh(chunk.density_halo, chunk.materials_halo, chunk.face_density, 1 << lod)
+        parts = [meshes.body, *meshes.transitions, water_mesh(chunk)]
+        if any(part.triangle_count for part in parts):
+            assert inside(cy, index.any_surface), (cy, index)
+
+
+@pytest.mark.parametrize("lod", range(1, MAX_LOD + 1))
+@pytest.mark.parametrize(
     ("preset", "seed", "cx", "cz"),
     [("default", 42, -1, 0), ("caves", 3, 1, -2), ("islands", 7, 0, 1)],
 )
@@ -246,10 +265,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[AppThread]:
     cache_dir: Path = tmp_path_factory.mktemp("columns-cache")
 
     def make_app(port: int) -> FastAPI:
-        # The column routes on the service (until app/main.py registers them).
-        app = create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
-        app.include_router(column_routes.router)
-        return app
+        return create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
 
     with AppThread(make_app) as running:
         yield running

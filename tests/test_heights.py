@@ -14,7 +14,6 @@ from fastapi import FastAPI
 from PIL import Image
 
 from app.main import create_app
-from app.routes import columns as column_routes
 from app.settings import Settings
 from worldgen import World
 from worldgen.errors import InvalidArgumentValue, UnknownFormat
@@ -167,9 +166,7 @@ def column_server(cache_dir: Path) -> Iterator[AppThread]:
     """The service with the column routes, in a thread of the test (no warm-up)."""
 
     def make_app(port: int) -> FastAPI:
-        app = create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
-        app.include_router(column_routes.router)
-        return app
+        return create_app(Settings(cache_dir=cache_dir, port=port, warmup=False))
 
     with AppThread(make_app) as running:
         yield running
