@@ -1,7 +1,8 @@
 """Milliseconds per chunk (density + materials), by stage, against a naive generator's minimum.
 
-Run ``python bench/chunk.py``. One thread (``NUMBA_NUM_THREADS=1`` is set before numba is
-imported), kernels compiled before timing. For each kind of chunk:
+Run ``python bench/chunk.py [preset]`` (``default`` unless named). One thread
+(``NUMBA_NUM_THREADS=1`` is set before numba is imported), kernels compiled before timing.
+For each kind of chunk:
 
 - **surface**: at least 100 distinct ``default`` chunks (N = 32) that hold both solid and air
   voxels, found by scanning random columns (the search is not timed);
@@ -18,15 +19,25 @@ fBm evaluated at the same 33^3 points (its coordinate array built before the clo
 Targets (issue 3): a surface chunk in at most 1.5 ms on one thread, at least 3x faster than the
 fBm alone; sky chunks at most 0.05 ms.
 
-Levels of detail (issue 10): for each level k, at least ``LOD_CHUNKS`` distinct top-surface
-chunks of that level (the highest chunk of a random column holding both solid and air
-samples), the median of ``world.chunk(cx, cy, cz, lod=k)`` (density and materials), of that
-plus ``face_density`` (what a transition mesher needs), and of the body with its
-marching-cubes mesh (``Chunk.mesh``, the mesher there is today), each as a ratio to a LOD-0
-surface chunk (the median above). Targets: a body at most 1.3x, with transitions at most 2x
-(the issue counts meshing in both). The work per chunk is counted too: lattice columns
-(four 2D fBm each) and lattice points (up to four 3D fBm each, fewer where the noise
-provably cannot change the clamped value).
+Levels of detail (issue 10), two tables.
+
+**Single chunks**: for each level k, at least ``LOD_CHUNKS`` distinct top-surface chunks of
+that level (the highest chunk of a random column holding both solid and air samples), the
+median of ``world.chunk(cx, cy, cz, lod=k)`` (density and materials), of that plus
+``face_density`` (what a transition mesher needs), and of the body with its marching-cubes
+mesh (``Chunk.mesh``), each as a ratio to a LOD-0 surface chunk (the median above). Each run
+uses a fresh ``World`` (made before the clock starts), so no chunk profits from the per-world
+column cache (``world.COLUMN_CACHE_SIZE``): these are the cold, worst-case figures.
+
+**Per chunk column**: for ``LOD_COLUMNS`` random chunk columns (k, cx, cz) per level, every
+chunk of the column's ``surface`` range (``worldgen.terrain.columns.column_index``: the
+chunks a horizon client fetches, 1-3 per column), generated in turn by one fresh ``World``:
+the median over columns of the milliseconds for the whole column (bodies, and bodies with
+faces), and that divided by the column's chunks as a ratio to the LOD-0 surface chunk.
+
+Targets: a body at most 1.3x, with transitions at most 2x (the issue counts meshing in both).
+The work per chunk is counted too: lattice columns (four 2D fBm each) and lattice points (up
+to four 3D fBm each, fewer where the noise provably cannot change the clamped value).
 """
 
 from __future__ import annotations
@@ -35,11 +46,11 @@ import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
-import functools
 import pathlib
 import platform
 import random
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -52,12 +63,16 @@ import worldgen
 from worldgen import World
 from worldgen.terrain import density as density_field
 from worldgen.terrain import world as world_module
+from worldgen.terrain.columns import column_index
 from worldgen.terrain.lod import MAX_LOD
 
 SEED = 42
+PRESET = sys.argv[1] if len(sys.argv) > 1 else "default"
+"""The preset measured: ``python bench/chunk.py default@2`` for another one."""
 SURFACE_CHUNKS = 120
 LOD_CHUNKS = 40
 LOD_REPEATS = 3
+LOD_COLUMNS = 12
 TARGET_LOD_BODY = 1.3
 TARGET_LOD_TRANSITIONS = 2.0
 UNIFORM_CHUNKS = 200
@@ -114,24 +129,62 @@ def lod_surface_chunks(world: World, lod: int, count: int) -> list[tuple[int, in
 
 
 def median_ms(
-    world: World, coords: list[tuple[int, int, int]], *, lod: int = 0, work: str = "body"
+    world: World,
+    coords: list[tuple[int, int, int]],
+    *,
+    lod: int = 0,
+    work: str = "body",
+    cold: bool = False,
 ) -> float:
     """Median over the chunks of the best of REPEATS runs of ``work`` on each.
 
     work: ``body`` (density and materials), ``faces`` (that and ``face_density``) or
-    ``mesh`` (the body and its marching-cubes mesh).
+    ``mesh`` (the body and its marching-cubes mesh). ``cold``: each run on a fresh ``World``
+    of the same preset and seed (made before the clock starts), so nothing is cached.
     """
 
-    def run(c: tuple[int, int, int]) -> None:
-        chunk = world.chunk(*c, lod=lod)
+    def run(c: tuple[int, int, int]) -> float:
+        target = World(SEED, PRESET) if cold else world
+        started = time.perf_counter()
+        chunk = target.chunk(*c, lod=lod)
         if work == "faces":
             _ = chunk.face_density
         elif work == "mesh":
             chunk.mesh()
+        return time.perf_counter() - started
 
     repeats = REPEATS if lod == 0 else LOD_REPEATS
-    per_chunk = [min(_time(functools.partial(run, c)) for _ in range(repeats)) for c in coords]
+    per_chunk = [min(run(c) for _ in range(repeats)) for c in coords]
     return statistics.median(per_chunk) * 1000.0
+
+
+def column_ms(world: World, lod: int, count: int) -> tuple[float, float, float]:
+    """(chunks, body ms, body+faces ms) per chunk column of level ``lod``, medians.
+
+    ``count`` random chunk columns; for each, every chunk of its ``surface`` range generated
+    by one fresh ``World`` (best of LOD_REPEATS runs, a fresh world each).
+    """
+    rng = random.Random(101 + lod)
+    reach = max(200 >> lod, 4)
+    chunks, bodies, faced = [], [], []
+    for _ in range(count):
+        cx, cz = rng.randrange(-reach, reach), rng.randrange(-reach, reach)
+        low, high = column_index(world, lod, cx, cz).surface
+        stack = [(cx, cy, cz) for cy in range(low, high + 1)]
+
+        def run(faces: bool, stack: list[tuple[int, int, int]] = stack) -> float:
+            fresh = World(SEED, PRESET)
+            started = time.perf_counter()
+            for c in stack:
+                chunk = fresh.chunk(*c, lod=lod)
+                if faces:
+                    _ = chunk.face_density
+            return time.perf_counter() - started
+
+        chunks.append(len(stack))
+        bodies.append(min(run(False) for _ in range(LOD_REPEATS)) * 1000.0)
+        faced.append(min(run(lod > 0) for _ in range(LOD_REPEATS)) * 1000.0)
+    return statistics.median(chunks), statistics.median(bodies), statistics.median(faced)
 
 
 def lattice_work(world: World, coords: tuple[int, int, int], lod: int) -> tuple[int, int]:
@@ -213,7 +266,7 @@ def fastnoise_fbm_ms(origin: tuple[int, int, int]) -> float:
 
 def main() -> None:
     worldgen.warmup()
-    world = World(SEED, "default")
+    world = World(SEED, PRESET)
     surface = surface_chunks(world, SURFACE_CHUNKS)
     top = world.config.max_y // 32 - 1
     sky = [
@@ -244,7 +297,7 @@ def main() -> None:
     print("|---|---:|---:|---:|---|---|")
     ratio = fbm_ms / surface_ms
     print(
-        f"| surface (default, N=32) | {len(surface)} | {surface_ms:.3f} | {ratio:.2f}x faster | "
+        f"| surface ({PRESET}, N=32) | {len(surface)} | {surface_ms:.3f} | {ratio:.2f}x faster | "
         f"<= {TARGET_SURFACE_MS} ms, >= {TARGET_RATIO}x | "
         f"{'met' if surface_ms <= TARGET_SURFACE_MS and ratio >= TARGET_RATIO else 'missed'} |"
     )
@@ -273,8 +326,9 @@ def lod_table(world: World, surface: list[tuple[int, int, int]], surface_ms: flo
         for w in zip(*(lattice_work(world, c, 0) for c in surface), strict=True)
     )
     print(
-        f"\nlevels of detail: top-surface chunks per level, ratios to a LOD-0 surface chunk "
-        f"({surface_ms:.3f} ms body, {mesh_ms:.3f} ms with its mesh)\n"
+        f"\nlevels of detail, single chunks (cold: a fresh World per run): top-surface chunks "
+        f"per level, ratios to a LOD-0 surface chunk ({surface_ms:.3f} ms body, "
+        f"{mesh_ms:.3f} ms with its mesh)\n"
     )
     print(
         "| lod | chunks | body ms | x | +faces ms | x | body+mesh ms | x | columns | points "
@@ -284,9 +338,9 @@ def lod_table(world: World, surface: list[tuple[int, int, int]], surface_ms: flo
     shares = {}
     for lod in range(MAX_LOD + 1):
         coords = surface if lod == 0 else lod_surface_chunks(world, lod, LOD_CHUNKS)
-        body = median_ms(world, coords, lod=lod)
-        faces = median_ms(world, coords, lod=lod, work="faces") if lod else body
-        meshed = median_ms(world, coords, lod=lod, work="mesh")
+        body = median_ms(world, coords, lod=lod, cold=True)
+        faces = median_ms(world, coords, lod=lod, work="faces", cold=True) if lod else body
+        meshed = median_ms(world, coords, lod=lod, work="mesh", cold=True)
         columns, points = (
             statistics.median(w)
             for w in zip(*(lattice_work(world, c, lod) for c in coords), strict=True)
@@ -306,6 +360,19 @@ def lod_table(world: World, surface: list[tuple[int, int, int]], surface_ms: flo
     print("|---:|" + "---:|" * len(SPARSE_STAGES))
     for lod, values in shares.items():
         print(f"| {lod} | " + " | ".join(f"{v:.3f}" for v in values.values()) + " |")
+    print(
+        f"\nper chunk column: the column index's surface chunks of {LOD_COLUMNS} random "
+        f"columns per level, one fresh World per column (medians); per chunk = column / "
+        f"chunks, x = per chunk / LOD-0 surface chunk ({surface_ms:.3f} ms)\n"
+    )
+    print("| lod | chunks per column | body ms | per chunk x | +faces ms | per chunk x |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for lod in range(MAX_LOD + 1):
+        chunks, body, faces = column_ms(world, lod, LOD_COLUMNS)
+        print(
+            f"| {lod} | {chunks:.1f} | {body:.3f} | {body / chunks / surface_ms:.2f} | "
+            f"{faces:.3f} | {faces / chunks / surface_ms:.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -454,3 +454,39 @@ def test_chunks_at_the_edge_of_the_world(lod: int) -> None:
         cy = _surface_cy(world, cx, cz, lod)
         _assert_matches_lod0(world, (cx, cy, cz), lod)
         assert world.chunk(cx, cy, cz, lod=lod).face_density is not None
+
+
+# --- the column cache ----------------------------------------------------------------------
+
+
+def _chunk_bytes(world: World, coords: tuple[int, int, int], lod: int) -> bytes:
+    chunk = world.chunk(*coords, lod=lod)
+    faces = chunk.face_density
+    assert faces is not None
+    return chunk.density_halo.tobytes() + chunk.materials_halo.tobytes() + faces.tobytes()
+
+
+@pytest.mark.parametrize("lod", [1, 3])
+def test_column_cache_hits_give_the_same_bytes(lod: int) -> None:
+    """Chunks of one column in any order, faces first or last, equal fresh worlds' chunks."""
+    span = N << lod
+    stack = [(2, cy, -3) for cy in range(-(-384 // span) - 1, -256 // span - 1, -1)]
+    alone = [_chunk_bytes(World(11, "default"), c, lod) for c in stack]
+    shared = World(11, "default")
+    cy = _surface_cy(shared, 2, -3, lod)  # fills the body columns
+    faces_first = shared.chunk(2, cy, -3, lod=lod).face_density  # and the face columns
+    assert faces_first is not None
+    assert [_chunk_bytes(shared, c, lod) for c in stack] == alone
+    assert len(shared._columns) == 1
+
+
+def test_column_cache_is_bounded() -> None:
+    from worldgen.terrain import world as world_module
+
+    world = World(11, "default")
+    size = world_module.COLUMN_CACHE_SIZE
+    for cx in range(size + 3):
+        world.chunk(cx, 0, 0, lod=2)
+    assert len(world._columns) == size
+    assert (4, 0, 0) not in world._columns  # the least recently used went first
+    assert (4, (size + 2) * N * 4, 0) in world._columns

@@ -495,6 +495,42 @@ def sparse_column_grid(
 
 
 @numba.njit(cache=True, nogil=True)
+def fill_column_grid(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    xs: Ints,
+    zs: Ints,
+    rows: Ints,
+    columns: Ints,
+    fields: Floats,
+    done: npt.NDArray[np.bool_],
+) -> None:
+    """Fill the column fields of grid entries [rows[k], columns[i]] not yet ``done``.
+
+    xs, zs : the grid's (nx,) and (nz,) int64 world coordinates; fields : (3, nz, nx)
+    float64, height, overhang amplitude and cave ceiling of column (xs[i], zs[k]) (the
+    values of :func:`column_fields`), written where ``done`` (nz, nx) is False, which is then
+    set. Entries already done are left as they are, so a grid filled in parts holds what one
+    :func:`sparse_column_grid` call over all of it would.
+    """
+    for k in rows:
+        for i in columns:
+            if done[k, i]:
+                continue
+            h, a, c = column_fields(
+                layers, seeds, tables, splines, counts, scalars, float(xs[i]), float(zs[k])
+            )
+            fields[0, k, i] = h
+            fields[1, k, i] = a
+            fields[2, k, i] = c
+            done[k, i] = True
+
+
+@numba.njit(cache=True, nogil=True)
 def sparse_lattice_grid(
     layers: Floats,
     seeds: Ints,

@@ -20,7 +20,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TypeVar
@@ -44,6 +46,15 @@ ArrayT = TypeVar("ArrayT", bound=np.ndarray)
 HALO = 2
 """Extra density points generated on each side of a chunk: one for central-difference normals
 of the mesh, one more for the steepness of the materials on the chunk's outer voxels."""
+
+COLUMN_CACHE_SIZE = 256
+"""LOD chunk columns (lod, cx, cz) whose lattice column fields a ``World`` keeps, least
+recently used dropped first. Column fields depend on (x, z) only, so every chunk of a chunk
+column (any cy) and its face planes use the same ones: the second and later chunks of a
+column compute none. An entry is at most (N + 4 + N + 1)^2 columns (the body's halo columns
+at spacing s and the face planes' at s/2) of three float64 and a flag: about 110 KB for
+N = 32 with faces, 31 KB without, so at most about 28 MB per world. Hit or miss, a chunk's
+bytes are the same (the fields are a pure function of the column)."""
 
 
 def _readonly(array: ArrayT) -> ArrayT:
@@ -182,6 +193,52 @@ class Chunk:
         return not bool((self.density[:-1, :-1, :-1] > 0).any())
 
 
+class _ColumnGrid:
+    """The lattice column fields of one LOD chunk column, computed on demand and kept.
+
+    A grid over the union of the lattice x (and z) coordinates its chunks' bodies and face
+    planes use (``xs``, ``zs``: ascending int64 world blocks); ``fields`` (3, nz, nx)
+    float64 height, overhang amplitude and cave ceiling, valid where ``done`` (nz, nx).
+    Thread-safe: one lock per grid, held while missing entries are computed.
+    """
+
+    def __init__(self, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]) -> None:
+        self.xs = xs
+        self.zs = zs
+        self.fields = np.empty((3, zs.size, xs.size), dtype=np.float64)  # valid where done
+        self.done = np.zeros((zs.size, xs.size), dtype=np.bool_)
+        self._lock = threading.Lock()
+
+    def get(
+        self,
+        packed: PackedWorld,
+        lattice_x: npt.NDArray[np.int64],
+        lattice_z: npt.NDArray[np.int64],
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Height, amplitude, ceiling ((len(lattice_z), len(lattice_x)) float64, fresh arrays)
+        at the columns (lattice_x[i], lattice_z[k]), all of which the grid holds."""
+        columns = np.searchsorted(self.xs, lattice_x)
+        rows = np.searchsorted(self.zs, lattice_z)
+        with self._lock:
+            if not self.done[np.ix_(rows, columns)].all():
+                density_field.fill_column_grid(
+                    packed.layers,
+                    packed.seeds,
+                    packed.tables,
+                    packed.splines,
+                    packed.spline_counts,
+                    packed.scalars,
+                    self.xs,
+                    self.zs,
+                    rows,
+                    columns,
+                    self.fields,
+                    self.done,
+                )
+            picked = self.fields[:, rows[:, None], columns[None, :]]
+        return picked[0], picked[1], picked[2]
+
+
 class World:
     """A world: a config and a seed. Cheap to create; chunks are generated on demand.
 
@@ -212,6 +269,9 @@ class World:
         low, high = config.surface_bounds()
         self._surface_low = low
         self._surface_high = high
+        # LOD chunk columns' lattice column fields, by (spacing, x, z) of the column's origin.
+        self._columns: OrderedDict[tuple[int, int, int], _ColumnGrid] = OrderedDict()
+        self._columns_lock = threading.Lock()
 
     def __repr__(self) -> str:
         return f"World(seed={self.seed}, preset={self.config.name!r})"
@@ -395,7 +455,13 @@ class World:
         n = self.chunk_size
         xs, ys, zs = self.sample_axes(origin, spacing)
         fine_origin = (int(xs[0]), int(ys[0]), int(zs[0]))
-        fields = self._sparse_density(xs, ys, zs, skip_uniform=skip_uniform)
+        fields = self._sparse_density(
+            xs,
+            ys,
+            zs,
+            functools.partial(self._column_grid, origin, spacing),
+            skip_uniform=skip_uniform,
+        )
         if isinstance(fields, float):
             return self._uniform(origin, fields, open_air=fields < 0, spacing=spacing)
         density, terrain = fields
@@ -406,6 +472,32 @@ class World:
         )
         ids = biomes.decorate(self._packed, self.config, ids, voxel_origin, spacing)  # (F)
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
+
+    def _column_grid(self, origin: tuple[int, int, int], spacing: int) -> _ColumnGrid:
+        """The kept column fields of the LOD chunk column at ``origin`` (x and z), made empty on
+        first use; least recently used ones beyond ``COLUMN_CACHE_SIZE`` are dropped."""
+        key = (spacing, origin[0], origin[2])
+        with self._columns_lock:
+            grid = self._columns.get(key)
+            if grid is not None:
+                self._columns.move_to_end(key)
+                return grid
+        n, cell = self.chunk_size, self.config.cell_width
+        body_x, _, body_z = self.sample_axes(origin, spacing)
+        axes = []
+        for a, body in ((0, body_x), (2, body_z)):
+            face = _axis(origin[a], 2 * n + 1, spacing // 2)
+            axes.append(
+                np.union1d(
+                    density_field.axis_cells(body, cell)[0], density_field.axis_cells(face, cell)[0]
+                )
+            )
+        with self._columns_lock:
+            grid = self._columns.setdefault(key, _ColumnGrid(axes[0], axes[1]))
+            self._columns.move_to_end(key)
+            while len(self._columns) > COLUMN_CACHE_SIZE:
+                self._columns.popitem(last=False)
+        return grid
 
     def sample_axes(
         self, origin: tuple[int, int, int], spacing: int
@@ -429,6 +521,7 @@ class World:
         xs: npt.NDArray[np.int64],
         ys: npt.NDArray[np.int64],
         zs: npt.NDArray[np.int64],
+        columns: Callable[[], _ColumnGrid],
         *,
         skip_uniform: bool = True,
         terrain: bool = True,
@@ -436,7 +529,10 @@ class World:
         """Final and terrain density (each (ny, nz, nx) float32) at the points (xs, ys, zs).
 
         xs, ys, zs : ascending int64 world coordinates. Only the lattice points those points'
-        cells use are evaluated. ``terrain=False`` leaves the terrain density out (None).
+        cells use are evaluated; their column fields come from ``columns()`` (the chunk
+        column's :meth:`_column_grid`, asked for only past the whole-world bounds), which must
+        hold every lattice column they need.
+        ``terrain=False`` leaves the terrain density out (None).
         Returns instead the value (+L or -L) every point provably
         has when the needed lattice lies wholly above every surface or below every surface
         and cave (the same bounds as :meth:`_generate`, over the needed lattice only; a
@@ -460,16 +556,7 @@ class World:
             return -limit
         if skip_uniform and ly_top <= self._surface_low and ly_top < caves_reach:
             return limit
-        heights, amplitudes, ceilings = density_field.sparse_column_grid(
-            packed.layers,
-            packed.seeds,
-            packed.tables,
-            packed.splines,
-            packed.spline_counts,
-            packed.scalars,
-            lattice_x,
-            lattice_z,
-        )
+        heights, amplitudes, ceilings = columns().get(packed, lattice_x, lattice_z)
         if skip_uniform and ly0 >= float((heights + amplitudes).max()) + limit:
             return -limit
         if (
@@ -515,6 +602,7 @@ class World:
         faces = np.empty((len(FACES), side, side), dtype=np.float32)
         density = density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2]
         every = [_axis(origin[a], side, half) for a in range(3)]
+        grid = functools.partial(self._column_grid, origin, spacing)
         for axis in range(3):  # x, y, z: one pair of opposite planes at a time
             array_axis = (2, 0, 1)[axis]
             # World axes of the in-plane array axes, in array order ([y, z, x] minus normal).
@@ -534,7 +622,7 @@ class World:
                 points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
                 points[rows] = every[rows][row_step[0] :: row_step[1]]
                 points[columns] = every[columns][column_step[0] :: column_step[1]]
-                fields = self._sparse_density(*points, terrain=False)
+                fields = self._sparse_density(points[0], points[1], points[2], grid, terrain=False)
                 pair[(slice(None), *target)] = (
                     fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
                 )
