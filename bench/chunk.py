@@ -1,7 +1,8 @@
 """Milliseconds per chunk (density + materials), by stage, against a naive generator's minimum.
 
 Run ``python bench/chunk.py [preset]`` (``default`` unless named). One thread
-(``NUMBA_NUM_THREADS=1`` is set before numba is imported), kernels compiled before timing.
+(``NUMBA_NUM_THREADS=1`` is set before numba is imported), kernels compiled before timing,
+times in CPU milliseconds of that thread (``CLOCK``).
 For each kind of chunk:
 
 - **surface**: at least 100 distinct ``default`` chunks (N = 32) that hold both solid and air
@@ -66,6 +67,10 @@ from worldgen.terrain import world as world_module
 from worldgen.terrain.columns import column_index
 from worldgen.terrain.lod import MAX_LOD
 
+CLOCK = time.perf_counter if os.environ.get("BENCH_CLOCK") == "wall" else time.thread_time
+"""The clock: this thread's CPU time, so other processes on a shared machine do not inflate
+the figures (the work is one thread: on an idle machine it equals the wall time);
+``BENCH_CLOCK=wall`` for ``time.perf_counter``."""
 SEED = 42
 PRESET = sys.argv[1] if len(sys.argv) > 1 else "default"
 """The preset measured: ``python bench/chunk.py default@2`` for another one."""
@@ -145,13 +150,13 @@ def median_ms(
 
     def run(c: tuple[int, int, int]) -> float:
         target = World(SEED, PRESET) if cold else world
-        started = time.perf_counter()
+        started = CLOCK()
         chunk = target.chunk(*c, lod=lod)
         if work == "faces":
             _ = chunk.face_density
         elif work == "mesh":
             chunk.mesh()
-        return time.perf_counter() - started
+        return CLOCK() - started
 
     repeats = REPEATS if lod == 0 else LOD_REPEATS
     per_chunk = [min(run(c) for _ in range(repeats)) for c in coords]
@@ -174,12 +179,12 @@ def column_ms(world: World, lod: int, count: int) -> tuple[float, float, float]:
 
         def run(faces: bool, stack: list[tuple[int, int, int]] = stack) -> float:
             fresh = World(SEED, PRESET)
-            started = time.perf_counter()
+            started = CLOCK()
             for c in stack:
                 chunk = fresh.chunk(*c, lod=lod)
                 if faces:
                     _ = chunk.face_density
-            return time.perf_counter() - started
+            return CLOCK() - started
 
         chunks.append(len(stack))
         bodies.append(min(run(False) for _ in range(LOD_REPEATS)) * 1000.0)
@@ -214,9 +219,11 @@ def lattice_work(world: World, coords: tuple[int, int, int], lod: int) -> tuple[
 
 
 def _time(run: Callable[[], Any]) -> float:
-    started = time.perf_counter()
+    # The peer's time: CPU time of the whole process (its library may use threads).
+    clock = time.perf_counter if CLOCK is time.perf_counter else time.process_time
+    started = clock()
     run()
-    return time.perf_counter() - started
+    return clock() - started
 
 
 def stage_shares(
@@ -229,9 +236,9 @@ def stage_shares(
 
     def timed(name: str, function: Callable[..., Any]) -> Callable[..., Any]:
         def wrapper(*args: Any) -> Any:
-            started = time.perf_counter()
+            started = CLOCK()
             result = function(*args)
-            spent[name][-1] += time.perf_counter() - started
+            spent[name][-1] += CLOCK() - started
             return result
 
         return wrapper

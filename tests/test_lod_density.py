@@ -490,3 +490,34 @@ def test_column_cache_is_bounded() -> None:
     assert len(world._columns) == size
     assert (4, 0, 0) not in world._columns  # the least recently used went first
     assert (4, (size + 2) * N * 4, 0) in world._columns
+
+
+@pytest.mark.parametrize("preset", presets.names())
+def test_lazy_cave_terms_equal_lattice_density(preset: str) -> None:
+    """``lazy_lattice_density`` skips cave noise that cannot matter: same bits everywhere."""
+    world = _world(preset, 5)
+    packed = world._packed
+    config = world.config
+    rng = np.random.default_rng(17)
+    low = config.caves.min_y if config.caves.enabled else config.min_y
+    caves_seen = 0
+    for _ in range(3000):
+        x, z = (float(v) for v in rng.integers(-5000, 5000, 2))
+        h, a, c = density_field.column_fields(
+            packed.layers,
+            packed.seeds,
+            packed.tables,
+            packed.splines,
+            packed.spline_counts,
+            packed.scalars,
+            x,
+            z,
+        )
+        y = float(rng.integers(low - 8, int(h) + 24))
+        args = (packed.layers, packed.seeds, packed.tables, packed.scalars, x, y, z, h, a, c)
+        expected = density_field.lattice_density(*args)
+        got = density_field.lazy_lattice_density(*args)
+        assert np.array(got).tobytes() == np.array(expected).tobytes(), (x, y, z)
+        caves_seen += expected[1] < expected[0]
+    if config.caves.enabled:
+        assert caves_seen > 30, caves_seen  # the cave terms won somewhere

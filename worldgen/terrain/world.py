@@ -620,8 +620,10 @@ class World:
             for row_step, column_step, target in products:
                 points = list(every)
                 points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
-                points[rows] = every[rows][row_step[0] :: row_step[1]]
-                points[columns] = every[columns][column_step[0] :: column_step[1]]
+                points[rows] = np.ascontiguousarray(every[rows][row_step[0] :: row_step[1]])
+                points[columns] = np.ascontiguousarray(
+                    every[columns][column_step[0] :: column_step[1]]
+                )
                 fields = self._sparse_density(points[0], points[1], points[2], grid, terrain=False)
                 pair[(slice(None), *target)] = (
                     fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
