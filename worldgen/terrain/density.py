@@ -262,6 +262,72 @@ def lattice_density(
 
 
 @numba.njit(cache=True, nogil=True)
+def lazy_lattice_density(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    scalars: Floats,
+    x: float,
+    y: float,
+    z: float,
+    height: float,
+    amplitude: float,
+    ceiling: float,
+) -> tuple[float, float]:
+    """:func:`lattice_density`, bit for bit, sampling a cave noise only if it can matter.
+
+    The terrain term is computed as there. The final density there is
+    ``clamp(min(terrain, min(cheese, spaghetti) + lift))``; rounding is monotone, so
+    ``min(cheese, spaghetti) + lift`` equals ``min(cheese + lift, spaghetti + lift)`` exactly
+    (neither is ever -0.0: ``lift >= +0``), and the terms are taken one at a time: cheese
+    first, then spaghetti noise ``a``; noise ``b`` only if the least spaghetti can be given
+    ``a`` (``b = 0``: ``sqrt(a*a + b*b)`` rounds to at least ``sqrt(a*a)``) is below the
+    running minimum, and the spaghetti only if the least it can be at all is (the cheese
+    already at ``-L`` decides the clamp). A term at or above the running minimum cannot
+    change it, so the result is the same value; the noise lies in [-1, 1] as
+    :func:`lattice_density` assumes for its own bound.
+    """
+    limit = scalars[params.DENSITY_LIMIT]
+    base = height - y
+    terrain = base
+    if amplitude > 0.0 and abs(base) < amplitude + limit:
+        stretch = scalars[params.OVERHANG_STRETCH]
+        terrain = base + amplitude * layer3(
+            layers, seeds, tables, params.OVERHANG, x, y * stretch, z
+        )
+    terrain = _clamp(terrain, limit)
+    if not (
+        scalars[params.CAVES_ENABLED] != 0.0
+        and terrain > -limit
+        and y >= scalars[params.CAVE_MIN_Y]
+    ):
+        return terrain, terrain
+    lift = max(y - ceiling, 0.0) * scalars[params.CAVE_FADE]
+    threshold = scalars[params.CHEESE_THRESHOLD]
+    cheese_sharpness = scalars[params.CHEESE_SHARPNESS]
+    radius = scalars[params.SPAGHETTI_RADIUS]
+    spaghetti_sharpness = scalars[params.SPAGHETTI_SHARPNESS]
+    lowest_cheese = (threshold - 1.0) * cheese_sharpness
+    lowest_spaghetti = -radius * spaghetti_sharpness
+    if min(lowest_cheese, lowest_spaghetti) + lift >= terrain:
+        return terrain, terrain  # lattice_density's own skip
+    least = terrain  # the running minimum
+    if lowest_cheese + lift < least:
+        cheese_y = y * scalars[params.CHEESE_STRETCH]
+        cheese = (
+            threshold - layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z)
+        ) * cheese_sharpness
+        least = min(least, cheese + lift)
+    if least > -limit and lowest_spaghetti + lift < least:
+        a = layer3(layers, seeds, tables, params.SPAGHETTI_A, x, y, z)
+        if (math.sqrt(a * a) - radius) * spaghetti_sharpness + lift < least:
+            b = layer3(layers, seeds, tables, params.SPAGHETTI_B, x, y, z)
+            spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
+            least = min(least, spaghetti + lift)
+    return terrain, _clamp(least, limit)
+
+
+@numba.njit(cache=True, nogil=True)
 def column_grid(
     layers: Floats,
     seeds: Ints,
@@ -324,12 +390,26 @@ def lattice_grid(
     nz, nx = height.shape
     terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
     final = np.empty((ny, nz, nx), dtype=np.float64)
+    limit = scalars[params.DENSITY_LIMIT]
+    caves_below = scalars[params.CAVE_MIN_Y] if scalars[params.CAVES_ENABLED] != 0.0 else np.inf
     for j in range(ny):
         y = float(y0 + j * cell_y)
         for k in range(nz):
             z = float(z0 + k * cell)
             for i in range(nx):
-                t, d = lattice_density(
+                # The shortcut of sparse_lattice_grid (open sky, cave-free rock).
+                base = height[k, i] - y
+                a = amplitude[k, i]
+                if a <= 0.0 or not abs(base) < a + limit:
+                    if base <= -limit:
+                        terrain[j, k, i] = -limit
+                        final[j, k, i] = -limit
+                        continue
+                    if base >= limit and y < caves_below:
+                        terrain[j, k, i] = limit
+                        final[j, k, i] = limit
+                        continue
+                t, d = lazy_lattice_density(
                     layers,
                     seeds,
                     tables,
@@ -528,72 +608,6 @@ def fill_column_grid(
             fields[1, k, i] = a
             fields[2, k, i] = c
             done[k, i] = True
-
-
-@numba.njit(cache=True, nogil=True)
-def lazy_lattice_density(
-    layers: Floats,
-    seeds: Ints,
-    tables: Tables,
-    scalars: Floats,
-    x: float,
-    y: float,
-    z: float,
-    height: float,
-    amplitude: float,
-    ceiling: float,
-) -> tuple[float, float]:
-    """:func:`lattice_density`, bit for bit, sampling a cave noise only if it can matter.
-
-    The terrain term is computed as there. The final density there is
-    ``clamp(min(terrain, min(cheese, spaghetti) + lift))``; rounding is monotone, so
-    ``min(cheese, spaghetti) + lift`` equals ``min(cheese + lift, spaghetti + lift)`` exactly
-    (neither is ever -0.0: ``lift >= +0``), and the terms are taken one at a time: cheese
-    first, then spaghetti noise ``a``; noise ``b`` only if the least spaghetti can be given
-    ``a`` (``b = 0``: ``sqrt(a*a + b*b)`` rounds to at least ``sqrt(a*a)``) is below the
-    running minimum, and the spaghetti only if the least it can be at all is (the cheese
-    already at ``-L`` decides the clamp). A term at or above the running minimum cannot
-    change it, so the result is the same value; the noise lies in [-1, 1] as
-    :func:`lattice_density` assumes for its own bound.
-    """
-    limit = scalars[params.DENSITY_LIMIT]
-    base = height - y
-    terrain = base
-    if amplitude > 0.0 and abs(base) < amplitude + limit:
-        stretch = scalars[params.OVERHANG_STRETCH]
-        terrain = base + amplitude * layer3(
-            layers, seeds, tables, params.OVERHANG, x, y * stretch, z
-        )
-    terrain = _clamp(terrain, limit)
-    if not (
-        scalars[params.CAVES_ENABLED] != 0.0
-        and terrain > -limit
-        and y >= scalars[params.CAVE_MIN_Y]
-    ):
-        return terrain, terrain
-    lift = max(y - ceiling, 0.0) * scalars[params.CAVE_FADE]
-    threshold = scalars[params.CHEESE_THRESHOLD]
-    cheese_sharpness = scalars[params.CHEESE_SHARPNESS]
-    radius = scalars[params.SPAGHETTI_RADIUS]
-    spaghetti_sharpness = scalars[params.SPAGHETTI_SHARPNESS]
-    lowest_cheese = (threshold - 1.0) * cheese_sharpness
-    lowest_spaghetti = -radius * spaghetti_sharpness
-    if min(lowest_cheese, lowest_spaghetti) + lift >= terrain:
-        return terrain, terrain  # lattice_density's own skip
-    least = terrain  # the running minimum
-    if lowest_cheese + lift < least:
-        cheese_y = y * scalars[params.CHEESE_STRETCH]
-        cheese = (
-            threshold - layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z)
-        ) * cheese_sharpness
-        least = min(least, cheese + lift)
-    if least > -limit and lowest_spaghetti + lift < least:
-        a = layer3(layers, seeds, tables, params.SPAGHETTI_A, x, y, z)
-        if (math.sqrt(a * a) - radius) * spaghetti_sharpness + lift < least:
-            b = layer3(layers, seeds, tables, params.SPAGHETTI_B, x, y, z)
-            spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
-            least = min(least, spaghetti + lift)
-    return terrain, _clamp(least, limit)
 
 
 @numba.njit(cache=True, nogil=True)
