@@ -92,7 +92,7 @@ STAGES = {
     "materials": (world_module, "assign_materials"),
 }
 SPARSE_STAGES = {
-    "columns": (density_field, "sparse_column_grid"),
+    "columns": (density_field, "fill_column_grid"),
     "lattice": (density_field, "sparse_lattice_grid"),
     "interpolation": (density_field, "sparse_interpolate"),
     "materials": (world_module, "assign_materials"),
@@ -249,7 +249,7 @@ def stage_shares(
         for c in coords:
             for name in stages:
                 spent[name].append(0.0)
-            world.chunk(*c, lod=lod)
+            (World(SEED, PRESET) if lod else world).chunk(*c, lod=lod)  # LOD: cold caches
     finally:
         for name, (module, attr) in stages.items():
             setattr(module, attr, originals[name])

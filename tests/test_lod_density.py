@@ -521,3 +521,25 @@ def test_lazy_cave_terms_equal_lattice_density(preset: str) -> None:
         caves_seen += expected[1] < expected[0]
     if config.caves.enabled:
         assert caves_seen > 30, caves_seen  # the cave terms won somewhere
+
+
+@pytest.mark.parametrize("preset", ["default", "perlin", "caves"])
+def test_capped_layer3_is_layer3_or_a_proof(preset: str) -> None:
+    """Exact answers are layer3's bits; a stop means layer3 really is at most the cap."""
+    from worldgen.terrain import params
+
+    packed = _world(preset, 8)._packed
+    rng = np.random.default_rng(3)
+    stopped = 0
+    for _ in range(4000):
+        x, y, z = (float(v) for v in rng.uniform(-3000, 3000, 3))
+        cap = float(rng.uniform(-0.3, 0.6))
+        args = (packed.layers, packed.seeds, packed.tables, params.CHEESE, x, y, z)
+        value = density_field.layer3(*args)
+        got, exact = density_field.capped_layer3(*args, cap)
+        if exact:
+            assert np.float64(got).tobytes() == np.float64(value).tobytes()
+        else:
+            stopped += 1
+            assert value <= cap
+    assert stopped > 400, stopped

@@ -261,6 +261,73 @@ def lattice_density(
     return terrain, final
 
 
+CAP_MARGIN = 1e-9
+"""Slack in :func:`capped_layer3`'s proof against rounding (its sums err by ~1e-15)."""
+
+
+@numba.njit(cache=True, nogil=True)
+def capped_layer3(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    index: int,
+    x: float,
+    y: float,
+    z: float,
+    cap: float,
+) -> tuple[float, bool]:
+    """(:func:`layer3` bit for bit, True), or (partial sum, False) once it is proved <= cap.
+
+    The octaves are summed as :func:`layer3`'s fBm does (same operations, same order); after
+    each octave but the last, if the sum so far plus the most the remaining octaves can add
+    (each noise in [-1, 1], the premise :func:`lattice_density` already bounds caves with),
+    normalised, is at most ``cap - CAP_MARGIN``, the final value is at most ``cap`` and the
+    rest is not sampled.
+    """
+    octaves = int(layers[index, params.OCTAVES])
+    if octaves == 0:
+        return 0.0, True
+    frequency = layers[index, params.FREQUENCY]
+    lacunarity = layers[index, params.LACUNARITY]
+    gain = layers[index, params.GAIN]
+    perlin_family = layers[index, params.FAMILY] == params.PERLIN
+    fx = x * frequency
+    fy = y * frequency
+    fz = z * frequency
+    norm = 0.0
+    reach = 0.0  # what all octaves' amplitudes can add, |a_i| summed
+    amplitude = 1.0
+    for _ in range(octaves):
+        norm += amplitude
+        reach += abs(amplitude)
+        amplitude *= gain
+    total = 0.0
+    octave_frequency = 1.0
+    amplitude = 1.0
+    for octave in range(octaves):
+        if perlin_family:
+            value = perlin.noise3_kernel(
+                tables[index][octave],
+                fx * octave_frequency,
+                fy * octave_frequency,
+                fz * octave_frequency,
+            )
+        else:
+            value = noise3_improve_xz_kernel(
+                seeds[index] + octave,  # int64 + int64, wrapping as the fBm's seeds do
+                fx * octave_frequency,
+                fy * octave_frequency,
+                fz * octave_frequency,
+            )
+        total += amplitude * float(value)  # float32 to float64 exactly, as the fBm promotes
+        reach -= abs(amplitude)
+        octave_frequency *= lacunarity
+        amplitude *= gain
+        if octave + 1 < octaves and norm > 0.0 and (total + reach) / norm <= cap - CAP_MARGIN:
+            return total, False
+    return float(total / norm), True
+
+
 @numba.njit(cache=True, nogil=True)
 def lazy_lattice_density(
     layers: Floats,
@@ -280,7 +347,8 @@ def lazy_lattice_density(
     ``clamp(min(terrain, min(cheese, spaghetti) + lift))``; rounding is monotone, so
     ``min(cheese, spaghetti) + lift`` equals ``min(cheese + lift, spaghetti + lift)`` exactly
     (neither is ever -0.0: ``lift >= +0``), and the terms are taken one at a time: cheese
-    first, then spaghetti noise ``a``; noise ``b`` only if the least spaghetti can be given
+    first (its octaves only until they prove it cannot matter, :func:`capped_layer3`), then
+    spaghetti noise ``a``; noise ``b`` only if the least spaghetti can be given
     ``a`` (``b = 0``: ``sqrt(a*a + b*b)`` rounds to at least ``sqrt(a*a)``) is below the
     running minimum, and the spaghetti only if the least it can be at all is (the cheese
     already at ``-L`` decides the clamp). A term at or above the running minimum cannot
@@ -314,10 +382,12 @@ def lazy_lattice_density(
     least = terrain  # the running minimum
     if lowest_cheese + lift < least:
         cheese_y = y * scalars[params.CHEESE_STRETCH]
-        cheese = (
-            threshold - layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z)
-        ) * cheese_sharpness
-        least = min(least, cheese + lift)
+        # cheese + lift >= least (cannot matter) once the noise is at most this:
+        cap = threshold - (least - lift) / cheese_sharpness if cheese_sharpness > 0 else -np.inf
+        noise, exact = capped_layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z, cap)
+        if exact:
+            cheese = (threshold - noise) * cheese_sharpness
+            least = min(least, cheese + lift)
     if least > -limit and lowest_spaghetti + lift < least:
         a = layer3(layers, seeds, tables, params.SPAGHETTI_A, x, y, z)
         if (math.sqrt(a * a) - radius) * spaghetti_sharpness + lift < least:
