@@ -290,6 +290,31 @@ class SurfaceConfig:
 
 
 @dataclass(frozen=True)
+class TreesConfig:
+    """Trees (:mod:`worldgen.terrain.trees`): where they may stand and how many there are.
+
+    The world is cut into square cells of ``spacing`` blocks; each cell holds at most one
+    candidate column, jittered inside the cell so that candidates of different cells lie at
+    least ``min_distance`` blocks apart along x or z. A candidate becomes a tree with the
+    probability its biome gives (``worldgen.terrain.trees.BIOME_TREES``) times ``density``
+    (at most 1), where its top surface suits the kind (dry, not steeper than ``max_slope``
+    blocks of height per block to any of its four neighbours, a soil the kind grows on).
+    """
+
+    spacing: int = 7
+    min_distance: int = 4
+    max_slope: float = 1.0
+    density: float = 1.0
+
+    def validate(self, path: str) -> None:
+        """Validate ranges (``min_distance`` at most ``spacing``)."""
+        _check_int(f"{path}.spacing", self.spacing, 2, 64)
+        _check_int(f"{path}.min_distance", self.min_distance, 1, self.spacing)
+        _check_number(f"{path}.max_slope", self.max_slope, 0.0, 16.0)
+        _check_number(f"{path}.density", self.density, 0.0, 16.0)
+
+
+@dataclass(frozen=True)
 class WorldConfig:
     """Everything that shapes a world, apart from its seed.
 
@@ -313,6 +338,7 @@ class WorldConfig:
     cell_height: int = 4
     density_limit: float = 2.0
     description: str = field(default="", compare=True)
+    trees: TreesConfig | None = field(default=None, metadata={"omit_default": True})
 
     def __post_init__(self) -> None:
         self.validate()
@@ -342,6 +368,10 @@ class WorldConfig:
         self.overhangs.validate("overhangs")
         self.caves.validate("caves")
         self.surface.validate("surface")
+        if self.trees is not None:
+            if not isinstance(self.trees, TreesConfig):
+                raise _fail("trees", "must be a trees section (an object) or absent")
+            self.trees.validate("trees")
         low, high = self.surface_bounds()
         if low <= self.min_y + self.surface.bedrock_layers:
             raise _fail("height.continent", f"the surface can fall to {low:.1f}, below min_y")
@@ -404,8 +434,11 @@ def _from_plain(cls: type, data: object, path: str) -> object:
     values: dict[str, object] = {}
     for name, item in data.items():
         item_path = f"{path}.{name}".lstrip(".")
-        kind = _NESTED.get(str(fields[name].type))
-        if kind is Spline:
+        # An optional section (``X | None``) is read as X.
+        kind = _NESTED.get(str(fields[name].type).removesuffix(" | None"))
+        if item is None and fields[name].default is None:
+            values[name] = None  # an optional section left off
+        elif kind is Spline:
             values[name] = _spline_from_plain(item, item_path)
         elif kind is not None:
             values[name] = _from_plain(kind, item, item_path)
@@ -436,6 +469,14 @@ def _spline_from_plain(data: object, path: str) -> Spline:
 
 _NESTED: dict[str, type] = {
     kind.__name__: kind
-    for kind in (Spline, NoiseLayer, HeightConfig, OverhangConfig, CaveConfig, SurfaceConfig)
+    for kind in (
+        Spline,
+        NoiseLayer,
+        HeightConfig,
+        OverhangConfig,
+        CaveConfig,
+        SurfaceConfig,
+        TreesConfig,
+    )
 }
 """Field annotations (strings under postponed evaluation) that name a nested config class."""
