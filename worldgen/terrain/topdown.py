@@ -480,7 +480,10 @@ def _axis(
     return lattice, slots, fractions
 
 
-def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]) -> Surface:
+def _kernel_inputs(
+    world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]
+) -> tuple[Any, ...]:
+    """The surface kernels' arguments for columns at blocks ``xs`` and ``zs`` (1D int64)."""
     config = world.config
     packed = world._packed
     cell, cell_y = config.cell_width, config.cell_height
@@ -504,7 +507,7 @@ def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.in
         packed.scalars,
         packed.tables,
     )
-    height, material, water = _surface_kernel(
+    return (
         arrays,
         lat_x,
         lat_z,
@@ -516,7 +519,73 @@ def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.in
         (cell, cell_y, level0),
         cache,
     )
+
+
+def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]) -> Surface:
+    height, material, water = _surface_kernel(*_kernel_inputs(world, xs, zs))
     return Surface(height=height, material=material, water_depth=water)
+
+
+@numba.njit(cache=True, nogil=True)
+def _points_kernel(
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    x_slots: Ints,
+    x_fracs: Floats,
+    z_slots: Ints,
+    z_fracs: Floats,
+    world_y: tuple[int, int],
+    geometry: Geometry,
+    cache: Cache,
+) -> tuple[Ints, npt.NDArray[np.uint8], Ints]:
+    """Top of the columns (x_p, z_p); slots and fractions are (3, n) for offsets -1, 0, +1.
+
+    Returns height, material, water depth, each (n,). The cache is shared (its tags make
+    any order correct; points sorted by z reuse the most).
+    """
+    packed = (
+        _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
+        _borrowed(packed[3]), _borrowed(packed[4]), _borrowed(packed[5]),
+    )  # fmt: skip
+    cache = (_borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]))
+    n = x_slots.shape[1]
+    height = np.zeros(n, dtype=np.int64)
+    material = np.zeros(n, dtype=np.uint8)
+    water = np.zeros(n, dtype=np.int64)
+    for p in range(n):
+        h, m, w = _top_of_column(
+            packed, lat_x, lat_z, x_slots[:, p], x_fracs[:, p], z_slots[:, p],
+            z_fracs[:, p], world_y, geometry, cache,
+        )  # fmt: skip
+        height[p] = h
+        material[p] = m
+        water[p] = w
+    return height, material, water
+
+
+def top_surface_at(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> Surface:
+    """The top of the columns (xs[p], zs[p]): scattered points rather than a grid.
+
+    xs, zs : (n,) int arrays of blocks. Returns a :class:`Surface` whose arrays are (n,),
+    each entry exactly :func:`top_surface`'s for that column. One thread.
+    """
+    x_blocks = np.asarray(xs, dtype=np.int64).ravel()
+    z_blocks = np.asarray(zs, dtype=np.int64).ravel()
+    if x_blocks.shape != z_blocks.shape:
+        raise InvalidArgumentValue("xs and zs must have the same length", parameter="zs")
+    if not x_blocks.size:
+        empty = np.zeros(0, dtype=np.int64)
+        return Surface(height=empty, material=np.zeros(0, dtype=np.uint8), water_depth=empty)
+    order = np.argsort(z_blocks, kind="stable")  # z-sorted points share the lattice ring most
+    height, material, water = _points_kernel(
+        *_kernel_inputs(world, x_blocks[order], z_blocks[order])
+    )
+    unsorted = np.empty_like(order)  # every entry written: order is a permutation
+    unsorted[order] = np.arange(order.size)
+    return Surface(
+        height=height[unsorted], material=material[unsorted], water_depth=water[unsorted]
+    )
 
 
 def top_surface(
