@@ -23,7 +23,7 @@ import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -38,6 +38,9 @@ from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 from worldgen.terrain.lod import FACES, MAX_LOD
 from worldgen.terrain.params import PackedWorld, pack
 from worldgen.terrain.surface import assign_materials, surface_scan
+
+if TYPE_CHECKING:
+    from worldgen.terrain.trees import Tree
 
 ArrayT = TypeVar("ArrayT", bound=np.ndarray)
 
@@ -107,6 +110,9 @@ class Chunk:
     uniform : the density value if the whole chunk (halo included) was provably uniform and
         produced without noise, else None.
     generation_ms : wall time generation took (``face_density`` not included).
+    trees : the trees this chunk owns (``worldgen.terrain.trees``: those standing on one of
+        its voxels), by order; their voxels, and those of every tree reaching in, are in
+        ``materials``. Empty without a ``trees`` config section and at LOD k >= 1.
     """
 
     coords: tuple[int, int, int]
@@ -119,6 +125,7 @@ class Chunk:
     lod: int = 0
     spacing: int = 1
     _faces: Callable[[], npt.NDArray[np.float32]] | None = field(default=None, repr=False)
+    trees: tuple[Tree, ...] = ()
 
     @functools.cached_property
     def density(self) -> npt.NDArray[np.float32]:
@@ -281,6 +288,12 @@ class World:
         else:
             density, ids, uniform = self._generate_sparse(origin, spacing)
             faces = functools.partial(self._face_density, origin, spacing, density)
+        owned: tuple[Tree, ...] = ()
+        if self.config.trees is not None and level == 0:
+            # Imported here: trees read the top surface (topdown), which is built on World.
+            from worldgen.terrain import trees
+
+            ids, owned = trees.plant(self, origin, ids)
         return Chunk(
             coords=coords,
             origin=origin,
@@ -292,6 +305,7 @@ class World:
             lod=level,
             spacing=spacing,
             _faces=faces,
+            trees=owned,
         )
 
     def _fine_extent(
