@@ -41,6 +41,13 @@ the other on 4-byte boundaries; the buffer views point into buffer 1, a fallback
 data (``"fallback": true``) of the uncompressed size, as the extension specifies, so a decoder
 writes each view where the plain layout would have it.
 
+``instances`` (EXT_mesh_gpu_instancing, required when present) adds one node per
+:class:`Instances` after the chunk's node, at the same translation: its own mesh (float
+positions and normals, never quantized, compressed like the rest under meshopt) and three
+float accessors, TRANSLATION, ROTATION (unit quaternions) and SCALE, one entry per instance,
+in the same buffer views layout as vertex attributes (4-byte aligned rows). A chunk with
+instances but no terrain has a chunk node without a mesh.
+
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
 """
@@ -65,6 +72,7 @@ from worldgen.version import GENERATOR_VERSION
 GENERATOR = f"worldgen (generator {GENERATOR_VERSION})"
 QUANTIZATION_EXTENSION = "KHR_mesh_quantization"
 MESHOPT_EXTENSION = "EXT_meshopt_compression"
+INSTANCING_EXTENSION = "EXT_mesh_gpu_instancing"
 COMPRESSIONS = ("none", "meshopt")
 """Values of ``compression``: none, or EXT_meshopt_compression (which implies quantization)."""
 
@@ -146,11 +154,28 @@ class Group:
         return cls(mesh, (Part(material, mesh.triangle_count),))
 
 
+@dataclasses.dataclass(frozen=True)
+class Instances:
+    """One mesh drawn at many places (EXT_mesh_gpu_instancing): a node of its own.
+
+    group : the mesh (float positions, in its own units) and its parts.
+    translation : (n, 3) float32 per instance, relative to the chunk origin.
+    rotation : (n, 4) float32 unit quaternions (x, y, z, w). scale : (n, 3) float32.
+    """
+
+    name: str
+    group: Group
+    translation: npt.NDArray[np.float32]
+    rotation: npt.NDArray[np.float32]
+    scale: npt.NDArray[np.float32]
+
+
 def encode_glb(
     content: Mesh | Sequence[Group],
     origin: Sequence[float],
     quantize: bool = False,
     compression: str = "none",
+    instances: Sequence[Instances] = (),
 ) -> bytes:
     """Encode a mesh, or groups of parts with materials, as GLB bytes placed at ``origin``.
 
@@ -167,6 +192,9 @@ def encode_glb(
     compression : "none" or "meshopt"
         "meshopt" writes EXT_meshopt_compression over the quantized layout (whatever
         ``quantize`` says).
+    instances : sequence of Instances
+        Meshes drawn per instance (EXT_mesh_gpu_instancing, required): one node each after
+        the chunk's, placed at ``origin``, its mesh never quantized.
 
     Returns
     -------
@@ -190,9 +218,14 @@ def encode_glb(
         "scene": 0,
         "scenes": [{"nodes": [0]}],
     }
-    if not groups:
+    instances = [i for i in instances if len(i.translation)]
+    if not groups and not instances:
         return _glb(document, b"")
-    extensions = [QUANTIZATION_EXTENSION] * quantize + [MESHOPT_EXTENSION] * meshopt
+    extensions = (
+        [INSTANCING_EXTENSION] * bool(instances)
+        + [QUANTIZATION_EXTENSION] * quantize
+        + [MESHOPT_EXTENSION] * meshopt
+    )
     if extensions:
         document["extensionsRequired"] = extensions
         document["extensionsUsed"] = extensions
@@ -200,23 +233,30 @@ def encode_glb(
         node["scale"] = [POSITION_STEP] * 3
     writer = _BufferWriter(meshopt)
     materials: list[Material] = []
-    primitives = []
-    for group in groups:
-        attributes = _write_attributes(writer, group.mesh, quantize)
-        first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
-        for number, part in enumerate(p for p in group.parts if p.triangles):
-            primitive: dict[str, Any] = {
-                "attributes": attributes,
-                "indices": first_accessor + number,
-                "mode": TRIANGLES,
+    meshes: list[dict[str, Any]] = []
+    if groups:
+        primitives = []
+        for group in groups:
+            primitives += _write_group(writer, group, quantize, materials)
+        node["mesh"] = len(meshes)
+        meshes.append({"primitives": primitives})
+    for instanced in instances:
+        attributes = {
+            "TRANSLATION": writer.vertices(instanced.translation, FLOAT, "VEC3"),
+            "ROTATION": writer.vertices(instanced.rotation, FLOAT, "VEC4"),
+            "SCALE": writer.vertices(instanced.scale, FLOAT, "VEC3"),
+        }
+        document["nodes"].append(
+            {
+                "name": instanced.name,
+                "mesh": len(meshes),
+                "translation": translation,
+                "extensions": {INSTANCING_EXTENSION: {"attributes": attributes}},
             }
-            if part.material is not None:
-                if part.material not in materials:
-                    materials.append(part.material)
-                primitive["material"] = materials.index(part.material)
-            primitives.append(primitive)
-    node["mesh"] = 0
-    document["meshes"] = [{"primitives": primitives}]
+        )
+        meshes.append({"primitives": _write_group(writer, instanced.group, False, materials)})
+    document["scenes"][0]["nodes"] = list(range(len(document["nodes"])))
+    document["meshes"] = meshes
     if materials:
         document["materials"] = [m.to_json() for m in materials]
     document["accessors"] = writer.accessors
@@ -228,6 +268,27 @@ def encode_glb(
             {"byteLength": writer.offset, "extensions": {MESHOPT_EXTENSION: {"fallback": True}}}
         )
     return _glb(document, binary)
+
+
+def _write_group(
+    writer: _BufferWriter, group: Group, quantize: bool, materials: list[Material]
+) -> list[dict[str, Any]]:
+    """Add a group's vertices and indices; return its primitives (``materials`` grows)."""
+    attributes = _write_attributes(writer, group.mesh, quantize)
+    first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
+    primitives = []
+    for number, part in enumerate(p for p in group.parts if p.triangles):
+        primitive: dict[str, Any] = {
+            "attributes": attributes,
+            "indices": first_accessor + number,
+            "mode": TRIANGLES,
+        }
+        if part.material is not None:
+            if part.material not in materials:
+                materials.append(part.material)
+            primitive["material"] = materials.index(part.material)
+        primitives.append(primitive)
+    return primitives
 
 
 def _write_attributes(writer: _BufferWriter, mesh: Mesh, quantize: bool) -> dict[str, int]:
