@@ -5,7 +5,8 @@ name      content type                body
 ========  ==========================  ============================================================
 glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.formats.gltf`): one
                                       primitive per material, then water
-                                      (:mod:`worldgen.formats.chunk_mesh`); options ``quantize``
+                                      (:mod:`worldgen.formats.chunk_mesh`), trees as instances
+                                      (:mod:`worldgen.formats.instancing`); options ``quantize``
                                       (KHR_mesh_quantization) and ``compression`` (``none`` or
                                       ``meshopt``: EXT_meshopt_compression, implies quantize)
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
@@ -13,7 +14,8 @@ rle       application/octet-stream    palette + run-length encoded material ids 
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
 json      application/json            metadata: origin, size, material counts, emptiness, mesh
                                       size, triangles per GLB primitive, byte sizes of the other
-                                      encodings, generator version
+                                      encodings, generator version; with trees, their placements
+                                      (:mod:`worldgen.formats.instancing`)
 ========  ==========================  ============================================================
 
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
@@ -30,7 +32,7 @@ import time
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
-from worldgen.formats import chunk_mesh, gltf, voxels
+from worldgen.formats import chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -110,7 +112,13 @@ def encode_chunk(
     if fmt.name == "glb":
         assert mesh is not None
         groups = chunk_mesh.chunk_groups(chunk, mesh)
-        data = gltf.encode_glb(groups, chunk.origin, quantize=quantize, compression=compression)
+        data = gltf.encode_glb(
+            groups,
+            chunk.origin,
+            quantize=quantize,
+            compression=compression,
+            instances=instancing.tree_instances(chunk),
+        )
     elif fmt.name == "voxels":
         data = voxels.encode_raw(chunk.materials)
     elif fmt.name == "rle":
@@ -133,7 +141,8 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
     counts = np.bincount(ids.ravel(), minlength=256)
     mesh = chunk.mesh()
     groups = chunk_mesh.chunk_groups(chunk, mesh)
-    document = {
+    trees = instancing.tree_instances(chunk)
+    document: dict[str, object] = {
         "generator_version": GENERATOR_VERSION,
         "preset": world.config.name,
         "config_digest": world.digest,
@@ -149,9 +158,15 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
         "bytes": {
             "voxels": ids.size,
             "rle": len(voxels.encode_rle(ids)),
-            "glb": len(gltf.encode_glb(groups, chunk.origin)),
-            "glb_quantized": len(gltf.encode_glb(groups, chunk.origin, quantize=True)),
-            "glb_meshopt": len(gltf.encode_glb(groups, chunk.origin, compression="meshopt")),
+            "glb": len(gltf.encode_glb(groups, chunk.origin, instances=trees)),
+            "glb_quantized": len(
+                gltf.encode_glb(groups, chunk.origin, quantize=True, instances=trees)
+            ),
+            "glb_meshopt": len(
+                gltf.encode_glb(groups, chunk.origin, compression="meshopt", instances=trees)
+            ),
         },
     }
+    if world.config.trees is not None:
+        document["trees"] = instancing.placements(chunk)
     return json.dumps(document, separators=(",", ":")).encode()
