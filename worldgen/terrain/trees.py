@@ -54,30 +54,22 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from worldgen.terrain import World, materials
-from worldgen.terrain.config import WorldConfig
-from worldgen.terrain.topdown import top_surface_at
-
-UNDEFINED_BIOME = 255
-"""The biome id of every column of a world without a biome layer."""
-
-# Stable biome ids of ``worldgen.terrain.biomes``.
-(
-    OCEAN,
-    DEEP_OCEAN,
+from worldgen.terrain import World, biomes, materials
+from worldgen.terrain.biomes import (
+    BADLANDS,
     BEACH,
-    PLAINS,
-    FOREST,
     DESERT,
+    FOREST,
+    JUNGLE,
+    NO_BIOME,
+    PLAINS,
     SAVANNA,
-    TAIGA,
     SNOWY_TUNDRA,
     SWAMP,
-    JUNGLE,
-    STONY_PEAKS,
-    RIVER,
-    BADLANDS,
-) = range(14)
+    TAIGA,
+)
+from worldgen.terrain.config import WorldConfig
+from worldgen.terrain.topdown import top_surface_at
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +205,7 @@ def _tables() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArr
     kind = np.full(256, _NO_KIND, dtype=np.int64)
     for biome, (tree_kind, share) in BIOME_TREES.items():
         density[biome], kind[biome] = share, tree_kind.id
-    density[UNDEFINED_BIOME], kind[UNDEFINED_BIOME] = NO_BIOME_DENSITY, _SOIL_KIND
+    density[NO_BIOME], kind[NO_BIOME] = NO_BIOME_DENSITY, _SOIL_KIND
     soil_kind = np.full(256, _NO_KIND, dtype=np.int64)
     for material, tree_kind in SOIL_KINDS.items():
         soil_kind[material] = tree_kind.id
@@ -223,6 +215,7 @@ def _tables() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArr
 
 
 _BIOME_DENSITY, _BIOME_KIND, _SOIL_KIND_OF = _tables()
+_MOST_DENSITY = float(_BIOME_DENSITY.max())
 
 
 def _kind_table() -> npt.NDArray[np.int64]:
@@ -432,10 +425,9 @@ def _judge(
     rows: npt.NDArray[np.int64],
     draws: npt.NDArray[np.uint64],
     kinds: npt.NDArray[np.int64],
-    heights: npt.NDArray[np.int64],
+    tops: npt.NDArray[np.int64],
     ground: npt.NDArray[np.uint8],
-    water: npt.NDArray[np.int64],
-    limits: tuple[float, int, int],
+    max_y: int,
     low: tuple[int, int, int],
     high: tuple[int, int, int],
     kind_table: npt.NDArray[np.int64],
@@ -443,26 +435,16 @@ def _judge(
 ) -> npt.NDArray[np.int64]:
     """The candidates that become trees reaching the box [low, high): (m, 8) int64 rows.
 
-    rows : (n, 4) candidates; draws their second draws; kinds (n,) their biome's kind id
-    (or _SOIL_KIND). heights (5n,) int64 tops of the candidates, then of their -x, +x,
-    -z, +z neighbours; ground (n,) the candidates' top materials, water (n,) their water
-    depths. limits : (max_slope, sea_level, max_y). A tree row is the candidate's row
-    followed by kind, top, trunk height and yaw.
+    rows : (n, 4) dry, gentle candidates that drew their chance; draws their second draws;
+    kinds (n,) their biome's kind id (or _SOIL_KIND); tops (n,) int64 their top voxels' y,
+    ground (n,) those voxels' materials as the chunks have them. A tree row is the
+    candidate's row followed by kind, top, trunk height and yaw.
     """
-    max_slope, sea_level, max_y = limits
     n = rows.shape[0]
     trees = np.zeros((n, _TREE_FIELDS), dtype=np.int64)
     count = 0
     for c in range(n):
-        top = heights[c]
-        if water[c] != 0 or top < sea_level:
-            continue  # on or under water
-        slope = 0
-        for side in range(1, 5):
-            slope = max(slope, abs(heights[side * n + c] - top))
-        if slope > max_slope:
-            continue
-        material = ground[c]
+        top, material = tops[c], ground[c]
         kind = kinds[c] if kinds[c] != _SOIL_KIND else soil_kind[material]
         if kind < 0 or kind_table[kind, _SOILS + material] == 0:
             continue  # no trees in this biome, or not on this ground (rock, cave, ...)
@@ -515,13 +497,6 @@ def _stamp(
                     ids[vy, vz, vx] = material
 
 
-def _biome_ids(
-    world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]
-) -> npt.NDArray[np.uint8]:
-    """STAND-IN until worldgen.terrain.biomes lands: (n,) biome ids of columns (xs, zs)."""
-    return np.full(xs.shape, UNDEFINED_BIOME, dtype=np.uint8)
-
-
 @functools.lru_cache(maxsize=64)
 def _tree_band(config: WorldConfig) -> tuple[int, int]:
     """[low, high) of the y any tree voxel of a world can have."""
@@ -542,25 +517,38 @@ def _find(
         return nothing
     jitter = config.spacing - config.min_distance + 1
     rows, chances, draws = _candidates(_world_hash(world.seed), config.spacing, jitter, low, high)
-    biomes = _biome_ids(world, rows[:, _X], rows[:, _Z])
-    lucky = np.flatnonzero(chances < _BIOME_DENSITY[biomes] * config.density)
-    if not lucky.size:
+    # Only candidates that can draw a tree in some biome need their surface.
+    hopeful = np.flatnonzero(chances < _MOST_DENSITY * config.density)
+    if not hopeful.size:
         return nothing
-    rows, draws, kinds = rows[lucky], draws[lucky], _BIOME_KIND[biomes[lucky]]
-    x, z = rows[:, _X], rows[:, _Z]
+    rows, chances, draws = rows[hopeful], chances[hopeful], draws[hopeful]
     # The candidates' tops and their four neighbours' (for the slope), in one call.
+    x, z = rows[:, _X], rows[:, _Z]
     surface = top_surface_at(
-        world, np.concatenate([x, x - 1, x + 1, x, x]), np.concatenate([z, z, z, z - 1, z + 1])
+        world,
+        np.concatenate([x, x - 1, x + 1, x, x]),
+        np.concatenate([z, z, z, z - 1, z + 1]),
+        decorated=False,
     )
     count = len(rows)
+    tops = surface.height[:count]
+    slope = np.abs(surface.height[count:].reshape(4, count) - tops).max(axis=0)
+    dry = (surface.water_depth[:count] == 0) & (tops >= world.config.sea_level)
+    fit = np.flatnonzero(dry & (slope <= config.max_slope))
+    # Their biomes, and their chance against the biome's density.
+    biome = biomes.biome_ids_at(world, x[fit], z[fit])
+    drawn = chances[fit] < _BIOME_DENSITY[biome] * config.density
+    lucky, biome = fit[drawn], biome[drawn]
+    if not lucky.size:
+        return nothing
+    ground = biomes.decorate_points(world, x[lucky], z[lucky], tops[lucky], surface.material[lucky])
     return _judge(
-        rows,
-        draws,
-        kinds,
-        surface.height,
-        surface.material[:count],
-        surface.water_depth[:count],
-        (config.max_slope, world.config.sea_level, world.config.max_y),
+        rows[lucky],
+        draws[lucky],
+        _BIOME_KIND[biome],
+        tops[lucky],
+        ground,
+        world.config.max_y,
         low,
         high,
         _KIND_TABLE,
