@@ -338,9 +338,7 @@ def biome_kernel(
                 row = rows[held[end]]
                 for p in range(_P):
                     up = x_upper[i]
-                    along_x[end, p] = _lerp(
-                        row[x_lower[i], p], up, row[max(up, 0), p], fxs[i]
-                    )
+                    along_x[end, p] = _lerp(row[x_lower[i], p], up, row[max(up, 0), p], fxs[i])
             h = block_hash(hash_seed, xs[i], 0, z_block)
             for p in range(_P):
                 value = _lerp(along_x[0, p], z_upper[k], along_x[1, p], fzs[k])
@@ -395,6 +393,85 @@ def biome_ids(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> npt.NDArray
     return np.ascontiguousarray(grid[z_inverse][:, x_inverse])
 
 
+@numba.njit(cache=True, nogil=True)
+def _biome_points(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    splines: Floats,
+    counts: Ints,
+    scalars: Floats,
+    xs: Ints,
+    zs: Ints,
+    cell: int,
+    boxes: Floats,
+    order: npt.NDArray[np.uint8],
+) -> npt.NDArray[np.uint8]:
+    """(n,) biome ids of the columns (xs[p], zs[p]): the kernel on each column alone."""
+    out = np.empty(xs.size, dtype=np.uint8)  # every element written below
+    for p in range(xs.size):
+        out[p] = biome_kernel(
+            layers, seeds, tables, splines, counts, scalars, xs[p : p + 1], zs[p : p + 1],
+            cell, boxes, order,
+        )[0, 0]  # fmt: skip
+    return out
+
+
+def biome_ids_at(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> npt.NDArray[np.uint8]:
+    """Biome id of each column (xs[p], zs[p]) of scattered points: (n,) uint8.
+
+    The same ids as :func:`biome_ids` (each column's own lattice corners), without the cost
+    of the grid of every x by every z; ``NO_BIOME`` without biomes.
+    """
+    x_points = np.asarray(xs, dtype=np.int64).ravel()
+    z_points = np.asarray(zs, dtype=np.int64).ravel()
+    if not enabled(world.config):
+        return np.full(x_points.size, NO_BIOME, dtype=np.uint8)
+    packed = world._packed
+    return _biome_points(
+        packed.layers,
+        packed.seeds,
+        packed.tables,
+        packed.splines,
+        packed.spline_counts,
+        packed.scalars,
+        x_points,
+        z_points,
+        world.config.cell_width,
+        _BOXES,
+        _ORDER,
+    )
+
+
+def decorate_points(
+    world: World,
+    xs: npt.NDArray[np.int64],
+    zs: npt.NDArray[np.int64],
+    height: npt.NDArray[np.int64],
+    material: npt.NDArray[np.uint8],
+) -> npt.NDArray[np.uint8]:
+    """:func:`decorate_top` for scattered columns: all arguments (n,), the result (n,) uint8."""
+    config = world.config
+    if config.biomes is None and config.ores is None:
+        return material
+    out = np.array(material, dtype=np.uint8)
+    if config.biomes is not None:
+        out = np.ascontiguousarray(SURFACE_MAP[biome_ids_at(world, xs, zs), out])
+    if config.ores is not None:
+        packed = world._packed
+        _ores_at_points(
+            out,
+            np.ascontiguousarray(xs, dtype=np.int64),
+            np.ascontiguousarray(height, dtype=np.int64),
+            np.ascontiguousarray(zs, dtype=np.int64),
+            packed.layers,
+            packed.seeds,
+            packed.tables,
+            packed.scalars,
+        )
+    return out
+
+
 def colorize(ids: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     """(..., 3) uint8 RGB map colours of biome ids (``COLOR_TABLE``)."""
     return COLOR_TABLE[ids]
@@ -442,9 +519,7 @@ def decorate(
         _resurface(out, biome_grid(packed, config.cell_width, xs, zs), SURFACE_MAP)
     if config.ores is not None:
         ys = _axis(voxel_origin[1], ny, spacing)
-        apply_ores(
-            out, xs, ys, zs, packed.layers, packed.seeds, packed.tables, packed.scalars
-        )
+        apply_ores(out, xs, ys, zs, packed.layers, packed.seeds, packed.tables, packed.scalars)
     return out
 
 
@@ -465,7 +540,9 @@ def _ores_at_points(
         if material[n] != materials.STONE:
             continue
         voxel[0, 0, 0] = material[n]
-        apply_ores(voxel, xs[n : n + 1], ys[n : n + 1], zs[n : n + 1], layers, seeds, tables, scalars)
+        apply_ores(
+            voxel, xs[n : n + 1], ys[n : n + 1], zs[n : n + 1], layers, seeds, tables, scalars
+        )
         material[n] = voxel[0, 0, 0]
 
 
@@ -490,9 +567,7 @@ def decorate_top(
     if config.biomes is not None:
         out = SURFACE_MAP[biome_ids(world, xs, zs), out]
     if config.ores is not None:
-        x_grid, z_grid = np.meshgrid(
-            np.asarray(xs, dtype=np.int64), np.asarray(zs, dtype=np.int64)
-        )
+        x_grid, z_grid = np.meshgrid(np.asarray(xs, dtype=np.int64), np.asarray(zs, dtype=np.int64))
         flat = np.ascontiguousarray(out.ravel())
         packed = world._packed
         _ores_at_points(
