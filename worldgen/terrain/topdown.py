@@ -564,11 +564,16 @@ def _points_kernel(
     return height, material, water
 
 
-def top_surface_at(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> Surface:
+def top_surface_at(
+    world: World, xs: npt.ArrayLike, zs: npt.ArrayLike, *, decorated: bool = True
+) -> Surface:
     """The top of the columns (xs[p], zs[p]): scattered points rather than a grid.
 
     xs, zs : (n,) int arrays of blocks. Returns a :class:`Surface` whose arrays are (n,),
     each entry exactly :func:`top_surface`'s for that column. One thread.
+    ``decorated=False`` leaves the materials as the surface rules give them, before biome
+    surfaces and ores (``biomes.decorate_points``): for callers that decorate the few
+    columns whose material they need.
     """
     x_blocks = np.asarray(xs, dtype=np.int64).ravel()
     z_blocks = np.asarray(zs, dtype=np.int64).ravel()
@@ -583,9 +588,10 @@ def top_surface_at(world: World, xs: npt.ArrayLike, zs: npt.ArrayLike) -> Surfac
     )
     unsorted = np.empty_like(order)  # every entry written: order is a permutation
     unsorted[order] = np.arange(order.size)
-    return Surface(
-        height=height[unsorted], material=material[unsorted], water_depth=water[unsorted]
-    )
+    height, material, water = height[unsorted], material[unsorted], water[unsorted]
+    if decorated:
+        material = biomes.decorate_points(world, x_blocks, z_blocks, height, material)
+    return Surface(height=height, material=material, water_depth=water)
 
 
 def top_surface(
