@@ -21,9 +21,9 @@ from worldgen import World
 from worldgen.errors import InvalidArgumentValue, InvalidConfig
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.formats.instancing import tree_mesh
-from worldgen.terrain import WorldConfig, materials, presets, topdown, trees
+from worldgen.terrain import WorldConfig, biomes, materials, presets, topdown, trees
 from worldgen.terrain.config import TreesConfig
-from worldgen.terrain.trees import BROADLEAF, CONIFER, KINDS, PALM, Tree
+from worldgen.terrain.trees import BROADLEAF, CACTUS, CONIFER, KINDS, PALM, Tree
 
 SEED = 42
 N = 32
@@ -222,6 +222,61 @@ def test_placement_does_not_depend_on_the_box_asked(world: World) -> None:
         for t in trees.trees_near(world, (x + dx, -512, z + dz), (x + dx + 64, 512, z + dz + 64))
     ]
     assert set(whole) == set(parts)
+
+
+# --- biomes ------------------------------------------------------------------------------
+
+BIOME_SITES = {
+    "forest": (-7552, 896),
+    "taiga": (2176, 256),
+    "desert": (-5632, -512),
+    "jungle": (-7424, -896),
+}
+"""Sites of ``default@2`` (seed 42) in the middle of a biome."""
+
+
+@pytest.fixture(scope="module")
+def biome_world() -> World:
+    config = dataclasses.replace(presets.get("default@2"), trees=TreesConfig())
+    return World.from_config(config, SEED)
+
+
+def test_top_surface_at_points_equals_the_grid_with_biomes(biome_world: World) -> None:
+    xs = np.array([x for x, _ in BIOME_SITES.values()]) + np.arange(4)[:, None]
+    zs = np.array([z for _, z in BIOME_SITES.values()]) + np.arange(4)[:, None]
+    points = topdown.top_surface_at(biome_world, xs.ravel(), zs.ravel())
+    for n, (x, z) in enumerate(zip(xs.ravel(), zs.ravel(), strict=True)):
+        grid = topdown.top_surface(biome_world, [x], [z], threads=1)
+        assert (points.height[n], points.material[n]) == (grid.height[0, 0], grid.material[0, 0])
+
+
+@pytest.mark.parametrize("site", BIOME_SITES, ids=str)
+def test_the_biome_picks_kind_and_density(biome_world: World, site: str) -> None:
+    found = region_trees(biome_world, BIOME_SITES[site], half=48)
+    assert found
+    for tree in found:
+        (biome,) = biomes.biome_ids(biome_world, [tree.x], [tree.z]).ravel()
+        kind, _ = trees.BIOME_TREES[int(biome)]
+        assert tree.kind is kind
+        top = topdown.top_surface(biome_world, [tree.x], [tree.z], threads=1)
+        assert top.material[0, 0] in kind.soils
+    expected = {"forest": BROADLEAF, "taiga": CONIFER, "desert": CACTUS, "jungle": PALM}[site]
+    assert max(KINDS, key=lambda k: sum(t.kind is k for t in found)) is expected
+
+
+def test_forests_are_denser_than_deserts(biome_world: World) -> None:
+    forest = region_trees(biome_world, BIOME_SITES["forest"], half=48)
+    desert = region_trees(biome_world, BIOME_SITES["desert"], half=48)
+    assert len(forest) > 4 * len(desert)
+
+
+def test_a_cactus_in_its_chunk(biome_world: World) -> None:
+    cactus = next(t for t in region_trees(biome_world, BIOME_SITES["desert"]) if t.kind is CACTUS)
+    chunk = biome_world.chunk(*chunk_of(cactus.x, cactus.top, cactus.z))
+    assert cactus in chunk.trees
+    foot = np.array([cactus.x, cactus.top, cactus.z]) - np.array(chunk.origin) + 1
+    column = chunk.materials_halo[foot[1] + 1 : foot[1] + 1 + cactus.height, foot[2], foot[0]]
+    assert (column == materials.CACTUS).all()
 
 
 # --- chunks: voxels, seams, ownership -----------------------------------------------------
