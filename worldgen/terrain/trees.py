@@ -157,16 +157,16 @@ TALLEST = max(kind.trunk[1] + kind.crown for kind in KINDS)
 """Most blocks a tree rises above its top voxel (trunk and crown)."""
 
 BIOME_TREES: dict[int, tuple[TreeKind, float]] = {
-    BEACH: (PALM, 0.12),
-    PLAINS: (BROADLEAF, 0.05),
-    FOREST: (BROADLEAF, 0.7),
-    DESERT: (CACTUS, 0.06),
-    SAVANNA: (BROADLEAF, 0.08),
-    TAIGA: (CONIFER, 0.6),
-    SNOWY_TUNDRA: (CONIFER, 0.06),
-    SWAMP: (BROADLEAF, 0.3),
-    JUNGLE: (PALM, 0.75),
-    BADLANDS: (CACTUS, 0.04),
+    BEACH: (PALM, 0.15),
+    PLAINS: (BROADLEAF, 0.06),
+    FOREST: (BROADLEAF, 0.9),
+    DESERT: (CACTUS, 0.08),
+    SAVANNA: (BROADLEAF, 0.1),
+    TAIGA: (CONIFER, 0.8),
+    SNOWY_TUNDRA: (CONIFER, 0.08),
+    SWAMP: (BROADLEAF, 0.4),
+    JUNGLE: (PALM, 0.95),
+    BADLANDS: (CACTUS, 0.05),
 }
 """(kind, density) by biome id: the share of candidate cells that hold a tree where the
 surface suits it. Oceans, rivers and bare peaks have none."""
@@ -177,7 +177,7 @@ SOIL_KINDS: dict[int, TreeKind] = {
     materials.SAND: PALM,
 }
 """The kind by top material in a world without biomes."""
-NO_BIOME_DENSITY = 0.2
+NO_BIOME_DENSITY = 0.25
 """Share of candidate cells with a tree in a world without biomes: an open woodland."""
 
 YAW_STEPS = 256
@@ -215,7 +215,9 @@ def _tables() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArr
 
 
 _BIOME_DENSITY, _BIOME_KIND, _SOIL_KIND_OF = _tables()
-_MOST_DENSITY = float(_BIOME_DENSITY.max())
+_MOST_DENSITY = float(max(share for _, share in BIOME_TREES.values()))
+"""The largest density of any biome: candidates that cannot draw a tree anywhere are
+dropped before their surface is looked at (``NO_BIOME_DENSITY`` in worlds without biomes)."""
 
 
 def _kind_table() -> npt.NDArray[np.int64]:
@@ -497,9 +499,9 @@ def _stamp(
                     ids[vy, vz, vx] = material
 
 
-@functools.lru_cache(maxsize=64)
 def _tree_band(config: WorldConfig) -> tuple[int, int]:
-    """[low, high) of the y any tree voxel of a world can have."""
+    """[low, high) of the y any tree voxel of a world can have (~6 us: cheaper than hashing
+    the config for a cache)."""
     _, surface_high = config.surface_bounds()
     return config.sea_level + 1, math.floor(surface_high) + TALLEST + 1
 
@@ -517,12 +519,17 @@ def _find(
         return nothing
     jitter = config.spacing - config.min_distance + 1
     rows, chances, draws = _candidates(_world_hash(world.seed), config.spacing, jitter, low, high)
-    # Only candidates that can draw a tree in some biome need their surface.
-    hopeful = np.flatnonzero(chances < _MOST_DENSITY * config.density)
-    if not hopeful.size:
+    # Only candidates that can draw a tree in some biome need their biome (~4 us each),
+    # and only those that drew one in theirs their surface (~20 us with the neighbours).
+    most = _MOST_DENSITY if biomes.enabled(world.config) else NO_BIOME_DENSITY
+    hopeful = np.flatnonzero(chances < most * config.density)
+    biome = biomes.biome_ids_at(world, rows[hopeful, _X], rows[hopeful, _Z])
+    drawn = chances[hopeful] < _BIOME_DENSITY[biome] * config.density
+    lucky, biome = hopeful[drawn], biome[drawn]
+    if not lucky.size:
         return nothing
-    rows, chances, draws = rows[hopeful], chances[hopeful], draws[hopeful]
-    # The candidates' tops and their four neighbours' (for the slope), in one call.
+    rows, draws = rows[lucky], draws[lucky]
+    # Their tops and their four neighbours' (for the slope), in one call.
     x, z = rows[:, _X], rows[:, _Z]
     surface = top_surface_at(
         world,
@@ -534,20 +541,19 @@ def _find(
     tops = surface.height[:count]
     slope = np.abs(surface.height[count:].reshape(4, count) - tops).max(axis=0)
     dry = (surface.water_depth[:count] == 0) & (tops >= world.config.sea_level)
-    fit = np.flatnonzero(dry & (slope <= config.max_slope))
-    # Their biomes, and their chance against the biome's density.
-    biome = biomes.biome_ids_at(world, x[fit], z[fit])
-    drawn = chances[fit] < _BIOME_DENSITY[biome] * config.density
-    lucky, biome = fit[drawn], biome[drawn]
-    if not lucky.size:
-        return nothing
-    ground = biomes.decorate_points(world, x[lucky], z[lucky], tops[lucky], surface.material[lucky])
+    reach = (tops + TALLEST >= low[1]) & (tops + 1 < high[1])  # in y, for any kind
+    fit = np.flatnonzero(dry & reach & (slope <= config.max_slope))
+    # The top material as the chunks have it, as far as soils go: the biome's surface
+    # (ores only ever replace stone, which no tree grows on).
+    ground = surface.material[fit]
+    if biomes.enabled(world.config):
+        ground = biomes.SURFACE_MAP[biome[fit], ground]
     return _judge(
-        rows[lucky],
-        draws[lucky],
-        _BIOME_KIND[biome],
-        tops[lucky],
-        ground,
+        rows[fit],
+        draws[fit],
+        _BIOME_KIND[biome[fit]],
+        tops[fit],
+        np.ascontiguousarray(ground),
         world.config.max_y,
         low,
         high,
