@@ -411,7 +411,7 @@ class TreesConfig:
     blocks of height per block to any of its four neighbours, a soil the kind grows on).
     """
 
-    spacing: int = 7
+    spacing: int = 8
     min_distance: int = 4
     max_slope: float = 1.0
     density: float = 1.0
