@@ -20,12 +20,14 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported
 
 import dataclasses
+import functools
 import random
 import statistics
 import time
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from worldgen import World
 from worldgen.terrain import presets, topdown, trees
@@ -46,6 +48,12 @@ def median_ms(run: Callable[[], object]) -> float:
         run()
         times.append((time.perf_counter() - started) * 1000.0)
     return statistics.median(times)
+
+
+def stamp_copy(
+    found: list[trees.Tree], ids: npt.NDArray[np.uint8], low: tuple[int, int, int]
+) -> None:
+    trees.stamp(found, np.array(ids), low)
 
 
 def surface_chunks(world: World, count: int) -> list[tuple[int, int, int]]:
@@ -85,10 +93,10 @@ def bench(preset: str) -> None:
             found = trees.trees_near(wooded, low, high)
             rows.append(
                 (
-                    median_ms(lambda c=coords: bare.chunk(*c)),
-                    median_ms(lambda c=coords: wooded.chunk(*c)),
-                    median_ms(lambda: trees.trees_near(wooded, low, high)),
-                    median_ms(lambda: trees.stamp(found, np.array(ids), low)),
+                    median_ms(functools.partial(bare.chunk, *coords)),
+                    median_ms(functools.partial(wooded.chunk, *coords)),
+                    median_ms(functools.partial(trees.trees_near, wooded, low, high)),
+                    median_ms(functools.partial(stamp_copy, found, ids, low)),
                     len(found),
                     len(wooded.chunk(*coords).trees),
                 )
@@ -97,7 +105,8 @@ def bench(preset: str) -> None:
         print(f"{preset}, {label} chunks ({len(group)}), medians in ms:")
         print(f"  without trees        {statistics.median(columns[0]):.3f}")
         print(f"  with trees           {statistics.median(columns[1]):.3f}")
-        print(f"  added                {statistics.median(np.subtract(columns[1], columns[0])):.3f}")
+        added = statistics.median(np.subtract(columns[1], columns[0]))
+        print(f"  added                {added:.3f}")
         print(f"  finding trees        {statistics.median(columns[2]):.3f}")
         print(f"  stamping them        {statistics.median(columns[3]):.3f}")
         print(f"  trees reaching in    {statistics.mean(columns[4]):.1f} (mean)")
