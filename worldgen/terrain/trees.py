@@ -1,7 +1,8 @@
 """Trees: where they stand (a per-column hash and the biome), their shapes, their voxels.
 
-A world with a ``trees`` section (:class:`~worldgen.terrain.config.TreesConfig`) grows trees;
-without one nothing here runs and every chunk keeps its bytes.
+A world with a ``trees`` section (:class:`~worldgen.terrain.config.TreesConfig`, e.g.
+``"trees": {}`` in a config's JSON for the defaults) grows trees; without one nothing here
+runs and every chunk keeps its bytes.
 
 **Placement.** The (x, z) plane is cut into square cells of ``spacing`` blocks. Cell (i, k)
 holds one candidate column, ``(i * spacing + jx, k * spacing + jz)`` with jitters
@@ -19,6 +20,12 @@ depth exactly as the chunks have them) suits the kind:
   cave mouths and bare peaks are stone), and the top solid voxel of a column has only air
   above it, so no tree stands under an overhang;
 - room to grow: its crown stays below the world's ``max_y``.
+
+The order keeps the work small: the chance against the largest density any biome has, then
+the biome (:func:`worldgen.terrain.biomes.biome_ids_at`, ~4 us a column), the chance against
+its density, and only then the surface of the candidate and its four neighbours (~20 us).
+The top material is judged as the chunks show it: the biome's surface
+(``biomes.SURFACE_MAP``) over the surface rules' (ores only ever replace stone).
 
 Without a biome layer (every first-wave preset) the soil picks the kind (:data:`SOIL_KINDS`:
 grass grows broadleaf trees, snow conifers, sand palms) at :data:`NO_BIOME_DENSITY`.
@@ -38,6 +45,12 @@ The terrain mesh does not show trees: GLB files carry them as instances
 **Level of detail.** LOD-k chunks (k >= 1) have no trees: neither voxels nor instances. A
 trunk is one block wide, so samples ``2^k`` blocks apart would show scattered specks of it;
 far trees are for the client to draw (from the LOD-0 placements, or as impostors).
+
+**Cost** (``bench/trees.py``, one thread): trees add ~0.3 ms to a ``default`` surface chunk
+(0.52 -> 0.84 ms) and ~0.6 ms to a ``default@2`` one (0.90 -> 1.47 ms), almost all of it the
+exact top surface of the candidates; chunks above the surface pay about as much (their
+candidates' tops must be found to know the crowns miss them), chunks above every surface by
+more than :data:`TALLEST` blocks nothing.
 
 **Ownership.** A tree belongs to the chunk holding its top solid voxel (x, top, z), where its
 instance's translation lies; that chunk is never empty (the voxel is solid). Its voxels may
