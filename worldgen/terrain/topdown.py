@@ -321,6 +321,47 @@ def _cell_can_be_solid(
 
 
 @numba.njit(cache=True, nogil=True)
+def _top_height(
+    packed: Packed,
+    lat_x: Ints,
+    lat_z: Ints,
+    xs: int,
+    fx: float,
+    zs: int,
+    fz: float,
+    world_y: tuple[int, int],
+    geometry: Geometry,
+    cache: Cache,
+) -> int:
+    """y of the top solid voxel of the column in lattice cell (xs, zs) at fractions (fx, fz),
+    or ``min_y - 1`` if it has none."""
+    min_y, max_y = world_y
+    columns = cache[0]
+    # Highest lattice level whose terrain can be positive: y < height + amplitude.
+    reach = -np.inf
+    for dk in range(2):
+        for di in range(2):
+            ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
+            amplitude = max(columns[ring, xs + di, 1], 0.0)
+            reach = max(reach, columns[ring, xs + di, 0] + amplitude)
+    cell_y = geometry[1]
+    top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
+    y = min((top_level + 1) * cell_y - 1, max_y - 1)
+    level0 = geometry[2]
+    while y >= min_y:
+        # The voxels from y down to the bottom of its lattice cell, unless none can be solid.
+        cell_bottom = max((y // cell_y) * cell_y, min_y)
+        if _cell_can_be_solid(packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache):
+            while y >= cell_bottom:
+                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
+                if density > 0.0:
+                    return y
+                y -= 1
+        y = cell_bottom - 1
+    return min_y - 1
+
+
+@numba.njit(cache=True, nogil=True)
 def _top_of_column(
     packed: Packed,
     lat_x: Ints,
@@ -338,35 +379,11 @@ def _top_of_column(
     x_slots, x_fracs, z_slots, z_fracs : (3,) lattice slots and fractions of the column's
     offsets -1, 0, +1 along each axis. world_y : (min_y, max_y).
     """
-    min_y, max_y = world_y
+    min_y = world_y[0]
     scalars = packed[4]
-    columns = cache[0]
     xs, fx, zs, fz = x_slots[1], x_fracs[1], z_slots[1], z_fracs[1]
-    # Highest lattice level whose terrain can be positive: y < height + amplitude.
-    reach = -np.inf
-    for dk in range(2):
-        for di in range(2):
-            ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
-            amplitude = max(columns[ring, xs + di, 1], 0.0)
-            reach = max(reach, columns[ring, xs + di, 0] + amplitude)
-    cell_y = geometry[1]
-    top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
-    y = min((top_level + 1) * cell_y - 1, max_y - 1)
-    level0 = geometry[2]
-    found = False
-    while y >= min_y and not found:
-        # The voxels from y down to the bottom of its lattice cell, unless none can be solid.
-        cell_bottom = max((y // cell_y) * cell_y, min_y)
-        if _cell_can_be_solid(packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache):
-            while y >= cell_bottom:
-                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
-                if density > 0.0:
-                    found = True
-                    break
-                y -= 1
-        if not found:
-            y = cell_bottom - 1
-    if not found:
+    y = _top_height(packed, lat_x, lat_z, xs, fx, zs, fz, world_y, geometry, cache)
+    if y < min_y:
         return min_y - 1, materials.AIR, 0
     sea_level = int(scalars[params.SEA_LEVEL])
     water = 0
@@ -480,9 +497,15 @@ def _axis(
     return lattice, slots, fractions
 
 
+KernelInputs = tuple[
+    Packed, Ints, Ints, Ints, Floats, Ints, Floats, tuple[int, int], Geometry, Cache
+]
+"""The surface kernels' leading arguments, in order."""
+
+
 def _kernel_inputs(
     world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.int64]
-) -> tuple[Any, ...]:
+) -> KernelInputs:
     """The surface kernels' arguments for columns at blocks ``xs`` and ``zs`` (1D int64)."""
     config = world.config
     packed = world._packed
@@ -538,11 +561,13 @@ def _points_kernel(
     world_y: tuple[int, int],
     geometry: Geometry,
     cache: Cache,
+    full: npt.NDArray[np.bool_],
 ) -> tuple[Ints, npt.NDArray[np.uint8], Ints]:
     """Top of the columns (x_p, z_p); slots and fractions are (3, n) for offsets -1, 0, +1.
 
-    Returns height, material, water depth, each (n,). The cache is shared (its tags make
-    any order correct; points sorted by z reuse the most).
+    Returns height, material, water depth, each (n,); only the height where ``full[p]`` is
+    False (material air, water 0). The cache is shared (its tags make any order correct;
+    points sorted by z reuse the most).
     """
     packed = (
         _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
@@ -554,6 +579,12 @@ def _points_kernel(
     material = np.zeros(n, dtype=np.uint8)
     water = np.zeros(n, dtype=np.int64)
     for p in range(n):
+        if not full[p]:
+            height[p] = _top_height(
+                packed, lat_x, lat_z, x_slots[1, p], x_fracs[1, p], z_slots[1, p],
+                z_fracs[1, p], world_y, geometry, cache,
+            )  # fmt: skip
+            continue
         h, m, w = _top_of_column(
             packed, lat_x, lat_z, x_slots[:, p], x_fracs[:, p], z_slots[:, p],
             z_fracs[:, p], world_y, geometry, cache,
@@ -565,7 +596,12 @@ def _points_kernel(
 
 
 def top_surface_at(
-    world: World, xs: npt.ArrayLike, zs: npt.ArrayLike, *, decorated: bool = True
+    world: World,
+    xs: npt.ArrayLike,
+    zs: npt.ArrayLike,
+    *,
+    decorated: bool = True,
+    heights_from: int | None = None,
 ) -> Surface:
     """The top of the columns (xs[p], zs[p]): scattered points rather than a grid.
 
@@ -573,7 +609,9 @@ def top_surface_at(
     each entry exactly :func:`top_surface`'s for that column. One thread.
     ``decorated=False`` leaves the materials as the surface rules give them, before biome
     surfaces and ores (``biomes.decorate_points``): for callers that decorate the few
-    columns whose material they need.
+    columns whose material they need. ``heights_from=m``: the points from index m on get
+    only their height (material air, water depth 0), sharing the lattice the first m
+    evaluate (a slope's neighbours).
     """
     x_blocks = np.asarray(xs, dtype=np.int64).ravel()
     z_blocks = np.asarray(zs, dtype=np.int64).ravel()
@@ -583,14 +621,17 @@ def top_surface_at(
         empty = np.zeros(0, dtype=np.int64)
         return Surface(height=empty, material=np.zeros(0, dtype=np.uint8), water_depth=empty)
     order = np.argsort(z_blocks, kind="stable")  # z-sorted points share the lattice ring most
+    full = order < (x_blocks.size if heights_from is None else heights_from)
     height, material, water = _points_kernel(
-        *_kernel_inputs(world, x_blocks[order], z_blocks[order])
+        *_kernel_inputs(world, x_blocks[order], z_blocks[order]), full
     )
     unsorted = np.empty_like(order)  # every entry written: order is a permutation
     unsorted[order] = np.arange(order.size)
     height, material, water = height[unsorted], material[unsorted], water[unsorted]
     if decorated:
         material = biomes.decorate_points(world, x_blocks, z_blocks, height, material)
+        if heights_from is not None:
+            material[heights_from:] = materials.AIR
     return Surface(height=height, material=material, water_depth=water)
 
 
