@@ -118,6 +118,19 @@ def test_top_surface_at_points_equals_the_grid(world: World) -> None:
         assert points.water_depth[n] == grid.water_depth[0, 0]
 
 
+def test_top_surface_at_heights_only_from_an_index(world: World) -> None:
+    rng = np.random.default_rng(8)
+    xs = rng.integers(WOODLAND[0] - 64, WOODLAND[0] + 64, 30)
+    zs = rng.integers(WOODLAND[1] - 64, WOODLAND[1] + 64, 30)
+    full = topdown.top_surface_at(world, xs, zs)
+    part = topdown.top_surface_at(world, xs, zs, heights_from=10)
+    np.testing.assert_array_equal(part.height, full.height)
+    np.testing.assert_array_equal(part.material[:10], full.material[:10])
+    np.testing.assert_array_equal(part.water_depth[:10], full.water_depth[:10])
+    assert (part.material[10:] == materials.AIR).all()
+    assert (part.water_depth[10:] == 0).all()
+
+
 def test_top_surface_at_needs_pairs(world: World) -> None:
     with pytest.raises(InvalidArgumentValue):
         topdown.top_surface_at(world, [1, 2], [3])

@@ -549,6 +549,7 @@ def _find(
         np.concatenate([x, x - 1, x + 1, x, x]),
         np.concatenate([z, z, z, z - 1, z + 1]),
         decorated=False,
+        heights_from=len(rows),
     )
     count = len(rows)
     tops = surface.height[:count]
