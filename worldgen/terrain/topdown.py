@@ -60,6 +60,9 @@ _TERRAIN, _FINAL = 0, 1
 """Slots of the two densities (terrain, final) in the lattice cache."""
 _LEVEL_MARGIN = 1
 """Extra lattice levels scanned above the bound, against rounding at the bound itself."""
+_DENSE_AXIS = 64
+"""Lattice spans (in lattice columns) below which an axis holds every index in its range:
+cheaper than sorting out the ones used (scattered points of a chunk's surroundings span ~12)."""
 _SKIP_MARGIN = 1e-6
 """Blocks of slack in the per-corner bound of a cell's scan, against rounding at the bound."""
 
@@ -491,8 +494,15 @@ def _axis(
     """
     points = blocks[None, :] + np.arange(-1, 2, dtype=np.int64)[:, None]
     cells = points // cell
-    lattice = np.unique(np.concatenate([cells.ravel(), cells.ravel() + 1]))
-    slots = np.searchsorted(lattice, cells).astype(np.int64)
+    low, high = (int(cells.min()), int(cells.max())) if cells.size else (0, -1)
+    if high - low < _DENSE_AXIS:
+        # Every index from the lowest to the highest (+ 1): no sort, slots by subtraction;
+        # unused slots cost nothing (the cache fills on demand).
+        lattice = np.arange(low, high + 2, dtype=np.int64)
+        slots = cells - low
+    else:
+        lattice = np.unique(np.concatenate([cells.ravel(), cells.ravel() + 1]))
+        slots = np.searchsorted(lattice, cells).astype(np.int64)
     fractions = (points - cells * cell) / cell
     return lattice, slots, fractions
 
@@ -516,10 +526,12 @@ def _kernel_inputs(
     level0 = (config.min_y - 1) // cell_y - 1
     levels = (config.max_y + 1) // cell_y + _LEVEL_MARGIN + 3 - level0
     mx = lat_x.size
+    # An entry is read only once its tag says it holds the slot asked for, which is after
+    # the kernel wrote it: the value arrays need no zeros (they cost more than the tags).
     cache = (
-        np.zeros((_RING, mx, 3), dtype=np.float64),
+        np.empty((_RING, mx, 3), dtype=np.float64),
         np.full((_RING, mx), -1, dtype=np.int64),
-        np.zeros((levels, _RING, mx, 2), dtype=np.float64),
+        np.empty((levels, _RING, mx, 2), dtype=np.float64),
         np.full((levels, _RING, mx), -1, dtype=np.int64),
     )
     arrays = (
