@@ -23,7 +23,8 @@ depth exactly as the chunks have them) suits the kind:
 
 The order keeps the work small: the chance against the largest density any biome has, then
 the biome (:func:`worldgen.terrain.biomes.biome_ids_at`, ~4 us a column), the chance against
-its density, and only then the surface of the candidate and its four neighbours (~20 us).
+its density, and only then the surface of the candidate and the heights of its four
+neighbours (~10-15 us).
 The top material is judged as the chunks show it: the biome's surface
 (``biomes.SURFACE_MAP``) over the surface rules' (ores only ever replace stone).
 
@@ -46,11 +47,11 @@ The terrain mesh does not show trees: GLB files carry them as instances
 trunk is one block wide, so samples ``2^k`` blocks apart would show scattered specks of it;
 far trees are for the client to draw (from the LOD-0 placements, or as impostors).
 
-**Cost** (``bench/trees.py``, one thread): trees add ~0.3 ms to a ``default`` surface chunk
-(0.52 -> 0.84 ms) and ~0.6 ms to a ``default@2`` one (0.90 -> 1.47 ms), almost all of it the
-exact top surface of the candidates; chunks above the surface pay about as much (their
-candidates' tops must be found to know the crowns miss them), chunks above every surface by
-more than :data:`TALLEST` blocks nothing.
+**Cost** (``bench/trees.py``, one thread, a busy machine): trees add ~0.27 ms to a
+``default`` surface chunk (0.54 -> 0.80 ms) and ~0.46 ms to a ``default@2`` one (0.79 -> 1.30
+ms), two thirds of it the exact top surface of the candidates and their neighbours; chunks
+above the surface pay about as much (their candidates' tops must be found to know the crowns
+miss them), chunks above every surface by more than :data:`TALLEST` blocks nothing.
 
 **Ownership.** A tree belongs to the chunk holding its top solid voxel (x, top, z), where its
 instance's translation lies; that chunk is never empty (the voxel is solid). Its voxels may
