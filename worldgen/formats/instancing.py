@@ -23,9 +23,12 @@ rises from 0 (the top voxel's sample, under the ground surface) to h + 1/2. Flat
 leaves) with the palette's glTF materials (``chunk_mesh.MATERIALS``). Sizes: broadleaf 38
 triangles, conifer 34, palm 50, cactus 18.
 
-Why instances and not merged geometry: a forest chunk owns ~10-30 trees; merged, each would
-repeat its whole mesh (positions, normals, materials: ~40 bytes a vertex), while an instance
-costs 40 bytes (three accessors' rows), and the client draws each kind in one call.
+Why instances and not merged geometry (measured on a ``default@2`` forest chunk with 15
+trees of two kinds): its plain GLB is 70.8 KB of terrain, 76.8 KB with the trees instanced
+and 136.9 KB with them merged (every tree repeats its mesh; encoding 0.6 against 1.0 ms);
+under meshopt 15.3 KB of terrain and 20.4 KB instanced, while merged crowns that overhang
+the chunk's faces do not even fit its quantization box (positions must lie in 0..N). The
+client draws each kind in one call.
 """
 
 from __future__ import annotations
