@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pytest
-from gltf_validator import validate
+from gltf_validator import THREE_PACKAGE, require_validator, validate
 
 from worldgen import World
 from worldgen.errors import InvalidArgumentValue, InvalidConfig
@@ -580,3 +580,52 @@ def test_glb_of_a_sky_chunk_with_a_crown_is_valid(world: World, tmp_path: Path) 
     (report,) = validate([path])
     problems = [m for m in report["messages"] if m["severity"] in ("error", "warning")]
     assert (report["errors"], report["warnings"], problems) == (0, 0, [])
+
+
+def trs_matrix(placement: dict[str, Any]) -> npt.NDArray[np.float64]:
+    """The 4x4 world matrix of a ``.json`` placement: translate(position) rotate scale."""
+    qx, qy, qz, qw = placement["rotation"]
+    rotation = np.array(
+        [
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
+            [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
+            [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)],
+        ]
+    )
+    matrix = np.eye(4)
+    matrix[:3, :3] = rotation * np.array(placement["scale"])
+    matrix[:3, 3] = placement["position"]
+    return matrix
+
+
+@pytest.mark.parametrize("compression", ["none", "meshopt"])
+def test_three_js_draws_the_placements(
+    world: World, forest_chunk: Any, tmp_path: Path, compression: str
+) -> None:
+    """three.js's GLTFLoader builds one InstancedMesh per primitive of each kind's node, whose
+    instance matrices are the ``.json`` placements' translate-rotate-scale."""
+    node = require_validator(THREE_PACKAGE)
+    path = tmp_path / "trees.glb"
+    glb = encode_chunk(world, forest_chunk, get_format("glb"), compression=compression)
+    path.write_bytes(glb.data)
+    script = Path(__file__).parent / "decode_instances.mjs"
+    result = subprocess.run(
+        [node, str(script), str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+        cwd=script.parent,
+    )
+    (decoded,) = json.loads(result.stdout)
+    meta = json.loads(encode_chunk(world, forest_chunk, get_format("json")).data)
+    for kind in KINDS:
+        placements = [p for p in meta["trees"] if p["kind"] == kind.name]
+        drawn = [i for i in decoded["instanced"] if i["node"] == f"trees-{kind.name}"]
+        parts = len({kind.wood, kind.leaves})
+        assert len(drawn) == (parts if placements else 0)
+        expected = np.array([trs_matrix(p) for p in placements])
+        for mesh in drawn:
+            assert mesh["count"] == len(placements)
+            matrices = np.array(mesh["matrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+            np.testing.assert_allclose(matrices, expected, atol=1e-4)

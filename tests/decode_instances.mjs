@@ -1,0 +1,35 @@
+// Load GLB files with three.js's GLTFLoader (MeshoptDecoder registered) and print the instanced
+// meshes three.js builds from EXT_mesh_gpu_instancing, as JSON: one entry per file, a list of
+// {"node", "count", "matrices"} (one per InstancedMesh, in scene order), matrices the instances'
+// world matrices (the node's transform times the instance's), column-major, 16 numbers each.
+// Usage: node decode_instances.mjs FILE...
+import { readFile } from "node:fs/promises";
+import * as THREE from "three";
+import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
+import { MeshoptDecoder } from "three/examples/jsm/libs/meshopt_decoder.module.js";
+
+async function decode(file) {
+  const data = await readFile(file);
+  const buffer = data.buffer.slice(data.byteOffset, data.byteOffset + data.byteLength);
+  const loader = new GLTFLoader();
+  loader.setMeshoptDecoder(MeshoptDecoder);
+  const gltf = await loader.parseAsync(buffer, "");
+  gltf.scene.updateMatrixWorld(true);
+  const instanced = [];
+  gltf.scene.traverse((object) => {
+    if (!object.isInstancedMesh) return;
+    const owner = object.parent && object.parent.isGroup ? object.parent : object;
+    const matrices = [];
+    const local = new THREE.Matrix4();
+    for (let i = 0; i < object.count; i++) {
+      object.getMatrixAt(i, local);
+      matrices.push(new THREE.Matrix4().multiplyMatrices(object.matrixWorld, local).toArray());
+    }
+    instanced.push({ node: owner.name || null, count: object.count, matrices });
+  });
+  return { file, instanced };
+}
+
+const results = [];
+for (const file of process.argv.slice(2)) results.push(await decode(file));
+process.stdout.write(JSON.stringify(results));
