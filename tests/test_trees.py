@@ -404,6 +404,33 @@ def test_sky_chunks_and_lod_chunks_have_no_trees(world: World) -> None:
     assert not set(np.unique(lod.materials)) & TREE_MATERIALS
 
 
+def test_chunks_without_air_skip_the_search_and_lose_nothing() -> None:
+    """A chunk of rock inside a mountain (caves off): no air, so no tree voxel and no tree of
+    its own, exactly what the search finds for its box."""
+    default = presets.get("default")
+    config = dataclasses.replace(
+        default, caves=dataclasses.replace(default.caves, enabled=False), trees=TreesConfig()
+    )
+    rock = World.from_config(config, SEED)
+    x, z = -6912, -2304  # a peak of seed 42 at y = 118
+    solid = [
+        c
+        for cy in range(0, 3)
+        for c in [rock.chunk(x // N, cy, z // N)]
+        if (c.materials_halo != materials.AIR).all()
+    ]
+    assert solid  # the mountain has a chunk of rock above sea level
+    chunk = solid[-1]
+    low = (chunk.origin[0] - 1, chunk.origin[1] - 1, chunk.origin[2] - 1)
+    high = (low[0] + N + 2, low[1] + N + 2, low[2] + N + 2)
+    reaching = trees.trees_near(rock, low, high)
+    ids = np.array(chunk.materials_halo)
+    trees.stamp(reaching, ids, low)
+    np.testing.assert_array_equal(ids, chunk.materials_halo)
+    assert not [t for t in reaching if chunk_of(t.x, t.top, t.z) == chunk.coords]
+    assert chunk.trees == ()
+
+
 def test_same_trees_in_another_process(world: World) -> None:
     tree = corner_tree(world)
     coords = chunk_of(tree.x, tree.top, tree.z)

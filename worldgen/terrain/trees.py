@@ -620,6 +620,10 @@ def plant(
     origin - 1 .. origin + N). Returns a new array (``ids`` itself if no tree reaches it)
     and the trees whose top voxel lies in the chunk, in order.
     """
+    # Trees fill air only, and a tree this chunk owns has air above its top voxel (in the
+    # halo at least): a chunk without air has nothing to do with trees.
+    if not (ids == materials.AIR).any():
+        return ids, ()
     side = ids.shape[0]
     low = (origin[0] - 1, origin[1] - 1, origin[2] - 1)
     high = (low[0] + side, low[1] + side, low[2] + side)
