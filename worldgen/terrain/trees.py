@@ -47,11 +47,13 @@ The terrain mesh does not show trees: GLB files carry them as instances
 trunk is one block wide, so samples ``2^k`` blocks apart would show scattered specks of it;
 far trees are for the client to draw (from the LOD-0 placements, or as impostors).
 
-**Cost** (``bench/trees.py``, one thread, a busy machine): trees add ~0.27 ms to a
-``default`` surface chunk (0.54 -> 0.80 ms) and ~0.46 ms to a ``default@2`` one (0.79 -> 1.30
-ms), two thirds of it the exact top surface of the candidates and their neighbours; chunks
-above the surface pay about as much (their candidates' tops must be found to know the crowns
-miss them), chunks above every surface by more than :data:`TALLEST` blocks nothing.
+**Cost** (``bench/trees.py``, one thread, on a shared 2-core machine, so +-20 %): a
+``default`` surface chunk takes 0.27-0.39 ms more with trees (0.54-0.58 -> 0.80-0.96 ms), a
+``default@2`` one 0.46-0.68 ms more (0.79-0.86 -> 1.30-1.50 ms); the search itself is
+0.18-0.21 and 0.32-0.36 ms, mostly the exact top surface of the candidates and their
+neighbours' heights. Chunks above the surface pay about as much (their candidates' tops must
+be found to know the crowns miss them); chunks without air, and those above every surface by
+more than :data:`TALLEST` blocks, nothing.
 
 **Ownership.** A tree belongs to the chunk holding its top solid voxel (x, top, z), where its
 instance's translation lies; that chunk is never empty (the voxel is solid). Its voxels may
