@@ -102,5 +102,6 @@ def main() -> None:
         ms = median_ms(full, coords, lod=lod)
         print(f"| {lod} | {plain_ms:.3f} | {ms:.3f} | {ms / surface_ms['default@2']:.2f} |")
 
+
 if __name__ == "__main__":
     main()

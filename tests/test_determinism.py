@@ -51,15 +51,16 @@ _CHUNKS = [(cx, cy, cz) for cx in (-2, 5) for cy in (-1, 0, 1) for cz in (-3, 4)
 _DIGEST_SCRIPT = """
 import json, sys
 from worldgen import World
-world = World(31337, "default")
+world = World(31337, sys.argv[2])
 print(json.dumps([world.chunk(*c).digest() for c in json.loads(sys.argv[1])]))
 """
 
 
-def test_two_fresh_processes_give_identical_bytes() -> None:
+@pytest.mark.parametrize("preset", ["default", "default@2"])
+def test_two_fresh_processes_give_identical_bytes(preset: str) -> None:
     runs = [
         subprocess.run(
-            [sys.executable, "-c", _DIGEST_SCRIPT, json.dumps(order)],
+            [sys.executable, "-c", _DIGEST_SCRIPT, json.dumps(order), preset],
             check=True,
             capture_output=True,
             text=True,
@@ -69,19 +70,18 @@ def test_two_fresh_processes_give_identical_bytes() -> None:
     ]
     first, second = (json.loads(run) for run in runs)
     assert first == second[::-1]
-    world = World(31337, "default")
+    world = World(31337, preset)
     assert first == [world.chunk(*c).digest() for c in _CHUNKS]
 
 
-def test_thread_pool_in_random_order_gives_identical_bytes() -> None:
-    world = World(31337, "default")
+@pytest.mark.parametrize("preset", ["default", "default@2"])
+def test_thread_pool_in_random_order_gives_identical_bytes(preset: str) -> None:
+    world = World(31337, preset)
     expected = {c: world.chunk(*c).digest() for c in _CHUNKS}
     shuffled = _CHUNKS * 3
     random.Random(5).shuffle(shuffled)
     with concurrent.futures.ThreadPoolExecutor(max_workers=4) as pool:
-        results = list(
-            pool.map(lambda c: (c, World(31337, "default").chunk(*c).digest()), shuffled)
-        )
+        results = list(pool.map(lambda c: (c, World(31337, preset).chunk(*c).digest()), shuffled))
     for coords, digest in results:
         assert digest == expected[coords]
 

@@ -102,4 +102,8 @@ def test_channels_widen_toward_the_coast(worlds: tuple[World, World]) -> None:
         share.append(float((distance[band] == 0).mean()))
     assert share[0] > share[1] > share[2]
     # Beyond the last width point there is no channel: the source is a dry valley.
-    assert not ((distance == 0) & (continentalness > 0.33)).any()
+    config = rivers.config.rivers
+    assert config is not None
+    source = config.width.points[-1][0]
+    assert config.width.points[-1][1] == 0.0
+    assert not ((distance == 0) & (continentalness > source + 0.01)).any()

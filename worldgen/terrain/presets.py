@@ -288,11 +288,11 @@ DEFAULT_2 = dataclasses.replace(
     rivers=RiverConfig(
         # River lines some 500-1000 blocks apart; 2 octaves meander without small loops.
         noise=NoiseLayer(frequency=1 / 1100, octaves=2, gain=0.4),
-        # Channel half-width in noise units (~550 blocks per unit across a river): ~15 blocks
-        # at the coast, ~6 well inland, nothing beyond (the source).
-        width=Spline(((-0.1, 0.03), (0.0, 0.022), (0.15, 0.012), (0.32, 0.0))),
+        # Channel half-width in noise units (~550 blocks per unit across a river): ~25 blocks
+        # at the coast, ~10 well inland, nothing beyond (the source).
+        width=Spline(((-0.1, 0.05), (0.0, 0.035), (0.15, 0.02), (0.3, 0.008), (0.36, 0.0))),
         # The bed sinks below sea level toward the coast (water), rises above it inland (dry).
-        bed=Spline(((-0.1, -7.0), (0.05, -5.0), (0.2, -3.0), (0.32, 1.0), (0.5, 6.0))),
+        bed=Spline(((-0.1, -8.0), (0.05, -6.0), (0.2, -4.0), (0.3, -1.0), (0.38, 2.0), (0.5, 6.0))),
         bank=0.03,  # ~16 blocks of bank where the land is low
         bank_slope=0.0005,  # plus ~14 blocks per 50 blocks of height: valleys, not canyons
     ),
