@@ -44,7 +44,7 @@ def test_table_ids_names_and_colours() -> None:
 
 
 def test_first_wave_worlds_have_no_biome() -> None:
-    ids = biomes.biome_ids(World(SEED, "default"), np.arange(5), np.arange(3))
+    ids = biomes.biome_ids(World(SEED, "default@1"), np.arange(5), np.arange(3))
     assert ids.shape == (3, 5)
     assert ids.dtype == np.uint8
     assert (ids == biomes.NO_BIOME).all()

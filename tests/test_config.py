@@ -135,15 +135,19 @@ FIRST_WAVE = ("default", "islands", "caves", "flat", "perlin")
 
 
 @pytest.mark.parametrize("name", FIRST_WAVE)
-def test_pinned_first_version_is_the_same_config(name: str) -> None:
-    assert presets.get(f"{name}@1") is presets.get(name)
-    assert presets.pinned(name) == f"{name}@1"
-    assert presets.version(name) == 1
+def test_plain_names_are_their_pinned_configs(name: str) -> None:
+    assert presets.get(name) is presets.get(presets.pinned(name))
+    assert presets.pinned(name) == presets.ALIASES[name]
+    assert presets.version(name) == presets.get(name).version
+    first = presets.get(f"{name}@1")
+    assert (first.name, first.version) == (name, 1)
+    if name != "default":  # only default may move to a newer version
+        assert presets.get(name) is first
 
 
 @pytest.mark.parametrize("name", FIRST_WAVE)
 def test_first_wave_json_has_none_of_the_new_fields(name: str) -> None:
-    data = presets.get(name).to_json()
+    data = presets.get(f"{name}@1").to_json()
     assert not {"version", "biomes", "rivers", "ores"} & set(data)
 
 
@@ -172,7 +176,6 @@ def test_default_2_is_versioned_and_has_everything_on() -> None:
 def test_names_list_every_config_once() -> None:
     names = presets.names()
     assert names[: len(FIRST_WAVE)] == list(FIRST_WAVE)
-    assert "default@2" in names
     assert len({presets.get(n).digest() for n in names}) == len(names)
     assert {presets.pinned(n) for n in names} == set(presets.pinned_names())
 
@@ -183,9 +186,9 @@ def test_unknown_version_is_an_unknown_preset() -> None:
 
 
 def test_null_sections_read_as_off() -> None:
-    data = presets.get("default").to_json()
+    data = presets.get("default@1").to_json()
     config = WorldConfig.from_json({**data, "biomes": None, "rivers": None, "ores": None})
-    assert config.digest() == presets.get("default").digest()
+    assert config.digest() == presets.get("default@1").digest()
 
 
 def _with2(path: str, value: object) -> dict[str, object]:

@@ -38,6 +38,7 @@ river and beach sand banks. Ocean, deep ocean, plains and forest keep the rules'
 
 from __future__ import annotations
 
+import functools
 import io
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -46,6 +47,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from worldgen import _warmup
 from worldgen.errors import InvalidArgumentValue
 from worldgen.terrain import materials, params
 from worldgen.terrain.config import WorldConfig
@@ -586,3 +588,20 @@ def render_map(world: World, x: int, z: int, size: int, scale: int = 1) -> bytes
     buffer = io.BytesIO()
     Image.fromarray(colorize(ids), mode="RGB").save(buffer, format="PNG")
     return buffer.getvalue()
+
+
+@functools.cache
+def _warm_content() -> None:
+    # world.py imports this module: import it here.
+    from worldgen.terrain.world import World
+
+    world = World(0, "default@2")
+    world.chunk(0, 0, 0)
+    world.chunk(0, -4, 0)  # ores and deepslate
+    world.chunk(0, 0, 0, lod=1)
+    columns = np.arange(2, dtype=np.int64)
+    height = np.zeros((2, 2), dtype=np.int64)
+    decorate_top(world, columns, columns, height, np.full((2, 2), materials.STONE, np.uint8))
+
+
+_warmup.register(_warm_content)
