@@ -41,6 +41,35 @@ the other on 4-byte boundaries; the buffer views point into buffer 1, a fallback
 data (``"fallback": true``) of the uncompressed size, as the extension specifies, so a decoder
 writes each view where the plain layout would have it.
 
+Level-of-detail chunks (:func:`encode_lod_glb`) have a different scene: a root node ``chunk``
+(the translation, and the quantization scale) without a mesh, and one child node per part with
+triangles, in this order and named so: ``body`` (the chunk's own surface and water), then
+``transition-x``, ``transition+x``, ``transition-y``, ``transition+y``, ``transition-z``,
+``transition+z`` (the transition part of each face; faces without triangles have no node).
+Each child's mesh has the child's name and one primitive per material as above; the body's
+has six morph targets, POSITION displacements only, named in ``mesh.extras.targetNames`` as
+the faces ``-x``, ``+x``, ``-y``, ``+y``, ``-z``, ``+z`` (three.js reads them into
+``morphTargetDictionary``), default ``weights`` 0. Transition meshes have none: each of their
+vertices lies on its own face's plane, which no other face's displacement moves.
+
+A group's target accessors follow its attributes, before the indices. Plain and quantized,
+each is sparse over zeros: only the vertices the target moves are stored (their uint16 or
+uint32 indices, then their values, tightly packed views; a target that moves nothing has no
+view), float32 VEC3 plain and non-normalised int16 VEC3 quantized (which KHR_mesh_quantization
+allows for morph targets). A LOD chunk's targets move about a fifth of its body vertices, so
+its plain GLB is about half as large as with dense targets (with brotli, 1-2 % larger). Under
+meshopt they are dense int16 VEC3 (stride 8), compressed like the attributes (vertex codec, no
+filter): there the zero rows cost next to nothing and dense is smaller.
+Positions are in blocks relative to the origin; quantized, they are counts of half the
+chunk's step ``spacing * POSITION_STEP`` (1/512 of a cell, as at level 0), rounded to whole
+steps except where a vertex meets a finer chunk, so that quantized neighbours of every level
+pair join exactly (see :func:`encode_lod_glb`).
+
+glTF cannot say "hidden by default", so the client applies the rule: for each face whose
+neighbour chunk is one level finer, set that face's weight to 1 on the body mesh and show that
+face's transition node; otherwise weight 0 and hide the node (a face whose neighbour is
+coarser or of the same level needs nothing: the coarser chunk applies the rule).
+
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
 """
@@ -83,7 +112,7 @@ ALIGNMENT = 4  # chunks, buffer views and vertex elements start on 4-byte bounda
 UINT16_VERTEX_LIMIT = 65_536  # uint16 indices below this many vertices (65,535 stays unused)
 
 # glTF enumerations
-BYTE, UNSIGNED_BYTE, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5123, 5125, 5126
+BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 TRIANGLES = 4
 
@@ -127,10 +156,15 @@ class Part:
 
 @dataclasses.dataclass(frozen=True)
 class Group:
-    """One vertex set with its parts; the parts' triangle counts add up to the mesh's."""
+    """One vertex set with its parts; the parts' triangle counts add up to the mesh's.
+
+    ``morph`` : (T, V, 3) float32 or None: T morph targets, each a POSITION displacement of
+    every vertex (same units as the positions); every primitive of the group gets them.
+    """
 
     mesh: Mesh
     parts: tuple[Part, ...]
+    morph: npt.NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         if sum(part.triangles for part in self.parts) != self.mesh.triangle_count:
@@ -139,11 +173,37 @@ class Group:
                 f"{self.mesh.triangle_count}",
                 parameter="parts",
             )
+        morph = self.morph
+        if morph is not None and (
+            morph.dtype != np.float32
+            or morph.ndim != 3
+            or morph.shape[1:] != (self.mesh.vertex_count, 3)
+        ):
+            raise InvalidArgumentValue(
+                f"morph must be (T, {self.mesh.vertex_count}, 3) float32, got "
+                f"{morph.shape} {morph.dtype}",
+                parameter="morph",
+            )
 
     @classmethod
     def whole(cls, mesh: Mesh, material: Material | None = None) -> Group:
         """All of ``mesh`` as one part."""
         return cls(mesh, (Part(material, mesh.triangle_count),))
+
+
+@dataclasses.dataclass(frozen=True)
+class LodPart:
+    """One named mesh of a level-of-detail chunk (:func:`encode_lod_glb`): a child node.
+
+    fine_plane : (axis, coordinate) or None: the face plane (axis 0, 1, 2 for x, y, z; the
+        coordinate in the positions' units) that a transition part shares with the finer
+        chunks: quantized, its vertices on that plane round to the finer level's step (see
+        :func:`encode_lod_glb`). Such a part carries no morph targets.
+    """
+
+    name: str
+    groups: Sequence[Group]
+    fine_plane: tuple[int, float] | None = None
 
 
 def encode_glb(
@@ -173,6 +233,102 @@ def encode_glb(
     bytes
         A glTF 2.0 binary file.
     """
+    groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
+    grid = _Grid(POSITION_STEP, lod=False)
+    return _encode([LodPart("", groups)], origin, quantize, compression, grid, ())
+
+
+def encode_lod_glb(
+    parts: Sequence[LodPart],
+    origin: Sequence[float],
+    spacing: int,
+    targets: Sequence[tuple[str, tuple[int, float]]],
+    quantize: bool = False,
+    compression: str = "none",
+) -> bytes:
+    """Encode the named parts of one level-of-detail chunk, some with the same morph targets.
+
+    The scene's one root node ``chunk`` holds the translation ``origin`` (and the quantization
+    scale) and has one child node per part with triangles, in the given order, named as given
+    (``body``, ``transition-x``, ...). A part's groups all carry ``morph`` with one target per
+    name of ``target_names`` (its mesh then lists them in ``extras.targetNames``, default
+    ``weights`` 0), or none do (a mesh without targets).
+
+    ``targets`` are the (name, face plane) of each morph target: the displacement for the
+    finer neighbour on that face, and the plane it shares with that neighbour.
+
+    Positions are in blocks (chunk-local, ``0..N * spacing``). Quantized, they are counts of
+    half the chunk's step ``spacing * POSITION_STEP`` (so up to N * 1024 counts: N <= 63),
+    rounded so that every level meets its neighbours' quantized vertices exactly:
+
+    - to whole steps (even counts), what a neighbour of the same level or a coarser one's
+      transition part rounds them to, except
+    - a transition vertex on its ``fine_plane``, and a body vertex displaced by a target that
+      lies on that target's plane after the displacement: to half steps, the finer level's
+      own step (``2**(k-1) * POSITION_STEP``), which the finer chunks round theirs to.
+
+    Morph displacements are signed int16 counts: the rounded displaced position less the
+    rounded position.
+    """
+    for part in parts:
+        counts = {0 if g.morph is None else len(g.morph) for g in part.groups}
+        allowed = {0} if part.fine_plane is not None else {0, len(targets)}
+        if counts - allowed or len(counts) > 1:
+            raise InvalidArgumentValue(
+                f"the groups of {part.name} need {len(targets)} morph targets each, or "
+                f"none (a part with a fine plane: none), got {sorted(counts)}",
+                parameter="morph",
+            )
+    grid = _Grid(POSITION_STEP * _check_spacing(spacing) / 2, lod=True)
+    return _encode(parts, origin, quantize, compression, grid, tuple(targets))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Grid:
+    """How quantized positions are counted: in ``unit``s; for a LOD chunk (``lod``), ``unit``
+    is half the chunk's step and positions round to whole steps except on a fine plane."""
+
+    unit: float
+    lod: bool
+
+    def counts(
+        self, positions: npt.NDArray[np.float64], plane: tuple[int, float] | None
+    ) -> npt.NDArray[np.float64]:
+        """(V, 3) integral float64 counts of ``unit`` for (V, 3) ``positions``; with a
+        ``plane``, those of the points on it to the nearest unit."""
+        if not self.lod:
+            return np.rint(positions / self.unit)
+        whole = 2 * np.rint(positions / (2 * self.unit))
+        if plane is None:
+            return whole
+        axis, coordinate = plane
+        on_plane = (positions[:, axis] == coordinate)[:, None]
+        return np.where(on_plane, np.rint(positions / self.unit), whole)
+
+
+def _check_spacing(spacing: object) -> int:
+    if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
+        raise InvalidArgumentValue(
+            f"spacing must be a positive int, got {spacing!r}", parameter="spacing"
+        )
+    if spacing & (spacing - 1):
+        raise InvalidArgumentValue(
+            f"spacing must be a power of two (quantized positions stay exact), got {spacing}",
+            parameter="spacing",
+        )
+    return spacing
+
+
+def _encode(
+    parts: Sequence[LodPart],
+    origin: Sequence[float],
+    quantize: bool,
+    compression: str,
+    grid: _Grid,
+    targets: tuple[tuple[str, tuple[int, float]], ...],
+) -> bytes:
+    """The GLB of ``parts``: one node with the one unnamed mesh (``encode_glb``: one part
+    named ""), or a root ``chunk`` node with a child per named part (``encode_lod_glb``)."""
     translation = _as_origin(origin)
     if compression not in COMPRESSIONS:
         raise InvalidArgumentValue(
@@ -181,8 +337,12 @@ def encode_glb(
         )
     meshopt = compression == "meshopt"
     quantize = quantize or meshopt
-    groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
-    groups = [g for g in groups if not g.mesh.is_empty]
+    named = any(part.name for part in parts)
+    kept = [
+        dataclasses.replace(part, groups=[g for g in part.groups if not g.mesh.is_empty])
+        for part in parts
+    ]
+    kept = [part for part in kept if part.groups]
     node: dict[str, Any] = {"translation": translation}
     document: dict[str, Any] = {
         "asset": {"generator": GENERATOR, "version": "2.0"},
@@ -190,33 +350,57 @@ def encode_glb(
         "scene": 0,
         "scenes": [{"nodes": [0]}],
     }
-    if not groups:
+    if named:
+        node["name"] = "chunk"
+    if not kept:
         return _glb(document, b"")
     extensions = [QUANTIZATION_EXTENSION] * quantize + [MESHOPT_EXTENSION] * meshopt
     if extensions:
         document["extensionsRequired"] = extensions
         document["extensionsUsed"] = extensions
     if quantize:
-        node["scale"] = [POSITION_STEP] * 3
+        node["scale"] = [grid.unit] * 3
     writer = _BufferWriter(meshopt)
     materials: list[Material] = []
-    primitives = []
-    for group in groups:
-        attributes = _write_attributes(writer, group.mesh, quantize)
-        first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
-        for number, part in enumerate(p for p in group.parts if p.triangles):
-            primitive: dict[str, Any] = {
-                "attributes": attributes,
-                "indices": first_accessor + number,
-                "mode": TRIANGLES,
-            }
-            if part.material is not None:
-                if part.material not in materials:
-                    materials.append(part.material)
-                primitive["material"] = materials.index(part.material)
-            primitives.append(primitive)
-    node["mesh"] = 0
-    document["meshes"] = [{"primitives": primitives}]
+    document["meshes"] = []
+    for lod_part in kept:
+        primitives = []
+        for group in lod_part.groups:
+            quantized = (
+                _quantized_positions(group.mesh.positions, grid, lod_part.fine_plane)
+                if quantize
+                else None
+            )
+            attributes = _write_attributes(writer, group.mesh, quantized)
+            planes = [plane for _, plane in targets]
+            accessors = _write_targets(writer, group, grid if quantize else None, planes)
+            first_accessor = writer.indices(
+                group.mesh.indices, group.mesh.vertex_count, group.parts
+            )
+            for number, part in enumerate(p for p in group.parts if p.triangles):
+                primitive: dict[str, Any] = {
+                    "attributes": attributes,
+                    "indices": first_accessor + number,
+                    "mode": TRIANGLES,
+                }
+                if accessors:
+                    primitive["targets"] = accessors
+                if part.material is not None:
+                    if part.material not in materials:
+                        materials.append(part.material)
+                    primitive["material"] = materials.index(part.material)
+                primitives.append(primitive)
+        mesh_json: dict[str, Any] = {"primitives": primitives}
+        if targets and lod_part.groups[0].morph is not None:
+            mesh_json["weights"] = [0.0] * len(targets)
+            mesh_json["extras"] = {"targetNames": [name for name, _ in targets]}
+        if not named:
+            node["mesh"] = len(document["meshes"])
+        else:
+            mesh_json["name"] = lod_part.name
+            node.setdefault("children", []).append(len(document["nodes"]))
+            document["nodes"].append({"mesh": len(document["meshes"]), "name": lod_part.name})
+        document["meshes"].append(mesh_json)
     if materials:
         document["materials"] = [m.to_json() for m in materials]
     document["accessors"] = writer.accessors
@@ -230,13 +414,48 @@ def encode_glb(
     return _glb(document, binary)
 
 
-def _write_attributes(writer: _BufferWriter, mesh: Mesh, quantize: bool) -> dict[str, int]:
-    """Add the vertex attributes of ``mesh``; return the primitive's ``attributes``."""
-    if quantize:
+def _write_targets(
+    writer: _BufferWriter,
+    group: Group,
+    grid: _Grid | None,
+    planes: Sequence[tuple[int, float]],
+) -> list[dict[str, int]]:
+    """Add the group's morph targets (POSITION displacements; quantized on ``grid``, each
+    target's displaced points rounded finely on its plane); return the primitives'
+    ``targets`` (empty without morph)."""
+    if group.morph is None:
+        return []
+    accessors = []
+    positions = group.mesh.positions.astype(np.float64)
+    base = None if grid is None else grid.counts(positions, None)
+    for displacement, plane in zip(group.morph, planes, strict=True):
+        if grid is None or base is None:
+            accessor = writer.sparse(displacement, FLOAT)  # (never under meshopt)
+        else:
+            steps = grid.counts(positions + displacement, plane) - base
+            if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
+                raise InvalidArgumentValue(
+                    f"quantized displacements must stay within {np.iinfo(np.int16).max} "
+                    f"steps of {grid.unit}, got {np.abs(steps).max()}",
+                    parameter="morph",
+                )
+            values = steps.astype(np.int16)
+            if writer.meshopt:  # zero rows cost the vertex codec next to nothing: dense
+                accessor = writer.vertices(values, SHORT, "VEC3", with_bounds=True)
+            else:
+                accessor = writer.sparse(values, SHORT)
+        accessors.append({"POSITION": accessor})
+    return accessors
+
+
+def _write_attributes(
+    writer: _BufferWriter, mesh: Mesh, quantized: npt.NDArray[np.uint16] | None
+) -> dict[str, int]:
+    """Add the vertex attributes of ``mesh`` (its positions ``quantized``, when given); return
+    the primitive's ``attributes``."""
+    if quantized is not None:
         attributes = {
-            "POSITION": writer.vertices(
-                _quantized_positions(mesh.positions), UNSIGNED_SHORT, "VEC3", with_bounds=True
-            ),
+            "POSITION": writer.vertices(quantized, UNSIGNED_SHORT, "VEC3", with_bounds=True),
             "NORMAL": writer.normals(mesh.normals),
         }
     else:
@@ -327,6 +546,37 @@ class _BufferWriter:
             start += part.triangles
         return first
 
+    def sparse(
+        self,
+        values: npt.NDArray[np.float32] | npt.NDArray[np.int16],
+        component_type: int,
+    ) -> int:
+        """Add (V, 3) POSITION displacements as a sparse accessor over zeros (not under
+        meshopt): only the rows that are not all zero, their indices (uint16 below 65,536
+        vertices, else uint32) then their values, each a tightly packed view (no rows: no
+        view at all); return the accessor."""
+        accessor: dict[str, Any] = {
+            "componentType": component_type,
+            "count": len(values),
+            "type": "VEC3",
+            "min": [_json_number(v) for v in values.min(axis=0)],
+            "max": [_json_number(v) for v in values.max(axis=0)],
+        }
+        moved = np.flatnonzero(values.any(axis=1))
+        if len(moved):
+            small = len(values) < UINT16_VERTEX_LIMIT
+            indices = moved.astype(np.uint16 if small else np.uint32)
+            accessor["sparse"] = {
+                "count": len(moved),
+                "indices": {
+                    "bufferView": self._view(indices.tobytes(), {}),
+                    "componentType": UNSIGNED_SHORT if small else UNSIGNED_INT,
+                },
+                "values": {"bufferView": self._view(values[moved].tobytes(), {})},
+            }
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
     def _add_vertices(
         self, rows: npt.NDArray[np.uint8], accessor: dict[str, Any], filter_name: str = "NONE"
     ) -> int:
@@ -392,13 +642,16 @@ def _glb(document: dict[str, Any], binary: bytes) -> bytes:
     return struct.pack("<III", GLB_MAGIC, GLB_VERSION, 12 + len(body)) + body
 
 
-def _quantized_positions(positions: npt.NDArray[np.float32]) -> npt.NDArray[np.uint16]:
-    """(V, 3) uint16 positions in steps of POSITION_STEP, or raise if one does not fit."""
-    steps = np.rint(positions.astype(np.float64) / POSITION_STEP)
+def _quantized_positions(
+    positions: npt.NDArray[np.float32], grid: _Grid, plane: tuple[int, float] | None
+) -> npt.NDArray[np.uint16]:
+    """(V, 3) uint16 counts of ``grid`` for ``positions``, or raise if one does not fit."""
+    steps = grid.counts(positions.astype(np.float64), plane)
+    step = grid.unit
     if steps.size and (steps.min() < 0 or steps.max() > np.iinfo(np.uint16).max):
         raise InvalidArgumentValue(
-            f"quantized positions must lie in [0, {np.iinfo(np.uint16).max * POSITION_STEP}] "
-            f"grid units, got [{positions.min()}, {positions.max()}]",
+            f"quantized positions must lie in [0, {np.iinfo(np.uint16).max * step}] "
+            f"units, got [{positions.min()}, {positions.max()}]",
             parameter="mesh",
         )
     return steps.astype(np.uint16)
