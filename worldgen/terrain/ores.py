@@ -3,7 +3,8 @@
 Two 3D fields A and B (``OreConfig.noise``, seeds of ``params.ORE_A`` and ``params.ORE_B``)
 are evaluated on their own coarse lattice, every ``ORE_CELL`` blocks in x and z and
 ``ORE_CELL_Y`` in y (aligned to world multiples), and interpolated trilinearly to each voxel,
-x then z then y, ``a + f * (b - a)`` with the upper corner skipped where the fraction is 0 (the
+along z, then y (at the cell's two x corners, once per run of voxels in a cell), then x,
+each step ``a + f * (b - a)`` with the upper corner skipped where the fraction is 0 (the
 rule of ``density.axis_cells``). A lattice value is a pure function of its world point and a
 voxel's value of its cell's corners, so any subset of voxels (a chunk at any level of detail,
 the top voxel of a map column) gets the same bits: the field is seamless, and cheap (a noise
@@ -123,24 +124,23 @@ def _cell_ores(values: Floats, j: int, k: int, i: int, bands: Floats) -> int:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _plane(
+def _column_value(
     values: Floats,
-    j: int,
-    zl: int,
+    i: int,
+    kl: int,
     zu: int,
     fz: float,
-    xl: int,
-    xu: int,
-    fx: float,
+    yl: int,
+    yu: int,
+    fy: float,
     field: int,
 ) -> float:
-    """Field ``field`` interpolated in lattice level ``j``: along x, then z."""
-    row0 = values[j, zl]
-    a = _lerp(row0[xl, field], xu, row0[max(xu, 0), field], fx)
-    if zu < 0:
-        return a
-    row1 = values[j, zu]
-    return _lerp(a, zu, _lerp(row1[xl, field], xu, row1[max(xu, 0), field], fx), fz)
+    """Field ``field`` at lattice x slot ``i``, interpolated along z, then y."""
+    low = _lerp(values[yl, kl, i, field], zu, values[yl, max(zu, 0), i, field], fz)
+    if yu < 0:
+        return low
+    high = _lerp(values[yu, kl, i, field], zu, values[yu, max(zu, 0), i, field], fz)
+    return low + fy * (high - low)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -193,6 +193,7 @@ def apply_ores(
     # Per cell (by its lower slots): a bit per ore whose test its corners can pass; -1 while
     # not yet known.
     possible = np.full((ly, lz, lx), -1, dtype=np.int8)
+    ends = np.zeros((_ORE_COUNT, 2), dtype=np.float64)  # per ore: its field at a run's ends
     deepslate_y = scalars[params.DEEPSLATE_Y]
     blend = scalars[params.DEEPSLATE_BLEND]
     seed = seeds[params.ORE_A]
@@ -233,6 +234,20 @@ def apply_ores(
                     candidates_of_cell = possible[yl, kl, il] & in_band
                 if candidates_of_cell == 0 and not deep_row:
                     continue  # no voxel of this run can change
+                if candidates_of_cell != 0:
+                    # Each candidate ore's field at the cell's two x corners, along z then y.
+                    for n in range(_ORE_COUNT):
+                        if candidates_of_cell & (1 << n):
+                            field = _FIELD[n]
+                            ends[n, 0] = _column_value(values, il, kl, zu, fz, yl, yu, fy, field)
+                            top = min(il + 1, lx - 1)
+                            ends[n, 1] = _column_value(values, top, kl, zu, fz, yl, yu, fy, field)
+                            # Along x the field stays between its ends (up to rounding).
+                            reach = max(_SIGN[n] * ends[n, 0], _SIGN[n] * ends[n, 1])
+                            if reach + _SKIP_MARGIN < bands[n, 2]:
+                                candidates_of_cell &= ~(1 << n)
+                    if candidates_of_cell == 0 and not deep_row:
+                        continue
                 for i in range(x_runs[r], x_runs[r + 1]):
                     if row[k, i] != materials.STONE:
                         continue
@@ -241,13 +256,8 @@ def apply_ores(
                     n = 0
                     while candidates != 0:
                         if candidates & 1:
-                            field = _FIELD[n]
-                            # Trilinear, x then z then y (see the module doc).
-                            xu, fx = x_upper[i], x_fractions[i]
-                            value = _plane(values, yl, kl, zu, fz, il, xu, fx, field)
-                            if yu >= 0:
-                                high = _plane(values, yu, kl, zu, fz, il, xu, fx, field)
-                                value = value + fy * (high - value)
+                            # Then along x.
+                            value = _lerp(ends[n, 0], x_upper[i], ends[n, 1], x_fractions[i])
                             if _SIGN[n] * value >= bands[n, 2]:
                                 material = _ORE_MATERIALS[n]
                                 break
