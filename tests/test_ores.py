@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from worldgen import World
-from worldgen.terrain import materials, presets
+from worldgen.terrain import biomes, materials, presets
 
 SEED = 42
 ORES = (materials.COAL_ORE, materials.IRON_ORE, materials.COPPER_ORE, materials.GOLD_ORE)
@@ -128,3 +128,17 @@ def test_lod_samples_take_the_ores_of_their_points(worlds: tuple[World, World], 
                 expected = fine[key].materials[y % 32, z % 32, x % 32]
                 if expected in STONE_LIKE and coarse.materials[j, k, i] in STONE_LIKE:
                     assert coarse.materials[j, k, i] == expected, (x, y, z)
+
+
+# Rows holding iron and gold in deepslate, coal and iron, coal and copper.
+@pytest.mark.parametrize(("cy", "row"), [(-3, 8), (-2, 24), (-2, 16)])
+def test_single_voxels_get_the_chunks_ores(worlds: tuple[World, World], cy: int, row: int) -> None:
+    # What the map does for its top voxels: the ore of one voxel, from its own lattice cell.
+    world, plain = worlds
+    chunk, base = world.chunk(-3, cy, 2), plain.chunk(-3, cy, 2)
+    xs = chunk.origin[0] + np.arange(32)
+    zs = chunk.origin[2] + np.arange(32)
+    height = np.full((32, 32), chunk.origin[1] + row, dtype=np.int64)
+    top = biomes.decorate_top(world, xs, zs, height, base.materials[row])
+    assert np.isin(chunk.materials[row], ORES).sum() >= 20
+    np.testing.assert_array_equal(top, chunk.materials[row])
