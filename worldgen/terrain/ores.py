@@ -8,7 +8,7 @@ each step ``a + f * (b - a)`` with the upper corner skipped where the fraction i
 rule of ``density.axis_cells``). A lattice value is a pure function of its world point and a
 voxel's value of its cell's corners, so any subset of voxels (a chunk at any level of detail,
 the top voxel of a map column) gets the same bits: the field is seamless, and cheap (a noise
-evaluation per lattice point, ~1/128 of the voxels, and only for cells that hold stone).
+evaluation per lattice point, ~1/128 of the voxels, and only for the cells of stone voxels).
 
 A stone voxel at height y becomes, first match wins (``OreConfig``):
 
@@ -76,23 +76,40 @@ def _lerp(lower: float, upper_slot: int, upper: float, fraction: float) -> float
 
 
 @numba.njit(cache=True, nogil=True)
-def _fill_level(
+def _fill_cell(
     layers: Floats,
     seeds: Ints,
     tables: Tables,
     lattice: tuple[Ints, Ints, Ints],
-    level: int,
+    j: int,
+    k: int,
+    i: int,
     values: Floats,
+    known: npt.NDArray[np.bool_],
 ) -> None:
-    """Fields A and B at every lattice point of ``level`` into ``values`` (LY, LZ, LX, 2)."""
+    """Fields A and B at the corners of the cell at lower slots (j, k, i) (clipped to the
+    lattice) into ``values`` (LY, LZ, LX, 2), those not yet ``known``."""
     lattice_x, lattice_y, lattice_z = lattice
-    y = float(lattice_y[level])
-    for k in range(lattice_z.size):
-        z = float(lattice_z[k])
-        for i in range(lattice_x.size):
-            x = float(lattice_x[i])
-            values[level, k, i, 0] = layer3(layers, seeds, tables, params.ORE_A, x, y, z)
-            values[level, k, i, 1] = layer3(layers, seeds, tables, params.ORE_B, x, y, z)
+    for jj in range(j, min(j + 2, lattice_y.size)):
+        y = float(lattice_y[jj])
+        for kk in range(k, min(k + 2, lattice_z.size)):
+            z = float(lattice_z[kk])
+            for ii in range(i, min(i + 2, lattice_x.size)):
+                if known[jj, kk, ii]:
+                    continue
+                x = float(lattice_x[ii])
+                values[jj, kk, ii, 0] = layer3(layers, seeds, tables, params.ORE_A, x, y, z)
+                values[jj, kk, ii, 1] = layer3(layers, seeds, tables, params.ORE_B, x, y, z)
+                known[jj, kk, ii] = True
+
+
+@numba.njit(cache=True, nogil=True)
+def _run_holds(plane: npt.NDArray[np.uint8], k: int, start: int, stop: int, material: int) -> bool:
+    """Whether row ``k`` of ``plane`` holds ``material`` in columns [start, stop)."""
+    for i in range(start, stop):
+        if plane[k, i] == material:
+            return True
+    return False
 
 
 @numba.njit(cache=True, nogil=True)
@@ -189,7 +206,8 @@ def apply_ores(
     lattice = (lattice_x, lattice_y, lattice_z)
     ly, lz, lx = lattice_y.size, lattice_z.size, lattice_x.size
     values = np.zeros((ly, lz, lx, 2), dtype=np.float64)
-    filled = np.zeros(ly, dtype=np.bool_)
+    # Lattice points are evaluated only as the cells of stone voxels need them.
+    known = np.zeros((ly, lz, lx), dtype=np.bool_)
     # Per cell (by its lower slots): a bit per ore whose test its corners can pass; -1 while
     # not yet known.
     possible = np.full((ly, lz, lx), -1, dtype=np.int8)
@@ -218,18 +236,16 @@ def apply_ores(
         if not _holds(row, materials.STONE):
             continue
         yl, yu, fy = y_lower[j], y_upper[j], y_fractions[j]
-        if in_band != 0:
-            for level in range(yl, min(yl + 2, ly)):
-                if not filled[level]:
-                    _fill_level(layers, seeds, tables, lattice, level, values)
-                    filled[level] = True
         for k in range(zs.size):
             kl, zu, fz = z_lower[k], z_upper[k], z_fractions[k]
             for r in range(runs):
                 il = x_lower[x_runs[r]]
+                if not _run_holds(row, k, x_runs[r], x_runs[r + 1], materials.STONE):
+                    continue
                 candidates_of_cell = 0
                 if in_band != 0:
                     if possible[yl, kl, il] < 0:
+                        _fill_cell(layers, seeds, tables, lattice, yl, kl, il, values, known)
                         possible[yl, kl, il] = _cell_ores(values, yl, kl, il, bands)
                     candidates_of_cell = possible[yl, kl, il] & in_band
                 if candidates_of_cell == 0 and not deep_row:
