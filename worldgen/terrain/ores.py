@@ -106,7 +106,7 @@ def _fill_cell(
 @numba.njit(cache=True, nogil=True)
 def _run_holds(plane: npt.NDArray[np.uint8], k: int, start: int, stop: int, material: int) -> bool:
     """Whether row ``k`` of ``plane`` holds ``material`` in columns [start, stop)."""
-    for i in range(start, stop):  # noqa: SIM110 (a plain loop: numba compiles no any(genexpr))
+    for i in range(start, stop):  # noqa: SIM110 (an explicit loop, as the kernels write them)
         if plane[k, i] == material:
             return True
     return False
