@@ -11,7 +11,12 @@ import numpy.typing as npt
 import pytest
 
 from worldgen import World
-from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
+from worldgen.errors import (
+    ChunkOutOfBounds,
+    InvalidArgumentType,
+    InvalidArgumentValue,
+    LevelOutOfRange,
+)
 from worldgen.terrain import density as density_field
 from worldgen.terrain import materials, presets
 from worldgen.terrain.lod import FACES, MAX_LOD
@@ -543,3 +548,41 @@ def test_capped_layer3_is_layer3_or_a_proof(preset: str) -> None:
             stopped += 1
             assert value <= cap
     assert stopped > 400, stopped
+
+
+@pytest.mark.parametrize("lod", [1, 2, 4])
+def test_lod_column_fields_are_column_grid_and_shared(lod: int) -> None:
+    """What the column index can ask for: column_grid's values, kept for the chunks."""
+    world = World(11, "default")
+    packed = world._packed
+    span, step = N << lod, max(world.config.cell_width, (1 << lod) // 2)
+    xs = -span + step * np.arange(span // step + 1, dtype=np.int64)  # chunk column cx = -1
+    zs = 2 * span + step * np.arange(span // step + 1, dtype=np.int64)  # cz = 2
+    got = world.lod_column_fields(lod, -1, 2, xs, zs)
+    expected = density_field.column_grid(
+        packed.layers,
+        packed.seeds,
+        packed.tables,
+        packed.splines,
+        packed.spline_counts,
+        packed.scalars,
+        int(xs[0]),
+        int(zs[0]),
+        xs.size,
+        zs.size,
+        step,
+    )
+    for field, want in zip(got, expected, strict=True):
+        assert field.tobytes() == want.tobytes()
+    grid = world._columns[(1 << lod, -span, 2 * span)]
+    assert int(grid.done.sum()) == xs.size * zs.size
+    cy = _surface_cy(world, -1, 2, lod)
+    assert _chunk_bytes(world, (-1, cy, 2), lod) == _chunk_bytes(
+        World(11, "default"), (-1, cy, 2), lod
+    )
+    with pytest.raises(InvalidArgumentValue):
+        world.lod_column_fields(lod, -1, 2, xs + 1, zs)
+    with pytest.raises(InvalidArgumentValue):
+        world.lod_column_fields(lod, -1, 2, xs, zs + 10 * span)
+    with pytest.raises(InvalidArgumentValue):
+        world.lod_column_fields(0, -1, 2, xs, zs)

@@ -31,7 +31,12 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen import _warmup
-from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRange
+from worldgen.errors import (
+    ChunkOutOfBounds,
+    InvalidArgumentType,
+    InvalidArgumentValue,
+    LevelOutOfRange,
+)
 from worldgen.mesh import Mesh, marching_cubes_with_halo
 from worldgen.noise import check_seed
 from worldgen.terrain import biomes, materials, presets
@@ -486,6 +491,49 @@ class World:
         )
         ids = biomes.decorate(self._packed, self.config, ids, voxel_origin, spacing)  # (F)
         return density[1 : n + 4, 1 : n + 4, 1 : n + 4], ids, None
+
+    def lod_column_fields(
+        self,
+        lod: object,
+        cx: object,
+        cz: object,
+        xs: npt.NDArray[np.int64],
+        zs: npt.NDArray[np.int64],
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Column fields of lattice columns of LOD chunk column (lod, cx, cz), kept for its chunks.
+
+        xs, zs : ascending int64 world x and z, each a lattice column (a multiple of
+        ``cell_width``) of the column's bodies or face planes: within [ox, ox + N*s] (ox =
+        cx * N * s) at steps of ``max(cell_width, s // 2)``, for instance. Returns height,
+        overhang amplitude and cave ceiling, each (len(zs), len(xs)) float64 [z][x], the
+        values of ``density.column_grid``; they stay in the world's column cache
+        (``COLUMN_CACHE_SIZE``), so the column's chunks generated next compute none of them
+        (what the column index, ``worldgen.terrain.columns``, can share with the chunks).
+        ``lod`` must be at least 1 (LOD 0 keeps no columns); raises the errors of
+        :meth:`check_chunk` and ``InvalidArgumentValue`` for columns outside the grid.
+        """
+        level = _check_lod(lod)
+        span = self.chunk_size << level
+        x, _, z = self.check_chunk(cx, self.config.min_y // span, cz, level)
+        if level == 0:
+            raise InvalidArgumentValue(
+                "lod_column_fields needs lod >= 1: LOD-0 chunks keep no column fields",
+                parameter="lod",
+            )
+        grid = self._column_grid((x * span, 0, z * span), 1 << level)
+        xs, zs = np.asarray(xs, dtype=np.int64), np.asarray(zs, dtype=np.int64)
+        for name, wanted, axis in (("xs", xs, grid.xs), ("zs", zs, grid.zs)):
+            slots = np.searchsorted(axis, wanted)
+            if wanted.ndim != 1 or not (
+                (slots < axis.size).all()
+                and (axis[np.minimum(slots, axis.size - 1)] == wanted).all()
+            ):
+                raise InvalidArgumentValue(
+                    f"{name} must be lattice columns of chunk column (lod={level}, cx={x}, "
+                    f"cz={z}): multiples of {self.config.cell_width} its chunks sample",
+                    parameter=name,
+                )
+        return grid.get(self._packed, xs, zs)
 
     def _column_grid(self, origin: tuple[int, int, int], spacing: int) -> _ColumnGrid:
         """The kept column fields of the LOD chunk column at ``origin`` (x and z), made empty on
