@@ -231,6 +231,9 @@ class _ColumnGrid:
         at the columns (lattice_x[i], lattice_z[k]), all of which the grid holds."""
         columns = np.searchsorted(self.xs, lattice_x)
         rows = np.searchsorted(self.zs, lattice_z)
+        # Callers ask only for columns of the grid (World.lod_column_fields checks its input).
+        assert (self.xs[columns] == lattice_x).all()
+        assert (self.zs[rows] == lattice_z).all()
         with self._lock:
             if not self.done[np.ix_(rows, columns)].all():
                 density_field.fill_column_grid(
