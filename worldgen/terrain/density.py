@@ -26,7 +26,9 @@ its density is that constant exactly, so it needs no noise at all.
 Level-of-detail chunks sample every ``2^k`` blocks. Their points are computed directly, by
 the same steps on only the lattice coordinates their cells use (``axis_cells``,
 ``sparse_column_grid``, ``sparse_lattice_grid``, ``sparse_interpolate``), so each equals the
-dense result at that world point bit for bit.
+dense result at that world point bit for bit. ``World`` keeps a chunk column's column fields
+for its other chunks (``fill_column_grid``). Cave noise is sampled only where it can change
+the value (``lazy_lattice_density``, ``capped_layer3``), at every level.
 
 All arithmetic is float64 (no fastmath, fixed order); the fine grid is stored as float32.
 """

@@ -12,7 +12,9 @@ gives the same bytes.
 Level of detail: a LOD-k chunk (``World.chunk(cx, cy, cz, lod=k)``) holds the same arrays
 with samples ``s = 2^k`` blocks apart, so it covers [c*N*s, (c + 1)*N*s) per axis. Each
 density sample is the LOD-0 density at that world point bit for bit, computed there directly
-from only the lattice points it needs (``density.axis_cells``).
+from only the lattice points it needs (``density.axis_cells``). A world keeps the lattice
+column fields of the last ``COLUMN_CACHE_SIZE`` LOD chunk columns it generated, which all
+chunks of a column share (they depend on x and z only).
 """
 
 from __future__ import annotations
