@@ -586,3 +586,14 @@ def test_lod_column_fields_are_column_grid_and_shared(lod: int) -> None:
         world.lod_column_fields(lod, -1, 2, xs, zs + 10 * span)
     with pytest.raises(InvalidArgumentValue):
         world.lod_column_fields(0, -1, 2, xs, zs)
+
+
+@pytest.mark.parametrize("lod", [1, 3])
+def test_shared_face_planes_give_the_same_bytes(lod: int) -> None:
+    """Neighbours across a face (beside and below) reuse its plane: same bytes as alone."""
+    cy = _surface_cy(_world("default"), 1, 1, lod)
+    coords = [(1, cy, 1), (2, cy, 1), (1, cy, 2), (1, cy + 1, 1)]
+    alone = [_chunk_bytes(World(11, "default"), c, lod) for c in coords]
+    shared = World(11, "default")
+    assert [_chunk_bytes(shared, c, lod) for c in coords] == alone
+    assert len(shared._planes) == 6 * len(coords) - 3  # three planes computed once for two

@@ -207,6 +207,14 @@ class Chunk:
         return not bool((self.density[:-1, :-1, :-1] > 0).any())
 
 
+PLANE_CACHE_SIZE = 1024
+"""LOD face planes (one (2N+1)^2 float32 plane of ``Chunk.face_density``, 17 KB for N = 32)
+a ``World`` keeps, least recently used dropped first: at most about 17 MB. Two chunks that
+share a face (the same level, neighbours across it, vertically or horizontally) share its
+plane, so the second one's ``face_density`` computes none of it; the bytes are the same
+either way (a plane holds world points' densities)."""
+
+
 class _ColumnGrid:
     """The lattice column fields of one LOD chunk column, computed on demand and kept.
 
@@ -288,7 +296,11 @@ class World:
         self._surface_high = high
         # LOD chunk columns' lattice column fields, by (spacing, x, z) of the column's origin.
         self._columns: OrderedDict[tuple[int, int, int], _ColumnGrid] = OrderedDict()
-        self._columns_lock = threading.Lock()
+        self._columns_lock = threading.Lock()  # guards _planes too
+        # LOD face planes (Chunk.face_density), by (axis, spacing, plane, in-plane origins).
+        self._planes: OrderedDict[tuple[int, int, int, int, int], npt.NDArray[np.float32]] = (
+            OrderedDict()
+        )
 
     def __repr__(self) -> str:
         return f"World(seed={self.seed}, preset={self.config.name!r})"
@@ -661,7 +673,8 @@ class World:
         finer spacing is at least a lattice cell the odd entries need lattice points of their
         own, so only they are computed, in two tensor products per pair of opposite planes
         (odd rows by every column, even rows by odd columns); finer, both share the lattice
-        and one product computes each pair whole.
+        and one product computes each pair whole. Planes the world keeps
+        (``PLANE_CACHE_SIZE``: a neighbour's face) are copied instead.
         """
         n = self.chunk_size
         half = spacing // 2
@@ -674,10 +687,23 @@ class World:
             array_axis = (2, 0, 1)[axis]
             # World axes of the in-plane array axes, in array order ([y, z, x] minus normal).
             rows, columns = (a for a in (1, 2, 0) if a != axis)
-            pair = faces[2 * axis : 2 * axis + 2]
-            pair[:, ::2, ::2] = np.stack(
-                [np.take(density, 0, array_axis), np.take(density, n, array_axis)]
-            )
+            # A plane another chunk (the neighbour across it) already computed is taken as it
+            # is: its samples are world points' densities, the same in every chunk.
+            keys = [
+                (axis, spacing, origin[axis] + high * n * spacing, origin[rows], origin[columns])
+                for high in (0, 1)
+            ]
+            todo = []
+            for high, key in enumerate(keys):
+                kept = self._kept_plane(key)
+                if kept is None:
+                    todo.append(high)
+                else:
+                    faces[2 * axis + high] = kept
+            if not todo:
+                continue
+            pair = np.empty((len(todo), side, side), dtype=np.float32)
+            pair[:, ::2, ::2] = np.stack([np.take(density, h * n, array_axis) for h in todo])
             products = (
                 (((1, 2), (0, 1), (slice(1, None, 2), slice(None))),
                  ((0, 2), (1, 2), (slice(None, None, 2), slice(1, None, 2))))
@@ -686,7 +712,7 @@ class World:
             )  # fmt: skip
             for row_step, column_step, target in products:
                 points = list(every)
-                points[axis] = np.array([origin[axis], origin[axis] + n * spacing], dtype=np.int64)
+                points[axis] = np.array([keys[h][2] for h in todo], dtype=np.int64)
                 points[rows] = np.ascontiguousarray(every[rows][row_step[0] :: row_step[1]])
                 points[columns] = np.ascontiguousarray(
                     every[columns][column_step[0] :: column_step[1]]
@@ -695,7 +721,29 @@ class World:
                 pair[(slice(None), *target)] = (
                     fields if isinstance(fields, float) else np.moveaxis(fields[0], array_axis, 0)
                 )
+            for plane, high in zip(pair, todo, strict=True):
+                faces[2 * axis + high] = plane
+                self._keep_plane(keys[high], plane)
         return faces
+
+    def _kept_plane(self, key: tuple[int, int, int, int, int]) -> npt.NDArray[np.float32] | None:
+        """The face plane kept under ``key`` (axis, spacing, plane coordinate, in-plane
+        origins), or None."""
+        with self._columns_lock:
+            plane = self._planes.get(key)
+            if plane is not None:
+                self._planes.move_to_end(key)
+            return plane
+
+    def _keep_plane(
+        self, key: tuple[int, int, int, int, int], plane: npt.NDArray[np.float32]
+    ) -> None:
+        """Keep face plane ``plane`` ((2N+1, 2N+1) float32, not changed after) under ``key``."""
+        with self._columns_lock:
+            self._planes[key] = plane
+            self._planes.move_to_end(key)
+            while len(self._planes) > PLANE_CACHE_SIZE:
+                self._planes.popitem(last=False)
 
     def _uniform(
         self, origin: tuple[int, int, int], value: float, *, open_air: bool, spacing: int = 1
