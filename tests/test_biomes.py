@@ -18,16 +18,20 @@ STONE_LIKE += [materials.COPPER_ORE, materials.GOLD_ORE]
 
 @pytest.fixture(scope="module")
 def world() -> World:
-    return World(SEED, "default@2")
+    # Without trees: these tests compare surfaces with and without biomes, and trees take
+    # their kind from the biome (tests/test_trees.py covers them).
+    return World.from_config(dataclasses.replace(presets.get("default@2"), trees=None), SEED)
 
 
 def _without_biomes() -> World:
-    return World.from_config(dataclasses.replace(presets.get("default@2"), biomes=None), SEED)
+    return World.from_config(
+        dataclasses.replace(presets.get("default@2"), biomes=None, trees=None), SEED
+    )
 
 
 def _surface_rules_only() -> World:
     """default@2's density with the surface rules' materials (no biomes, no ores)."""
-    config = dataclasses.replace(presets.get("default@2"), biomes=None, ores=None)
+    config = dataclasses.replace(presets.get("default@2"), biomes=None, ores=None, trees=None)
     return World.from_config(config, SEED)
 
 

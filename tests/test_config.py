@@ -157,9 +157,10 @@ def test_default_2_is_versioned_and_has_everything_on() -> None:
     assert config.biomes is not None
     assert config.rivers is not None
     assert config.ores is not None
+    assert config.trees is not None
     data = config.to_json()
     assert data["version"] == 2
-    assert {"biomes", "rivers", "ores"} <= set(data)
+    assert {"biomes", "rivers", "ores", "trees"} <= set(data)
     assert config.digest() != presets.get("default@1").digest()
     # Its terrain is default's: only the new sections and the labels differ.
     same = dataclasses.replace(
@@ -168,6 +169,7 @@ def test_default_2_is_versioned_and_has_everything_on() -> None:
         description=presets.DEFAULT.description,
         biomes=None,
         rivers=None,
+        trees=None,
         ores=None,
     )
     assert same == presets.get("default@1")

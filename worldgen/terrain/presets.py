@@ -9,7 +9,7 @@
 - ``perlin``: ``default`` with improved Perlin noise in every layer, to compare the families
   in the viewer and on maps (``docs/noise.md``).
 - ``default@2``: ``default``'s terrain with everything of issue 13 on: climate biomes,
-  rivers, ores and deepslate.
+  rivers, ores and deepslate, trees.
 
 Versions: every preset is pinned as ``name@version`` (``default@1``, ``islands@1``, ...,
 ``default@2``), and a pinned name means the same config, so the same bytes, forever. A plain
@@ -41,6 +41,7 @@ from worldgen.terrain.config import (
     RiverConfig,
     Spline,
     SurfaceConfig,
+    TreesConfig,
     WorldConfig,
 )
 
@@ -278,7 +279,8 @@ PERLIN = _with_family(
 DEFAULT_2 = dataclasses.replace(
     DEFAULT,
     version=2,
-    description="Continents and seas, mountains, caves, with climate biomes, rivers and ores.",
+    description="Continents and seas, mountains, caves, with climate biomes, rivers, ores and "
+    "trees.",
     biomes=BiomeConfig(
         # Climate zones some 1-2 km across, wider than the continents' features.
         temperature=NoiseLayer(frequency=1 / 1800, octaves=3),
@@ -306,6 +308,7 @@ DEFAULT_2 = dataclasses.replace(
         deepslate_y=-64,
         deepslate_blend=8,
     ),
+    trees=TreesConfig(),  # one candidate per 8 x 8 blocks, kinds and density by biome
 )
 
 DEFAULT_VERSION = 1
