@@ -37,6 +37,7 @@ STATUS_BY_ERROR: dict[type[errors.WorldgenError], int] = {
     errors.InvalidArgumentValue: 422,
     errors.InvalidArgumentType: 422,
     errors.UnknownPreset: 404,
+    errors.UnknownWorld: 404,
     errors.UnknownFormat: 404,
     errors.UnknownNoiseFamily: 404,
     errors.InvalidRequest: 422,

@@ -10,7 +10,9 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
     │   │   ├── ChunkOutOfBounds       a chunk outside the world's bounds, naming the bound
     │   │   ├── LevelOutOfRange        a level of detail outside [0, MAX_LOD], naming the bound
     │   │   └── InvalidConfig          a WorldConfig field outside its allowed range
+    │   │       └── ConfigTooCostly    a config whose generation would cost more than allowed
     │   ├── UnknownPreset              (also a LookupError) no preset of that name
+    │   ├── UnknownWorld               (also a LookupError) no stored world of that id
     │   ├── UnknownFormat              (also a LookupError) no output format of that name
     │   └── UnknownNoiseFamily         (also a LookupError) no noise texture family of that name
     ├── Overloaded                     the generation queue is full; retry later
@@ -62,6 +64,15 @@ class InvalidConfig(InvalidArgumentValue):
 
 class UnknownPreset(InvalidRequest, LookupError):
     """No preset of that name exists."""
+
+
+class ConfigTooCostly(InvalidConfig):
+    """A valid config whose generation would cost more than the service allows (too many
+    noise layers or octaves); ``parameter`` names the field to change."""
+
+
+class UnknownWorld(InvalidRequest, LookupError):
+    """No stored world (custom config) has that id: never created, or evicted."""
 
 
 class UnknownFormat(InvalidRequest, LookupError):
