@@ -1,0 +1,335 @@
+"""``POST /v1/worlds`` (create a custom world from a ``WorldConfig``) and ``GET
+/v1/worlds/{world_id}`` (its stored config), over ``worldgen.service.worlds``.
+
+Creating a world is the one write a client can make, so a POST passes, in order:
+
+1. **The API key** (``WORLDGEN_API_KEYS``): when keys are set, ``Authorization: Bearer <key>``
+   must carry one of them, compared in constant time; else 401. Reads stay open.
+2. **The rate limit**: per client (its API key, else its address) and process, a token bucket
+   (``worlds_posts_per_minute``, ``worlds_post_burst``); else 429 with ``Retry-After``.
+3. **The body size**: at most :data:`MAX_CONFIG_BYTES`; a larger ``Content-Length`` is refused
+   before anything is read, and a body without one is read only up to the bound; else 413.
+4. **Validation and cost**: the config as ``WorldConfig.from_json`` validates it, then the cost
+   limits (``worldgen.service.worlds.COST_LIMITS``); else 422 naming the field's path.
+5. **The cap** on stored configs (``worlds_max``): the least recently posted are evicted.
+
+A new world answers 201, a config already stored 200 (the same body: the id is its digest,
+so posting it again is harmless and refreshes its place against eviction); both carry the
+world's URL in ``Location`` and its ETag.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+import math
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+from fastapi.responses import JSONResponse
+
+from app.dependencies import get_settings
+from app.errors import PROBLEM_RESPONSE, problem_response
+from app.negotiation import none_match
+from app.ratelimit import RateLimiter
+from app.responses import IMMUTABLE
+from app.settings import Settings
+from worldgen.errors import InvalidConfig
+from worldgen.service.worlds import (
+    CONFIG_MEDIA_TYPE,
+    COST_LIMITS,
+    MemoryWorldIndex,
+    RedisWorldIndex,
+    StoredWorld,
+    WorldIndex,
+    WorldRegistry,
+    config_schema,
+    parse_config,
+)
+from worldgen.store.tiered import TieredStore
+
+router = APIRouter(tags=["worlds"])
+
+MAX_CONFIG_BYTES = 64 * 1024
+"""Largest config body: the default preset's JSON is ~1.7 KB, a config with every optional
+section a few KB; 64 KiB leaves room for long spline tables and nothing more."""
+WORLDS_PATH = "/v1/worlds"
+WORLD_PATH = "/v1/worlds/{world_id}"
+SECURITY_SCHEME = "apiKey"
+
+WorldIdPath = Annotated[
+    str,
+    Path(
+        description="World id: the config's digest, 64 hex digits (as POST /v1/worlds answers).",
+        max_length=64,
+        examples=["0" * 64],
+    ),
+]
+
+
+async def get_registry(request: Request) -> WorldRegistry:
+    """The world registry of this process."""
+    registry: WorldRegistry = request.app.state.worlds
+    return registry
+
+
+async def get_limiter(request: Request) -> RateLimiter:
+    """The POST rate limiter of this process."""
+    limiter: RateLimiter = request.app.state.world_limiter
+    return limiter
+
+
+def build_registry(settings: Settings, store: TieredStore) -> WorldRegistry:
+    """The registry over the service's tiers, its index in Redis when there is one."""
+    index: WorldIndex = MemoryWorldIndex()
+    if settings.redis_url is not None:
+        index = RedisWorldIndex(
+            settings.redis_url.get_secret_value(), key_prefix=settings.redis_key_prefix
+        )
+    return WorldRegistry(store, index, max_worlds=settings.worlds_max)
+
+
+def _presented_key(request: Request) -> str | None:
+    scheme, _, credentials = request.headers.get("authorization", "").partition(" ")
+    if scheme.lower() != "bearer" or not credentials.strip():
+        return None
+    return credentials.strip()
+
+
+def _key_matches(presented: str, settings: Settings) -> bool:
+    """Whether ``presented`` is one of the keys: every key is compared (no early exit), as
+    SHA-256 digests (equal lengths), with ``hmac.compare_digest``."""
+    wanted = hashlib.sha256(presented.encode()).digest()
+    matches = [
+        hmac.compare_digest(wanted, hashlib.sha256(key.get_secret_value().encode()).digest())
+        for key in settings.api_keys
+    ]
+    return any(matches)
+
+
+def _client(request: Request, key: str | None) -> str:
+    """Whom the rate limit counts: the key (by digest, never the key itself), else the peer."""
+    if key is not None:
+        return "key:" + hashlib.sha256(key.encode()).hexdigest()[:32]
+    return "addr:" + (request.client.host if request.client else "unknown")
+
+
+async def _read_body(request: Request) -> bytes | None:
+    """The body, or None if it is larger than ``MAX_CONFIG_BYTES`` (then not read on)."""
+    declared = request.headers.get("content-length")
+    if declared is not None and (not declared.isdigit() or int(declared) > MAX_CONFIG_BYTES):
+        return None
+    body = bytearray()
+    async for part in request.stream():
+        body += part
+        if len(body) > MAX_CONFIG_BYTES:
+            return None
+    return bytes(body)
+
+
+def _world_document(world: StoredWorld) -> dict[str, Any]:
+    url = f"{WORLDS_PATH}/{world.world_id}"
+    return {
+        "id": world.world_id,
+        "name": world.config.name,
+        "url": url,
+        "chunks": f"/v1/worlds/{{seed}}/chunks/{{cx}}/{{cy}}/{{cz}}.{{format}}"
+        f"?world={world.world_id}",
+    }
+
+
+CREATED_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "id": {"type": "string", "description": "The world id: the config's digest."},
+        "name": {"type": "string", "description": "The config's name."},
+        "url": {"type": "string", "description": "Where its config is (GET)."},
+        "chunks": {"type": "string", "description": "Its chunk URLs' template."},
+    },
+    "required": ["id", "name", "url", "chunks"],
+}
+_CREATED_HEADERS = {
+    "Location": {"description": "The world's URL.", "schema": {"type": "string"}},
+    "ETag": {"description": "The config's ETag (its digest).", "schema": {"type": "string"}},
+}
+_COST = (
+    f"at most {COST_LIMITS.noise_layers} noise layers switched on, "
+    f"{COST_LIMITS.total_octaves} octaves over all layers, and "
+    f"{COST_LIMITS.lattice_octaves:g} 3D octaves per 4x4x4 blocks (overhangs and caves, "
+    "spaghetti twice, times the lattice points per 4x4x4 cell)"
+)
+
+
+@router.post(
+    WORLDS_PATH,
+    operation_id="create_world",
+    summary="Create a custom world from a WorldConfig",
+    description=(
+        "Stores the config and answers its id (the config's digest), for the chunk, batch, "
+        "map, tile and column URLs' `world` parameter. The body is a `WorldConfig` as "
+        "`/v1/presets/{name}` shows them, at most "
+        f"{MAX_CONFIG_BYTES} bytes (413 beyond). Cost limits (422 beyond): {_COST}. "
+        "201 for a new world, 200 for a config already stored (same body). When the server "
+        "has API keys, `Authorization: Bearer <key>` is required (401). Per client, POSTs are "
+        "rate limited (429 with Retry-After). At most `worlds_max` configs are "
+        "kept; beyond, the least recently posted are evicted (their URLs answer 404 until "
+        "posted again, which gives the same id)."
+    ),
+    responses={
+        200: {
+            "description": "The config was stored already: the same world.",
+            "headers": _CREATED_HEADERS,
+            "content": {"application/json": {"schema": CREATED_SCHEMA}},
+        },
+        201: {
+            "description": "A new world.",
+            "headers": _CREATED_HEADERS,
+            "content": {"application/json": {"schema": CREATED_SCHEMA}},
+        },
+        401: {"description": "API keys are set and none was given.", **PROBLEM_RESPONSE},
+        413: {"description": f"Body over {MAX_CONFIG_BYTES} bytes.", **PROBLEM_RESPONSE},
+        422: {
+            "description": "Not a valid config (the problem's `parameter` is the field path), "
+            "or one that costs more than the limits.",
+            **PROBLEM_RESPONSE,
+        },
+        429: {
+            "description": "Too many worlds created: retry after Retry-After seconds.",
+            "headers": {"Retry-After": {"schema": {"type": "integer"}}},
+            **PROBLEM_RESPONSE,
+        },
+        503: {"description": "The shared store could not record it.", **PROBLEM_RESPONSE},
+    },
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/json": {"schema": {"$ref": "#/components/schemas/WorldConfig"}}
+            },
+        },
+        "security": [{}, {SECURITY_SCHEME: []}],
+    },
+    response_class=JSONResponse,
+    status_code=201,
+)
+async def create_world(
+    request: Request,
+    settings: Annotated[Settings, Depends(get_settings)],
+    registry: Annotated[WorldRegistry, Depends(get_registry)],
+    limiter: Annotated[RateLimiter, Depends(get_limiter)],
+) -> Response:
+    """Create (or find) the world of the posted config."""
+    key = _presented_key(request)
+    if settings.api_keys and (key is None or not _key_matches(key, settings)):
+        return problem_response(
+            401,
+            "Unauthorized",
+            "creating worlds needs an API key: Authorization: Bearer <key>",
+            request=request,
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    wait = limiter.take(_client(request, key if settings.api_keys else None))
+    if wait > 0:
+        return problem_response(
+            429,
+            "TooManyRequests",
+            f"at most {settings.worlds_post_burst} worlds at once and "
+            f"{settings.worlds_posts_per_minute:g} a minute per client",
+            request=request,
+            headers={"Retry-After": str(max(1, math.ceil(wait)))},
+        )
+    body = await _read_body(request)
+    if body is None:
+        return problem_response(
+            413,
+            "ContentTooLarge",
+            f"a world config is at most {MAX_CONFIG_BYTES} bytes",
+            request=request,
+        )
+    try:
+        data = json.loads(body)
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InvalidConfig(f"config: not JSON ({error})", parameter="config") from None
+    created = await registry.create(parse_config(data))
+    world = created.world
+    return JSONResponse(
+        _world_document(world),
+        status_code=201 if created.new else 200,
+        headers={"Location": f"{WORLDS_PATH}/{world.world_id}", "ETag": world.etag},
+    )
+
+
+@router.get(
+    WORLD_PATH,
+    operation_id="get_world",
+    summary="A custom world's config",
+    description=(
+        "The stored `WorldConfig` of world `world_id`, as canonical JSON (sorted keys, no "
+        "spaces: its SHA-256 is the id). Immutable: the ETag is the id."
+    ),
+    responses={
+        200: {
+            "description": "The config.",
+            "headers": {
+                "ETag": {"description": "The id, quoted.", "schema": {"type": "string"}},
+                "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
+            },
+            "content": {
+                "application/json": {"schema": {"$ref": "#/components/schemas/WorldConfig"}}
+            },
+        },
+        304: {"description": "Not modified: the If-None-Match ETag is current."},
+        404: {"description": "No such world (never created, or evicted).", **PROBLEM_RESPONSE},
+    },
+    response_class=Response,
+)
+async def get_world(
+    request: Request,
+    world_id: WorldIdPath,
+    registry: Annotated[WorldRegistry, Depends(get_registry)],
+) -> Response:
+    """Serve a world's stored config."""
+    world = await registry.get(world_id)
+    headers = {"ETag": world.etag, "Cache-Control": IMMUTABLE}
+    if none_match(request.headers.get("if-none-match"), world.etag):
+        return Response(status_code=304, headers=headers)
+    return Response(world.body, media_type=CONFIG_MEDIA_TYPE, headers=headers)
+
+
+def install(app: FastAPI, settings: Settings) -> None:
+    """Add the routes, the rate limiter, and the config schemas and the API key scheme to the
+    OpenAPI document (call after ``app.contract.install``; the registry is made at start-up,
+    :func:`build_registry`, as it needs the service's store)."""
+    app.state.world_limiter = RateLimiter(
+        settings.worlds_posts_per_minute / 60.0, settings.worlds_post_burst
+    )
+    app.include_router(router)
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        document = generate()
+        operation = document["paths"][WORLDS_PATH]["post"]
+        operation["description"] = (
+            operation["description"]
+            .replace(
+                "`worlds_max` configs",
+                f"{settings.worlds_max} configs (`WORLDGEN_WORLDS_MAX`)",
+            )
+            .replace(
+                "rate limited (429",
+                f"rate limited to {settings.worlds_post_burst} at once and "
+                f"{settings.worlds_posts_per_minute:g} a minute (429",
+            )
+        )
+        components = document.setdefault("components", {})
+        components.setdefault("schemas", {}).update(config_schema())
+        components.setdefault("securitySchemes", {})[SECURITY_SCHEME] = {
+            "type": "http",
+            "scheme": "bearer",
+            "description": "One of the server's WORLDGEN_API_KEYS (only when it has any; only "
+            "for POST /v1/worlds).",
+        }
+        return document
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -1,0 +1,341 @@
+"""Custom worlds over the API: ``POST /v1/worlds`` and ``GET /v1/worlds/{id}`` on a real server
+(and two sharing a real Redis), the registry's bounds, the generated schema, the cost limits."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import jsonschema_rs
+import pytest
+
+from app.main import create_app
+from app.ratelimit import RateLimiter
+from app.routes.worlds import MAX_CONFIG_BYTES
+from app.settings import Settings
+from worldgen.errors import ConfigTooCostly, InvalidConfig
+from worldgen.service.worlds import (
+    CostLimits,
+    MemoryWorldIndex,
+    RedisWorldIndex,
+    WorldRegistry,
+    check_cost,
+    config_schema,
+    lattice_octaves,
+    world_key,
+)
+from worldgen.store import MemoryStore, TieredStore
+from worldgen.terrain import presets
+from worldgen.terrain.config import WorldConfig
+from worldgen.tools.servers import AppThread
+
+PROBLEM = "application/problem+json"
+
+
+def server_thread(cache_dir: Path, **settings: Any) -> AppThread:
+    """The app with ``settings`` (its cache in ``cache_dir``), not warming up, in a thread."""
+    return AppThread(
+        lambda port: create_app(Settings(cache_dir=cache_dir, port=port, warmup=False, **settings))
+    )
+
+
+@pytest.fixture
+def serve(tmp_path: Path) -> Iterator[Any]:
+    """Start servers with given settings; all are stopped at the end of the test."""
+    running: list[AppThread] = []
+    clients: list[httpx.Client] = []
+
+    def start(name: str = "a", **settings: Any) -> httpx.Client:
+        server = server_thread(tmp_path / name, **settings)
+        server.start()
+        running.append(server)
+        clients.append(httpx.Client(base_url=server.url, timeout=30))
+        return clients[-1]
+
+    yield start
+    for client in clients:
+        client.close()
+    for server in running:
+        server.stop()
+
+
+def custom(name: str = "mine", **changes: Any) -> dict[str, Any]:
+    """The default preset's JSON renamed (so a new digest), with top-level ``changes``."""
+    data = presets.get("default").to_json()
+    return {**data, "name": name, **changes}
+
+
+def test_create_then_read_a_world(serve: Any) -> None:
+    http = serve(redis_url=None)
+    body = custom()
+    created = http.post("/v1/worlds", json=body)
+    assert created.status_code == 201
+    world_id = WorldConfig.from_json(body).digest()
+    assert created.json()["id"] == world_id
+    assert created.headers["location"] == f"/v1/worlds/{world_id}"
+    assert created.headers["etag"] == f'"{world_id}"'
+
+    stored = http.get(created.headers["location"])
+    assert stored.status_code == 200
+    assert stored.content == WorldConfig.from_json(body).canonical_json().encode()
+    assert stored.json() == WorldConfig.from_json(body).to_json()
+    assert stored.headers["etag"] == f'"{world_id}"'
+    assert "immutable" in stored.headers["cache-control"]
+    again = http.get(f"/v1/worlds/{world_id}", headers={"If-None-Match": stored.headers["etag"]})
+    assert again.status_code == 304
+
+    repeated = http.post("/v1/worlds", json=body)  # the same config: the same world
+    assert (repeated.status_code, repeated.json()["id"]) == (200, world_id)
+
+
+@pytest.mark.parametrize(
+    ("change", "parameter"),
+    [
+        (("height", "erosion", "octaves", 99), "height.erosion.octaves"),
+        (("caves", "cheese", "frequency", "fast"), "caves.cheese.frequency"),
+        (("surface", "colour", "red"), "surface.colour"),
+        (("chunk_size", 48), "chunk_size"),
+    ],
+)
+def test_an_invalid_config_names_its_field(
+    serve: Any, change: tuple[Any, ...], parameter: str
+) -> None:
+    http = serve()
+    body = custom()
+    *where, field, value = change
+    node = body
+    for part in where:
+        node = node[part]
+    node[field] = value
+    answer = http.post("/v1/worlds", json=body)
+    assert answer.status_code == 422
+    assert answer.headers["content-type"] == PROBLEM
+    assert answer.json()["parameter"] == parameter
+
+
+def test_a_body_that_is_not_json_is_a_problem(serve: Any) -> None:
+    answer = serve().post("/v1/worlds", content=b"{not json", headers={"content-type": "x"})
+    assert (answer.status_code, answer.json()["parameter"]) == (422, "config")
+
+
+def test_a_costly_config_is_refused(serve: Any) -> None:
+    # Cell 2 x 2 x 2 puts eight times the default's lattice points under the same 3D octaves.
+    body = custom(cell_width=2, cell_height=2)
+    answer = serve().post("/v1/worlds", json=body)
+    assert answer.status_code == 422
+    assert answer.json()["type"] == "urn:worldgen:problem:config-too-costly"
+    assert answer.json()["parameter"] == "cell_width"
+
+
+def test_cost_limits_count_layers_and_octaves() -> None:
+    config = presets.get("default")
+    assert lattice_octaves(config) == 2 + 2 + 2 * 1  # overhangs, cheese, spaghetti twice
+    check_cost(config)
+    with pytest.raises(ConfigTooCostly) as layers:
+        check_cost(config, CostLimits(noise_layers=6))
+    assert layers.value.parameter == "caves.spaghetti"  # the seventh layer switched on
+    with pytest.raises(ConfigTooCostly) as octaves:
+        check_cost(config, CostLimits(total_octaves=17))
+    assert octaves.value.parameter == "height.continentalness.octaves"  # the most octaves
+    no_caves = dataclasses.replace(config, caves=dataclasses.replace(config.caves, enabled=False))
+    assert lattice_octaves(no_caves) == 2
+
+
+def test_bodies_over_the_limit_get_413(serve: Any) -> None:
+    http = serve()
+    big = json.dumps(custom(description="x" * 10)).encode() + b" " * MAX_CONFIG_BYTES
+    declared = http.post("/v1/worlds", content=big, headers={"content-type": "application/json"})
+    assert (declared.status_code, declared.headers["content-type"]) == (413, PROBLEM)
+
+    def chunked() -> Iterator[bytes]:  # no Content-Length: counted while read
+        for start in range(0, len(big), 4096):
+            yield big[start : start + 4096]
+
+    streamed = http.post("/v1/worlds", content=chunked())
+    assert streamed.status_code == 413
+    fits = json.dumps(custom()).encode() + b" " * (MAX_CONFIG_BYTES - len(json.dumps(custom())))
+    assert len(fits) == MAX_CONFIG_BYTES
+    assert http.post("/v1/worlds", content=fits).status_code == 201
+
+
+@pytest.mark.parametrize("world_id", ["0" * 64, "nope", "A" * 64])
+def test_an_unknown_world_is_a_404_problem(serve: Any, world_id: str) -> None:
+    answer = serve().get(f"/v1/worlds/{world_id}")
+    assert (answer.status_code, answer.headers["content-type"]) == (404, PROBLEM)
+    assert answer.json()["type"] == "urn:worldgen:problem:unknown-world"
+
+
+def test_posts_are_rate_limited_per_client(serve: Any) -> None:
+    http = serve(worlds_post_burst=2, worlds_posts_per_minute=1)
+    assert http.post("/v1/worlds", json=custom("one")).status_code == 201
+    assert http.post("/v1/worlds", json=custom("two")).status_code == 201
+    refused = http.post("/v1/worlds", json=custom("three"))
+    assert (refused.status_code, refused.headers["content-type"]) == (429, PROBLEM)
+    assert 1 <= int(refused.headers["retry-after"]) <= 60
+    assert http.get("/v1/presets").status_code == 200  # reads are not limited
+
+
+def test_rate_limiter_refills_at_its_rate() -> None:
+    now = [0.0]
+    limiter = RateLimiter(rate=0.5, burst=2, max_clients=2, clock=lambda: now[0])
+    assert [limiter.take("a"), limiter.take("a")] == [0.0, 0.0]
+    assert limiter.take("a") == pytest.approx(2.0)  # one token takes 1 / 0.5 seconds
+    assert limiter.take("b") == 0.0  # another client has its own bucket
+    now[0] = 1.0
+    assert limiter.take("a") == pytest.approx(1.0)  # half a token so far
+    now[0] = 2.0
+    assert limiter.take("a") == 0.0
+    limiter.take("c")  # a third client: the least recently seen ("b") is forgotten
+    assert limiter.take("b") == 0.0
+    assert limiter.take("b") == 0.0
+
+
+def test_api_keys_guard_creation_only(serve: Any) -> None:
+    http = serve(api_keys="first-key, second-key")
+    missing = http.post("/v1/worlds", json=custom())
+    assert (missing.status_code, missing.headers["content-type"]) == (401, PROBLEM)
+    assert missing.headers["www-authenticate"] == "Bearer"
+    assert "first-key" not in missing.text
+    wrong = http.post("/v1/worlds", json=custom(), headers={"Authorization": "Bearer first"})
+    assert wrong.status_code == 401
+    basic = http.post("/v1/worlds", json=custom(), headers={"Authorization": "Basic second-key"})
+    assert basic.status_code == 401
+    good = http.post("/v1/worlds", json=custom(), headers={"Authorization": "Bearer second-key"})
+    assert good.status_code == 201
+    assert http.get(good.headers["location"]).status_code == 200  # reads stay open
+    assert http.get("/v1/worlds/42/chunks/0/0/0.rle").status_code == 200
+
+
+def test_api_keys_are_secrets() -> None:
+    settings = Settings(api_keys="k-123,k-456", warmup=False)
+    assert [key.get_secret_value() for key in settings.api_keys] == ["k-123", "k-456"]
+    assert "k-123" not in repr(settings)
+    assert "k-456" not in str(settings.model_dump())
+
+
+def test_the_least_recently_posted_world_is_evicted(serve: Any) -> None:
+    http = serve(worlds_max=2)
+    first, second, third = (http.post("/v1/worlds", json=custom(n)) for n in ("a", "b", "c"))
+    assert [r.status_code for r in (first, second, third)] == [201, 201, 201]
+    assert http.get(first.headers["location"]).status_code == 404
+    assert http.get(second.headers["location"]).status_code == 200
+    again = http.post("/v1/worlds", json=custom("a"))  # posted again: the same id, stored anew
+    assert (again.status_code, again.json()["id"]) == (201, first.json()["id"])
+    assert http.get(second.headers["location"]).status_code == 404  # now the oldest
+
+
+def test_replicas_share_worlds_and_their_cap_through_redis(serve: Any, redis_url: str) -> None:
+    one = serve("one", redis_url=redis_url, worlds_max=2)
+    two = serve("two", redis_url=redis_url, worlds_max=2)
+    a = one.post("/v1/worlds", json=custom("a"))
+    assert two.get(a.headers["location"]).status_code == 200  # through Redis
+    assert two.post("/v1/worlds", json=custom("a")).status_code == 200  # known fleet-wide
+    b = two.post("/v1/worlds", json=custom("b"))
+    c = one.post("/v1/worlds", json=custom("c"))
+    assert (b.status_code, c.status_code) == (201, 201)
+    # The fleet holds two: "a", the least recently posted, is gone from Redis and disk.
+    three = serve("three", redis_url=redis_url, worlds_max=2)
+    assert three.get(a.headers["location"]).status_code == 404
+    assert three.get(b.headers["location"]).status_code == 200
+
+
+@pytest.mark.anyio
+async def test_registry_with_a_redis_index(redis_url: str, key_prefix: str) -> None:
+    store = TieredStore(memory=MemoryStore())
+    registry = WorldRegistry(store, RedisWorldIndex(redis_url, key_prefix=key_prefix), max_worlds=2)
+    try:
+        configs = [WorldConfig.from_json(custom(name)) for name in ("x", "y", "z")]
+        created = [await registry.create(config) for config in configs]
+        assert [c.new for c in created] == [True, True, True]
+        assert created[2].evicted == (configs[0].digest(),)
+        assert await registry.count() == 2
+        assert await store.get(world_key(configs[0].digest())) is None
+        assert (await registry.get(configs[1].digest())).config == configs[1]
+    finally:
+        await registry.close()
+        await store.close()
+
+
+@pytest.mark.anyio
+async def test_a_damaged_stored_config_is_not_served() -> None:
+    store = TieredStore(memory=MemoryStore())
+    registry = WorldRegistry(store, MemoryWorldIndex())
+    config = WorldConfig.from_json(custom())
+    world_id = config.digest()
+    other = WorldConfig.from_json(custom("other"))
+    await registry.create(other)
+    forged = await store.get(world_key(other.digest()))
+    assert forged is not None
+    await store.put(world_key(world_id), forged)  # another config under this id
+    fresh = WorldRegistry(store, MemoryWorldIndex())
+    with pytest.raises(LookupError):
+        await fresh.get(world_id)
+    assert await store.get(world_key(world_id)) is None  # deleted
+
+
+# --- the schema ---------------------------------------------------------------------------
+
+
+def validator() -> Any:
+    document = {
+        "$ref": "#/components/schemas/WorldConfig",
+        "components": {"schemas": config_schema()},
+    }
+    return jsonschema_rs.validator_for(document)
+
+
+@pytest.mark.parametrize("name", presets.names())
+def test_every_preset_fits_the_schema(name: str) -> None:
+    validator().validate(presets.get(name).to_json())
+
+
+def _leaves(
+    schemas: dict[str, Any], data: dict[str, Any], cls: str, path: str
+) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Each numeric leaf with a range in the schema, with its path in ``data``."""
+    for name, schema in schemas[cls]["properties"].items():
+        if name not in data:
+            continue
+        where = f"{path}.{name}".lstrip(".")
+        ref = schema.get("$ref", "")
+        if ref and not ref.endswith("/Spline"):
+            yield from _leaves(schemas, data[name], ref.rsplit("/", 1)[1], where)
+        elif "maximum" in schema:
+            yield where, schema
+
+
+def _default_leaves() -> list[tuple[str, dict[str, Any]]]:
+    return list(_leaves(config_schema(), presets.get("default").to_json(), "WorldConfig", ""))
+
+
+@pytest.mark.parametrize(("path", "schema"), _default_leaves(), ids=lambda v: str(v)[:40])
+def test_schema_ranges_are_the_validations(path: str, schema: dict[str, Any]) -> None:
+    # Just beyond either end of the documented range, validation refuses the field by name.
+    step = 1 if schema["type"] == "integer" else max(1e-9, abs(schema["maximum"]) * 1e-6)
+    for beyond in (schema["maximum"] + step, schema["minimum"] - step):
+        data = copy.deepcopy(presets.get("default").to_json())
+        *parents, last = path.split(".")
+        node = data
+        for part in parents:
+            node = node[part]
+        node[last] = beyond
+        with pytest.raises(InvalidConfig) as refused:
+            WorldConfig.from_json(data)
+        assert refused.value.parameter == path
+
+
+def test_the_contract_documents_the_config(serve: Any) -> None:
+    document = serve().get("/openapi.json").json()
+    post = document["paths"]["/v1/worlds"]["post"]
+    assert post["requestBody"]["content"]["application/json"]["schema"] == {
+        "$ref": "#/components/schemas/WorldConfig"
+    }
+    assert {"200", "201", "401", "413", "422", "429"} <= set(post["responses"])
+    noise = document["components"]["schemas"]["NoiseLayer"]["properties"]
+    assert (noise["octaves"]["minimum"], noise["octaves"]["maximum"]) == (0, 8)
+    assert str(MAX_CONFIG_BYTES) in post["description"]
