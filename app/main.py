@@ -24,7 +24,7 @@ from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, health, maps, meta, noise, pages, tiles
+from app.routes import batch, chunks, health, maps, meta, noise, pages, tiles, worlds
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
@@ -132,6 +132,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         service, local = build_service(settings, app.state.metrics)
         app.state.service = service
+        app.state.worlds = worlds.build_registry(settings, service.store)
         app.state.metrics.watch(service)
         warming = asyncio.create_task(_warm_up(app, settings, local))
         try:
@@ -139,6 +140,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             warming.cancel()
             await service.close()
+            await app.state.worlds.close()
 
     app = FastAPI(
         title="worldgen",
@@ -171,6 +173,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         noise.router,
     ):
         app.include_router(router)
+    worlds.install(app, settings)
     pages.install(app)
     # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
     app.add_middleware(ChunkFastPath, fastapi_app=app)

@@ -12,6 +12,7 @@ from typing import Annotated, Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from app.world_settings import WorldSettings
 from worldgen.service import usable_cores
 from worldgen.store.disk import default_cache_dir
 
@@ -25,7 +26,7 @@ def default_workers() -> int:
     return min(usable_cores(), MAX_WORKERS)
 
 
-class Settings(BaseSettings):
+class Settings(WorldSettings, BaseSettings):
     """Every knob of the service; each maps to ``WORLDGEN_<NAME>`` (e.g. ``WORLDGEN_PORT``)."""
 
     model_config = SettingsConfigDict(env_prefix="WORLDGEN_", extra="ignore", frozen=True)
