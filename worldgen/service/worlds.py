@@ -566,15 +566,15 @@ class WorldRegistry:
         """
         body = config.canonical_json().encode()
         world = StoredWorld(hashlib.sha256(body).hexdigest(), body, config)
-        existing = await self._read(world.world_id)
+        key = world_key(world.world_id)
+        existing = await self.store.get(key)
         evicted = await self.index.add(world.world_id, self.max_worlds)
-        if existing is None:
-            key = world_key(world.world_id)
-            value = StoredValue(body, CONFIG_MEDIA_TYPE, world.etag)
-            failed = await self.store.put_through(key, value)
-            shared = {"redis", "postgres"} & set(self.store.tier_names)
-            if len(failed) == len(self.store.tier_names) or (shared and shared <= set(failed)):
-                raise StoreError(f"world {world.world_id}: no tier stored its config")
+        # Written every time, not only when new: a tier may have dropped it (another
+        # replica's eviction, a TTL) while a faster one still holds it.
+        failed = await self.store.put_through(key, StoredValue(body, CONFIG_MEDIA_TYPE, world.etag))
+        shared = {"redis", "postgres"} & set(self.store.tier_names)
+        if len(failed) == len(self.store.tier_names) or (shared and shared <= set(failed)):
+            raise StoreError(f"world {world.world_id}: no tier stored its config")
         for gone in evicted:
             self._parsed.pop(gone, None)
             await self.store.delete(world_key(gone))
