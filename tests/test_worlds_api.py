@@ -118,6 +118,17 @@ def test_an_invalid_config_names_its_field(
     assert answer.json()["parameter"] == parameter
 
 
+def test_whole_floats_are_ints(serve: Any) -> None:
+    # JSON has one kind of number: 3.0 is an integer to JSON Schema, and to the server.
+    body = custom(min_y=-256.0)
+    body["height"] = {**body["height"], "erosion": {**body["height"]["erosion"], "octaves": 3.0}}
+    answer = serve().post("/v1/worlds", json=body)
+    assert answer.status_code == 201
+    assert answer.json()["id"] == WorldConfig.from_json(custom()).digest()
+    fraction = serve("b").post("/v1/worlds", json=custom(min_y=-256.5))
+    assert (fraction.status_code, fraction.json()["parameter"]) == (422, "min_y")
+
+
 def test_a_body_that_is_not_json_is_a_problem(serve: Any) -> None:
     answer = serve().post("/v1/worlds", content=b"{not json", headers={"content-type": "x"})
     assert (answer.status_code, answer.json()["parameter"]) == (422, "config")

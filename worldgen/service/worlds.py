@@ -165,10 +165,37 @@ def check_cost(config: WorldConfig, limits: CostLimits = COST_LIMITS) -> None:
 
 
 def parse_config(data: object) -> WorldConfig:
-    """A validated, affordable config from parsed JSON; ``InvalidConfig`` names the field."""
-    config = WorldConfig.from_json(data)
+    """A validated, affordable config from parsed JSON; ``InvalidConfig`` names the field.
+
+    JSON has one kind of number, so a whole float where an int is expected (``"octaves":
+    2.0``, as JSON Schema's ``integer`` allows) is read as that int (the digest is the same).
+    """
+    config = WorldConfig.from_json(_whole_numbers(data, WorldConfig))
     check_cost(config)
     return config
+
+
+def _whole_numbers(data: object, cls: type) -> object:
+    """``data`` (a config class's JSON) with whole floats in its int fields made ints."""
+    if not isinstance(data, dict):
+        return data
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    result = dict(data)
+    for name, value in data.items():
+        if name not in fields:
+            continue  # from_json names it
+        hint = hints[name]
+        nested = _dataclass_of(hint)
+        if nested is not None and nested is not Spline:
+            result[name] = _whole_numbers(value, nested)
+        elif hint is int and isinstance(value, float) and value.is_integer():
+            result[name] = int(value)
+        elif typing.get_origin(hint) is tuple and isinstance(value, list):
+            items = _dataclass_of(typing.get_args(hint)[0])
+            if items is not None and items is not Spline:
+                result[name] = [_whole_numbers(item, items) for item in value]
+    return result
 
 
 # --- the schema -------------------------------------------------------------------------------
