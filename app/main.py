@@ -24,7 +24,7 @@ from app import contract, errors
 from app.fastpath import ChunkFastPath
 from app.limits import BodySizeLimit
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, health, maps, meta, noise, pages, tiles, worlds
+from app.routes import batch, chunks, columns, health, maps, meta, noise, pages, tiles, worlds
 from app.settings import Settings
 from worldgen.service import ChunkService, usable_cores
 from worldgen.store import DiskStore, MemoryStore, StoredValue, TierOptions, build_store
@@ -165,6 +165,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     contract.install(app, settings)
     for router in (
         chunks.router,
+        columns.router,
         maps.router,
         tiles.router,
         batch.router,
