@@ -26,7 +26,9 @@ from worldgen.service.worlds import (
     WorldRegistry,
     check_cost,
     config_schema,
+    custom_world,
     lattice_octaves,
+    read_config,
     world_key,
 )
 from worldgen.store import MemoryStore, TieredStore
@@ -287,6 +289,26 @@ async def test_a_damaged_stored_config_is_not_served() -> None:
     with pytest.raises(LookupError):
         await fresh.get(world_id)
     assert await store.get(world_key(world_id)) is None  # deleted
+
+
+def test_custom_worlds_are_cached_by_config() -> None:
+    config = WorldConfig.from_json(custom())
+    world = custom_world(7, config)
+    assert world.digest == config.digest()
+    assert custom_world(7, WorldConfig.from_json(custom())) is world  # an equal config
+    assert custom_world(8, config) is not world
+
+
+def test_read_config_from_a_file(tmp_path: Path) -> None:
+    path = tmp_path / "world.json"
+    path.write_text(json.dumps(custom(min_y=-256.0)))
+    assert read_config(path) == WorldConfig.from_json(custom())
+    path.write_text("{")
+    with pytest.raises(InvalidConfig) as broken:
+        read_config(path)
+    assert broken.value.parameter == "config"
+    with pytest.raises(InvalidConfig):
+        read_config(tmp_path / "missing.json")
 
 
 # --- the schema ---------------------------------------------------------------------------

@@ -26,7 +26,7 @@ import json
 import math
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from app.dependencies import get_settings
@@ -35,7 +35,7 @@ from app.negotiation import none_match
 from app.ratelimit import RateLimiter
 from app.responses import IMMUTABLE
 from app.settings import Settings
-from worldgen.errors import InvalidConfig
+from worldgen.errors import InvalidArgumentValue, InvalidConfig
 from worldgen.service.worlds import (
     CONFIG_MEDIA_TYPE,
     COST_LIMITS,
@@ -48,6 +48,7 @@ from worldgen.service.worlds import (
     parse_config,
 )
 from worldgen.store.tiered import TieredStore
+from worldgen.terrain.config import WorldConfig
 
 router = APIRouter(tags=["worlds"])
 
@@ -78,6 +79,36 @@ async def get_limiter(request: Request) -> RateLimiter:
     """The POST rate limiter of this process."""
     limiter: RateLimiter = request.app.state.world_limiter
     return limiter
+
+
+WorldQuery = Annotated[
+    str | None,
+    Query(
+        description="A custom world's id (POST /v1/worlds answers it), in place of `preset`: "
+        "an unknown id is a 404 problem, both given a 422.",
+        max_length=64,
+        examples=["0" * 64],
+    ),
+]
+
+
+async def world_config(request: Request, world: WorldQuery = None) -> WorldConfig | None:
+    """The config of the ``world`` query parameter (None without one); ``UnknownWorld`` if
+    there is no such world, ``InvalidArgumentValue`` if ``preset`` is given too."""
+    if world is None:
+        return None
+    if "preset" in request.query_params:
+        raise InvalidArgumentValue(
+            "world and preset: give one of them (world is a custom config)", parameter="world"
+        )
+    return (await stored_world(request, world)).config
+
+
+async def stored_world(request: Request, world_id: str) -> StoredWorld:
+    """The stored world ``world_id`` (``UnknownWorld`` if none), for routes whose world id
+    comes in a body (batch)."""
+    registry: WorldRegistry = request.app.state.worlds
+    return await registry.get(world_id)
 
 
 def build_registry(settings: Settings, store: TieredStore) -> WorldRegistry:

@@ -39,10 +39,12 @@ import dataclasses
 import functools
 import hashlib
 import json
+import os
 import re
 import types
 import typing
 from collections.abc import Awaitable, Iterator
+from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
 import redis.asyncio
@@ -60,7 +62,7 @@ from worldgen.service.keys import KEY_NAMESPACE
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import TieredStore
 from worldgen.store.urls import redact, scrub
-from worldgen.terrain import presets
+from worldgen.terrain import World, presets
 from worldgen.terrain.config import (
     CHUNK_SIZES,
     MAX_SPLINE_POINTS,
@@ -173,6 +175,18 @@ def parse_config(data: object) -> WorldConfig:
     config = WorldConfig.from_json(_whole_numbers(data, WorldConfig))
     check_cost(config)
     return config
+
+
+def read_config(path: str | os.PathLike[str]) -> WorldConfig:
+    """The config in the JSON file ``path`` (as ``/v1/presets/{name}`` or ``GET
+    /v1/worlds/{id}`` answer it), validated; for the command line, so without the service's
+    cost limits. ``InvalidConfig`` (parameter ``config``) if it cannot be read as JSON."""
+    try:
+        data = json.loads(Path(path).read_bytes())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        message = f"config: cannot read {path} as JSON ({error})"
+        raise InvalidConfig(message, parameter="config") from None
+    return WorldConfig.from_json(_whole_numbers(data, WorldConfig))
 
 
 def _whole_numbers(data: object, cls: type) -> object:
@@ -416,6 +430,18 @@ def _plain(value: object) -> object:
     if isinstance(value, tuple):
         return [_plain(item) for item in value]
     return value
+
+
+# --- worlds of custom configs ------------------------------------------------------------------
+
+CUSTOM_WORLD_CACHE_SIZE = 256
+"""Worlds of custom configs kept built (as ``request.WORLD_CACHE_SIZE`` for presets)."""
+
+
+@functools.lru_cache(maxsize=CUSTOM_WORLD_CACHE_SIZE)
+def custom_world(seed: int, config: WorldConfig) -> World:
+    """``World.from_config(config, seed)``, cached (a config hashes in ~3 us)."""
+    return World.from_config(config, seed)
 
 
 # --- the index --------------------------------------------------------------------------------
