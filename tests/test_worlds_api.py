@@ -131,8 +131,13 @@ def test_whole_floats_are_ints(serve: Any) -> None:
     assert (fraction.status_code, fraction.json()["parameter"]) == (422, "min_y")
 
 
-def test_a_body_that_is_not_json_is_a_problem(serve: Any) -> None:
-    answer = serve().post("/v1/worlds", content=b"{not json", headers={"content-type": "x"})
+@pytest.mark.parametrize(
+    "body",
+    [b"{not json", b"\xff\xfe", b"[" * 50_000, b'{"name": ' + b"7" * 5_000 + b"}", b"[]"],
+    ids=["syntax", "not-utf8", "too-deep", "long-int", "not-an-object"],
+)
+def test_a_body_that_is_not_a_config_object_is_a_problem(serve: Any, body: bytes) -> None:
+    answer = serve().post("/v1/worlds", content=body, headers={"content-type": "x"})
     assert (answer.status_code, answer.json()["parameter"]) == (422, "config")
 
 

@@ -280,7 +280,7 @@ async def create_world(
         )
     try:
         data = json.loads(body)
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+    except (ValueError, RecursionError) as error:  # also too deep, or a 5,000-digit int
         raise InvalidConfig(f"config: not JSON ({error})", parameter="config") from None
     created = await registry.create(parse_config(data))
     world = created.world

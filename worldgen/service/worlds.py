@@ -183,7 +183,7 @@ def read_config(path: str | os.PathLike[str]) -> WorldConfig:
     cost limits. ``InvalidConfig`` (parameter ``config``) if it cannot be read as JSON."""
     try:
         data = json.loads(Path(path).read_bytes())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+    except (OSError, ValueError, RecursionError) as error:
         message = f"config: cannot read {path} as JSON ({error})"
         raise InvalidConfig(message, parameter="config") from None
     return WorldConfig.from_json(_whole_numbers(data, WorldConfig))
