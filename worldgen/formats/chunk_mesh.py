@@ -14,6 +14,10 @@
   cache order per part and its vertices in order of first use, which the codecs and GPUs both
   like; the water grid is already in such an order (see :mod:`worldgen.mesh.water`).
 
+Level-of-detail chunks (:func:`lod_groups`): the same parts from the body of
+:func:`lod_surface` (positions in blocks, the water scaled to blocks too), then one group per
+face's transition part; the body carries six morph targets (see :mod:`worldgen.formats.gltf`).
+
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
 linear (glTF factors are linear), opaque for ground.
 """
@@ -26,9 +30,10 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.formats import meshopt_codec
-from worldgen.formats.gltf import Group, Material, Part
-from worldgen.mesh import Mesh, water_surface
+from worldgen.formats.gltf import Group, LodPart, Material, Part
+from worldgen.mesh import LodMesh, Mesh, lod_mesh, water_surface
 from worldgen.terrain import Chunk, materials
+from worldgen.terrain.lod import FACES
 
 SHARED_VERTICES = True
 """One vertex set for all parts rather than one per part: bench/mesh.py measures both; shared
@@ -93,22 +98,135 @@ def chunk_groups(chunk: Chunk, terrain: Mesh, *, shared: bool = SHARED_VERTICES)
     ``terrain`` is ``chunk.mesh()``, passed in so a caller that has it meshes only once.
     """
     water = water_mesh(chunk)
-    terrain_ids = triangle_materials(terrain)
-    order = np.argsort(terrain_ids, kind="stable")
-    runs = _runs(terrain_ids[order])
-    sorted_terrain = dataclasses.replace(terrain, indices=terrain.indices[order], colors=None)
+    sorted_terrain, runs = _sorted_by_material(terrain)
     water_parts = [Part(MATERIALS[materials.WATER], water.triangle_count)]
     if shared:
-        ground = _reordered(sorted_terrain, [count for _, count in runs])
+        ground, _ = _reordered(sorted_terrain, [count for _, count in runs])
         parts = [Part(MATERIALS[i], count) for i, count in runs] + water_parts
         return [Group(_concatenate([ground, water]), tuple(parts))]
     groups = []
     start = 0
     for material_id, count in runs:
-        part = _reordered(_submesh(sorted_terrain, start, count), [count])
+        part, _ = _reordered(_submesh(sorted_terrain, start, count), [count])
         groups.append(Group(part, (Part(MATERIALS[material_id], count),)))
         start += count
     return [*groups, Group(water, tuple(water_parts))]
+
+
+_FACE_AXES = {"x": 0, "y": 1, "z": 2}
+"""Position column (x, y, z) of each face's normal axis."""
+BODY_NODE = "body"
+"""Name of the node (and mesh) of a LOD chunk's own surface and its water."""
+
+
+def transition_node(face: str) -> str:
+    """Name of the node (and mesh) of the transition part on ``face`` ("-x" gives
+    ``transition-x``)."""
+    return f"transition{face}"
+
+
+def lod_surface(chunk: Chunk) -> LodMesh:
+    """The surface of a LOD chunk (``chunk.lod >= 1``): :func:`worldgen.mesh.lod_mesh` over its
+    samples and face densities; a proved-uniform chunk gives empty meshes without meshing (its
+    face planes at the finer spacing lie inside the region proved uniform, so no transition
+    part could have a triangle either)."""
+    faces = None if chunk.uniform is not None else chunk.face_density
+    if faces is not None:
+        return lod_mesh(chunk.density_halo, chunk.materials_halo, faces, chunk.spacing)
+    empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
+    return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
+
+
+def lod_groups(chunk: Chunk, surface: LodMesh) -> list[LodPart]:
+    """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
+    vertex set) with the six morph targets (water's zero) as ``body``, then each face's
+    non-empty transition part (by material id, no targets) as ``transition<face>``, with its
+    face plane as the ``fine_plane`` (quantized, it meets the finer chunks exactly).
+
+    Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
+    """
+    water = water_mesh(chunk)
+    water = dataclasses.replace(water, positions=water.positions * np.float32(chunk.spacing))
+    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_shifts)
+    body = Group(
+        _concatenate([ground, water]),
+        (*ground_parts, Part(MATERIALS[materials.WATER], water.triangle_count)),
+        np.concatenate(
+            [ground_morph, np.zeros((len(FACES), water.vertex_count, 3), np.float32)], axis=1
+        ),
+    )
+    content = [LodPart(BODY_NODE, [body])]
+    for (face, plane), mesh in zip(lod_targets(chunk), surface.transitions, strict=True):
+        if mesh.triangle_count:
+            no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
+            part, parts, _ = _morphed_group(_solid_materials(mesh), no_targets)
+            content.append(LodPart(transition_node(face), [Group(part, parts)], plane))
+    return content
+
+
+def lod_targets(chunk: Chunk) -> list[tuple[str, tuple[int, float]]]:
+    """The morph targets of a LOD chunk's GLB: each face of :data:`FACES` with its plane
+    (position column 0, 1, 2 for x, y, z; coordinate 0 or N * spacing blocks)."""
+    side = float(chunk.size * chunk.spacing)
+    return [(face, (_FACE_AXES[face[1]], 0.0 if face[0] == "-" else side)) for face in FACES]
+
+
+def _solid_materials(mesh: Mesh) -> Mesh:
+    """``mesh`` with no vertex of material air: a transition vertex whose edge's solid sample
+    is a finer sample can fall in a coarse voxel of air. Such a vertex takes the material of a
+    non-air vertex of a triangle it belongs to (the last one, in triangle order), and one in no
+    such triangle the mesh's most common non-air material (stone if there is none)."""
+    assert mesh.materials is not None
+    ids = mesh.materials.copy()
+    air = ids == materials.AIR
+    if not air.any():
+        return mesh
+    corners = mesh.indices.ravel()
+    solid_corner = np.repeat(ids[mesh.indices].reshape(-1, 3), 3, axis=0)
+    for column in range(3):  # each corner looks at the three corners of its triangle
+        donor = solid_corner[:, column]
+        take = air[corners] & (donor != materials.AIR)
+        ids[corners[take]] = donor[take]
+    left = ids == materials.AIR
+    if left.any():
+        counts = np.bincount(ids[~left], minlength=len(materials.PALETTE))
+        ids[left] = np.argmax(counts) if counts.any() else materials.STONE
+    return dataclasses.replace(mesh, materials=ids)
+
+
+def lod_part_triangles(content: list[LodPart]) -> dict[str, dict[str, int]]:
+    """Triangles per material name of each named part of :func:`lod_groups`."""
+    return {part.name: part_triangles(list(part.groups)) for part in content}
+
+
+def _morphed_group(
+    mesh: Mesh, morph: npt.NDArray[np.float32]
+) -> tuple[Mesh, tuple[Part, ...], npt.NDArray[np.float32]]:
+    """``mesh`` without vertices no triangle uses (the mesher may leave some, of a triangle it
+    dropped), sorted by material and reordered (:func:`_reordered`), its parts, and its
+    (T, V', 3) morph in the new vertex order."""
+    used = np.unique(mesh.indices)
+    if len(used) < mesh.vertex_count:
+        assert mesh.materials is not None
+        mesh = Mesh(
+            positions=mesh.positions[used],
+            normals=mesh.normals[used],
+            indices=np.searchsorted(used, mesh.indices).astype(np.uint32),
+            materials=mesh.materials[used],
+        )
+        morph = morph[:, used]
+    sorted_mesh, runs = _sorted_by_material(dataclasses.replace(mesh, colors=None))
+    reordered, order = _reordered(sorted_mesh, [count for _, count in runs])
+    parts = tuple(Part(MATERIALS[i], count) for i, count in runs)
+    return reordered, parts, np.ascontiguousarray(morph[:, order], dtype=np.float32)
+
+
+def _sorted_by_material(mesh: Mesh) -> tuple[Mesh, list[tuple[int, int]]]:
+    """``mesh`` without colours, triangles sorted (stably) by :func:`triangle_materials`,
+    and the (material id, triangles) of each run."""
+    ids = triangle_materials(mesh)
+    order = np.argsort(ids, kind="stable")
+    return dataclasses.replace(mesh, indices=mesh.indices[order], colors=None), _runs(ids[order])
 
 
 def part_triangles(groups: list[Group]) -> dict[str, int]:
@@ -130,18 +248,20 @@ def _runs(ids: npt.NDArray[np.uint8]) -> list[tuple[int, int]]:
     return [(int(ids[s]), int(n)) for s, n in zip(starts, lengths, strict=True)]
 
 
-def _reordered(mesh: Mesh, part_sizes: list[int]) -> Mesh:
-    """``mesh`` in meshoptimizer's order, each part's triangles kept together."""
+def _reordered(mesh: Mesh, part_sizes: list[int]) -> tuple[Mesh, npt.NDArray[np.int64]]:
+    """``mesh`` in meshoptimizer's order, each part's triangles kept together, and the (V,)
+    old index of each new vertex."""
     if mesh.is_empty:
-        return mesh
+        return mesh, np.arange(mesh.vertex_count, dtype=np.int64)
     indices, order = meshopt_codec.reorder(mesh.indices, mesh.vertex_count, part_sizes)
     assert mesh.materials is not None
-    return Mesh(
+    reordered = Mesh(
         positions=mesh.positions[order],
         normals=mesh.normals[order],
         indices=indices,
         materials=mesh.materials[order],
     )
+    return reordered, order
 
 
 def _concatenate(meshes: list[Mesh]) -> Mesh:
