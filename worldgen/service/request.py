@@ -18,9 +18,12 @@ from worldgen.noise import check_seed
 from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, topdown
+from worldgen.terrain.config import WorldConfig
 
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
+DEFAULT_PRESET = "default"
+"""The preset of a request that names none, as a request with a custom config must."""
 WORLD_CACHE_SIZE = 256
 """Worlds (seed, preset) kept built; building one costs a config digest and packing (~0.1 ms).
 A prepared request holds no world of its own (it looks its world up here), so this bounds the
@@ -34,7 +37,8 @@ class ChunkRequest:
     ``encoding`` is a content coding of :mod:`worldgen.formats.compression` (``identity``, ``gzip``,
     and ``br``/``zstd`` when installed); bodies are stored already encoded. ``lod`` is the
     chunk's level of detail (0 to ``worldgen.terrain.MAX_LOD``): (cx, cy, cz) count chunks of
-    that level, ``N * 2**lod`` blocks on a side.
+    that level, ``N * 2**lod`` blocks on a side. ``config`` is a custom world's config (``POST
+    /v1/worlds``) in place of ``preset``, which then stays ``default``.
     """
 
     seed: int
@@ -47,12 +51,13 @@ class ChunkRequest:
     encoding: str = compression.IDENTITY
     compression: str = "none"  # glb only: "meshopt" for EXT_meshopt_compression
     lod: int = 0
+    config: WorldConfig | None = None
 
 
 @dataclasses.dataclass(frozen=True)
 class MapRequest:
     """A top-down picture of a world (``worldgen.terrain.topdown.render_map``), centred on
-    block (x, z)."""
+    block (x, z); ``config`` in place of ``preset`` as for chunks."""
 
     seed: int
     x: int
@@ -60,6 +65,7 @@ class MapRequest:
     size: int
     scale: int = 1
     preset: str = "default"
+    config: WorldConfig | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +95,7 @@ class PreparedRequest:
     def world(self) -> World:
         """The request's world, from the world cache (rebuilt if it was evicted): not held
         here, so the prepared cache cannot keep more than ``WORLD_CACHE_SIZE`` worlds alive."""
-        return cached_world(self.request.seed, self.request.preset)
+        return world_of(self.request.seed, self.request.preset, self.request.config)
 
     @property
     def etag(self) -> str:
@@ -118,7 +124,8 @@ class ChunkResult:
 def prepare_map(request: MapRequest) -> PreparedMap:
     """Validate a map request (``worldgen.terrain.topdown.check_map_args``) and compute its key."""
     # Types first: the world cache would take 1.0 or True for the seed 1.
-    world = cached_world(check_seed(request.seed), _check_preset_name(request.preset))
+    seed, preset = check_seed(request.seed), _check_preset_name(request.preset)
+    world = world_of(seed, preset, request.config)
     x, z, size, scale = topdown.check_map_args(request.x, request.z, request.size, request.scale)
     key = map_key(config_digest=world.digest, seed=world.seed, x=x, z=z, size=size, scale=scale)
     return PreparedMap(request=request, world=world, key=key)
@@ -168,7 +175,7 @@ def _check_field_types(request: ChunkRequest) -> None:
 @functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
 def _prepare(request: ChunkRequest) -> PreparedRequest:
     fmt = get_format(request.fmt)
-    world = cached_world(request.seed, request.preset)
+    world = world_of(request.seed, request.preset, request.config)
     coords = world.check_chunk(request.cx, request.cy, request.cz, lod=request.lod)
     options: dict[str, OptionValue] = dict(
         check_options(fmt, request.quantize, request.compression)
@@ -196,3 +203,26 @@ def cached_world(seed: int, preset: str) -> World:
     """``World(seed, preset)``, from the one world cache of the service layer: prepared
     requests of every kind look their world up here instead of holding it."""
     return World(seed, preset)
+
+
+def world_of(seed: int, preset: str, config: WorldConfig | None) -> World:
+    """The world of a request: its preset's (``cached_world``), or that of its custom
+    ``config`` (``preset`` then left at ``default``; ``InvalidArgumentValue`` naming ``world``
+    otherwise), cached alike."""
+    if config is None:
+        return cached_world(seed, preset)
+    if not isinstance(config, WorldConfig):
+        raise InvalidArgumentType(
+            f"config must be a WorldConfig, got {type(config).__name__}", parameter="world"
+        )
+    if preset != DEFAULT_PRESET:
+        raise InvalidArgumentValue(
+            f"world and preset {preset!r}: give one of them", parameter="world"
+        )
+    return _custom_world(seed, config)
+
+
+@functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
+def _custom_world(seed: int, config: WorldConfig) -> World:
+    # A config hashes in ~3 us, and compares equal to an equal one: one world per config.
+    return World.from_config(config, seed)

@@ -62,7 +62,7 @@ from worldgen.service.keys import KEY_NAMESPACE
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import TieredStore
 from worldgen.store.urls import redact, scrub
-from worldgen.terrain import World, presets
+from worldgen.terrain import presets
 from worldgen.terrain.config import (
     CHUNK_SIZES,
     MAX_SPLINE_POINTS,
@@ -430,18 +430,6 @@ def _plain(value: object) -> object:
     if isinstance(value, tuple):
         return [_plain(item) for item in value]
     return value
-
-
-# --- worlds of custom configs ------------------------------------------------------------------
-
-CUSTOM_WORLD_CACHE_SIZE = 256
-"""Worlds of custom configs kept built (as ``request.WORLD_CACHE_SIZE`` for presets)."""
-
-
-@functools.lru_cache(maxsize=CUSTOM_WORLD_CACHE_SIZE)
-def custom_world(seed: int, config: WorldConfig) -> World:
-    """``World.from_config(config, seed)``, cached (a config hashes in ~3 us)."""
-    return World.from_config(config, seed)
 
 
 # --- the index --------------------------------------------------------------------------------
