@@ -33,9 +33,11 @@ from app.dependencies import (
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
+from app.routes.worlds import world_config
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkRequest, ChunkService
+from worldgen.terrain.config import WorldConfig
 from worldgen.terrain.lod import MAX_LOD
 
 router = APIRouter(tags=["chunks"])
@@ -115,9 +117,10 @@ CHUNK_RESPONSES: dict[int | str, dict[str, Any]] = {
         "headers": {k: CHUNK_HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
     },
     308: REDIRECT_RESPONSE,
-    404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
+    404: {"description": "Unknown format, preset or world.", **PROBLEM_RESPONSE},
     422: {
-        "description": "Bad seed or coordinates, or a chunk outside the world.",
+        "description": "Bad seed or coordinates, a chunk outside the world, or both world "
+        "and preset.",
         **PROBLEM_RESPONSE,
     },
     503: {"description": "Overloaded: retry after the Retry-After seconds.", **PROBLEM_RESPONSE},
@@ -145,9 +148,10 @@ async def get_chunk(
     fmt: FormatPath,
     query: Annotated[ChunkQuery, Depends(chunk_query)],
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
 ) -> Response:
     """Serve one chunk (GET), or only its headers (HEAD)."""
-    return await _serve(request, CHUNK_PATH, seed, (cx, cy, cz), 0, fmt, query, service)
+    return await _serve(request, CHUNK_PATH, seed, (cx, cy, cz), 0, fmt, query, service, config)
 
 
 async def get_lod_chunk(
@@ -160,10 +164,12 @@ async def get_lod_chunk(
     fmt: FormatPath,
     query: Annotated[ChunkQuery, Depends(chunk_query)],
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
 ) -> Response:
     """Serve one chunk of level ``lod`` (GET), or only its headers (HEAD)."""
     level = parse_lod(lod)
-    return await _serve(request, LOD_CHUNK_PATH, seed, (cx, cy, cz), level, fmt, query, service)
+    coords = (cx, cy, cz)
+    return await _serve(request, LOD_CHUNK_PATH, seed, coords, level, fmt, query, service, config)
 
 
 async def _serve(
@@ -175,6 +181,7 @@ async def _serve(
     fmt: str,
     query: ChunkQuery,
     service: ChunkService,
+    config: WorldConfig | None,
 ) -> Response:
     """The 308 to the canonical spelling, else the chunk's 304 or 200 (problems raised)."""
     cx, cy, cz = coords
@@ -188,7 +195,17 @@ async def _serve(
     encoding = choose_encoding(request.headers.get("accept-encoding"))
     prepared = service.prepare(
         ChunkRequest(
-            seed, cx, cy, cz, fmt, query.preset, query.quantize, encoding, query.compression, lod
+            seed,
+            cx,
+            cy,
+            cz,
+            fmt,
+            query.preset,
+            query.quantize,
+            encoding,
+            query.compression,
+            lod,
+            config,
         )
     )
     if none_match(request.headers.get("if-none-match"), prepared.etag):
