@@ -11,7 +11,9 @@ from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_path, redirect_response
 from app.routes.chunks import BINARY, CHUNK_HEADERS, REDIRECT_RESPONSE
+from app.routes.worlds import world_config
 from worldgen.service import ChunkService, MapRequest
+from worldgen.terrain.config import WorldConfig
 
 router = APIRouter(tags=["maps"])
 
@@ -25,8 +27,11 @@ MAP_RESPONSES: dict[int | str, dict[str, Any]] = {
     },
     304: {"description": "Not modified: the If-None-Match ETag is current."},
     308: REDIRECT_RESPONSE,
-    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-    422: {"description": "Bad seed, centre, size or scale.", **PROBLEM_RESPONSE},
+    404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+    422: {
+        "description": "Bad seed, centre, size or scale, or both world and preset.",
+        **PROBLEM_RESPONSE,
+    },
     503: {
         "description": "Another map is being rendered: retry after Retry-After.",
         **PROBLEM_RESPONSE,
@@ -51,6 +56,7 @@ async def get_map(
     seed: SeedPath,
     query: Annotated[MapQuery, Depends(map_query)],
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
 ) -> Response:
     """Serve one map picture."""
     canonical = canonical_path(MAP_PATH, request.path_params, {"seed": seed})
@@ -59,7 +65,7 @@ async def get_map(
             canonical, request.scope["query_string"], ("seed",), request.scope["path"]
         )
     prepared = service.prepare_map(
-        MapRequest(seed, query.x, query.z, query.size, query.scale, query.preset)
+        MapRequest(seed, query.x, query.z, query.size, query.scale, query.preset, config)
     )
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
