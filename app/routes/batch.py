@@ -28,12 +28,14 @@ from starlette.types import Receive, Scope, Send
 
 from app.dependencies import SeedPath, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE, problem_of
+from app.routes.worlds import stored_world
 from app.settings import Settings
-from worldgen.errors import Overloaded, WorldgenError
+from worldgen.errors import InvalidArgumentValue, Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.terrain import presets
+from worldgen.terrain.config import WorldConfig
 from worldgen.terrain.lod import MAX_LOD
 
 CONCURRENCY_PER_WORKER = 2
@@ -69,6 +71,12 @@ class BatchRequest(BaseModel):
         max_length=FORMAT_MAX_LENGTH,
     )
     preset: str = Field("default", description="World preset.", max_length=PRESET_MAX_LENGTH)
+    world: str | None = Field(
+        None,
+        description="A custom world's id (POST /v1/worlds), in place of preset: an unknown id "
+        "is a 404 problem, both given a 422.",
+        max_length=64,
+    )
     quantize: StrictBool = Field(False, description="glb only: KHR_mesh_quantization.")
     compression: Literal["none", "meshopt"] = Field(
         "none", description="glb only: EXT_meshopt_compression (implies quantize)."
@@ -181,9 +189,9 @@ BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
         ),
         "content": {MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}},
     },
-    404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
+    404: {"description": "Unknown format, preset or world.", **PROBLEM_RESPONSE},
     413: {"description": "Too many chunks, or a body too large.", **PROBLEM_RESPONSE},
-    422: {"description": "Malformed body or seed.", **PROBLEM_RESPONSE},
+    422: {"description": "Malformed body or seed, or both world and preset.", **PROBLEM_RESPONSE},
     503: {
         "description": "Too many batches at once, or the generation queue is full "
         "(see Retry-After).",
@@ -193,7 +201,11 @@ BATCH_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 
 async def _frame(
-    service: ChunkService, seed: int, batch: BatchRequest, coords: tuple[int, int, int]
+    service: ChunkService,
+    seed: int,
+    batch: BatchRequest,
+    config: WorldConfig | None,
+    coords: tuple[int, int, int],
 ) -> tuple[bool, bytes]:
     """One chunk's frame, and whether it holds the chunk (else its problem document)."""
     header: dict[str, object] = {"chunk": list(coords), "lod": batch.lod}
@@ -206,6 +218,7 @@ async def _frame(
             batch.quantize,
             compression=batch.compression,
             lod=batch.lod,
+            config=config,
         )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:
@@ -217,7 +230,9 @@ async def _frame(
     return True, encode_frame(header, result.data)
 
 
-async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> AsyncIterator[bytes]:
+async def _frames(
+    service: ChunkService, seed: int, batch: BatchRequest, config: WorldConfig | None
+) -> AsyncIterator[bytes]:
     """The stream: the magic, a frame per chunk in the order they complete, the end frame.
 
     At most ``window`` chunks are started and not yet sent; the next starts after a send.
@@ -229,7 +244,7 @@ async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> Asyn
     def start_next() -> None:
         coords = next(waiting, None)
         if coords is not None:
-            running.add(asyncio.create_task(_frame(service, seed, batch, coords)))
+            running.add(asyncio.create_task(_frame(service, seed, batch, config, coords)))
 
     yield MAGIC
     errors = 0
@@ -261,6 +276,7 @@ async def _frames(service: ChunkService, seed: int, batch: BatchRequest) -> Asyn
     response_class=StreamingResponse,
 )
 async def post_batch(
+    request: Request,
     seed: SeedPath,
     batch: BatchRequest,
     service: Annotated[ChunkService, Depends(get_service)],
@@ -272,7 +288,12 @@ async def post_batch(
             413,
             f"a batch holds at most {settings.batch_max_chunks} chunks, got {len(batch.chunks)}",
         )
-    get_format(batch.format)  # unknown format or preset: the whole batch is a 404
+    get_format(batch.format)  # unknown format, preset or world: the whole batch is a 404
     presets.get(batch.preset)
+    config = None
+    if batch.world is not None:
+        if "preset" in batch.model_fields_set:
+            raise InvalidArgumentValue("world and preset: give one of them", parameter="world")
+        config = (await stored_world(request, batch.world)).config
     slots.take()
-    return _SlotStream(_frames(service, seed, batch), slots)
+    return _SlotStream(_frames(service, seed, batch, config), slots)
