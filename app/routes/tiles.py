@@ -15,10 +15,11 @@ from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_path, redirect_response
 from app.routes.chunks import REDIRECT_RESPONSE
+from app.routes.worlds import world_config
 from worldgen.service import ChunkService
 from worldgen.service.tiles import PNG, TileRequest
 from worldgen.terrain import tiles
-from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 
 router = APIRouter(tags=["maps"])
 
@@ -72,8 +73,11 @@ TILE_RESPONSES: dict[int | str, dict[str, Any]] = {
         "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control")},
     },
     308: REDIRECT_RESPONSE,
-    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-    422: {"description": "Bad seed, zoom or tile index (naming the bound).", **PROBLEM_RESPONSE},
+    404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+    422: {
+        "description": "Bad seed, zoom or tile index (naming the bound), or both world and preset.",
+        **PROBLEM_RESPONSE,
+    },
     503: {"description": "Overloaded: retry after the Retry-After seconds.", **PROBLEM_RESPONSE},
 }
 
@@ -100,6 +104,7 @@ async def get_tile(
     x: TileIndex,
     y: TileIndex,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
     preset: PresetQuery = "default",
 ) -> Response:
     """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
@@ -110,7 +115,7 @@ async def get_tile(
         return redirect_response(
             canonical, request.scope["query_string"], ("seed", "z", "x", "y"), request.scope["path"]
         )
-    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset))
+    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset, config))
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
@@ -137,14 +142,15 @@ async def get_tile(
             },
         },
         308: REDIRECT_RESPONSE,
-        404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-        422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
+        404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+        422: {"description": "Bad seed, or both world and preset.", **PROBLEM_RESPONSE},
     },
 )
 async def get_tilejson(
     request: Request,
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
     preset: PresetQuery = "default",
 ) -> dict[str, Any] | Response:
     """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
@@ -153,8 +159,10 @@ async def get_tilejson(
         return redirect_response(
             canonical, request.scope["query_string"], ("seed",), request.scope["path"]
         )
-    service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset))  # seed and preset
+    service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset, config))  # seed, world
     query = "" if preset == "default" else f"?preset={preset}"
+    if config is not None:
+        query, preset = f"?world={config.digest()}", config.name
     base = str(request.base_url).rstrip("/")
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
     return {

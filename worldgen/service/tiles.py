@@ -18,10 +18,11 @@ import time
 from worldgen.errors import InvalidArgumentType
 from worldgen.noise import check_seed
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
-from worldgen.service.request import ChunkResult, cached_world
+from worldgen.service.request import ChunkResult, world_of
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, presets, tiles
+from worldgen.terrain.config import WorldConfig
 from worldgen.version import GENERATOR_VERSION
 
 PNG = "image/png"
@@ -31,13 +32,15 @@ PREPARED_CACHE_SIZE = 4096
 
 @dataclasses.dataclass(frozen=True)
 class TileRequest:
-    """Tile (z, x, y) of world (seed, preset); see :mod:`worldgen.terrain.tiles`."""
+    """Tile (z, x, y) of world (seed, preset); see :mod:`worldgen.terrain.tiles`. ``config``:
+    a custom world's, in place of ``preset`` (as for chunks)."""
 
     seed: int
     z: int
     x: int
     y: int
     preset: str = "default"
+    config: WorldConfig | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,8 +53,8 @@ class PreparedTile:
 
     @property
     def world(self) -> World:
-        """The tile's world (``cached_world``)."""
-        return cached_world(self.request.seed, self.request.preset)
+        """The tile's world (``world_of``)."""
+        return world_of(self.request.seed, self.request.preset, self.request.config)
 
     @property
     def etag(self) -> str:
@@ -80,7 +83,7 @@ def _prepare(request: TileRequest) -> PreparedTile:
     check_seed(request.seed)
     presets.get(request.preset)  # UnknownPreset before any work
     z, x, y = tiles.check_tile(request.z, request.x, request.y)
-    world = cached_world(request.seed, request.preset)
+    world = world_of(request.seed, request.preset, request.config)
     fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "tile")
     key = ":".join((*fields, f"{z}/{x}/{y}", str(tiles.TILE_PIXELS)))
     return PreparedTile(request=request, key=ChunkKey(key=key, etag=etag_of(key)))
