@@ -24,11 +24,13 @@ from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
+from app.routes.worlds import world_config
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.heights import MEDIA_TYPES
 from worldgen.service import ChunkService
 from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
 from worldgen.terrain.columns import REGION_COLUMNS
+from worldgen.terrain.config import WorldConfig
 from worldgen.terrain.lod import MAX_LOD
 
 router = APIRouter(tags=["columns"])
@@ -111,9 +113,10 @@ def _responses(content: dict[str, Any], what: str) -> dict[int | str, dict[str, 
             "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control", "Vary")},
         },
         308: _REDIRECT,
-        404: {"description": "Unknown format or preset.", **PROBLEM_RESPONSE},
+        404: {"description": "Unknown format, preset or world.", **PROBLEM_RESPONSE},
         422: {
-            "description": "Bad seed or level, or coordinates outside the world at that level.",
+            "description": "Bad seed or level, coordinates outside the world at that level, "
+            "or both world and preset.",
             **PROBLEM_RESPONSE,
         },
         503: {
@@ -166,10 +169,11 @@ async def get_column(
     cx: ColumnPath,
     cz: ColumnPath,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
     preset: PresetQuery = "default",
 ) -> Response:
     """The index of one chunk column."""
-    columns = ColumnRequest(seed, parse_lod(lod), cx, cz, "column", "json", preset)
+    columns = ColumnRequest(seed, parse_lod(lod), cx, cz, "column", "json", preset, config=config)
     integers = {"seed": seed, "cx": cx, "cz": cz}
     return await _serve(request, COLUMN_PATH, integers, columns, service)
 
@@ -181,10 +185,11 @@ async def get_region(
     rx: RegionPath,
     rz: RegionPath,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
     preset: PresetQuery = "default",
 ) -> Response:
     """The index of the 16 x 16 chunk columns of one region."""
-    columns = ColumnRequest(seed, parse_lod(lod), rx, rz, "region", "json", preset)
+    columns = ColumnRequest(seed, parse_lod(lod), rx, rz, "region", "json", preset, config=config)
     integers = {"seed": seed, "rx": rx, "rz": rz}
     return await _serve(request, REGION_PATH, integers, columns, service)
 
@@ -197,10 +202,11 @@ async def get_heights(
     cz: ColumnPath,
     fmt: HeightsFormatPath,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
     preset: PresetQuery = "default",
 ) -> Response:
     """The height tile of one chunk column."""
-    columns = ColumnRequest(seed, parse_lod(lod), cx, cz, "heights", fmt, preset)
+    columns = ColumnRequest(seed, parse_lod(lod), cx, cz, "heights", fmt, preset, config=config)
     integers = {"seed": seed, "cx": cx, "cz": cz}
     return await _serve(request, HEIGHTS_PATH, integers, columns, service)
 

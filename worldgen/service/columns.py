@@ -40,10 +40,11 @@ from worldgen.formats.heights import MEDIA_TYPES, encode_heights
 from worldgen.noise import check_seed
 from worldgen.service.chunks import OVERLOAD_RETRY_SECONDS, ChunkService
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
-from worldgen.service.request import ChunkResult, cached_world
+from worldgen.service.request import ChunkResult, world_of
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, columns
+from worldgen.terrain.config import WorldConfig
 from worldgen.version import GENERATOR_VERSION
 
 JSON = "application/json"
@@ -69,6 +70,7 @@ class ColumnRequest:
     fmt: str = "json"
     preset: str = "default"
     encoding: str = compression.IDENTITY
+    config: WorldConfig | None = None  # a custom world's, in place of preset (as for chunks)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,8 +85,8 @@ class PreparedColumns:
 
     @property
     def world(self) -> World:
-        """The request's world (``cached_world``)."""
-        return cached_world(self.request.seed, self.request.preset)
+        """The request's world (``world_of``)."""
+        return world_of(self.request.seed, self.request.preset, self.request.config)
 
     @property
     def etag(self) -> str:
@@ -116,7 +118,7 @@ def prepare_columns(request: ColumnRequest) -> PreparedColumns:
 @functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
 def _prepare(request: ColumnRequest) -> PreparedColumns:
     check_seed(request.seed)
-    world = cached_world(request.seed, request.preset)  # UnknownPreset before any work
+    world = world_of(request.seed, request.preset, request.config)  # UnknownPreset first
     if request.kind not in KINDS:
         raise UnknownFormat(
             f"unknown column request kind {request.kind!r}: use one of {', '.join(KINDS)}",
