@@ -18,7 +18,9 @@ from app.main import create_app
 from app.ratelimit import RateLimiter
 from app.routes.worlds import MAX_CONFIG_BYTES
 from app.settings import Settings
-from worldgen.errors import ConfigTooCostly, InvalidConfig
+from worldgen.errors import ConfigTooCostly, InvalidArgumentValue, InvalidConfig
+from worldgen.formats.batchstream import read_frames
+from worldgen.service.request import world_of
 from worldgen.service.worlds import (
     CostLimits,
     MemoryWorldIndex,
@@ -26,7 +28,6 @@ from worldgen.service.worlds import (
     WorldRegistry,
     check_cost,
     config_schema,
-    custom_world,
     lattice_octaves,
     read_config,
     world_key,
@@ -298,10 +299,13 @@ async def test_a_damaged_stored_config_is_not_served() -> None:
 
 def test_custom_worlds_are_cached_by_config() -> None:
     config = WorldConfig.from_json(custom())
-    world = custom_world(7, config)
+    world = world_of(7, "default", config)
     assert world.digest == config.digest()
-    assert custom_world(7, WorldConfig.from_json(custom())) is world  # an equal config
-    assert custom_world(8, config) is not world
+    assert world_of(7, "default", WorldConfig.from_json(custom())) is world  # an equal config
+    assert world_of(8, "default", config) is not world
+    with pytest.raises(InvalidArgumentValue) as both:
+        world_of(7, "flat", config)
+    assert both.value.parameter == "world"
 
 
 def test_read_config_from_a_file(tmp_path: Path) -> None:
@@ -377,3 +381,89 @@ def test_the_contract_documents_the_config(serve: Any) -> None:
     noise = document["components"]["schemas"]["NoiseLayer"]["properties"]
     assert (noise["octaves"]["minimum"], noise["octaves"]["maximum"]) == (0, 8)
     assert str(MAX_CONFIG_BYTES) in post["description"]
+
+
+# --- world=<id> in place of preset ------------------------------------------------------------
+
+FLAT_LIKE = {**presets.get("flat").to_json(), "name": "plain"}
+"""The flat preset under another name: another digest (and ETags), the same terrain."""
+WORLD_URLS = {
+    "chunk": "/v1/worlds/5/chunks/0/-1/0.rle",
+    "map": "/v1/worlds/5/map.png?size=32",
+    "tile": "/v1/worlds/5/tiles/6/0/0.png",
+    "column": "/v1/worlds/5/lod/0/columns/0/0.json",
+    "region": "/v1/worlds/5/lod/1/columns/regions/0/0.json",
+    "heights": "/v1/worlds/5/lod/0/heights/0/0.bin",
+    "lod chunk": "/v1/worlds/5/lod/1/chunks/0/-1/0.rle",
+}
+"""URLs of each kind that take ``world``; their bodies depend on the terrain alone."""
+
+
+@pytest.fixture
+def flat_like(serve: Any) -> tuple[httpx.Client, str]:
+    """A server, and the id of a world with the flat preset's terrain."""
+    http = serve()
+    created = http.post("/v1/worlds", json=FLAT_LIKE)
+    assert created.status_code == 201
+    return http, created.json()["id"]
+
+
+def _with(url: str, query: str) -> str:
+    return f"{url}{'&' if '?' in url else '?'}{query}"
+
+
+@pytest.mark.parametrize("url", WORLD_URLS.values(), ids=list(WORLD_URLS))
+def test_a_world_id_serves_its_config(flat_like: tuple[httpx.Client, str], url: str) -> None:
+    http, world_id = flat_like
+    custom_answer = http.get(_with(url, f"world={world_id}"))
+    preset_answer = http.get(_with(url, "preset=flat"))
+    assert (custom_answer.status_code, preset_answer.status_code) == (200, 200)
+    assert custom_answer.content == preset_answer.content
+    assert custom_answer.headers["etag"] != preset_answer.headers["etag"]  # the digest's in it
+    again = http.get(
+        _with(url, f"world={world_id}"), headers={"If-None-Match": custom_answer.headers["etag"]}
+    )
+    assert again.status_code == 304
+
+
+@pytest.mark.parametrize("url", WORLD_URLS.values(), ids=list(WORLD_URLS))
+def test_a_world_id_is_checked(flat_like: tuple[httpx.Client, str], url: str) -> None:
+    http, world_id = flat_like
+    unknown = http.get(_with(url, "world=" + "0" * 64))
+    assert (unknown.status_code, unknown.headers["content-type"]) == (404, PROBLEM)
+    assert unknown.json()["type"] == "urn:worldgen:problem:unknown-world"
+    both = http.get(_with(url, f"world={world_id}&preset=flat"))
+    assert (both.status_code, both.json()["parameter"]) == (422, "world")
+
+
+def test_the_tilejson_of_a_world(flat_like: tuple[httpx.Client, str]) -> None:
+    http, world_id = flat_like
+    document = http.get(f"/v1/worlds/5/tiles.json?world={world_id}").json()
+    assert document["tiles"][0].endswith(
+        f"/v1/worlds/5/tiles/{{z}}/{{x}}/{{y}}.png?world={world_id}"
+    )
+    assert document["name"] == "worldgen 5 (plain)"
+
+
+def test_a_batch_of_a_world(flat_like: tuple[httpx.Client, str]) -> None:
+    http, world_id = flat_like
+    chunks = [[0, -1, 0], [1, 0, 0]]
+
+    def payloads(body: dict[str, Any]) -> list[bytes]:
+        answer = http.post("/v1/worlds/5/batch", json={"format": "rle", "chunks": chunks, **body})
+        assert answer.status_code == 200
+        frames = list(read_frames([answer.content]))
+        assert all(frame.header.get("status", 200) == 200 for frame in frames)
+        ordered = sorted((f.header["chunk"], f.payload) for f in frames if not f.is_end)
+        return [payload for _, payload in ordered]
+
+    assert payloads({"world": world_id}) == payloads({"preset": "flat"})
+    unknown = http.post("/v1/worlds/5/batch", json={"world": "f" * 64, "chunks": chunks})
+    assert (unknown.status_code, unknown.json()["type"]) == (
+        404,
+        "urn:worldgen:problem:unknown-world",
+    )
+    both = http.post(
+        "/v1/worlds/5/batch", json={"world": world_id, "preset": "flat", "chunks": chunks}
+    )
+    assert (both.status_code, both.json()["parameter"]) == (422, "world")
