@@ -136,7 +136,14 @@ async def _pregen_region(job: PregenJob, spec: str | None, region: Region) -> Re
         outcomes = await asyncio.gather(
             *(
                 visit(
-                    ChunkRequest(job.seed, cx, cy, cz, fmt=job.fmt, preset=job.preset, lod=job.lod)
+                    ChunkRequest(
+                        job.seed,
+                        *(cx, cy, cz),
+                        fmt=job.fmt,
+                        preset=job.preset,
+                        lod=job.lod,
+                        config=job.config,
+                    )
                 )
                 for cx, cz in region.columns
                 for cy in range(low, high + 1)

@@ -30,9 +30,11 @@ from typing import TextIO
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.chunk import get_format
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
+from worldgen.service.request import world_of
 from worldgen.store import TieredStore, TierOptions, build_store
 from worldgen.store.disk import default_cache_dir
 from worldgen.terrain import World
+from worldgen.terrain.config import WorldConfig
 
 IN_FLIGHT_PER_WORKER = 2
 """Chunks scheduled per generation thread: one running, one ready to start."""
@@ -251,6 +253,7 @@ class PregenJob:
     fmt: str = "glb"
     preset: str = "default"
     lod: int = 0
+    config: WorldConfig | None = None  # a custom world's, in place of preset
 
     def rows(self) -> tuple[int, int]:
         """The job's chunk rows [low, high], after validating the whole job (library errors):
@@ -260,7 +263,7 @@ class PregenJob:
                 f"radius={self.radius} must be in [0, {MAX_RADIUS}]", parameter="radius"
             )
         get_format(self.fmt)
-        world = World(self.seed, self.preset)
+        world = world_of(self.seed, self.preset, self.config)
         low, high = self.y_range or default_y_range(world, self.lod)
         cx0, cz0 = self.center
         for dx, dz in ((-1, -1), (1, 1)):
@@ -292,6 +295,7 @@ class PregenJob:
                     fmt=self.fmt,
                     preset=self.preset,
                     lod=self.lod,
+                    config=self.config,
                 )
 
 
