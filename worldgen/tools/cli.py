@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 from worldgen.errors import InvalidRequest
 
 if TYPE_CHECKING:
+    from worldgen.terrain import World
+    from worldgen.terrain.config import WorldConfig
     from worldgen.tools.pregen import PregenJob, PregenSummary
 
 EXIT_USAGE = 2
@@ -47,9 +49,8 @@ COMMAND_GROUP = "worldgen.commands"
 def _chunk(args: argparse.Namespace) -> int:
     from worldgen.formats.chunk import encode_chunk, get_format
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
-    from worldgen.terrain import World
 
-    world = World(args.seed, args.preset)
+    world = _world(args)
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
         data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
@@ -60,6 +61,21 @@ def _chunk(args: argparse.Namespace) -> int:
         ).data
     _write(data, args.output)
     return 0
+
+
+def _world(args: argparse.Namespace) -> World:
+    """The world of ``args.seed`` and ``--preset``, or of ``--config FILE``."""
+    from worldgen.terrain import World
+
+    config = _config(args)
+    return World(args.seed, args.preset) if config is None else World.from_config(config, args.seed)
+
+
+def _config(args: argparse.Namespace) -> WorldConfig | None:
+    """The config of ``--config FILE`` (None without one)."""
+    from worldgen.service.worlds import read_config
+
+    return None if args.config is None else read_config(args.config)
 
 
 def _write(data: bytes, output: Path | None) -> None:
@@ -84,6 +100,7 @@ def _pregen(args: argparse.Namespace) -> int:
         fmt=args.format,
         preset=args.preset,
         lod=args.lod,
+        config=_config(args),
     )
     summary: PregenSummary
     if args.dask:
@@ -116,10 +133,9 @@ async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary
 
 
 def _map(args: argparse.Namespace) -> int:
-    from worldgen.terrain import World
     from worldgen.terrain.topdown import render_map
 
-    png = render_map(World(args.seed, args.preset), args.x, args.z, args.size, args.scale)
+    png = render_map(_world(args), args.x, args.z, args.size, args.scale)
     args.output.write_bytes(png)
     return 0
 
@@ -210,8 +226,20 @@ class _FormatChoices:
             yield from registry()
 
 
-def _add_preset(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", default="default", help="world preset (default: default)")
+def _add_preset(parser: argparse.ArgumentParser, *, config: bool = False) -> None:
+    """``--preset``, and with ``config`` ``--config FILE`` in its place (one or the other)."""
+    if not config:
+        parser.add_argument("--preset", default="default", help="world preset (default: default)")
+        return
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--preset", default="default", help="world preset (default: default)")
+    group.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE",
+        help="a WorldConfig as JSON (as /v1/presets/NAME or /v1/worlds/ID show it) in place "
+        "of --preset: the same keys and ETags as its world=ID URLs",
+    )
 
 
 def _add_lod(parser: argparse.ArgumentParser, counted: str) -> None:
@@ -250,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FORMAT",
         help="%(choices)s",
     )
-    _add_preset(chunk)
+    _add_preset(chunk, config=True)
     _add_lod(chunk, "CX, CY and CZ")
     chunk.add_argument("--quantize", action="store_true", help="KHR_mesh_quantization (glb)")
     chunk.add_argument(
@@ -287,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FORMAT",
         help="%(choices)s (default: %(default)s)",
     )
-    _add_preset(pregen)
+    _add_preset(pregen, config=True)
     _add_lod(pregen, "--center, --radius and --y-range")
     pregen.add_argument("--workers", type=int, help="generation threads (default: one per core)")
     pregen.add_argument(
@@ -315,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     top.add_argument("--z", type=int, required=True, help="centre z, in blocks")
     top.add_argument("--size", type=int, required=True, help="pixels per side")
     top.add_argument("--scale", type=int, default=1, help="blocks per pixel (default: 1)")
-    _add_preset(top)
+    _add_preset(top, config=True)
     top.add_argument("-o", "--output", type=Path, required=True, help="PNG file to write")
     top.set_defaults(handler=_map)
 
