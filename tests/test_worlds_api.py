@@ -35,6 +35,7 @@ from worldgen.service.worlds import (
 from worldgen.store import MemoryStore, TieredStore
 from worldgen.terrain import presets
 from worldgen.terrain.config import WorldConfig
+from worldgen.tools import cli
 from worldgen.tools.servers import AppThread
 
 PROBLEM = "application/problem+json"
@@ -467,3 +468,63 @@ def test_a_batch_of_a_world(flat_like: tuple[httpx.Client, str]) -> None:
         "/v1/worlds/5/batch", json={"world": world_id, "preset": "flat", "chunks": chunks}
     )
     assert (both.status_code, both.json()["parameter"]) == (422, "world")
+
+
+# --- the command line: --config FILE ----------------------------------------------------------
+
+
+@pytest.fixture
+def config_file(tmp_path: Path) -> Path:
+    """The flat-like config as a JSON file."""
+    path = tmp_path / "plain.json"
+    path.write_text(json.dumps(FLAT_LIKE))
+    return path
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("chunk", "5", "0", "-1", "0", "--format", "rle"),
+        ("chunk", "5", "0", "-1", "0", "--format", "glb", "--lod", "1"),
+        ("map", "5", "--x", "0", "--z", "0", "--size", "16"),
+    ],
+    ids=["chunk", "lod-chunk", "map"],
+)
+def test_the_cli_takes_a_config_file(
+    tmp_path: Path, config_file: Path, command: tuple[str, ...]
+) -> None:
+    outputs = []
+    for world in (("--config", str(config_file)), ("--preset", "flat")):
+        output = tmp_path / f"out-{world[0]}"
+        assert cli.main([*command, *world, "-o", str(output)]) == 0
+        outputs.append(output.read_bytes())
+    assert outputs[0] == outputs[1]
+
+
+def test_the_cli_takes_a_config_or_a_preset(
+    config_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as both:
+        cli.main(["map", "1", "--x", "0", "--z", "0", "--size", "8", "-o", "x.png",
+                  "--preset", "flat", "--config", str(config_file)])  # fmt: skip
+    assert both.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+    config_file.write_text("{}")
+    status = cli.main(
+        ["chunk", "1", "0", "0", "0", "--format", "rle", "--config", str(config_file)]
+    )
+    assert status == 2
+    assert "missing or malformed fields" in capsys.readouterr().err
+
+
+def test_pregen_with_a_config_fills_the_worlds_cache(serve: Any, config_file: Path) -> None:
+    # Pre-generated with --config, served for world=<id> from the same disk cache: one key.
+    store = config_file.parent / "a"
+    args = ["pregen", "5", "--center", "0,0", "--radius", "0", "--y-range=-1:0"]
+    assert cli.main([*args, "--format", "rle", "--config", str(config_file), "--store",
+                     f"disk:{store}"]) == 0  # fmt: skip
+    http = serve("a")  # its cache directory is the store
+    world_id = http.post("/v1/worlds", json=FLAT_LIKE).json()["id"]
+    url = f"/v1/worlds/5/chunks/0/-1/0.rle?world={world_id}"
+    answer = http.get(url, headers={"Accept-Encoding": "identity"})  # as pregen stores them
+    assert (answer.status_code, answer.headers["x-cache"]) == (200, "disk")
