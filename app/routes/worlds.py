@@ -39,6 +39,7 @@ from worldgen.errors import InvalidArgumentValue, InvalidConfig
 from worldgen.service.worlds import (
     CONFIG_MEDIA_TYPE,
     COST_LIMITS,
+    WORLD_ID,
     MemoryWorldIndex,
     RedisWorldIndex,
     StoredWorld,
@@ -65,6 +66,7 @@ WorldIdPath = Annotated[
         description="World id: the config's digest, 64 hex digits (as POST /v1/worlds answers).",
         max_length=64,
         examples=["0" * 64],
+        json_schema_extra={"pattern": WORLD_ID.pattern},  # declared: others are unknown (404)
     ),
 ]
 
@@ -88,6 +90,8 @@ WorldQuery = Annotated[
         "an unknown id is a 404 problem, both given a 422.",
         max_length=64,
         examples=["0" * 64],
+        # Declared, not enforced: any other spelling is no world's id (404, as an unknown one).
+        json_schema_extra={"pattern": WORLD_ID.pattern},
     ),
 ]
 
