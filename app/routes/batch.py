@@ -34,6 +34,7 @@ from worldgen.errors import InvalidArgumentValue, Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
+from worldgen.service.worlds import WORLD_ID
 from worldgen.terrain import presets
 from worldgen.terrain.config import WorldConfig
 from worldgen.terrain.lod import MAX_LOD
@@ -76,6 +77,7 @@ class BatchRequest(BaseModel):
         description="A custom world's id (POST /v1/worlds), in place of preset: an unknown id "
         "is a 404 problem, both given a 422.",
         max_length=64,
+        json_schema_extra={"pattern": WORLD_ID.pattern},  # declared; others are unknown (404)
     )
     quantize: StrictBool = Field(False, description="glb only: KHR_mesh_quantization.")
     compression: Literal["none", "meshopt"] = Field(
