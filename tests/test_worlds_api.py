@@ -372,6 +372,14 @@ def test_schema_ranges_are_the_validations(path: str, schema: dict[str, Any]) ->
         assert refused.value.parameter == path
 
 
+def test_info_says_the_limits(serve: Any) -> None:
+    limits = serve(api_keys="k", worlds_max=7).get("/v1/info").json()["limits"]["worlds"]
+    assert limits["max_worlds"] == 7
+    assert limits["api_key_required"] is True
+    assert limits["max_config_bytes"] == MAX_CONFIG_BYTES
+    assert limits["cost"]["total_octaves"] == CostLimits().total_octaves
+
+
 def test_the_contract_documents_the_config(serve: Any) -> None:
     document = serve().get("/openapi.json").json()
     post = document["paths"]["/v1/worlds"]["post"]

@@ -20,6 +20,7 @@ world's URL in ``Location`` and its ETag.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import hmac
 import json
@@ -330,6 +331,18 @@ async def get_world(
     if none_match(request.headers.get("if-none-match"), world.etag):
         return Response(status_code=304, headers=headers)
     return Response(world.body, media_type=CONFIG_MEDIA_TYPE, headers=headers)
+
+
+def limits(settings: Settings) -> dict[str, Any]:
+    """The bounds on creating worlds, for ``/v1/info``."""
+    return {
+        "max_worlds": settings.worlds_max,
+        "posts_per_minute": settings.worlds_posts_per_minute,
+        "post_burst": settings.worlds_post_burst,
+        "max_config_bytes": MAX_CONFIG_BYTES,
+        "api_key_required": bool(settings.api_keys),
+        "cost": dataclasses.asdict(COST_LIMITS),
+    }
 
 
 def install(app: FastAPI, settings: Settings) -> None:
