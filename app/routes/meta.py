@@ -8,6 +8,7 @@ from fastapi import APIRouter, Depends, Path
 
 from app.dependencies import MAX_PRESET_LENGTH, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE
+from app.routes import worlds
 from app.settings import Settings
 from worldgen import GENERATOR_VERSION, __version__
 from worldgen.formats import compression
@@ -80,6 +81,7 @@ async def info(
         "encodings": [compression.IDENTITY, *compression.available_encodings()],
         "limits": {
             "batch_max_chunks": settings.batch_max_chunks,
+            "worlds": worlds.limits(settings),
             "queue_limit": service.queue_limit,
             "generation_threads": service.workers,
         },
