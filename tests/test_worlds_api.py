@@ -152,6 +152,23 @@ def test_a_costly_config_is_refused(serve: Any) -> None:
     assert answer.json()["parameter"] == "cell_width"
 
 
+def test_the_optional_sections_are_in_the_schema() -> None:
+    schemas = config_schema()
+    top = schemas["WorldConfig"]["properties"]
+    for section in ("biomes", "rivers", "ores"):
+        assert section not in schemas["WorldConfig"]["required"]
+        assert {"type": "null"} in top[section]["anyOf"]
+    band = schemas["OreBand"]["properties"]["threshold"]
+    assert (band["minimum"], band["maximum"]) == (0.0, 1.0)
+
+
+def test_ores_count_in_the_lattice_cost() -> None:
+    config = presets.get("default@2")
+    assert config.ores is not None
+    without = dataclasses.replace(config, ores=None)
+    assert lattice_octaves(config) == lattice_octaves(without) + 2 * config.ores.noise.octaves
+
+
 def test_cost_limits_count_layers_and_octaves() -> None:
     config = presets.get("default")
     assert lattice_octaves(config) == 2 + 2 + 2 * 1  # overhangs, cheese, spaghetti twice
@@ -348,28 +365,54 @@ def _leaves(
         ref = schema.get("$ref", "")
         if ref and not ref.endswith("/Spline"):
             yield from _leaves(schemas, data[name], ref.rsplit("/", 1)[1], where)
-        elif "maximum" in schema:
+        elif "maximum" in schema or "minimum" in schema:
             yield where, schema
 
 
-def _default_leaves() -> list[tuple[str, dict[str, Any]]]:
-    return list(_leaves(config_schema(), presets.get("default").to_json(), "WorldConfig", ""))
+def _preset_leaves() -> list[tuple[str, str, dict[str, Any]]]:
+    """(preset, path, schema) of every ranged leaf, each path once, in the first preset that
+    has it (the later presets have the optional sections)."""
+    found: dict[str, tuple[str, str, dict[str, Any]]] = {}
+    for name in presets.names():
+        for path, schema in _leaves(
+            config_schema(), presets.get(name).to_json(), "WorldConfig", ""
+        ):
+            found.setdefault(path, (name, path, schema))
+    return list(found.values())
 
 
-@pytest.mark.parametrize(("path", "schema"), _default_leaves(), ids=lambda v: str(v)[:40])
-def test_schema_ranges_are_the_validations(path: str, schema: dict[str, Any]) -> None:
-    # Just beyond either end of the documented range, validation refuses the field by name.
-    step = 1 if schema["type"] == "integer" else max(1e-9, abs(schema["maximum"]) * 1e-6)
-    for beyond in (schema["maximum"] + step, schema["minimum"] - step):
-        data = copy.deepcopy(presets.get("default").to_json())
-        *parents, last = path.split(".")
-        node = data
-        for part in parents:
-            node = node[part]
-        node[last] = beyond
-        with pytest.raises(InvalidConfig) as refused:
-            WorldConfig.from_json(data)
-        assert refused.value.parameter == path
+@pytest.mark.parametrize(("preset", "path", "schema"), _preset_leaves(), ids=lambda v: str(v)[:40])
+def test_schema_ranges_are_the_validations(preset: str, path: str, schema: dict[str, Any]) -> None:
+    # Just beyond either end of the documented range, validation refuses the field's range by
+    # name; at the end itself it does not (a rule across fields still may).
+    ends = [(schema[k], sign) for k, sign in (("maximum", 1), ("minimum", -1)) if k in schema]
+    for end, sign in ends:
+        step = 1 if schema["type"] == "integer" else max(1e-9, abs(end) * 1e-6)
+        beyond = _refusal(_set(presets.get(preset).to_json(), path, end + sign * step))
+        assert beyond is not None
+        assert (beyond.parameter, "must be in [" in str(beyond)) == (path, True)
+        at_end = _refusal(_set(presets.get(preset).to_json(), path, end))
+        assert at_end is None or at_end.parameter != path or "must be in [" not in str(at_end)
+
+
+def _refusal(data: dict[str, Any]) -> InvalidConfig | None:
+    """The validation error of the config ``data``, or None if it is valid."""
+    try:
+        WorldConfig.from_json(data)
+    except InvalidConfig as error:
+        return error
+    return None
+
+
+def _set(data: dict[str, Any], path: str, value: object) -> dict[str, Any]:
+    """A copy of ``data`` with the field at the dotted ``path`` set to ``value``."""
+    data = copy.deepcopy(data)
+    *parents, last = path.split(".")
+    node = data
+    for part in parents:
+        node = node[part]
+    node[last] = value
+    return data
 
 
 def test_info_says_the_limits(serve: Any) -> None:

@@ -192,8 +192,8 @@ _CREATED_HEADERS = {
 _COST = (
     f"at most {COST_LIMITS.noise_layers} noise layers switched on, "
     f"{COST_LIMITS.total_octaves} octaves over all layers, and "
-    f"{COST_LIMITS.lattice_octaves:g} 3D octaves per 4x4x4 blocks (overhangs and caves, "
-    "spaghetti twice, times the lattice points per 4x4x4 cell)"
+    f"{COST_LIMITS.lattice_octaves:g} 3D octaves per 4x4x4 blocks (overhangs, caves and "
+    "ores, spaghetti and ores twice, times the lattice points per 4x4x4 cell)"
 )
 
 

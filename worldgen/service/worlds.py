@@ -103,7 +103,8 @@ class CostLimits:
         Octaves summed over every layer: each is one noise evaluation per sample.
     lattice_octaves : float
         3D octaves per 4 x 4 x 4 blocks (the default lattice cell): the octaves of the 3D layers
-        (overhangs, and the caves when enabled; spaghetti counts twice, it is two noises) times
+        (overhangs, the caves when enabled, the ores when on; spaghetti and the ores count
+        twice, each is two noises) times
         the lattice points per default cell, ``(4 / cell_width)^2 * (4 / cell_height)``. 3D
         noise on the lattice is most of a surface chunk's time.
     """
@@ -114,8 +115,8 @@ class CostLimits:
 
 
 COST_LIMITS = CostLimits()
-"""The default preset uses 7 layers, 18 octaves and 6 lattice octaves: a custom world may cost
-about two and a half times a default chunk's 3D noise, and no more."""
+"""``default@2`` (biomes, rivers and ores on) uses 11 layers, 27 octaves and 8 lattice octaves
+(``default@1`` 7, 18 and 6): a custom world may cost twice its 3D noise, and no more."""
 _DEFAULT_CELL = 4
 
 
@@ -136,6 +137,8 @@ def lattice_octaves(config: WorldConfig) -> float:
     octaves = config.overhangs.noise.octaves
     if config.caves.enabled:
         octaves += config.caves.cheese.octaves + 2 * config.caves.spaghetti.octaves
+    if config.ores is not None:
+        octaves += 2 * config.ores.noise.octaves  # two fields of one layer
     cells = (_DEFAULT_CELL / config.cell_width) ** 2 * (_DEFAULT_CELL / config.cell_height)
     return octaves * cells
 
@@ -159,8 +162,8 @@ def check_cost(config: WorldConfig, limits: CostLimits = COST_LIMITS) -> None:
     lattice = lattice_octaves(config)
     if lattice > limits.lattice_octaves:
         raise ConfigTooCostly(
-            f"cell_width: {lattice:g} 3D octaves per 4x4x4 blocks (overhangs and caves times "
-            f"the lattice points of cell {config.cell_width}x{config.cell_height}); at most "
+            f"cell_width: {lattice:g} 3D octaves per 4x4x4 blocks (overhangs, caves and ores "
+            f"times the lattice points of cell {config.cell_width}x{config.cell_height}); at most "
             f"{limits.lattice_octaves:g}",
             parameter="cell_width",
         )
@@ -220,7 +223,7 @@ _RANGE = re.compile(r"must be (?:an int|a number) in \[([^,\]]+), ([^\]]+)\]")
 _CHOICES = re.compile(r"must be one of \(([^)]*)\)")
 _NAMES = re.compile(r"must be one of (.+), got ")
 _LENGTH = re.compile(r"must be a string of (?:(\d+) to )?(?:at most )?(\d+) characters")
-_DEPENDENT = "The widest range; the bound depends on other fields (see the 422 problem)."
+_DEPENDENT = "A bound left out here depends on other fields (the 422 problem states it)."
 _CROSS_FIELD = (
     "The server checks rules across fields as well (min_y < max_y, the surface between them, "
     "spline y ranges, the cost limits); a 422 problem names the field."
@@ -249,7 +252,7 @@ def _schemas() -> dict[str, dict[str, Any]]:
 def _probe_bases() -> Iterator[dict[str, Any]]:
     """The configs whose fields are probed: every preset, and each stretched to the whole
     vertical range at the smallest chunk size, so that bounds which depend on other fields
-    (``max_y`` on ``min_y``, ``sea_level`` on both) are read back at their widest."""
+    (``min_y``'s on ``chunk_size``, ``sea_level``'s on both ends) are seen to vary."""
     for name in presets.names():
         data = presets.get(name).to_json()
         yield data
@@ -349,8 +352,9 @@ def _probe_ranges(
     data: dict[str, Any], cls: type, path: str, ranges: dict[tuple[str, str], dict[str, Any]]
 ) -> None:
     """Read back each leaf field's allowed range from the validation of ``cls`` at ``path``
-    of the preset ``data``; ranges that differ between presets (bounds that depend on other
-    fields) are widened to cover them all."""
+    of the preset ``data``. A bound that differs between the probed configs depends on other
+    fields (``max_y`` on ``min_y``, ...): it is left out, so the schema never refuses what
+    the validation allows."""
     hints = typing.get_type_hints(cls)
     node = _node(data, path)
     if not isinstance(node, dict):
@@ -373,10 +377,10 @@ def _probe_ranges(
             continue
         keywords = _keywords(str(error), hint)
         known = ranges.setdefault((cls.__name__, f.name), keywords)
-        if "minimum" in known and "minimum" in keywords and known != keywords:
-            known["minimum"] = min(known["minimum"], keywords["minimum"])
-            known["maximum"] = max(known["maximum"], keywords["maximum"])
-            known["description"] = _DEPENDENT
+        for bound in ("minimum", "maximum"):
+            if bound in known and known[bound] != keywords.get(bound):
+                del known[bound]  # it depends on other fields: the 422 states it
+                known["description"] = _DEPENDENT
 
 
 def _keywords(message: str, hint: object) -> dict[str, Any]:
