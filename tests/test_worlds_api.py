@@ -579,3 +579,12 @@ def test_pregen_with_a_config_fills_the_worlds_cache(serve: Any, config_file: Pa
     url = f"/v1/worlds/5/chunks/0/-1/0.rle?world={world_id}"
     answer = http.get(url, headers={"Accept-Encoding": "identity"})  # as pregen stores them
     assert (answer.status_code, answer.headers["x-cache"]) == (200, "disk")
+
+
+def test_a_creation_the_fleet_cannot_record_is_a_503(serve: Any) -> None:
+    # No Redis answers: the index cannot bound the worlds, so none is created (reads go on).
+    http = serve(redis_url="redis://127.0.0.1:1/0")
+    refused = http.post("/v1/worlds", json=custom())
+    assert (refused.status_code, refused.headers["content-type"]) == (503, PROBLEM)
+    assert "127.0.0.1:1" in refused.json()["detail"]
+    assert http.get("/v1/worlds/" + "0" * 64).status_code == 404
