@@ -70,6 +70,13 @@ neighbour chunk is one level finer, set that face's weight to 1 on the body mesh
 face's transition node; otherwise weight 0 and hide the node (a face whose neighbour is
 coarser or of the same level needs nothing: the coarser chunk applies the rule).
 
+``instances`` of :func:`encode_glb` (EXT_mesh_gpu_instancing, required when present) adds
+one root node per :class:`Instances` after the chunk's, at the same translation: its own mesh
+(float positions and normals, never quantized, compressed like the rest under meshopt) and
+three float accessors, TRANSLATION, ROTATION (unit quaternions) and SCALE, one entry per
+instance, laid out like vertex attributes (4-byte aligned rows). A chunk with instances but
+no terrain has a chunk node without a mesh.
+
 Output is deterministic: keys are sorted, no timestamps; ``asset.generator`` names the project
 and ``GENERATOR_VERSION`` only, so bytes change exactly when the generator version does.
 """
@@ -94,6 +101,7 @@ from worldgen.version import GENERATOR_VERSION
 GENERATOR = f"worldgen (generator {GENERATOR_VERSION})"
 QUANTIZATION_EXTENSION = "KHR_mesh_quantization"
 MESHOPT_EXTENSION = "EXT_meshopt_compression"
+INSTANCING_EXTENSION = "EXT_mesh_gpu_instancing"
 COMPRESSIONS = ("none", "meshopt")
 """Values of ``compression``: none, or EXT_meshopt_compression (which implies quantization)."""
 
@@ -206,11 +214,28 @@ class LodPart:
     fine_plane: tuple[int, float] | None = None
 
 
+@dataclasses.dataclass(frozen=True)
+class Instances:
+    """One mesh drawn at many places (EXT_mesh_gpu_instancing): a node of its own.
+
+    group : the mesh (float positions, in its own units) and its parts.
+    translation : (n, 3) float32 per instance, relative to the chunk origin.
+    rotation : (n, 4) float32 unit quaternions (x, y, z, w). scale : (n, 3) float32.
+    """
+
+    name: str
+    group: Group
+    translation: npt.NDArray[np.float32]
+    rotation: npt.NDArray[np.float32]
+    scale: npt.NDArray[np.float32]
+
+
 def encode_glb(
     content: Mesh | Sequence[Group],
     origin: Sequence[float],
     quantize: bool = False,
     compression: str = "none",
+    instances: Sequence[Instances] = (),
 ) -> bytes:
     """Encode a mesh, or groups of parts with materials, as GLB bytes placed at ``origin``.
 
@@ -227,6 +252,9 @@ def encode_glb(
     compression : "none" or "meshopt"
         "meshopt" writes EXT_meshopt_compression over the quantized layout (whatever
         ``quantize`` says).
+    instances : sequence of Instances
+        Meshes drawn per instance (EXT_mesh_gpu_instancing, required): one root node each
+        after the chunk's, placed at ``origin``, its mesh never quantized.
 
     Returns
     -------
@@ -235,7 +263,7 @@ def encode_glb(
     """
     groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
     grid = _Grid(POSITION_STEP, lod=False)
-    return _encode([LodPart("", groups)], origin, quantize, compression, grid, ())
+    return _encode([LodPart("", groups)], origin, quantize, compression, grid, (), instances)
 
 
 def encode_lod_glb(
@@ -326,6 +354,7 @@ def _encode(
     compression: str,
     grid: _Grid,
     targets: tuple[tuple[str, tuple[int, float]], ...],
+    instances: Sequence[Instances] = (),
 ) -> bytes:
     """The GLB of ``parts``: one node with the one unnamed mesh (``encode_glb``: one part
     named ""), or a root ``chunk`` node with a child per named part (``encode_lod_glb``)."""
@@ -352,9 +381,14 @@ def _encode(
     }
     if named:
         node["name"] = "chunk"
-    if not kept:
+    instances = [i for i in instances if len(i.translation)]
+    if not kept and not instances:
         return _glb(document, b"")
-    extensions = [QUANTIZATION_EXTENSION] * quantize + [MESHOPT_EXTENSION] * meshopt
+    extensions = (
+        [INSTANCING_EXTENSION] * bool(instances)
+        + [QUANTIZATION_EXTENSION] * quantize
+        + [MESHOPT_EXTENSION] * meshopt
+    )
     if extensions:
         document["extensionsRequired"] = extensions
         document["extensionsUsed"] = extensions
@@ -377,19 +411,7 @@ def _encode(
             first_accessor = writer.indices(
                 group.mesh.indices, group.mesh.vertex_count, group.parts
             )
-            for number, part in enumerate(p for p in group.parts if p.triangles):
-                primitive: dict[str, Any] = {
-                    "attributes": attributes,
-                    "indices": first_accessor + number,
-                    "mode": TRIANGLES,
-                }
-                if accessors:
-                    primitive["targets"] = accessors
-                if part.material is not None:
-                    if part.material not in materials:
-                        materials.append(part.material)
-                    primitive["material"] = materials.index(part.material)
-                primitives.append(primitive)
+            primitives += _primitives(group, attributes, first_accessor, accessors, materials)
         mesh_json: dict[str, Any] = {"primitives": primitives}
         if targets and lod_part.groups[0].morph is not None:
             mesh_json["weights"] = [0.0] * len(targets)
@@ -401,6 +423,26 @@ def _encode(
             node.setdefault("children", []).append(len(document["nodes"]))
             document["nodes"].append({"mesh": len(document["meshes"]), "name": lod_part.name})
         document["meshes"].append(mesh_json)
+    for instanced in instances:
+        group = instanced.group
+        attributes = _write_attributes(writer, group.mesh, None)
+        first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
+        per_instance = {
+            "TRANSLATION": writer.vertices(instanced.translation, FLOAT, "VEC3"),
+            "ROTATION": writer.vertices(instanced.rotation, FLOAT, "VEC4"),
+            "SCALE": writer.vertices(instanced.scale, FLOAT, "VEC3"),
+        }
+        document["scenes"][0]["nodes"].append(len(document["nodes"]))
+        document["nodes"].append(
+            {
+                "name": instanced.name,
+                "mesh": len(document["meshes"]),
+                "translation": translation,
+                "extensions": {INSTANCING_EXTENSION: {"attributes": per_instance}},
+            }
+        )
+        primitives = _primitives(group, attributes, first_accessor, [], materials)
+        document["meshes"].append({"primitives": primitives})
     if materials:
         document["materials"] = [m.to_json() for m in materials]
     document["accessors"] = writer.accessors
@@ -446,6 +488,31 @@ def _write_targets(
                 accessor = writer.sparse(values, SHORT)
         accessors.append({"POSITION": accessor})
     return accessors
+
+
+def _primitives(
+    group: Group,
+    attributes: dict[str, int],
+    first_accessor: int,
+    targets: list[dict[str, int]],
+    materials: list[Material],
+) -> list[dict[str, Any]]:
+    """The primitives of a group's parts with triangles (``materials`` grows)."""
+    primitives = []
+    for number, part in enumerate(p for p in group.parts if p.triangles):
+        primitive: dict[str, Any] = {
+            "attributes": attributes,
+            "indices": first_accessor + number,
+            "mode": TRIANGLES,
+        }
+        if targets:
+            primitive["targets"] = targets
+        if part.material is not None:
+            if part.material not in materials:
+                materials.append(part.material)
+            primitive["material"] = materials.index(part.material)
+        primitives.append(primitive)
+    return primitives
 
 
 def _write_attributes(
