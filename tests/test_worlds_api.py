@@ -39,6 +39,7 @@ from worldgen.tools import cli
 from worldgen.tools.servers import AppThread
 
 PROBLEM = "application/problem+json"
+CLIENT_TIMEOUT_SECONDS = 120  # a cold numba cache compiles the map kernels for a minute
 
 
 def server_thread(cache_dir: Path, **settings: Any) -> AppThread:
@@ -58,7 +59,7 @@ def serve(tmp_path: Path) -> Iterator[Any]:
         server = server_thread(tmp_path / name, **settings)
         server.start()
         running.append(server)
-        clients.append(httpx.Client(base_url=server.url, timeout=30))
+        clients.append(httpx.Client(base_url=server.url, timeout=CLIENT_TIMEOUT_SECONDS))
         return clients[-1]
 
     yield start
