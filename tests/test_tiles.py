@@ -185,3 +185,20 @@ def test_non_canonical_spellings_are_redirected(
     assert answer.headers["content-type"] == "application/problem+json"
     followed = client.get(path)
     assert followed.content == client.get(canonical).content
+
+
+@pytest.mark.parametrize("path", [f"{TILE}/6/1/-2.png", "/v1/worlds/42/tiles.json?preset=islands"])
+def test_head_answers_the_headers_of_get_without_a_body(client: TestClient, path: str) -> None:
+    head = client.head(path)  # first: a HEAD of a tile nobody rendered yet renders it
+    get = client.get(path)
+    assert (head.status_code, get.status_code) == (200, 200)
+    assert head.content == b""
+    assert int(head.headers["content-length"]) == len(get.content)
+    ignored = {"content-length", "x-cache"}  # HEAD rendered the tile: GET is a hit
+    assert {k: v for k, v in head.headers.items() if k not in ignored} == {
+        k: v for k, v in get.headers.items() if k not in ignored
+    }
+    if "etag" in get.headers:
+        assert (head.headers["x-cache"], get.headers["x-cache"]) == ("miss", "memory")
+        again = client.head(path, headers={"If-None-Match": get.headers["etag"]})
+        assert again.status_code == 304

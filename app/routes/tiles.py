@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from fastapi.responses import JSONResponse
 
 from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
@@ -82,17 +83,6 @@ TILE_PATH = "/v1/worlds/{seed}/tiles/{z}/{x}/{y}.png"
 TILEJSON_PATH = "/v1/worlds/{seed}/tiles.json"
 
 
-@router.get(
-    TILE_PATH,
-    operation_id="get_tile",
-    summary="One slippy-map tile of the top-down map",
-    description=(
-        "256 x 256 px of the same picture as `worldgen map` and `map.png` (shaded height, "
-        "materials, water), in world block coordinates: x east, z south. Cached like chunks."
-    ),
-    responses=TILE_RESPONSES,
-    response_class=Response,
-)
 async def get_tile(
     request: Request,
     seed: SeedPath,
@@ -102,7 +92,8 @@ async def get_tile(
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
 ) -> Response:
-    """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
+    """Serve one tile (GET), or only its headers (HEAD); a non-canonical spelling of an
+    integer: 308 to the canonical URL."""
     canonical = canonical_path(
         TILE_PATH, request.path_params, {"seed": seed, "z": z, "x": x, "y": y}
     )
@@ -116,38 +107,53 @@ async def get_tile(
         return Response(status_code=304, headers=headers)
     result = await service.fetch_tile(prepared)
     headers["X-Cache"] = result.cache
-    return Response(result.data, media_type=PNG, headers=headers)
+    return head_or_get(request.method, result.data, PNG, headers)
 
 
-@router.get(
-    TILEJSON_PATH,
-    operation_id="get_tilejson",
-    summary="TileJSON 3.0 of a world's tiles",
-    description=(
-        "The tile URL template, zooms, and bounds in blocks as [min x, min z, max x, max z] "
-        "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
-        "with `L.CRS.Simple`."
-    ),
-    response_model=None,  # a document, or a redirect
-    responses={
-        200: {
-            "description": "The TileJSON document.",
-            "content": {
-                "application/json": {"schema": {"type": "object", "additionalProperties": True}}
-            },
-        },
-        308: REDIRECT_RESPONSE,
-        404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-        422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
-    },
+def head_or_get(method: str, body: bytes, media_type: str, headers: dict[str, str]) -> Response:
+    """The 200 response carrying ``body``, or for HEAD the same headers (Content-Length of
+    ``body`` included) and no body."""
+    if method != "HEAD":
+        return Response(body, media_type=media_type, headers=headers)
+    response = Response(b"", media_type=media_type, headers=headers)
+    response.headers["content-length"] = str(len(body))
+    return response
+
+
+_TILE_DESCRIPTION = (
+    "256 x 256 px of the same picture as `worldgen map` and `map.png` (shaded height, "
+    "materials, water), in world block coordinates: x east, z south. Cached like chunks."
 )
+router.add_api_route(
+    TILE_PATH,
+    get_tile,
+    methods=["GET"],
+    operation_id="get_tile",
+    summary="One slippy-map tile of the top-down map",
+    description=_TILE_DESCRIPTION,
+    responses=TILE_RESPONSES,
+    response_class=Response,
+)
+router.add_api_route(
+    TILE_PATH,
+    get_tile,
+    methods=["HEAD"],
+    operation_id="head_tile",
+    summary="The headers of one tile (size, ETag) without its body",
+    description=_TILE_DESCRIPTION,
+    responses=TILE_RESPONSES,
+    response_class=Response,
+)
+
+
 async def get_tilejson(
     request: Request,
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
-) -> dict[str, Any] | Response:
-    """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
+) -> Response:
+    """The world's TileJSON document (GET), or only its headers (HEAD); a non-canonical seed:
+    308 to the canonical URL."""
     canonical = canonical_path(TILEJSON_PATH, request.path_params, {"seed": seed})
     if canonical is not None:
         return redirect_response(
@@ -157,7 +163,7 @@ async def get_tilejson(
     query = "" if preset == "default" else f"?preset={preset}"
     base = str(request.base_url).rstrip("/")
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
-    return {
+    document = {
         "tilejson": TILEJSON_VERSION,
         "name": f"worldgen {seed} ({preset})",
         "tiles": [f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"],
@@ -168,3 +174,37 @@ async def get_tilejson(
         "center": [0, 0, tiles.MAX_ZOOM - 2],
         "attribution": ATTRIBUTION,
     }
+    body = JSONResponse(document).body
+    return head_or_get(request.method, bytes(body), "application/json", {})
+
+
+_TILEJSON_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "The TileJSON document.",
+        "content": {
+            "application/json": {"schema": {"type": "object", "additionalProperties": True}}
+        },
+    },
+    308: REDIRECT_RESPONSE,
+    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
+    422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
+}
+_TILEJSON_DESCRIPTION = (
+    "The tile URL template, zooms, and bounds in blocks as [min x, min z, max x, max z] "
+    "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
+    "with `L.CRS.Simple`."
+)
+for _method, _operation, _summary in (
+    ("GET", "get_tilejson", "TileJSON 3.0 of a world's tiles"),
+    ("HEAD", "head_tilejson", "The headers of a world's TileJSON document without its body"),
+):
+    router.add_api_route(
+        TILEJSON_PATH,
+        get_tilejson,
+        methods=[_method],
+        operation_id=_operation,
+        summary=_summary,
+        description=_TILEJSON_DESCRIPTION,
+        responses=_TILEJSON_RESPONSES,
+        response_class=Response,
+    )
