@@ -256,8 +256,10 @@ def _point(
     y: int,
     geometry: Geometry,
     cache: Cache,
+    with_terrain: bool,
 ) -> tuple[np.float32, np.float32]:
-    """float32 (final, terrain) density at integer height y of a column, as a chunk has it.
+    """float32 (final, terrain) density at integer height y of a column, as a chunk has it
+    (terrain 0 unless ``with_terrain``: most reads need only the final density).
 
     The column lies in lattice cell (xs, zs) (slots) at fractions (fx, fz). The eight corners
     are evaluated into the cache first (the arrays are touched directly here: passing them
@@ -277,6 +279,8 @@ def _point(
     r0 = zs % _RING
     r1 = (zs + 1) % _RING
     final = _trilinear(values, r0, r1, xs, j, _FINAL, fx, fz, fy)
+    if not with_terrain:
+        return np.float32(final), np.float32(0.0)
     terrain = _trilinear(values, r0, r1, xs, j, _TERRAIN, fx, fz, fy)
     return np.float32(final), np.float32(terrain)
 
@@ -359,7 +363,7 @@ def _top_of_column(
         cell_bottom = max((y // cell_y) * cell_y, min_y)
         if _cell_can_be_solid(packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache):
             while y >= cell_bottom:
-                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
+                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache, False)
                 if density > 0.0:
                     found = True
                     break
@@ -371,20 +375,32 @@ def _top_of_column(
     sea_level = int(scalars[params.SEA_LEVEL])
     water = 0
     if y < sea_level - 1:
-        _, terrain = _point(packed, lat_x, lat_z, xs, fx, zs, fz, sea_level - 1, geometry, cache)
+        _, terrain = _point(
+            packed, lat_x, lat_z, xs, fx, zs, fz, sea_level - 1, geometry, cache, True
+        )
         if terrain <= 0.0:
             water = sea_level - 1 - y
     # The surface rules of a voxel whose upper neighbour is not solid (assign_materials).
     if y < scalars[params.MIN_Y] + scalars[params.BEDROCK_LAYERS]:
         return y, materials.BEDROCK, water
-    above, terrain_above = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y + 1, geometry, cache)
+    above, terrain_above = _point(
+        packed, lat_x, lat_z, xs, fx, zs, fz, y + 1, geometry, cache, True
+    )
     if terrain_above > 0.0:
         return y, materials.STONE, water  # under cave air: not open to the sky
-    below, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y - 1, geometry, cache)
-    west, _ = _point(packed, lat_x, lat_z, x_slots[0], x_fracs[0], zs, fz, y, geometry, cache)
-    east, _ = _point(packed, lat_x, lat_z, x_slots[2], x_fracs[2], zs, fz, y, geometry, cache)
-    north, _ = _point(packed, lat_x, lat_z, xs, fx, z_slots[0], z_fracs[0], y, geometry, cache)
-    south, _ = _point(packed, lat_x, lat_z, xs, fx, z_slots[2], z_fracs[2], y, geometry, cache)
+    below, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y - 1, geometry, cache, False)
+    west, _ = _point(
+        packed, lat_x, lat_z, x_slots[0], x_fracs[0], zs, fz, y, geometry, cache, False
+    )
+    east, _ = _point(
+        packed, lat_x, lat_z, x_slots[2], x_fracs[2], zs, fz, y, geometry, cache, False
+    )
+    north, _ = _point(
+        packed, lat_x, lat_z, xs, fx, z_slots[0], z_fracs[0], y, geometry, cache, False
+    )
+    south, _ = _point(
+        packed, lat_x, lat_z, xs, fx, z_slots[2], z_fracs[2], y, geometry, cache, False
+    )
     # The outward normal's y as surface._normal_y computes it.
     gx = float(east) - float(west)
     gy = float(above) - float(below)
