@@ -1,0 +1,339 @@
+"""The horizon: what a client at spawn fetches to see 4,096 blocks with LOD rings, cold and warm.
+
+Run ``python -m bench.horizon [--seed 42] [--connections 6] [--skip-baseline]``. Against a real
+``worldgen serve`` on loopback (one worker, a fresh cache directory per cold run; the warm run
+repeats the same requests on the same server, answered from its memory tier):
+
+- **horizon**: the columns of :mod:`worldgen.tools.horizon` around block (0, 0) out to 4,096
+  blocks (LOD 0 to 128 blocks, then each level twice as far), every chunk of a column that
+  holds the top surface, as GLB at its level (``/v1/worlds/{seed}/lod/{k}/chunks/...``);
+- **baseline**: LOD 0 only out to 1,024 blocks (today's client), the same way.
+
+Each is fetched as plain GLB with ``Accept-Encoding: br``, and as meshopt GLB (when the contract
+lists ``compression=meshopt``) with the same header; ``--connections`` keep-alive connections
+at once (a browser opens six per host), nearest columns first. Figures: requests (column index
+requests included), bytes on the wire (response bodies as sent, compressed), wall time from the
+first request to the last byte. Where the batch endpoint takes the level of a chunk, the meshopt
+rows also run batched (up to the server's ``batch_max_chunks`` per POST): requests are then
+batches.
+
+Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{k}/columns/...``, its top
+surface range) when the server has it (one region request per 16 x 16 columns when the region
+form exists). Without it the bench stands in for it with the library's top-down surface
+(``worldgen.terrain.topdown.top_surface`` at the level's spacing, computed before the clock
+starts and not counted): the cy whose blocks hold the top voxel of some column, with one chunk
+of slack up and down; the rows say which was used. Without LOD routes only the baseline runs.
+
+Targets (issue 10): horizon at most 600 requests (or batches), at most 25 MB with brotli and at
+most 12 MB with meshopt, cold at most 3 s on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import dataclasses
+import json
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+
+from worldgen.formats.batchstream import read_frames
+from worldgen.terrain import World
+from worldgen.terrain.topdown import top_surface
+from worldgen.tools import horizon
+from worldgen.tools.servers import clean_environment, free_port, worldgen_process
+
+SEED = 42
+PRESET = "default"
+HORIZON_BLOCKS = 4096
+BASELINE_BLOCKS = 1024
+REGION_COLUMNS = 16
+"""Columns per side of one region request of the column index."""
+TARGETS = {"requests": 600, "br MB": 25.0, "meshopt MB": 12.0, "cold s": 3.0}
+
+Chunk = tuple[int, int, int, int]
+"""(lod, cx, cy, cz)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Features:
+    """What the server's contract offers (read from /openapi.json)."""
+
+    lod_chunks: bool
+    column_index: bool
+    column_regions: bool
+    meshopt: bool
+    batch_lod: bool
+    batch_max_chunks: int
+
+
+@dataclasses.dataclass
+class Tally:
+    """One run's figures."""
+
+    requests: int = 0
+    wire_bytes: int = 0
+    chunks: int = 0
+    seconds: float = 0.0
+
+    def add(self, response: httpx.Response) -> None:
+        self.requests += 1
+        self.wire_bytes += response.num_bytes_downloaded
+
+
+def features(client: httpx.Client) -> Features:
+    """The optional routes and parameters the server's OpenAPI document lists."""
+    contract = client.get("/openapi.json").raise_for_status().json()
+    paths: dict[str, Any] = contract["paths"]
+    text = json.dumps(contract)
+    info = client.get("/v1/info").raise_for_status().json()
+    batch = json.dumps(contract.get("components", {}).get("schemas", {}).get("BatchRequest", {}))
+    return Features(
+        lod_chunks=any("/lod/{k}/chunks/" in p for p in paths),
+        column_index=any("/lod/{k}/columns/{cx}/{cz}" in p for p in paths),
+        column_regions=any("/lod/{k}/columns/" in p and "{cx}/{cz}" not in p for p in paths),
+        meshopt='"meshopt"' in text,
+        batch_lod='"lod"' in batch,
+        batch_max_chunks=int(info["limits"]["batch_max_chunks"]),
+    )
+
+
+def chunk_url(seed: int, chunk: Chunk, meshopt: bool) -> str:
+    lod, cx, cy, cz = chunk
+    query = "?compression=meshopt" if meshopt else ""
+    if lod == 0:
+        return f"/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.glb{query}"
+    return f"/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.glb{query}"
+
+
+def top_range(document: dict[str, Any]) -> tuple[int, int] | None:
+    """The (lowest, highest) cy of a column index answer's top surface, None if it has none."""
+    top = document.get("top")
+    if top is None:
+        return None
+    if isinstance(top, dict):
+        return int(top["min"]), int(top["max"])
+    return int(top[0]), int(top[1])
+
+
+def plan_from_index(
+    client: httpx.Client,
+    seed: int,
+    columns: Sequence[horizon.Column],
+    found: Features,
+    tally: Tally,
+) -> list[Chunk]:
+    """The chunks to fetch per the server's column index (its requests counted in ``tally``)."""
+    ranges: dict[horizon.Column, tuple[int, int] | None] = {}
+    if found.column_regions:
+        regions = sorted(
+            {(lod, cx // REGION_COLUMNS, cz // REGION_COLUMNS) for lod, cx, cz in columns}
+        )
+        for lod, rx, rz in regions:
+            answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/regions/{rx}/{rz}.json")
+            tally.add(answer.raise_for_status())
+            for item in answer.json()["columns"]:
+                ranges[(lod, int(item["cx"]), int(item["cz"]))] = top_range(item)
+    else:
+        for lod, cx, cz in columns:
+            answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json")
+            tally.add(answer.raise_for_status())
+            ranges[(lod, cx, cz)] = top_range(answer.json())
+    out = []
+    for column in columns:
+        span = ranges.get(column)
+        if span is not None:
+            lod, cx, cz = column
+            out += [(lod, cx, cy, cz) for cy in range(span[1], span[0] - 1, -1)]
+    return out
+
+
+def plan_from_surface(world: World, columns: Sequence[horizon.Column]) -> list[Chunk]:
+    """The stand-in for the column index: per column the cy holding its top voxels, +-1."""
+    n = world.config.chunk_size
+    out: list[Chunk] = []
+    by_level: dict[int, list[horizon.Column]] = {}
+    for column in columns:
+        by_level.setdefault(column[0], []).append(column)
+    for lod, level in by_level.items():
+        s = 1 << lod
+        side = n * s
+        cxs = [cx for _, cx, _ in level]
+        czs = [cz for _, _, cz in level]
+        x0, z0 = min(cxs) * side, min(czs) * side
+        xs = np.arange(x0, (max(cxs) + 1) * side + 1, s, dtype=np.int64)
+        zs = np.arange(z0, (max(czs) + 1) * side + 1, s, dtype=np.int64)
+        height = top_surface(world, xs, zs).height
+        for _, cx, cz in level:
+            i, k = (cx * side - x0) // s, (cz * side - z0) // s
+            block = height[k : k + n + 1, i : i + n + 1]
+            low = (int(block.min()) - s) // side - 1
+            high = (int(block.max()) + s) // side + 1
+            out += [(lod, cx, cy, cz) for cy in range(high, low - 1, -1)]
+    return out
+
+
+def fetch_each(
+    client: httpx.Client, seed: int, chunks: Iterable[Chunk], meshopt: bool, connections: int
+) -> Tally:
+    """GET every chunk, ``connections`` at a time; a 503 is retried after its Retry-After."""
+    tally = Tally()
+
+    def one(chunk: Chunk) -> httpx.Response:
+        while True:
+            answer = client.get(chunk_url(seed, chunk, meshopt))
+            if answer.status_code != 503:
+                return answer.raise_for_status()
+            time.sleep(float(answer.headers.get("retry-after", "1")))
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=connections) as pool:
+        for answer in pool.map(one, chunks):
+            tally.add(answer)
+    return tally
+
+
+def fetch_batched(
+    client: httpx.Client, seed: int, chunks: Sequence[Chunk], meshopt: bool, most: int
+) -> Tally:
+    """POST the chunks in batches of at most ``most``, a chunk's level in its item."""
+    tally = Tally()
+    for start in range(0, len(chunks), most):
+        part = chunks[start : start + most]
+        body: dict[str, Any] = {
+            "format": "glb",
+            "preset": PRESET,
+            "compression": "meshopt" if meshopt else "none",
+            "chunks": [[cx, cy, cz] for _, cx, cy, cz in part],
+        }
+        if any(lod for lod, _, _, _ in part):
+            body["lods"] = [lod for lod, _, _, _ in part]
+        answer = client.post(f"/v1/worlds/{seed}/batch", json=body).raise_for_status()
+        tally.add(answer)
+        for frame in read_frames([answer.content]):
+            if not frame.is_end and frame.header.get("status") != 200:
+                raise RuntimeError(f"batch frame failed: {frame.header}")
+    return tally
+
+
+def timed_run(
+    url: str,
+    seed: int,
+    columns: Sequence[horizon.Column],
+    world: World,
+    meshopt: bool,
+    batched: bool,
+    connections: int,
+) -> tuple[Tally, str]:
+    """One fetch of everything: plan (by the index if any), then the chunks; and the plan's
+    source ("index" or "surface")."""
+    headers = {"Accept-Encoding": "br"}
+    limits = httpx.Limits(max_connections=connections, max_keepalive_connections=connections)
+    with httpx.Client(base_url=url, headers=headers, timeout=600, limits=limits) as client:
+        found = features(client)
+        started = time.perf_counter()
+        index = Tally()
+        if found.column_index:
+            chunks, source = plan_from_index(client, seed, columns, found, index), "index"
+        else:
+            chunks, source = _STAND_IN[(seed, tuple(columns))], "surface"
+        if batched:
+            tally = fetch_batched(client, seed, chunks, meshopt, found.batch_max_chunks)
+        else:
+            tally = fetch_each(client, seed, chunks, meshopt, connections)
+        tally.seconds = time.perf_counter() - started
+    tally.chunks = len(chunks)
+    tally.requests += index.requests
+    tally.wire_bytes += index.wire_bytes
+    return tally, source
+
+
+_STAND_IN: dict[tuple[int, tuple[horizon.Column, ...]], list[Chunk]] = {}
+"""The surface stand-ins of the column index, computed once per column list."""
+
+
+def lod0_columns(radius: int, n: int) -> list[horizon.Column]:
+    """Today's client: every LOD-0 column whose centre is within ``radius`` blocks of (0, 0),
+    nearest first."""
+    reach = radius // n + 1
+    near = [
+        ((cx + 0.5) ** 2 + (cz + 0.5) ** 2, cx, cz)
+        for cx in range(-reach, reach)
+        for cz in range(-reach, reach)
+        if ((cx + 0.5) ** 2 + (cz + 0.5) ** 2) * n * n <= radius**2
+    ]
+    return [(0, cx, cz) for _, cx, cz in sorted(near)]
+
+
+def server_features(url: str) -> Features:
+    with httpx.Client(base_url=url, timeout=60) as client:
+        return features(client)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=SEED)
+    parser.add_argument("--connections", type=int, default=6)
+    parser.add_argument("--skip-baseline", action="store_true")
+    parser.add_argument("--horizon-blocks", type=int, default=HORIZON_BLOCKS)
+    parser.add_argument("--baseline-blocks", type=int, default=BASELINE_BLOCKS)
+    args = parser.parse_args(argv)
+    world = World(args.seed, PRESET)
+    n = world.config.chunk_size
+    scenarios = {
+        "horizon": horizon.columns(0, 0, args.horizon_blocks, n),
+        "baseline": lod0_columns(args.baseline_blocks, n),
+    }
+    if args.skip_baseline:
+        del scenarios["baseline"]
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        probe = _server(Path(scratch) / "probe")
+        with probe:
+            found = server_features(probe.url)
+        if not found.lod_chunks:
+            scenarios.pop("horizon")
+            print("the server has no LOD chunk route: horizon skipped", file=sys.stderr)
+        if not found.column_index:
+            for columns in scenarios.values():
+                _STAND_IN[(args.seed, tuple(columns))] = plan_from_surface(world, columns)
+        kinds = [("glb", False, False)]
+        if found.meshopt:
+            kinds += [("meshopt", True, False), ("meshopt batched", True, True)]
+        for name, columns in scenarios.items():
+            for kind, meshopt, batched in kinds:
+                if batched and not found.batch_lod and any(c[0] for c in columns):
+                    continue  # the batch endpoint does not take levels
+                server = _server(Path(scratch) / f"{name}-{kind}")
+                with server:
+                    for state in ("cold", "warm"):
+                        tally, source = timed_run(
+                            server.url, args.seed, columns, world, meshopt, batched,
+                            args.connections,
+                        )  # fmt: skip
+                        rows.append((name, kind, state, len(columns), source, tally))
+    print(f"seed {args.seed}, {args.connections} connections, Accept-Encoding: br")
+    print("| scenario | GLB | cache | columns | cy from | chunks | requests | MB on the wire | s |")
+    print("|---|---|---|---:|---|---:|---:|---:|---:|")
+    for name, kind, state, count, source, tally in rows:
+        print(
+            f"| {name} | {kind} | {state} | {count} | {source} | {tally.chunks} | "
+            f"{tally.requests} | "
+            f"{tally.wire_bytes / 1e6:.1f} | {tally.seconds:.2f} |"
+        )
+    return 0
+
+
+def _server(cache: Path) -> Any:
+    env = clean_environment({"WORLDGEN_CACHE_DIR": str(cache)})
+    return worldgen_process(free_port(), env, workers=1, log=cache.with_suffix(".log"))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
