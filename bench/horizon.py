@@ -17,12 +17,13 @@ first request to the last byte. Where the batch endpoint takes the level of a ch
 rows also run batched (up to the server's ``batch_max_chunks`` per POST): requests are then
 batches.
 
-Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{k}/columns/...``, its top
-surface range) when the server has it (one region request per 16 x 16 columns when the region
-form exists). Without it the bench stands in for it with the library's top-down surface
-(``worldgen.terrain.topdown.top_surface`` at the level's spacing, computed before the clock
-starts and not counted): the cy whose blocks hold the top voxel of some column, with one chunk
-of slack up and down; the rows say which was used. Without LOD routes only the baseline runs.
+Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{lod}/columns/...``, its
+``surface`` range: the chunks the top surface may cross) when the server has it (one region
+request per 16 x 16 columns when the region form exists). Without it the bench stands in for
+it with the library's top-down surface (``worldgen.terrain.topdown.top_surface`` at the level's
+spacing, computed before the clock starts and not counted): the cy whose blocks hold the top
+voxel of some column (one sample of slack up and down); the rows say which was used. Without
+LOD routes only the baseline runs.
 
 Targets (issue 10): horizon at most 600 requests (or batches), at most 25 MB with brotli and at
 most 12 MB with meshopt, cold at most 3 s on this machine.
@@ -34,6 +35,7 @@ import argparse
 import concurrent.futures
 import dataclasses
 import json
+import re
 import sys
 import tempfile
 import time
@@ -88,6 +90,11 @@ class Tally:
         self.wire_bytes += response.num_bytes_downloaded
 
 
+LOD_CHUNKS = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/chunks/")
+COLUMN = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/\{cx\}/\{cz\}\.json")
+REGION = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/regions/\{rx\}/\{rz\}\.json")
+
+
 def features(client: httpx.Client) -> Features:
     """The optional routes and parameters the server's OpenAPI document lists."""
     contract = client.get("/openapi.json").raise_for_status().json()
@@ -96,9 +103,9 @@ def features(client: httpx.Client) -> Features:
     info = client.get("/v1/info").raise_for_status().json()
     batch = json.dumps(contract.get("components", {}).get("schemas", {}).get("BatchRequest", {}))
     return Features(
-        lod_chunks=any("/lod/{k}/chunks/" in p for p in paths),
-        column_index=any("/lod/{k}/columns/{cx}/{cz}" in p for p in paths),
-        column_regions=any("/lod/{k}/columns/" in p and "{cx}/{cz}" not in p for p in paths),
+        lod_chunks=any(LOD_CHUNKS.match(p) for p in paths),
+        column_index=any(COLUMN.fullmatch(p) for p in paths),
+        column_regions=any(REGION.fullmatch(p) for p in paths),
         meshopt='"meshopt"' in text,
         batch_lod='"lod"' in batch,
         batch_max_chunks=int(info["limits"]["batch_max_chunks"]),
@@ -113,16 +120,6 @@ def chunk_url(seed: int, chunk: Chunk, meshopt: bool) -> str:
     return f"/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.glb{query}"
 
 
-def top_range(document: dict[str, Any]) -> tuple[int, int] | None:
-    """The (lowest, highest) cy of a column index answer's top surface, None if it has none."""
-    top = document.get("top")
-    if top is None:
-        return None
-    if isinstance(top, dict):
-        return int(top["min"]), int(top["max"])
-    return int(top[0]), int(top[1])
-
-
 def plan_from_index(
     client: httpx.Client,
     seed: int,
@@ -130,28 +127,33 @@ def plan_from_index(
     found: Features,
     tally: Tally,
 ) -> list[Chunk]:
-    """The chunks to fetch per the server's column index (its requests counted in ``tally``)."""
-    ranges: dict[horizon.Column, tuple[int, int] | None] = {}
+    """The chunks to fetch per the server's column index, its top surface range (its requests
+    counted in ``tally``)."""
+    ranges: dict[horizon.Column, tuple[int, int]] = {}
     if found.column_regions:
         regions = sorted(
             {(lod, cx // REGION_COLUMNS, cz // REGION_COLUMNS) for lod, cx, cz in columns}
         )
         for lod, rx, rz in regions:
             answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/regions/{rx}/{rz}.json")
-            tally.add(answer.raise_for_status())
-            for item in answer.json()["columns"]:
-                ranges[(lod, int(item["cx"]), int(item["cz"]))] = top_range(item)
+            region = answer.raise_for_status().json()
+            tally.add(answer)
+            lows, highs = region["surface_min"], region["surface_max"]
+            for j, (low_row, high_row) in enumerate(zip(lows, highs, strict=True)):
+                for i, (low, high) in enumerate(zip(low_row, high_row, strict=True)):
+                    column = (lod, region["cx_min"] + i, region["cz_min"] + j)
+                    ranges[column] = (int(low), int(high))
     else:
         for lod, cx, cz in columns:
             answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json")
-            tally.add(answer.raise_for_status())
-            ranges[(lod, cx, cz)] = top_range(answer.json())
+            surface = answer.raise_for_status().json()["surface"]
+            tally.add(answer)
+            ranges[(lod, cx, cz)] = (int(surface["cy_min"]), int(surface["cy_max"]))
     out = []
     for column in columns:
-        span = ranges.get(column)
-        if span is not None:
-            lod, cx, cz = column
-            out += [(lod, cx, cy, cz) for cy in range(span[1], span[0] - 1, -1)]
+        lod, cx, cz = column
+        low, high = ranges[column]
+        out += [(lod, cx, cy, cz) for cy in range(high, low - 1, -1)]  # empty if low > high
     return out
 
 
@@ -174,8 +176,8 @@ def plan_from_surface(world: World, columns: Sequence[horizon.Column]) -> list[C
         for _, cx, cz in level:
             i, k = (cx * side - x0) // s, (cz * side - z0) // s
             block = height[k : k + n + 1, i : i + n + 1]
-            low = (int(block.min()) - s) // side - 1
-            high = (int(block.max()) + s) // side + 1
+            low = (int(block.min()) - s) // side
+            high = (int(block.max()) + s) // side
             out += [(lod, cx, cy, cz) for cy in range(high, low - 1, -1)]
     return out
 
