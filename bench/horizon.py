@@ -204,7 +204,7 @@ def fetch_each(
 def fetch_batched(
     client: httpx.Client, seed: int, chunks: Sequence[Chunk], meshopt: bool, most: int
 ) -> Tally:
-    """POST the chunks in batches of at most ``most``, a chunk's level in its item."""
+    """POST the chunks in batches of at most ``most`` (the server's limit)."""
     tally = Tally()
     for start in range(0, len(chunks), most):
         part = chunks[start : start + most]
@@ -212,10 +212,9 @@ def fetch_batched(
             "format": "glb",
             "preset": PRESET,
             "compression": "meshopt" if meshopt else "none",
-            "chunks": [[cx, cy, cz] for _, cx, cy, cz in part],
+            # [cx, cy, cz] at level 0 (every server), [cx, cy, cz, lod] at another level.
+            "chunks": [[cx, cy, cz, lod] if lod else [cx, cy, cz] for lod, cx, cy, cz in part],
         }
-        if any(lod for lod, _, _, _ in part):
-            body["lods"] = [lod for lod, _, _, _ in part]
         answer = client.post(f"/v1/worlds/{seed}/batch", json=body).raise_for_status()
         tally.add(answer)
         for frame in read_frames([answer.content]):
