@@ -2,14 +2,16 @@
 //
 // The pages read /v1/info, /v1/presets and the OpenAPI contract (/openapi.json) once, and learn
 // from the contract which optional features this service has: level-of-detail chunk routes and
-// a meshopt option on GLB chunks appear there when they exist, so a page never probes a route
-// that might answer 404.
+// a meshopt option on GLB chunks and the column index appear there when they exist, so a page
+// never probes a route that might answer 404.
 
 const SEED_PATTERN = /^-?[0-9]{1,19}$/;
 const INT64_MIN = -(2n ** 63n);
 const INT64_MAX = 2n ** 63n - 1n;
 export const CHUNK_ROUTE = '/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}';
-const LOD_ROUTE_PART = '/lod/{k}/chunks/';
+const LOD_CHUNKS = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/chunks\//;
+const COLUMN_ROUTE = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/columns\/\{cx\}\/\{cz\}\.json$/;
+const REGION_ROUTE = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/columns\/regions\/\{rx\}\/\{rz\}\.json$/;
 
 /** A seed as the canonical decimal string, or null when it is not a signed 64-bit integer. */
 export function parseSeed(text) {
@@ -48,13 +50,16 @@ export async function discover() {
     presets,
     quantize: parameters.some((p) => p.name === 'quantize'),
     meshoptParameter: meshopt ? meshopt.name : null,
-    lod: paths.some((p) => p.includes(LOD_ROUTE_PART)),
+    lod: paths.some((p) => LOD_CHUNKS.test(p)),
+    columns: paths.some((p) => COLUMN_ROUTE.test(p)),
+    columnRegions: paths.some((p) => REGION_ROUTE.test(p)),
     tiles: paths.some((p) => p.includes('/tiles/{z}/{x}/{y}.png')),
   };
 }
 
-/** The GLB URL of chunk (cx, cy, cz): quantized, meshopt-compressed where the service has it. */
-export function chunkUrl(features, world, cx, cy, cz) {
+/** The GLB URL of chunk (cx, cy, cz) of level ``lod`` (today's URL at level 0): quantized,
+ * meshopt-compressed where the service has it. */
+export function chunkUrl(features, world, lod, cx, cy, cz) {
   const query = new URLSearchParams();
   if (world.preset !== 'default') query.set('preset', world.preset);
   if (features.meshoptParameter) {
@@ -63,7 +68,8 @@ export function chunkUrl(features, world, cx, cy, cz) {
     query.set('quantize', 'true');
   }
   const tail = query.size ? `?${query}` : '';
-  return `/v1/worlds/${world.seed}/chunks/${cx}/${cy}/${cz}.glb${tail}`;
+  const level = lod === 0 ? '' : `lod/${lod}/`;
+  return `/v1/worlds/${world.seed}/${level}chunks/${cx}/${cy}/${cz}.glb${tail}`;
 }
 
 /** The page's hash (``#seed=42&x=…``) as an object of strings. */

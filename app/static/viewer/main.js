@@ -2,21 +2,29 @@
 // the streaming costs. Deep link: #seed=42&preset=default&x=0&y=80&z=0&yaw=0&pitch=-20&d=256.
 //
 // For tests and tools the page exposes ``window.worldgenViewer``: ``ready`` (a promise), ``state()``
-// (counters, bytes, camera, frame time), ``setPose(pose)``, ``streamNow()`` and ``loadedKeys()``.
+// (counters, bytes, camera, frame time), ``setPose(pose)``, ``streamNow()``, ``loadedKeys()``,
+// ``transitions()`` (the faces shown per loaded LOD chunk) and ``layout(x, z, radius)`` (the
+// ring layout of horizon.js, for comparison with the Python rule).
 
 import * as THREE from 'three';
 import { chunkUrl, discover, parseSeed, readHash, writeHash } from '../api.js';
 import { FlyControls } from './controls.js';
+import { ColumnIndex } from './column_index.js';
+import { columns, finerFaces, squares } from './horizon.js';
 import { ChunkStreamer } from './streamer.js';
 
 const SKY = 0x9cc3e6;
 const DEFAULT_POSE = { x: 0, y: 80, z: 0, yaw: 0, pitch: -20 };
 const DEFAULT_DISTANCE = 256; // blocks: a complete view in seconds on a cold two-core server
+const LOD0_MAX_DISTANCE = 1024;
+// Without LOD routes a view is LOD-0 chunks only: farther than this is thousands of columns.
 const BAND_BELOW = 160;
 const BAND_ABOVE = 96;
-// Without the column index a client cannot know where a column's surface is: it loads a
+// Without the column index a client cannot know where a column's surface is: it walks a
 // vertical band around the camera, from 160 blocks below (sea floors, valleys seen from a
 // hill) to 96 above (peaks), rather than the preset's whole height (640 blocks for default).
+// With the index only the columns next to the camera's load the band (the camera may be in a
+// cave); the others load the chunks the index lists.
 const FOG_START = 0.6; // of the view distance: fog begins there and is opaque at the distance
 const HASH_INTERVAL_MS = 500; // the hash follows the camera at most twice a second
 const OVERLAY_INTERVAL_MS = 250;
@@ -105,19 +113,25 @@ async function start() {
   let firstTerrainFrameAt = null;
   let frameMs = 0;
 
-  function setWorld(seed, preset, distance) {
+  let index = null;
+  function setWorld(seed, preset, wantedDistance) {
     const y = info.bounds.y[preset];
-    const n = info.chunk_size;
+    const distance = features.lod ? wantedDistance : Math.min(wantedDistance, LOD0_MAX_DISTANCE);
     world = { seed, preset, distance };
     if (streamer !== null) streamer.clear();
+    const query = preset === 'default' ? '' : `?preset=${encodeURIComponent(preset)}`;
+    index = features.columns || features.columnRegions
+      ? new ColumnIndex(`/v1/worlds/${seed}/lod`, query, features.columnRegions) : null;
     streamer = new ChunkStreamer({
       scene,
       material,
-      urlOf: (cx, cy, cz) => chunkUrl(features, world, cx, cy, cz),
-      bounds: { chunkSize: n, minCy: Math.floor(y[0] / n), maxCy: Math.floor((y[1] - 1) / n) },
+      urlOf: (lod, cx, cy, cz) => chunkUrl(features, world, lod, cx, cy, cz),
+      bounds: { chunkSize: info.chunk_size, minY: y[0], maxY: y[1] },
       viewDistance: distance,
       bandBelow: BAND_BELOW,
       bandAbove: BAND_ABOVE,
+      lod: features.lod,
+      index,
     });
     scene.fog.near = distance * FOG_START;
     scene.fog.far = distance;
@@ -212,7 +226,8 @@ async function start() {
     $('overlay').textContent = [
       `seed ${world.seed} · ${world.preset} · view ${world.distance} blocks`,
       `GLB ${features.meshoptParameter ? 'meshopt' : features.quantize ? 'quantized' : 'plain'}` +
-        ` · LOD ${features.lod ? 'available (LOD 0 shown)' : '0 only'}`,
+        ` · LOD ${streamer.rings ? `rings (${lodMix(c.lodLoaded)})` : '0 only'}` +
+        ` · column index ${index === null ? 'none' : `${index.requests} requests`}`,
       `chunks ${c.loaded} loaded (${c.withMesh} with mesh) · ${c.inFlight} in flight · ` +
         `${c.missing} to load${c.complete ? ' · complete' : ''}`,
       `${(wire.bytes / 1e6).toFixed(2)} MB received (${(c.bytesDecoded / 1e6).toFixed(2)} MB decoded)` +
@@ -225,6 +240,11 @@ async function start() {
         `yaw ${pose.yaw.toFixed(0)} pitch ${pose.pitch.toFixed(0)}` +
         (c.lastError ? `\nlast error: ${c.lastError}` : ''),
     ].join('\n');
+  }
+
+  function lodMix(loaded) {
+    return Object.entries(loaded).filter(([, v]) => v > 0).map(([k, v]) => `${k}: ${v}`)
+      .join(' ') || '-';
   }
 
   let last = performance.now();
@@ -294,7 +314,13 @@ async function start() {
         geometries: renderer.info.memory.geometries,
         pose: controls.pose(),
         world: world === null ? null : { ...world },
-        features: { quantize: features.quantize, meshopt: features.meshoptParameter, lod: features.lod },
+        features: {
+          quantize: features.quantize, meshopt: features.meshoptParameter, lod: features.lod,
+          columns: features.columns, columnRegions: features.columnRegions,
+        },
+        rings: streamer?.rings ?? false,
+        indexRequests: index?.requests ?? 0,
+        indexFailures: index?.failures ?? 0,
         frames,
         frameMs,
         drawMs,
@@ -310,9 +336,32 @@ async function start() {
       streamer.lastUpdate = -Infinity;
       streamer.update(camera, performance.now());
     },
-    /** Keys ``cx,cy,cz`` of the chunks loaded now. */
+    /** Keys of the chunks loaded now: ``cx,cy,cz`` at level 0, ``lod/cx,cy,cz`` above. */
     loadedKeys() {
       return [...(streamer?.entries.values() ?? [])].filter((e) => e.state === 'loaded').map((e) => e.key);
+    },
+    /** Per loaded LOD chunk with a mesh: its key, the faces whose transition node is visible,
+     * and per face the morph weights of its meshes. */
+    transitions() {
+      const out = [];
+      for (const e of streamer?.entries.values() ?? []) {
+        if (e.state !== 'loaded' || e.object === null || e.lod === 0) continue;
+        const shown = Object.entries(e.parts).filter(([, node]) => node.visible).map(([f]) => f);
+        const weights = {};
+        for (const mesh of e.meshes) {
+          for (const [face, i] of Object.entries(mesh.morphTargetDictionary ?? {})) {
+            (weights[face] ??= []).push(mesh.morphTargetInfluences[i]);
+          }
+        }
+        out.push({ key: e.key, faces: e.faces ?? '', shown, parts: Object.keys(e.parts), weights });
+      }
+      return out;
+    },
+    layout(x, z, radius) {
+      const rings = squares(x, z, radius, info.chunk_size);
+      return columns(x, z, radius, info.chunk_size, rings).map((c) => [
+        ...c, finerFaces(rings, c, info.chunk_size),
+      ]);
     },
   };
 }

@@ -9,9 +9,18 @@
 // (AbortController); a loaded chunk beyond the view distance plus HYSTERESIS_CHUNKS is removed
 // from the scene and its geometry disposed, so memory stays bounded however far one flies.
 // Requests use the browser's HTTP cache as the service's headers allow (immutable, ETag).
+//
+// With level of detail (``lod`` given: the service has the LOD chunk routes) and a view beyond
+// RING0_BLOCKS, the columns are those of the ring layout (horizon.js): each at its level, the
+// faces whose neighbour is one level finer showing their transition part (the node
+// ``transition<face>``) with that face's morph weight 1 on every mesh of the chunk, the other
+// faces hidden with weight 0; a chunk whose column left the layout, or changed level, unloads.
+// With the column index (``index``), a column's chunks are those its ``surface`` range lists
+// (no walk); without it, the walk below at the column's level.
 
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import { RING0_BLOCKS, columns, finerFaces, squares } from './horizon.js';
 
 export const MAX_IN_FLIGHT = 6;
 // Chromium opens six HTTP/1.1 connections per host: more requests would only queue inside the
@@ -42,6 +51,19 @@ const DEFAULT_RETRY_MS = 1000;
 // Wait before retrying a 503 without Retry-After.
 const MESHOPT_EXTENSION = 'EXT_meshopt_compression';
 const GLB_HEADER_BYTES = 20; // magic, version, length, then the JSON chunk's length and type
+const FACES = ['-x', '+x', '-y', '+y', '-z', '+z'];
+const PART_FACES = new Map(FACES.map((face) => [`transition${face}`, face]));
+// LOD GLB nodes transition-x, transition+x, ... (three.js names their meshes transition-x_1, ...)
+
+/** The key of chunk (lod, cx, cy, cz): ``cx,cy,cz`` at level 0, ``lod/cx,cy,cz`` above. */
+export function chunkKey(lod, cx, cy, cz) {
+  return lod === 0 ? `${cx},${cy},${cz}` : `${lod}/${cx},${cy},${cz}`;
+}
+
+/** The key of column (lod, cx, cz). */
+function columnKey(lod, cx, cz) {
+  return `${lod}/${cx},${cz}`;
+}
 
 /** Whether a GLB's JSON lists ``extension`` in extensionsRequired (read without parsing it all). */
 export function glbRequires(buffer, extension) {
@@ -56,22 +78,28 @@ export function glbRequires(buffer, extension) {
 export class ChunkStreamer {
   /**
    * scene: THREE.Scene to add chunks to; material: shared material for GLBs without one;
-   * urlOf(cx, cy, cz): the chunk's URL; bounds: {chunkSize, minCy, maxCy};
-   * viewDistance, bandBelow, bandAbove: blocks.
+   * urlOf(lod, cx, cy, cz): the chunk's URL; bounds: {chunkSize, minY, maxY} (blocks);
+   * viewDistance, bandBelow, bandAbove: blocks; lod: whether the LOD chunk routes exist;
+   * index: a ColumnIndex (column_index.js) or null.
    */
-  constructor({ scene, material, urlOf, bounds, viewDistance, bandBelow, bandAbove }) {
+  constructor({
+    scene, material, urlOf, bounds, viewDistance, bandBelow, bandAbove, lod = false, index = null,
+  }) {
     this.scene = scene;
     this.material = material;
     this.urlOf = urlOf;
+    this.rings = lod && viewDistance > RING0_BLOCKS; // the ring layout, else LOD 0 in a disc
+    this.index = index;
+    this.layout = new Map(); // ring layout: column key -> faces with a finer neighbour ("-x,+z")
     this.bounds = bounds;
     this.viewDistance = viewDistance;
     this.bandBelow = bandBelow;
     this.bandAbove = bandAbove;
     this.loader = new GLTFLoader();
     this.meshoptReady = null;
-    this.entries = new Map(); // key -> {cx, cy, cz, state, controller, object, retryAt}
+    this.entries = new Map(); // key -> {lod, cx, cy, cz, state, controller, object, retryAt}
     this.sceneVersion = 0; // counts meshes added to and removed from the scene
-    this.tops = new Map(); // "cx,cz" -> cy of the highest chunk with a mesh found in the column
+    this.tops = new Map(); // column key -> cy of the highest chunk with a mesh found in it
     this.lastUpdate = -Infinity;
     this.frustum = new THREE.Frustum();
     this.matrix = new THREE.Matrix4();
@@ -80,6 +108,7 @@ export class ChunkStreamer {
       wanted: 0, missing: 0, loaded: 0, withMesh: 0, inFlight: 0, requested: 0, received: 0,
       aborted: 0, unloaded: 0, retried: 0, errors: 0, bytesDecoded: 0, triangles: 0, meshopt: 0,
       xcache: {}, complete: false, firstMeshAt: null, completeAt: null, lastError: null,
+      lodLoaded: {}, transitionsShown: 0, indexRequests: 0,
     };
   }
 
@@ -125,82 +154,145 @@ export class ChunkStreamer {
 
   /** The chunks to show around ``position``, each with its rank (lower loads first).
    *
-   * Each column is walked down one chunk at a time (the next is wanted once the one above has
-   * loaded): through sky, into the first chunk with a mesh, and on down only while the mesh
-   * reaches the chunk's bottom face (a slope or cliff going on below), at most
-   * SURFACE_DEPTH_CHUNKS below the first mesh. So a flying camera never asks for the rock and
-   * caves under the surface. The walk starts at the top of the band, or START_ABOVE_NEIGHBOURS
-   * chunks above the highest mesh of a neighbouring column when one is known, and climbs
-   * while the chunks it starts in have meshes reaching their top face. The columns next to
-   * the camera's get the whole band (the camera may be in a cave).
+   * Without the column index each column is walked down one chunk at a time (the next is
+   * wanted once the one above has loaded): through sky, into the first chunk with a mesh, and
+   * on down only while the mesh reaches the chunk's bottom face (a slope or cliff going on
+   * below), at most SURFACE_DEPTH_CHUNKS below the first mesh. So a flying camera never asks
+   * for the rock and caves under the surface. The walk starts at the top of the band, or
+   * START_ABOVE_NEIGHBOURS chunks above the highest mesh of a neighbouring column when one is
+   * known, and climbs while the chunks it starts in have meshes reaching their top face. With
+   * the index, a column's chunks are its surface range (a column whose range is not known yet
+   * waits for it). The columns next to the camera's get the whole band (the camera may be in
+   * a cave).
    */
   wanted(position) {
     const n = this.bounds.chunkSize;
-    const radius = this.viewDistance;
-    const reach = Math.ceil(radius / n);
+    const chunks = [];
     const camX = Math.floor(position.x / n);
     const camZ = Math.floor(position.z / n);
-    const low = Math.max(this.bounds.minCy, Math.floor((position.y - this.bandBelow) / n));
-    const high = Math.min(this.bounds.maxCy, Math.floor((position.y + this.bandAbove) / n));
-    const chunks = [];
-    for (let cz = camZ - reach; cz <= camZ + reach; cz++) {
-      for (let cx = camX - reach; cx <= camX + reach; cx++) {
-        const dx = (cx + 0.5) * n - position.x;
-        const dz = (cz + 0.5) * n - position.z;
-        if (dx * dx + dz * dz > radius * radius) continue;
-        const want = (cy) => {
-          const dy = (cy + 0.5) * n - position.y;
-          const distance = Math.sqrt(dx * dx + dy * dy + dz * dz);
-          this.box.min.set(cx * n, cy * n, cz * n);
-          this.box.max.set((cx + 1) * n, (cy + 1) * n, (cz + 1) * n);
-          const inView = distance < NEAR_CHUNKS * n || this.frustum.intersectsBox(this.box);
-          const rank = inView ? distance : distance * OUT_OF_VIEW_FACTOR;
-          const key = `${cx},${cy},${cz}`;
-          chunks.push({ key, cx, cy, cz, rank });
-          return this.entries.get(key);
-        };
-        if (Math.abs(cx - camX) <= 1 && Math.abs(cz - camZ) <= 1) {
-          for (let cy = high; cy >= low; cy--) want(cy);
-          continue;
-        }
-        const start = Math.max(low, Math.min(high, this.startOf(cx, cz, high)));
-        let top = null;
-        for (let cy = start + 1; cy <= high; cy++) { // climb while the surface goes on above
-          const below = this.entries.get(`${cx},${cy - 1},${cz}`);
-          if (below?.state !== 'loaded' || below.object === null || !below.touchesTop) break;
-          const entry = want(cy);
-          if (entry?.state !== 'loaded') break;
-          if (entry.object !== null) top = cy;
-        }
-        let firstMesh = null;
-        for (let cy = start; cy >= low; cy--) {
-          const entry = want(cy);
-          if (entry === undefined || entry.state !== 'loaded') break; // wait for it
-          if (entry.object !== null && firstMesh === null) firstMesh = cy;
-          if (firstMesh !== null) {
-            const deeper = entry.object !== null && entry.touchesBottom;
-            if (!deeper || firstMesh - cy >= SURFACE_DEPTH_CHUNKS) break;
-          }
-        }
-        if (top !== null || firstMesh !== null) this.tops.set(`${cx},${cz}`, top ?? firstMesh);
+    for (const [lod, cx, cz] of this.columnsAround(position)) {
+      const side = n * 2 ** lod;
+      const dx = (cx + 0.5) * side - position.x;
+      const dz = (cz + 0.5) * side - position.z;
+      const want = (cy) => {
+        const dy = (cy + 0.5) * side - position.y;
+        const distance = Math.sqrt(dx * dx + dy * dy + dz * dz);
+        this.box.min.set(cx * side, cy * side, cz * side);
+        this.box.max.set((cx + 1) * side, (cy + 1) * side, (cz + 1) * side);
+        const inView = distance < NEAR_CHUNKS * side || this.frustum.intersectsBox(this.box);
+        const rank = inView ? distance : distance * OUT_OF_VIEW_FACTOR;
+        const key = chunkKey(lod, cx, cy, cz);
+        chunks.push({ key, lod, cx, cy, cz, rank });
+        return this.entries.get(key);
+      };
+      const [low, high] = this.band(position, lod);
+      if (lod === 0 && Math.abs(cx - camX) <= 1 && Math.abs(cz - camZ) <= 1) {
+        for (let cy = high; cy >= low; cy--) want(cy);
+        continue;
       }
+      const range = this.index === null ? false : this.index.range(lod, cx, cz);
+      if (range === undefined) continue; // asked for; the column waits for its range
+      if (range !== false) {
+        for (let cy = range.max; cy >= range.min; cy--) want(cy);
+        continue;
+      }
+      this.walk(lod, cx, cz, low, high, want);
     }
     return chunks;
   }
 
-  /** Where column (cx, cz)'s walk starts: above its neighbours' surface, or at ``high``. */
-  startOf(cx, cz, high) {
+  /** The columns [lod, cx, cz] around ``position``: the ring layout (recording each column's
+   * faces with a finer neighbour in ``layout``), or the LOD-0 columns whose centre is within
+   * the view distance. */
+  columnsAround(position) {
+    const n = this.bounds.chunkSize;
+    const radius = this.viewDistance;
+    if (this.rings) {
+      const x = Math.floor(position.x);
+      const z = Math.floor(position.z);
+      const rings = squares(x, z, radius, n);
+      const layout = columns(x, z, radius, n, rings);
+      const faces = new Map(layout.map((c) => [columnKey(...c), finerFaces(rings, c, n).join(',')]));
+      if (!sameMap(faces, this.layout)) {
+        this.layout = faces;
+        for (const entry of this.entries.values()) this.applyFaces(entry);
+      }
+      return layout;
+    }
+    const reach = Math.ceil(radius / n);
+    const camX = Math.floor(position.x / n);
+    const camZ = Math.floor(position.z / n);
+    const out = [];
+    for (let cz = camZ - reach; cz <= camZ + reach; cz++) {
+      for (let cx = camX - reach; cx <= camX + reach; cx++) {
+        const dx = (cx + 0.5) * n - position.x;
+        const dz = (cz + 0.5) * n - position.z;
+        if (dx * dx + dz * dz <= radius * radius) out.push([0, cx, cz]);
+      }
+    }
+    return out;
+  }
+
+  /** The lowest and highest cy a column of level ``lod`` is walked through: the band around
+   * the camera at level 0, the world's whole height above (far columns are seen from above). */
+  band(position, lod) {
+    const side = this.bounds.chunkSize * 2 ** lod;
+    const minCy = Math.floor(this.bounds.minY / side);
+    const maxCy = Math.floor((this.bounds.maxY - 1) / side);
+    if (lod > 0) return [minCy, maxCy];
+    return [
+      Math.max(minCy, Math.floor((position.y - this.bandBelow) / side)),
+      Math.min(maxCy, Math.floor((position.y + this.bandAbove) / side)),
+    ];
+  }
+
+  /** Walk column (lod, cx, cz) down from the sky (see ``wanted``); ``want(cy)`` wants a chunk
+   * and returns its entry. */
+  walk(lod, cx, cz, low, high, want) {
+    const start = Math.max(low, Math.min(high, this.startOf(lod, cx, cz, high)));
+    let top = null;
+    for (let cy = start + 1; cy <= high; cy++) { // climb while the surface goes on above
+      const below = this.entries.get(chunkKey(lod, cx, cy - 1, cz));
+      if (below?.state !== 'loaded' || below.object === null || !below.touchesTop) break;
+      const entry = want(cy);
+      if (entry?.state !== 'loaded') break;
+      if (entry.object !== null) top = cy;
+    }
+    let firstMesh = null;
+    for (let cy = start; cy >= low; cy--) {
+      const entry = want(cy);
+      if (entry === undefined || entry.state !== 'loaded') break; // wait for it
+      if (entry.object !== null && firstMesh === null) firstMesh = cy;
+      if (firstMesh !== null) {
+        const deeper = entry.object !== null && entry.touchesBottom;
+        if (!deeper || firstMesh - cy >= SURFACE_DEPTH_CHUNKS) break;
+      }
+    }
+    if (top !== null || firstMesh !== null) this.tops.set(columnKey(lod, cx, cz), top ?? firstMesh);
+  }
+
+  /** Where column (lod, cx, cz)'s walk starts: above its neighbours' surface, or at ``high``. */
+  startOf(lod, cx, cz, high) {
     let start = null;
     for (const [ox, oz] of NEIGHBOURS) {
-      const top = this.tops.get(`${cx + ox},${cz + oz}`);
+      const top = this.tops.get(columnKey(lod, cx + ox, cz + oz));
       if (top !== undefined) start = Math.max(start ?? -Infinity, top + START_ABOVE_NEIGHBOURS);
     }
     return start ?? high;
   }
 
-  /** Abort requests and unload chunks that are out of range of ``position``. */
+  /** Abort requests and unload chunks that are out of range of ``position``: beyond the view
+   * distance plus HYSTERESIS_CHUNKS or outside the band (the disc), or in a column that is not
+   * in the ring layout at its level (rings). */
   release(position) {
     const n = this.bounds.chunkSize;
+    if (this.rings) {
+      for (const [key, entry] of this.entries) {
+        if (!this.layout.has(columnKey(entry.lod, entry.cx, entry.cz))) this.drop(key, entry);
+      }
+      for (const column of this.tops.keys()) if (!this.layout.has(column)) this.tops.delete(column);
+      return;
+    }
     const keep = this.viewDistance + HYSTERESIS_CHUNKS * n;
     const low = Math.floor((position.y - this.bandBelow) / n) - HYSTERESIS_CHUNKS;
     const high = Math.floor((position.y + this.bandAbove) / n) + HYSTERESIS_CHUNKS;
@@ -212,11 +304,35 @@ export class ChunkStreamer {
       }
     }
     for (const column of this.tops.keys()) {
-      const [cx, cz] = column.split(',').map(Number);
+      const [cx, cz] = column.split('/')[1].split(',').map(Number);
       const dx = (cx + 0.5) * n - position.x;
       const dz = (cz + 0.5) * n - position.z;
       if (dx * dx + dz * dz > keep * keep) this.tops.delete(column);
     }
+  }
+
+  /** Show the transition parts of ``entry``'s faces whose neighbour is finer (the layout's),
+   * with those faces' morph weights 1; hide the others, weights 0. */
+  applyFaces(entry) {
+    if (entry.state !== 'loaded' || entry.object === null || entry.lod === 0) return;
+    const faces = (this.layout.get(columnKey(entry.lod, entry.cx, entry.cz)) ?? '').split(',');
+    const wanted = faces.filter((f) => f !== '').join(',');
+    if (entry.faces === wanted) return;
+    const before = entry.faces === undefined ? [] : entry.faces.split(',');
+    entry.faces = wanted;
+    for (const face of FACES) {
+      const on = faces.includes(face);
+      const part = entry.parts[face];
+      if (part !== undefined) {
+        part.visible = on;
+        this.counters.transitionsShown += (on ? 1 : 0) - (before.includes(face) ? 1 : 0);
+      }
+      for (const mesh of entry.meshes) {
+        const target = mesh.morphTargetDictionary?.[face];
+        if (target !== undefined) mesh.morphTargetInfluences[target] = on ? 1 : 0;
+      }
+    }
+    this.sceneVersion += 1;
   }
 
   drop(key, entry) {
@@ -226,7 +342,10 @@ export class ChunkStreamer {
     } else if (entry.state === 'loaded') {
       this.counters.loaded -= 1;
       this.counters.unloaded += 1;
+      this.counters.lodLoaded[entry.lod] -= 1;
       if (entry.object !== null) {
+        this.counters.transitionsShown -= (entry.faces ?? '').split(',')
+          .filter((f) => f !== '' && entry.parts[f] !== undefined).length;
         this.counters.withMesh -= 1;
         this.counters.triangles -= entry.triangles;
         this.scene.remove(entry.object);
@@ -243,7 +362,7 @@ export class ChunkStreamer {
     this.counters.requested += 1;
     const current = () => this.entries.get(chunk.key) === entry;
     try {
-      const response = await fetch(this.urlOf(chunk.cx, chunk.cy, chunk.cz), {
+      const response = await fetch(this.urlOf(chunk.lod, chunk.cx, chunk.cy, chunk.cz), {
         signal: entry.controller.signal,
       });
       if (response.status === 503) {
@@ -301,25 +420,37 @@ export class ChunkStreamer {
   show(entry, gltf) {
     const hasMaterials = (gltf.parser.json.materials || []).length > 0;
     let triangles = 0;
-    let meshes = 0;
+    const meshes = [];
+    const parts = {};
     gltf.scene.traverse((node) => {
+      const face = PART_FACES.get(node.userData.name);
+      if (face !== undefined) {
+        parts[face] = node;
+        node.visible = false; // until the layout says its neighbour is finer
+      }
       if (!node.isMesh) return;
-      meshes += 1;
+      meshes.push(node);
       if (!hasMaterials) node.material = this.material;
       const index = node.geometry.index;
       triangles += (index ? index.count : node.geometry.attributes.position.count) / 3;
     });
     entry.state = 'loaded';
     entry.triangles = triangles;
+    entry.meshes = meshes;
+    entry.parts = parts;
     this.counters.loaded += 1;
-    if (meshes > 0) {
-      const bounds = new THREE.Box3().setFromObject(gltf.scene);
-      const n = this.bounds.chunkSize;
-      entry.touchesBottom = bounds.min.y - entry.cy * n < BOTTOM_TOUCH_BLOCKS;
-      entry.touchesTop = (entry.cy + 1) * n - bounds.max.y < BOTTOM_TOUCH_BLOCKS;
+    this.counters.lodLoaded[entry.lod] = (this.counters.lodLoaded[entry.lod] || 0) + 1;
+    if (meshes.length > 0) {
+      const side = this.bounds.chunkSize * 2 ** entry.lod;
+      // The body's extent: transition parts lie on the faces and would say nothing.
+      const body = gltf.scene.getObjectByName('body') ?? gltf.scene;
+      const bounds = new THREE.Box3().setFromObject(body);
+      entry.touchesBottom = bounds.min.y - entry.cy * side < BOTTOM_TOUCH_BLOCKS * 2 ** entry.lod;
+      entry.touchesTop = (entry.cy + 1) * side - bounds.max.y < BOTTOM_TOUCH_BLOCKS * 2 ** entry.lod;
       entry.object = gltf.scene;
       gltf.scene.matrixAutoUpdate = false; // chunks never move
       gltf.scene.updateMatrixWorld(true);
+      this.applyFaces(entry);
       this.scene.add(gltf.scene);
       this.sceneVersion += 1;
       this.counters.withMesh += 1;
@@ -327,6 +458,13 @@ export class ChunkStreamer {
       if (this.counters.firstMeshAt === null) this.counters.firstMeshAt = performance.now();
     }
   }
+}
+
+/** Whether two maps hold the same entries. */
+function sameMap(a, b) {
+  if (a.size !== b.size) return false;
+  for (const [key, value] of a) if (b.get(key) !== value) return false;
+  return true;
 }
 
 /** Dispose the geometries (and own materials) under ``root``; ``shared`` stays. */
