@@ -12,6 +12,7 @@ import base64
 import io
 import json
 import math
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from pages_browser import PageLog, chromium, live_server, undocumented, watch
 from PIL import Image
 
 from worldgen.terrain import World, topdown
+from worldgen.tools import horizon
 from worldgen.tools.servers import AppThread
 
 pytestmark = pytest.mark.slow
@@ -254,6 +256,101 @@ def test_a_bad_seed_in_the_link_is_reported_not_loaded(context: Any, server: App
     page, log = open_viewer(context, server, "seed=9223372036854775808&d=64")
     assert "64-bit integer" in page.locator("#message").inner_text()
     assert page.evaluate("window.worldgenViewer.state().counters.requested") == 0
+    assert log.errors == []
+
+
+LOD_DISTANCE = 512
+"""Blocks of view distance of the LOD tests: levels 0, 1 and 2 (160 columns)."""
+LOD_CHUNK_URL = re.compile(
+    r"/v1/worlds/42/lod/([0-9])/chunks/(-?[0-9]+)/(-?[0-9]+)/(-?[0-9]+)\.glb"
+)
+
+
+def contract_paths() -> list[str]:
+    """The paths of the committed OpenAPI contract (what the page may ask for)."""
+    document = json.loads((ROOT / "openapi" / "openapi.json").read_text())
+    return list(document["paths"])
+
+
+def test_the_page_lays_out_lod_rings_by_the_documented_rule(
+    context: Any, server: AppThread
+) -> None:
+    # horizon.js and worldgen.tools.horizon are one rule written twice: the same columns at the
+    # same levels, the same faces with a finer neighbour.
+    page, log = open_viewer(context, server, "seed=9223372036854775808&d=64")  # loads nothing
+    page.wait_for_function("window.worldgenViewer.layout !== undefined")
+    for x, z, radius in [(0, 0, 4096), (1000, -77, 4096), (-5003, 2049, 1500), (31, 33, 300)]:
+        rings = horizon.squares(x, z, radius)
+        expected = {
+            (*c, tuple(horizon.finer_faces(rings, c))) for c in horizon.columns(x, z, radius)
+        }
+        laid = page.evaluate(f"window.worldgenViewer.layout({x}, {z}, {radius})")
+        assert {(lod, cx, cz, tuple(faces)) for lod, cx, cz, faces in laid} == expected
+    assert log.errors == []
+
+
+def test_lod_rings_load_and_show_transitions_where_the_neighbour_is_finer(
+    context: Any, server: AppThread
+) -> None:
+    if not any("/lod/{" in path and "/chunks/" in path for path in contract_paths()):
+        pytest.skip("the contract has no LOD chunk route yet (issue 10)")
+    x, z = 400, -200
+    y = surface_y(x, z) + 60
+    page, log = open_viewer(
+        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-20&d={LOD_DISTANCE}"
+    )
+    state = wait_complete(page)
+    counters = state["counters"]
+    assert state["rings"]
+    assert counters["errors"] == 0, counters["lastError"]
+    assert {int(k) for k, v in counters["lodLoaded"].items() if v > 0} == {0, 1, 2}
+    assert log.errors == []
+    assert undocumented(log.requests, server.url) == []
+    # Every LOD chunk asked for is in a column of the layout at the camera, at its level.
+    rings = horizon.squares(x, z, LOD_DISTANCE)
+    layout = set(horizon.columns(x, z, LOD_DISTANCE))
+    lod_urls = [m.groups() for _, url in log.requests if (m := LOD_CHUNK_URL.search(url))]
+    assert lod_urls
+    for lod, cx, _, cz in lod_urls:
+        assert (int(lod), int(cx), int(cz)) in layout
+    # The client rule: transition nodes shown and morph weights 1 exactly on the faces whose
+    # neighbour is one level finer; some chunk shows one.
+    shown = 0
+    for chunk in page.evaluate("window.worldgenViewer.transitions()"):
+        level, coords = chunk["key"].split("/")
+        cx, _, cz = map(int, coords.split(","))
+        finer = set(horizon.finer_faces(rings, (int(level), cx, cz)))
+        assert set(chunk["shown"]) == finer & set(chunk["parts"])
+        for face, weights in chunk["weights"].items():
+            assert weights == [1 if face in finer else 0] * len(weights), (chunk["key"], face)
+        shown += len(chunk["shown"])
+    assert shown > 0
+    if state["features"]["columns"] or state["features"]["columnRegions"]:
+        assert state["indexRequests"] > 0
+        assert state["indexFailures"] == 0
+
+
+def test_without_lod_routes_in_the_contract_the_page_shows_lod_0(
+    context: Any, server: AppThread
+) -> None:
+    # Feature detection: the same page on a service whose contract lists no LOD or column
+    # route asks only for LOD-0 chunks (a view beyond 1,024 blocks is cut to 1,024).
+    page = context.new_page()
+    log = watch(page)
+
+    def without_lod(route: Any) -> None:
+        document = route.fetch().json()
+        document["paths"] = {k: v for k, v in document["paths"].items() if "/lod/" not in k}
+        route.fulfill(json=document)
+
+    page.route("**/openapi.json", without_lod)
+    page.goto(f"{server.url}/viewer#seed={SEED}&x=0&y=90&z=0&d=4096")
+    page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
+    page.wait_for_function("window.worldgenViewer.state().counters.received >= 10")
+    state = page.evaluate("window.worldgenViewer.state()")
+    assert not state["rings"]
+    assert state["world"]["distance"] == 1024
+    assert not any("/lod/" in url for _, url in log.requests)
     assert log.errors == []
 
 
