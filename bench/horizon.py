@@ -126,33 +126,40 @@ def plan_from_index(
     columns: Sequence[horizon.Column],
     found: Features,
     tally: Tally,
+    connections: int,
 ) -> list[Chunk]:
-    """The chunks to fetch per the server's column index, its top surface range (its requests
-    counted in ``tally``)."""
+    """The chunks to fetch per the server's column index, its top surface range, asked for
+    ``connections`` at a time (its requests counted in ``tally``)."""
     ranges: dict[horizon.Column, tuple[int, int]] = {}
-    if found.column_regions:
-        regions = sorted(
-            {(lod, cx // REGION_COLUMNS, cz // REGION_COLUMNS) for lod, cx, cz in columns}
-        )
-        for lod, rx, rz in regions:
-            answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/regions/{rx}/{rz}.json")
-            region = answer.raise_for_status().json()
-            tally.add(answer)
-            lows, highs = region["surface_min"], region["surface_max"]
-            for j, (low_row, high_row) in enumerate(zip(lows, highs, strict=True)):
-                for i, (low, high) in enumerate(zip(low_row, high_row, strict=True)):
-                    column = (lod, region["cx_min"] + i, region["cz_min"] + j)
-                    ranges[column] = (int(low), int(high))
-    else:
-        for lod, cx, cz in columns:
-            answer = client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json")
-            surface = answer.raise_for_status().json()["surface"]
-            tally.add(answer)
-            ranges[(lod, cx, cz)] = (int(surface["cy_min"]), int(surface["cy_max"]))
+
+    def region(key: tuple[int, int, int]) -> httpx.Response:
+        lod, rx, rz = key
+        url = f"/v1/worlds/{seed}/lod/{lod}/columns/regions/{rx}/{rz}.json"
+        return client.get(url).raise_for_status()
+
+    def column(key: horizon.Column) -> httpx.Response:
+        lod, cx, cz = key
+        return client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json").raise_for_status()
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=connections) as pool:
+        if found.column_regions:
+            keys = {(lod, cx // REGION_COLUMNS, cz // REGION_COLUMNS) for lod, cx, cz in columns}
+            for answer in pool.map(region, sorted(keys)):
+                tally.add(answer)
+                document = answer.json()
+                lod, lows, highs = document["lod"], document["surface_min"], document["surface_max"]
+                for j, (low_row, high_row) in enumerate(zip(lows, highs, strict=True)):
+                    for i, (low, high) in enumerate(zip(low_row, high_row, strict=True)):
+                        key = (lod, document["cx_min"] + i, document["cz_min"] + j)
+                        ranges[key] = (int(low), int(high))
+        else:
+            for key, answer in zip(columns, pool.map(column, columns), strict=True):
+                tally.add(answer)
+                surface = answer.json()["surface"]
+                ranges[key] = (int(surface["cy_min"]), int(surface["cy_max"]))
     out = []
-    for column in columns:
-        lod, cx, cz = column
-        low, high = ranges[column]
+    for lod, cx, cz in columns:
+        low, high = ranges[(lod, cx, cz)]
         out += [(lod, cx, cy, cz) for cy in range(high, low - 1, -1)]  # empty if low > high
     return out
 
@@ -241,7 +248,8 @@ def timed_run(
         started = time.perf_counter()
         index = Tally()
         if found.column_index:
-            chunks, source = plan_from_index(client, seed, columns, found, index), "index"
+            plan = plan_from_index(client, seed, columns, found, index, connections)
+            chunks, source = plan, "index"
         else:
             chunks, source = _STAND_IN[(seed, tuple(columns))], "surface"
         if batched:
