@@ -180,7 +180,12 @@ def test_requests_out_of_range_are_cancelled(context: Any, server: AppThread) ->
           return count;
         }"""
     )
-    page.wait_for_function(f"window.worldgenViewer.state().counters.aborted >= {in_flight}")
+    # Each was aborted, or (its body already in) parsed and thrown away.
+    page.wait_for_function(
+        "(({aborted, discarded}) => aborted + discarded)(window.worldgenViewer.state().counters)"
+        f" >= {in_flight}"
+    )
+    assert page.evaluate("window.worldgenViewer.state().counters.aborted") > 0
     wait_complete(page)
     assert all(
         int(key.split(",")[0]) > 0 for key in page.evaluate("window.worldgenViewer.loadedKeys()")

@@ -226,7 +226,8 @@ async function start() {
     $('overlay').textContent = [
       `seed ${world.seed} · ${world.preset} · view ${world.distance} blocks`,
       `GLB ${features.meshoptParameter ? 'meshopt' : features.quantize ? 'quantized' : 'plain'}` +
-        ` · LOD ${streamer.rings ? `rings (${lodMix(c.lodLoaded)})` : '0 only'}` +
+        ` · LOD ${streamer.rings ? `rings (${lodMix(c.lodLoaded)}), ` +
+          `${c.transitionsShown} transitions shown` : '0 only'}` +
         ` · column index ${index === null ? 'none' : `${index.requests} requests`}`,
       `chunks ${c.loaded} loaded (${c.withMesh} with mesh) · ${c.inFlight} in flight · ` +
         `${c.missing} to load${c.complete ? ' · complete' : ''}`,

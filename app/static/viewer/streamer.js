@@ -108,7 +108,7 @@ export class ChunkStreamer {
       wanted: 0, missing: 0, loaded: 0, withMesh: 0, inFlight: 0, requested: 0, received: 0,
       aborted: 0, unloaded: 0, retried: 0, errors: 0, bytesDecoded: 0, triangles: 0, meshopt: 0,
       xcache: {}, complete: false, firstMeshAt: null, completeAt: null, lastError: null,
-      lodLoaded: {}, transitionsShown: 0, indexRequests: 0,
+      discarded: 0, lodLoaded: {}, transitionsShown: 0,
     };
   }
 
@@ -383,8 +383,9 @@ export class ChunkStreamer {
       this.counters.bytesDecoded += buffer.byteLength;
       this.counters.xcache[cache] = (this.counters.xcache[cache] || 0) + 1;
       const gltf = await this.parse(buffer);
-      if (!current()) {
+      if (!current()) { // it fell out of range after its body had arrived: too late to abort
         dispose(gltf.scene, this.material);
+        this.counters.discarded += 1;
         return;
       }
       this.show(entry, gltf);
