@@ -9,13 +9,14 @@ repeats the same requests on the same server, answered from its memory tier):
   holds the top surface, as GLB at its level (``/v1/worlds/{seed}/lod/{k}/chunks/...``);
 - **baseline**: LOD 0 only out to 1,024 blocks (today's client), the same way.
 
-Each is fetched as plain GLB with ``Accept-Encoding: br``, and as meshopt GLB (when the contract
-lists ``compression=meshopt``) with the same header; ``--connections`` keep-alive connections
-at once (a browser opens six per host), nearest columns first. Figures: requests (column index
-requests included), bytes on the wire (response bodies as sent, compressed), wall time from the
-first request to the last byte. Where the batch endpoint takes the level of a chunk, the meshopt
-rows also run batched (up to the server's ``batch_max_chunks`` per POST): requests are then
-batches.
+Each is fetched as plain GLB, as quantized GLB (``quantize=true``) and as meshopt GLB (when the
+contract lists ``compression=meshopt``), always with ``Accept-Encoding: br``, ``--connections``
+keep-alive connections at once (a browser opens six per host), nearest columns first. Figures:
+requests (column index requests included), bytes on the wire (response bodies as sent,
+compressed), wall time from the first request to the last byte. The meshopt rows also run
+batched (``POST /v1/worlds/{seed}/batch``, up to the server's ``batch_max_chunks`` a POST, a
+chunk's level in its item; on a server whose batches take no level, only the baseline):
+requests are then batches, and a batch stream is not compressed.
 
 Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{lod}/columns/...``, its
 ``surface`` range: the chunks the top surface may cross) when the server has it (one region
@@ -58,7 +59,6 @@ HORIZON_BLOCKS = 4096
 BASELINE_BLOCKS = 1024
 REGION_COLUMNS = 16
 """Columns per side of one region request of the column index."""
-TARGETS = {"requests": 600, "br MB": 25.0, "meshopt MB": 12.0, "cold s": 3.0}
 
 Chunk = tuple[int, int, int, int]
 """(lod, cx, cy, cz)."""
@@ -112,9 +112,13 @@ def features(client: httpx.Client) -> Features:
     )
 
 
-def chunk_url(seed: int, chunk: Chunk, meshopt: bool) -> str:
+GLB_QUERIES = {"plain": "", "quantized": "?quantize=true", "meshopt": "?compression=meshopt"}
+"""The GLB variants fetched, by name: their query strings."""
+
+
+def chunk_url(seed: int, chunk: Chunk, glb: str) -> str:
     lod, cx, cy, cz = chunk
-    query = "?compression=meshopt" if meshopt else ""
+    query = GLB_QUERIES[glb]
     if lod == 0:
         return f"/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.glb{query}"
     return f"/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.glb{query}"
@@ -190,14 +194,14 @@ def plan_from_surface(world: World, columns: Sequence[horizon.Column]) -> list[C
 
 
 def fetch_each(
-    client: httpx.Client, seed: int, chunks: Iterable[Chunk], meshopt: bool, connections: int
+    client: httpx.Client, seed: int, chunks: Iterable[Chunk], glb: str, connections: int
 ) -> Tally:
     """GET every chunk, ``connections`` at a time; a 503 is retried after its Retry-After."""
     tally = Tally()
 
     def one(chunk: Chunk) -> httpx.Response:
         while True:
-            answer = client.get(chunk_url(seed, chunk, meshopt))
+            answer = client.get(chunk_url(seed, chunk, glb))
             if answer.status_code != 503:
                 return answer.raise_for_status()
             time.sleep(float(answer.headers.get("retry-after", "1")))
@@ -209,7 +213,7 @@ def fetch_each(
 
 
 def fetch_batched(
-    client: httpx.Client, seed: int, chunks: Sequence[Chunk], meshopt: bool, most: int
+    client: httpx.Client, seed: int, chunks: Sequence[Chunk], glb: str, most: int
 ) -> Tally:
     """POST the chunks in batches of at most ``most`` (the server's limit)."""
     tally = Tally()
@@ -218,7 +222,8 @@ def fetch_batched(
         body: dict[str, Any] = {
             "format": "glb",
             "preset": PRESET,
-            "compression": "meshopt" if meshopt else "none",
+            "quantize": glb == "quantized",
+            "compression": "meshopt" if glb == "meshopt" else "none",
             # [cx, cy, cz] at level 0 (every server), [cx, cy, cz, lod] at another level.
             "chunks": [[cx, cy, cz, lod] if lod else [cx, cy, cz] for lod, cx, cy, cz in part],
         }
@@ -235,7 +240,7 @@ def timed_run(
     seed: int,
     columns: Sequence[horizon.Column],
     world: World,
-    meshopt: bool,
+    glb: str,
     batched: bool,
     connections: int,
 ) -> tuple[Tally, str]:
@@ -253,9 +258,9 @@ def timed_run(
         else:
             chunks, source = _STAND_IN[(seed, tuple(columns))], "surface"
         if batched:
-            tally = fetch_batched(client, seed, chunks, meshopt, found.batch_max_chunks)
+            tally = fetch_batched(client, seed, chunks, glb, found.batch_max_chunks)
         else:
-            tally = fetch_each(client, seed, chunks, meshopt, connections)
+            tally = fetch_each(client, seed, chunks, glb, connections)
         tally.seconds = time.perf_counter() - started
     tally.chunks = len(chunks)
     tally.requests += index.requests
@@ -312,18 +317,18 @@ def main(argv: list[str] | None = None) -> int:
         if not found.column_index:
             for columns in scenarios.values():
                 _STAND_IN[(args.seed, tuple(columns))] = plan_from_surface(world, columns)
-        kinds = [("glb", False, False)]
+        kinds = [("plain", "plain", False), ("quantized", "quantized", False)]
         if found.meshopt:
-            kinds += [("meshopt", True, False), ("meshopt batched", True, True)]
+            kinds += [("meshopt", "meshopt", False), ("meshopt batched", "meshopt", True)]
         for name, columns in scenarios.items():
-            for kind, meshopt, batched in kinds:
+            for kind, glb, batched in kinds:
                 if batched and not found.batch_lod and any(c[0] for c in columns):
                     continue  # the batch endpoint does not take levels
                 server = _server(Path(scratch) / f"{name}-{kind}")
                 with server:
                     for state in ("cold", "warm"):
                         tally, source = timed_run(
-                            server.url, args.seed, columns, world, meshopt, batched,
+                            server.url, args.seed, columns, world, glb, batched,
                             args.connections,
                         )  # fmt: skip
                         rows.append((name, kind, state, len(columns), source, tally))
