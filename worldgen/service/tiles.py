@@ -4,9 +4,10 @@
 I/O, so revalidation (304) costs nothing; ``render_tile_value`` renders it (in a worker
 thread) into the value the store keeps. Key layout::
 
-    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:tile:<z>/<x>/<y>:<tile pixels>
+    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:tile:<z>/<x>/<y>:<tile pixels>:png<level>
 
-The ``tile`` field keeps tile keys apart from chunk keys (a chunk size there) and map keys.
+The ``tile`` field keeps tile keys apart from chunk keys (a chunk size there) and map keys; the
+PNG's zlib level (``tiles.PNG_LEVEL``) is in the key as the bytes depend on it.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def _prepare(request: TileRequest) -> PreparedTile:
     z, x, y = tiles.check_tile(request.z, request.x, request.y)
     world = cached_world(request.seed, request.preset)
     fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "tile")
-    key = ":".join((*fields, f"{z}/{x}/{y}", str(tiles.TILE_PIXELS)))
+    key = ":".join((*fields, f"{z}/{x}/{y}", str(tiles.TILE_PIXELS), f"png{tiles.PNG_LEVEL}"))
     return PreparedTile(request=request, key=ChunkKey(key=key, etag=etag_of(key)))
 
 

@@ -27,6 +27,10 @@ from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 TILE_PIXELS = 256
 """Pixels per tile side: the web map convention (Leaflet, OpenLayers, TileJSON)."""
+PNG_LEVEL = 3
+"""zlib level of the tile PNGs: level 6 (Pillow's default) took 18-26 ms of a ~100 ms cold tile
+for 10 % fewer bytes; level 3 takes ~5 ms. Part of the tile key (``service/tiles.py``): the bytes
+of a tile change with it."""
 MAX_ZOOM = 6
 """One block per pixel; zoom 0 is ``2 ** 6 = 64`` blocks per pixel, topdown.MAX_SCALE."""
 MARGIN = 1
@@ -89,5 +93,5 @@ def render_tile(world: World, z: int, x: int, y: int, *, threads: int = 1) -> by
     surface = topdown.top_surface(world, xs, zs, threads=threads)
     pixels = topdown.colorize(surface, scale)[MARGIN:-MARGIN, MARGIN:-MARGIN]
     buffer = io.BytesIO()
-    Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
+    Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG", compress_level=PNG_LEVEL)
     return buffer.getvalue()
