@@ -1,12 +1,14 @@
 """Screenshots of the service's pages for the README, and the viewer's measured figures.
 
     python scripts/screenshots.py viewer   # docs/viewer.png; first frame, complete view, MB
+    python scripts/screenshots.py horizon  # docs/horizon.png: the same at 4,096 blocks, LOD rings
     python scripts/screenshots.py map      # docs/mappage.png
 
 Starts the service (uvicorn, a fresh disk cache in a temporary directory) and drives the
 system's Chromium through Playwright, as the page tests do. The viewer is measured twice at a
-512-block view: cold (nothing generated yet) and warm (the server's cache filled, a new
-browser profile); times are from navigation start, bytes as the browser received them.
+512-block view (``horizon``: 4,096 blocks, which needs the LOD chunk routes): cold (nothing
+generated yet) and warm (the server's cache filled, a new browser profile); times are from
+navigation start, bytes as the browser received them.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ CHROMIUM_ARGS = [
 VIEWPORT: ViewportSize = {"width": 1280, "height": 720}
 VIEW = "seed=42&x=430&y=75&z=840&yaw=25&pitch=-12&d=512"
 """On the south coast of the map in docs/map.png, looking north-north-east to its peaks."""
+HORIZON_VIEW = "seed=42&x=430&y=160&z=840&yaw=25&pitch=-8&d=4096"
+"""The same place from higher up, seeing 4,096 blocks with LOD rings."""
 MAP_VIEW = "seed=42&x=600&z=300&zoom=4"
 MEASURE_VIEWPORT: ViewportSize = {"width": 640, "height": 360}
 COMPLETE_TIMEOUT_S = 3600  # a cold 512-block view on a busy two-core machine
@@ -53,7 +57,9 @@ def service(cache_dir: pathlib.Path) -> AppThread:
     return AppThread(lambda port: create_app(Settings(cache_dir=cache_dir, port=port, warmup=True)))
 
 
-def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) -> dict[str, Any]:
+def measure_viewer(
+    browser: Browser, url: str, view: str, screenshot: pathlib.Path | None
+) -> dict[str, Any]:
     """Open the viewer in a fresh browser context, wait for the complete view, report.
 
     The view is measured in a small window (software WebGL shares the cores with the server
@@ -61,7 +67,7 @@ def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) 
     """
     context = browser.new_context(viewport=MEASURE_VIEWPORT)
     page = context.new_page()
-    page.goto(f"{url}/viewer#{VIEW}")
+    page.goto(f"{url}/viewer#{view}")
     page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
     deadline = time.monotonic() + COMPLETE_TIMEOUT_S
     while True:
@@ -92,12 +98,14 @@ def measure_viewer(browser: Browser, url: str, screenshot: pathlib.Path | None) 
         "mb_decoded": round(counters["bytesDecoded"] / 1e6, 2),
         "triangles": counters["triangles"],
         "x_cache": counters["xcache"],
+        "chunks_per_level": counters["lodLoaded"],
+        "column_index_requests": state["indexRequests"],
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("page", choices=["viewer", "map"])
+    parser.add_argument("page", choices=["viewer", "horizon", "map"])
     args = parser.parse_args(argv)
     with (
         tempfile.TemporaryDirectory() as cache,
@@ -106,11 +114,13 @@ def main(argv: list[str] | None = None) -> int:
     ):
         url = running.url
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        if args.page == "viewer":
-            cold = measure_viewer(browser, url, ROOT / "docs" / "viewer.png")
-            print(json.dumps({"view": VIEW, "cold": cold}), flush=True)
-            warm = measure_viewer(browser, url, None)
-            print(json.dumps({"view": VIEW, "warm": warm}), flush=True)
+        if args.page in ("viewer", "horizon"):
+            view = VIEW if args.page == "viewer" else HORIZON_VIEW
+            picture = ROOT / "docs" / ("viewer.png" if args.page == "viewer" else "horizon.png")
+            cold = measure_viewer(browser, url, view, picture)
+            print(json.dumps({"view": view, "cold": cold}), flush=True)
+            warm = measure_viewer(browser, url, view, None)
+            print(json.dumps({"view": view, "warm": warm}), flush=True)
         else:
             context = browser.new_context(viewport=VIEWPORT)
             page = context.new_page()
