@@ -101,6 +101,7 @@ export class ChunkStreamer {
     this.sceneVersion = 0; // counts meshes added to and removed from the scene
     this.tops = new Map(); // column key -> cy of the highest chunk with a mesh found in it
     this.lastUpdate = -Infinity;
+    this.pendingColumns = 0;
     this.frustum = new THREE.Frustum();
     this.matrix = new THREE.Matrix4();
     this.box = new THREE.Box3();
@@ -142,7 +143,7 @@ export class ChunkStreamer {
     }
     missing.sort((a, b) => a.rank - b.rank);
     this.counters.wanted = wanted.length;
-    this.counters.missing = missing.length + waiting;
+    this.counters.missing = missing.length + waiting + this.pendingColumns;
     for (const chunk of missing) {
       if (this.counters.inFlight >= MAX_IN_FLIGHT) break;
       this.load(chunk);
@@ -170,6 +171,7 @@ export class ChunkStreamer {
     const chunks = [];
     const camX = Math.floor(position.x / n);
     const camZ = Math.floor(position.z / n);
+    this.pendingColumns = 0; // waiting for the index: the view is not complete
     for (const [lod, cx, cz] of this.columnsAround(position)) {
       const side = n * 2 ** lod;
       const dx = (cx + 0.5) * side - position.x;
@@ -191,7 +193,10 @@ export class ChunkStreamer {
         continue;
       }
       const range = this.index === null ? false : this.index.range(lod, cx, cz);
-      if (range === undefined) continue; // asked for; the column waits for its range
+      if (range === undefined) { // asked for; the column waits for its range
+        this.pendingColumns += 1;
+        continue;
+      }
       if (range !== false) {
         for (let cy = range.max; cy >= range.min; cy--) want(cy);
         continue;
