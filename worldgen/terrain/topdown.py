@@ -541,13 +541,18 @@ def top_surface(
     """The top of the columns (x, z) for x in ``xs``, z in ``zs`` (1D int arrays, z ascending).
 
     Tiles of ``TILE`` x ``TILE`` columns run in ``threads`` threads (default: one per core);
-    the kernel releases the GIL. The result does not depend on the tiling.
+    the kernel releases the GIL. On one thread the whole grid is one tile (no lattice column
+    is evaluated twice at tile edges: ~5 % of a map tile). The result does not depend on the
+    tiling.
     """
     x_blocks = np.asarray(xs, dtype=np.int64)
     z_blocks = np.asarray(zs, dtype=np.int64)
     if np.any(np.diff(z_blocks) < 0):
         raise InvalidArgumentValue("zs must be ascending", parameter="zs")
     nz, nx = z_blocks.size, x_blocks.size
+    workers = threads or os.cpu_count() or 1
+    if workers == 1:
+        return _tile_surface(world, x_blocks, z_blocks)
     tiles = [(k, i) for k in range(0, nz, TILE) for i in range(0, nx, TILE)]
     height = np.zeros((nz, nx), dtype=np.int64)
     material = np.zeros((nz, nx), dtype=np.uint8)
@@ -560,7 +565,6 @@ def top_surface(
         material[k : k + TILE, i : i + TILE] = part.material
         water[k : k + TILE, i : i + TILE] = part.water_depth
 
-    workers = threads or os.cpu_count() or 1
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(run, tiles))
     return Surface(height=height, material=material, water_depth=water)
