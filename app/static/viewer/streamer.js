@@ -130,7 +130,7 @@ export class ChunkStreamer {
     this.matrix.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse);
     this.frustum.setFromProjectionMatrix(this.matrix);
     const wanted = this.wanted(camera.position);
-    this.release(camera.position);
+    this.release(camera.position, new Set(wanted.map((chunk) => chunk.key)));
     const missing = [];
     let waiting = 0;
     for (const chunk of wanted) {
@@ -287,9 +287,10 @@ export class ChunkStreamer {
   }
 
   /** Abort requests and unload chunks that are out of range of ``position``: beyond the view
-   * distance plus HYSTERESIS_CHUNKS or outside the band (the disc), or in a column that is not
-   * in the ring layout at its level (rings). */
-  release(position) {
+   * distance plus HYSTERESIS_CHUNKS, or outside the band and not ``wanted`` (a key set: the
+   * column index may list chunks outside the band) (the disc); in a column that is not in the
+   * ring layout at its level (rings). */
+  release(position, wanted) {
     const n = this.bounds.chunkSize;
     if (this.rings) {
       for (const [key, entry] of this.entries) {
@@ -304,7 +305,8 @@ export class ChunkStreamer {
     for (const [key, entry] of this.entries) {
       const dx = (entry.cx + 0.5) * n - position.x;
       const dz = (entry.cz + 0.5) * n - position.z;
-      if (dx * dx + dz * dz > keep * keep || entry.cy < low || entry.cy > high) {
+      const outside = entry.cy < low || entry.cy > high;
+      if (dx * dx + dz * dz > keep * keep || (outside && !wanted.has(key))) {
         this.drop(key, entry);
       }
     }
