@@ -146,8 +146,10 @@ Ints = npt.NDArray[np.int64]
 Packed = tuple[Floats, Ints, Floats, Ints, Floats, Ints]
 """A world's packed parameters: layers, seeds, splines, spline counts, scalars, permutation
 tables (``params``)."""
-Cache = tuple[Floats, Ints, Floats, Ints]
-"""columns, column_tags, values, value_tags (see :func:`_column`)."""
+Cache = tuple[Floats, Ints, Floats, Ints, Ints]
+"""columns, column_tags, values, value_tags (see :func:`_column`), starts: (RING, mx, 2) int64,
+per lattice cell column the top voxel of its first cell that can be solid and the z slot it
+was found for (see :func:`_top_of_column`)."""
 Geometry = tuple[int, int, int]
 """cell (blocks between lattice columns), cell_y (between lattice levels), level0 (the
 lowest lattice level held)."""
@@ -344,19 +346,32 @@ def _top_of_column(
     """
     min_y, max_y = world_y
     scalars = packed[4]
-    columns = cache[0]
+    columns, starts = cache[0], cache[4]
     xs, fx, zs, fz = x_slots[1], x_fracs[1], z_slots[1], z_fracs[1]
-    # Highest lattice level whose terrain can be positive: y < height + amplitude.
-    reach = -np.inf
-    for dk in range(2):
-        for di in range(2):
-            ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
-            amplitude = max(columns[ring, xs + di, 1], 0.0)
-            reach = max(reach, columns[ring, xs + di, 0] + amplitude)
-    cell_y = geometry[1]
-    top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
-    y = min((top_level + 1) * cell_y - 1, max_y - 1)
-    level0 = geometry[2]
+    cell_y, level0 = geometry[1], geometry[2]
+    here = zs % _RING
+    if starts[here, xs, 1] == zs:
+        y = starts[here, xs, 0]  # another column of this lattice cell found it
+    else:
+        # Highest lattice level whose terrain can be positive: y < height + amplitude.
+        reach = -np.inf
+        for dk in range(2):
+            for di in range(2):
+                ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
+                amplitude = max(columns[ring, xs + di, 1], 0.0)
+                reach = max(reach, columns[ring, xs + di, 0] + amplitude)
+        top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
+        y = min((top_level + 1) * cell_y - 1, max_y - 1)
+        # Down to the first lattice cell with a voxel that can be solid: the same for every
+        # column of the cell (whether a cell can be solid depends on its corners only).
+        while y >= min_y:
+            if _cell_can_be_solid(
+                packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache
+            ):
+                break
+            y = max((y // cell_y) * cell_y, min_y) - 1
+        starts[here, xs, 0] = y
+        starts[here, xs, 1] = zs
     found = False
     while y >= min_y and not found:
         # The voxels from y down to the bottom of its lattice cell, unless none can be solid.
@@ -456,7 +471,10 @@ def _surface_kernel(
         _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
         _borrowed(packed[3]), _borrowed(packed[4]), _borrowed(packed[5]),
     )  # fmt: skip
-    cache = (_borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]))
+    cache = (
+        _borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]),
+        _borrowed(cache[4]),
+    )  # fmt: skip
     lat_x, lat_z = _borrowed(lat_x), _borrowed(lat_z)
     x_slots, x_fracs = _borrowed(x_slots), _borrowed(x_fracs)
     z_slots, z_fracs = _borrowed(z_slots), _borrowed(z_fracs)
@@ -511,6 +529,7 @@ def _tile_surface(world: World, xs: npt.NDArray[np.int64], zs: npt.NDArray[np.in
         np.full((_RING, mx), -1, dtype=np.int64),
         np.zeros((levels, _RING, mx, 2), dtype=np.float64),
         np.full((levels, _RING, mx), -1, dtype=np.int64),
+        np.full((_RING, mx, 2), -1, dtype=np.int64),
     )
     arrays = (
         packed.layers,
