@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import StreamingResponse
 from fastapi.routing import APIRoute
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, field_validator
 from starlette.types import Receive, Scope, Send
 
 from app.dependencies import SeedPath, get_service, get_settings
@@ -34,6 +34,7 @@ from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.terrain import presets
+from worldgen.terrain.lod import MAX_LOD
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without
@@ -50,7 +51,8 @@ BATCH_RETRY_SECONDS = 2.0
 
 
 class BatchRequest(BaseModel):
-    """Chunks to fetch in one request, all of one format and preset.
+    """Chunks to fetch in one request, all of one format, preset and level of detail (a client
+    of several levels sends a batch per level).
 
     The number of chunks is bounded by the server's ``batch_max_chunks`` (413 beyond it), and
     the body by the service's 1 MiB limit.
@@ -71,11 +73,27 @@ class BatchRequest(BaseModel):
     compression: Literal["none", "meshopt"] = Field(
         "none", description="glb only: EXT_meshopt_compression (implies quantize)."
     )
+    lod: int = Field(
+        0,
+        ge=0,
+        le=MAX_LOD,
+        description=f"Level of detail of every chunk, 0..{MAX_LOD} (coordinates count chunks "
+        "of 32 * 2^lod blocks); each frame's header repeats it as `lod`.",
+    )
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
         description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
         min_length=1,
         max_length=MAX_BATCH_CHUNKS,
     )
+
+    @field_validator("lod", mode="before")
+    @classmethod
+    def _integer_lod(cls, value: object) -> object:
+        """A level is a JSON integer (``1`` or ``1.0``, as JSON Schema counts them), never a
+        string or a boolean."""
+        if isinstance(value, bool | str):
+            raise ValueError(f"lod must be an integer in [0, {MAX_LOD}], got {value!r}")
+        return value
 
 
 class _BoundedBatchBody(Request):
@@ -178,10 +196,16 @@ async def _frame(
     service: ChunkService, seed: int, batch: BatchRequest, coords: tuple[int, int, int]
 ) -> tuple[bool, bytes]:
     """One chunk's frame, and whether it holds the chunk (else its problem document)."""
-    header: dict[str, object] = {"chunk": list(coords)}
+    header: dict[str, object] = {"chunk": list(coords), "lod": batch.lod}
     try:
         request = ChunkRequest(
-            seed, *coords, batch.format, batch.preset, batch.quantize, compression=batch.compression
+            seed,
+            *coords,
+            batch.format,
+            batch.preset,
+            batch.quantize,
+            compression=batch.compression,
+            lod=batch.lod,
         )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:

@@ -1,0 +1,535 @@
+"""GLB of level-of-detail chunks: named body and transition nodes, six morph targets on the body,
+Khronos glTF-Validator clean in the plain, quantized and meshopt layouts, decoded back by
+pygltflib and three.js; LOD 0 unchanged.
+
+The surface here is built by hand (a few triangles with known displacements), so every decoded
+value has a reference; ``test_real_lod_chunks_validate`` runs the real chunks too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import struct
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import meshopt
+import numpy as np
+import numpy.typing as npt
+import pygltflib
+import pytest
+import scipy.spatial
+from gltf_validator import decode_with_three, validate
+
+from worldgen import World
+from worldgen.errors import InvalidArgumentValue
+from worldgen.formats import chunk_mesh, gltf
+from worldgen.formats.chunk import encode_chunk, get_format
+from worldgen.mesh import LodMesh, Mesh
+from worldgen.terrain import Chunk, materials
+from worldgen.terrain.lod import FACES
+
+SEED = 42
+LOD = 2
+SPACING = 2**LOD
+SIDE = 32 * SPACING  # blocks on a side of a LOD-2 chunk
+VARIANTS = {"plain": (False, "none"), "quantized": (True, "none"), "meshopt": (False, "meshopt")}
+TRANSITION_NAMES = [
+    "transition-x",
+    "transition+x",
+    "transition-y",
+    "transition+y",
+    "transition-z",
+    "transition+z",
+]
+
+
+def _mesh(positions: list[list[float]], triangles: list[list[int]], material: int) -> Mesh:
+    count = len(positions)
+    normals = np.zeros((count, 3), np.float32)
+    normals[:, 1] = 1.0
+    return Mesh(
+        positions=np.array(positions, np.float32),
+        normals=normals,
+        indices=np.array(triangles, np.uint32),
+        materials=np.full(count, material, np.uint8),
+    )
+
+
+def hand_surface() -> LodMesh:
+    """A flat square at y = 40 blocks over the chunk, in two materials; its vertices on the -x
+    face move 1.5 blocks inward under target ``-x`` and its +z corner vertex 0.75 up under
+    ``+z``. A transition strip on -x (in the slab x in [0, 1.5]); the other faces have no
+    transition triangles."""
+    body = _mesh(
+        [[0, 40, 0], [SIDE, 40, 0], [SIDE, 40, SIDE], [0, 40, SIDE], [SIDE / 2, 40, SIDE / 2]],
+        [[0, 4, 1], [1, 4, 2], [2, 4, 3], [3, 4, 0]],
+        materials.GRASS,
+    )
+    assert body.materials is not None
+    body = dataclasses.replace(
+        body,
+        materials=np.array(
+            [materials.GRASS] * 2 + [materials.STONE, materials.GRASS, materials.STONE], np.uint8
+        ),
+    )
+    body_morph = np.zeros((6, body.vertex_count, 3), np.float32)
+    body_morph[FACES.index("-x"), [0, 3], 0] = 1.5
+    body_morph[FACES.index("+z"), 2, 1] = 0.75
+    strip = _mesh(
+        [[0, 40, 0], [1.5, 40, 0], [0, 40, SIDE / 2], [1.5, 40, SIDE], [0, 40, SIDE]],
+        [[0, 2, 1], [1, 2, 3], [2, 4, 3]],
+        materials.SAND,
+    )
+    empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
+    transitions = tuple(strip if face == "-x" else empty for face in FACES)
+    return LodMesh(body, body_morph, transitions)
+
+
+@pytest.fixture(scope="module")
+def chunk() -> Chunk:
+    """A LOD-2 chunk high in the sky (no water, no terrain: the hand surface is all there is)."""
+    return World(SEED).chunk(0, 1, 0, lod=LOD)
+
+
+def hand_glb(chunk: Chunk, variant: str) -> bytes:
+    quantize, compression = VARIANTS[variant]
+    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    targets = chunk_mesh.lod_targets(chunk)
+    return gltf.encode_lod_glb(content, chunk.origin, SPACING, targets, quantize, compression)
+
+
+def glb_json(glb: bytes) -> dict[str, Any]:
+    length, kind = struct.unpack_from("<II", glb, 12)
+    assert kind == gltf.CHUNK_JSON
+    document: dict[str, Any] = json.loads(glb[20 : 20 + length])
+    return document
+
+
+_DTYPES = {
+    gltf.FLOAT: np.float32,
+    gltf.SHORT: np.int16,
+    gltf.UNSIGNED_SHORT: np.uint16,
+    gltf.UNSIGNED_INT: np.uint32,
+}
+
+
+def _view_bytes(document: pygltflib.GLTF2, index: int) -> bytes:
+    view = document.bufferViews[index]
+    return document.binary_blob()[view.byteOffset : view.byteOffset + view.byteLength]
+
+
+def accessor_values(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.float64]:
+    """(count, 3) float64 values of a VEC3 accessor of a plain or quantized GLB: strided, or
+    sparse over zeros (as the LOD morph targets outside meshopt are)."""
+    accessor = document.accessors[index]
+    dtype = np.dtype(_DTYPES[accessor.componentType])
+    if accessor.bufferView is None:
+        values = np.zeros((accessor.count, 3), np.float64)
+        sparse = accessor.sparse
+        if sparse is not None:
+            where = np.frombuffer(
+                _view_bytes(document, sparse.indices.bufferView),
+                _DTYPES[sparse.indices.componentType],
+                sparse.count,
+            )
+            moved = np.frombuffer(_view_bytes(document, sparse.values.bufferView), dtype)
+            values[where] = moved[: 3 * sparse.count].reshape(-1, 3)
+        return values
+    view = document.bufferViews[accessor.bufferView]
+    blob = _view_bytes(document, accessor.bufferView)
+    rows = np.frombuffer(blob, np.uint8).reshape(accessor.count, view.byteStride)
+    strided = np.ascontiguousarray(rows[:, : 3 * dtype.itemsize]).view(dtype)
+    return strided.reshape(accessor.count, 3).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def files(chunk: Chunk, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The hand surface in every variant, and real LOD chunks (surface and sky) in each."""
+    folder = tmp_path_factory.mktemp("lod-glb")
+    world = World(SEED)
+    real = {"surface": world.chunk(0, 0, 0, lod=1), "sky": world.chunk(0, 1, 0, lod=3)}
+    paths = {}
+    for variant, (quantize, compression) in VARIANTS.items():
+        paths[f"hand {variant}"] = folder / f"hand-{variant}.glb"
+        paths[f"hand {variant}"].write_bytes(hand_glb(chunk, variant))
+        for name, real_chunk in real.items():
+            path = folder / f"{name}-{variant}.glb"
+            encoded = encode_chunk(
+                world, real_chunk, get_format("glb"), quantize=quantize, compression=compression
+            )
+            path.write_bytes(encoded.data)
+            paths[f"{name} {variant}"] = path
+    return paths
+
+
+@pytest.fixture(scope="module")
+def reports(files: dict[str, Path]) -> dict[str, dict[str, Any]]:
+    return dict(zip(files, validate(list(files.values())), strict=True))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("content", ["hand", "surface", "sky"])
+def test_validator_reports_no_errors_or_warnings(
+    reports: dict[str, dict[str, Any]], content: str, variant: str
+) -> None:
+    report = reports[f"{content} {variant}"]
+    problems = [m for m in report["messages"] if m["severity"] in ("error", "warning")]
+    assert (report["errors"], report["warnings"], problems) == (0, 0, [])
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant: str) -> None:
+    document = glb_json(hand_glb(chunk, variant))
+    root, *children = document["nodes"]
+    assert document["scenes"] == [{"nodes": [0]}]
+    assert root["name"] == "chunk"
+    assert root["translation"] == list(chunk.origin) == [0, SIDE, 0]
+    assert "mesh" not in root
+    quantized = variant != "plain"
+    # Quantized: counts of half the level's step (the finer level's step, where levels meet).
+    assert root.get("scale") == ([SPACING * gltf.POSITION_STEP / 2] * 3 if quantized else None)
+    assert [document["nodes"][i]["name"] for i in root["children"]] == ["body", "transition-x"]
+    assert [c["name"] for c in children] == ["body", "transition-x"]
+    body, strip = (document["meshes"][child["mesh"]] for child in children)
+    assert (body["name"], strip["name"]) == ("body", "transition-x")
+    assert all("targets" not in primitive for primitive in strip["primitives"])
+    assert "extras" not in strip
+    assert "weights" not in strip
+    for mesh in [body]:
+        assert mesh["extras"] == {"targetNames": list(FACES)}
+        assert mesh["weights"] == [0.0] * 6
+        for primitive in mesh["primitives"]:
+            assert len(primitive["targets"]) == 6
+            for target in primitive["targets"]:
+                accessor = document["accessors"][target["POSITION"]]
+                assert accessor["componentType"] == (gltf.SHORT if quantized else gltf.FLOAT)
+                # Sparse over zeros (only moved vertices stored) but under meshopt, dense.
+                assert ("sparse" in accessor or "bufferView" not in accessor) == (
+                    variant != "meshopt"
+                )
+                assert "min" in accessor
+                assert "max" in accessor
+    names = [
+        [document["materials"][p["material"]]["name"] for p in m["primitives"]]
+        for m in document["meshes"]
+    ]
+    assert names == [["stone", "grass"], ["sand"]]  # by material id
+
+
+def test_transition_node_names_are_stable() -> None:
+    assert [chunk_mesh.transition_node(face) for face in FACES] == TRANSITION_NAMES
+    assert chunk_mesh.BODY_NODE == "body"
+
+
+def _decoded(document: pygltflib.GLTF2, mesh_index: int) -> tuple[Any, list[Any]]:
+    """(positions, [displacement per target]) of a mesh's first primitive, in blocks."""
+    scale = document.nodes[0].scale[0] if document.nodes[0].scale else 1.0
+    primitive = document.meshes[mesh_index].primitives[0]
+    positions = accessor_values(document, primitive.attributes.POSITION) * scale
+    targets = [accessor_values(document, t["POSITION"]) * scale for t in primitive.targets or []]
+    return positions, targets
+
+
+@pytest.mark.parametrize("variant", ["plain", "quantized"])
+def test_morph_targets_decode_to_the_displacements(chunk: Chunk, variant: str) -> None:
+    document = pygltflib.GLTF2.load_from_bytes(hand_glb(chunk, variant))
+    step = SPACING * gltf.POSITION_STEP if variant == "quantized" else 0.0
+    surface = hand_surface()
+    no_targets = np.zeros((0, surface.transitions[0].vertex_count, 3), np.float32)
+    for mesh_index, (mesh, morph) in enumerate(
+        [(surface.body, surface.body_shifts), (surface.transitions[0], no_targets)]
+    ):
+        positions, targets = _decoded(document, mesh_index)
+        assert len(targets) == len(morph)
+        # Vertices are reordered: match them by position (all distinct in the hand surface).
+        order = [int(np.argmin(np.abs(mesh.positions - p).sum(axis=1))) for p in positions]
+        assert sorted(order) == list(range(mesh.vertex_count))
+        np.testing.assert_allclose(positions, mesh.positions[order], atol=step / 2)
+        for face, decoded in enumerate(targets):
+            moved = positions + decoded
+            np.testing.assert_allclose(moved, (mesh.positions + morph[face])[order], atol=step / 2)
+            if step:  # displaced positions land on the step grid, as a vertex there would
+                np.testing.assert_array_equal(np.rint(moved / step) * step, moved)
+
+
+def test_three_js_sees_nodes_targets_and_displacements(
+    files: dict[str, Path], chunk: Chunk
+) -> None:
+    variants = list(VARIANTS)
+    decoded = decode_with_three([files[f"hand {v}"] for v in variants])
+    surface = hand_surface()
+    for variant, result in zip(variants, decoded, strict=True):
+        tolerance = 1e-6 if variant == "plain" else SPACING * gltf.POSITION_STEP
+        meshes = result["meshes"]
+        assert [m["node"] for m in meshes] == ["body", "body", "transition-x"], variant
+        assert [m["targetNames"] for m in meshes] == [list(FACES)] * 2 + [[]]
+        # The -x target moves the body's two -x vertices 1.5 blocks in +x, nothing else.
+        body = meshes[0]
+        positions = np.array(body["positions"]).reshape(-1, 3) - chunk.origin
+        shift = np.array(body["morphPositions"][FACES.index("-x")]).reshape(-1, 3)
+        on_face = np.isclose(positions[:, 0], 0.0, atol=tolerance)
+        assert on_face.sum() == 2
+        np.testing.assert_allclose(shift[on_face], [[1.5, 0, 0]] * 2, atol=tolerance)
+        np.testing.assert_allclose(shift[~on_face], 0.0, atol=tolerance)
+        # The +z target lifts the body's +x+z corner 0.75.
+        lift = np.array(body["morphPositions"][FACES.index("+z")]).reshape(-1, 3)
+        corner = np.isclose(positions, [SIDE, 40, SIDE], atol=tolerance).all(axis=1)
+        np.testing.assert_allclose(lift[corner], [[0, 0.75, 0]], atol=tolerance)
+        np.testing.assert_allclose(lift[~corner], 0.0, atol=tolerance)
+        strip = meshes[2]
+        assert strip["morphPositions"] == []
+        assert len(strip["positions"]) == 3 * surface.transitions[0].vertex_count
+
+
+def test_lod_0_glb_has_no_targets_and_no_names() -> None:
+    world = World(SEED)
+    chunk = world.chunk(0, 0, 0)
+    data = encode_chunk(world, chunk, get_format("glb")).data
+    assert data == gltf.encode_glb(chunk_mesh.chunk_groups(chunk, chunk.mesh()), chunk.origin)
+    document = glb_json(data)
+    assert [set(node) for node in document["nodes"]] == [{"mesh", "translation"}]
+    assert all("targets" not in p for m in document["meshes"] for p in m["primitives"])
+
+
+def test_every_group_needs_one_target_per_name(chunk: Chunk) -> None:
+    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    with pytest.raises(InvalidArgumentValue, match="12 morph targets each, or none"):
+        gltf.encode_lod_glb(content, chunk.origin, SPACING, chunk_mesh.lod_targets(chunk) * 2)
+    with pytest.raises(InvalidArgumentValue, match="power of two"):
+        gltf.encode_lod_glb(content, chunk.origin, 3, chunk_mesh.lod_targets(chunk))
+
+
+def test_json_lists_level_spacing_and_parts() -> None:
+    world = World(SEED)
+    chunk = world.chunk(0, 0, 0, lod=1)
+    document = json.loads(encode_chunk(world, chunk, get_format("json")).data)
+    assert (document["lod"], document["spacing"]) == (1, 2)
+    assert set(document["parts"]) <= {"body", *TRANSITION_NAMES}
+    assert document["parts"]["body"] == document["primitives"]
+    glb = glb_json(encode_chunk(world, chunk, get_format("glb")).data)
+    for mesh in glb["meshes"]:
+        counts: dict[str, int] = {}
+        for primitive in mesh["primitives"]:
+            name = glb["materials"][primitive["material"]]["name"]
+            counts[name] = (
+                counts.get(name, 0) + glb["accessors"][primitive["indices"]]["count"] // 3
+            )
+        assert document["parts"][mesh["name"]] == counts
+
+
+def test_transition_vertices_in_air_voxels_take_a_solid_material() -> None:
+    # A transition vertex whose solid sample is a finer one can fall in a coarse voxel of air
+    # (common on real terrain: see the count); the GLB gives it a solid neighbour's material.
+    world = World(SEED)
+    chunk = world.chunk(0, -1, 0, lod=2)
+    surface = chunk_mesh.lod_surface(chunk)
+    in_air = sum(int(np.count_nonzero(t.materials == materials.AIR)) for t in surface.transitions)
+    assert in_air > 0
+    document = glb_json(encode_chunk(world, chunk, get_format("glb")).data)
+    names = {document["materials"][p["material"]]["name"] for m in document["meshes"]
+             for p in m["primitives"]}  # fmt: skip
+    assert "air" not in names
+    strip = _mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]], 0)
+    assert strip.materials is not None
+    solid = dataclasses.replace(strip, materials=np.array([0, materials.SAND, 0, 0], np.uint8))
+    filled = chunk_mesh._solid_materials(solid)
+    assert filled.materials is not None
+    assert filled.materials.tolist() == [materials.SAND] * 4
+
+
+# --- seams across levels, through the GLB bytes ---------------------------------------------
+
+PLAIN_WELD = 1e-3
+"""Blocks within which the plain layout's vertices are welded: its float32 local positions of
+the two levels agree only to float32 rounding (~2^-20 of the chunk's extent, ~1e-4 blocks at
+level 2, as the mesher's own seam tests allow). The quantized layouts are welded exactly."""
+
+
+def _world_triangles(glb: bytes, finer_faces: Sequence[str] = ()) -> npt.NDArray[np.float64]:
+    """(F, 3, 3) world positions of a GLB's ground triangles as a client following the rule
+    draws them when the neighbours on ``finer_faces`` are one level finer: those faces' morph
+    weights 1, their transition nodes shown, the other transition nodes hidden."""
+    document = _load(glb)
+    root = document.nodes[0]
+    translation = np.array(root.translation, np.float64)
+    scale = root.scale[0] if root.scale else 1.0
+    if root.mesh is not None:
+        nodes = [root]
+    else:
+        shown = {"body", *(chunk_mesh.transition_node(face) for face in finer_faces)}
+        nodes = [document.nodes[i] for i in root.children or []]
+        nodes = [node for node in nodes if node.name in shown]
+    triangles = []
+    for node in nodes:
+        for primitive in document.meshes[node.mesh].primitives:
+            if document.materials[primitive.material].name == "water":
+                continue
+            positions = accessor_values(document, primitive.attributes.POSITION)
+            for face in finer_faces:
+                if primitive.targets:
+                    target = primitive.targets[FACES.index(face)]["POSITION"]
+                    positions = positions + accessor_values(document, target)
+            indices = _indices(document, primitive.indices)
+            triangles.append((translation + scale * positions)[indices])
+    return np.concatenate(triangles) if triangles else np.zeros((0, 3, 3))
+
+
+def _load(glb: bytes) -> pygltflib.GLTF2:
+    """The GLB as pygltflib reads it; under EXT_meshopt_compression with the fallback buffer's
+    views decoded by meshoptimizer into the binary blob (where the views point)."""
+    document = pygltflib.GLTF2.load_from_bytes(glb)
+    if gltf.MESHOPT_EXTENSION not in (document.extensionsUsed or []):
+        return document
+    packed = document.binary_blob()
+    blob = bytearray(document.buffers[1].byteLength)
+    for view in document.bufferViews:
+        extension = view.extensions[gltf.MESHOPT_EXTENSION]
+        data = packed[extension["byteOffset"] : extension["byteOffset"] + extension["byteLength"]]
+        count, stride = extension["count"], extension["byteStride"]
+        if extension["mode"] == "TRIANGLES":
+            decoded = meshopt.decode_index_buffer(data, count, stride).astype(f"<u{stride}")
+        else:
+            decoded = meshopt.decode_vertex_buffer(data, count, stride, extension.get("filter"))
+        raw = np.ascontiguousarray(decoded).tobytes()
+        blob[view.byteOffset : view.byteOffset + len(raw)] = raw
+    document.set_binary_blob(bytes(blob))
+    return document
+
+
+def _indices(document: pygltflib.GLTF2, index: int) -> npt.NDArray[np.int64]:
+    accessor = document.accessors[index]
+    view = document.bufferViews[accessor.bufferView]
+    dtype = np.uint16 if accessor.componentType == gltf.UNSIGNED_SHORT else np.uint32
+    start = view.byteOffset + (accessor.byteOffset or 0)
+    values = np.frombuffer(document.binary_blob(), dtype, accessor.count, start)
+    return values.astype(np.int64).reshape(-1, 3)
+
+
+def _weld(points: npt.NDArray[np.float64], tolerance: float) -> npt.NDArray[np.int64]:
+    """(P,) vertex ids: points closer than ``tolerance`` (transitively) share one; with a
+    tolerance of 0 only equal points do."""
+    if tolerance == 0:
+        _, ids = np.unique(points, axis=0, return_inverse=True)
+        return ids.reshape(-1).astype(np.int64)
+    parent = np.arange(len(points))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for i, j in scipy.spatial.cKDTree(points).query_pairs(tolerance):
+        parent[root(i)] = root(j)
+    return np.array([root(i) for i in range(len(points))], np.int64)
+
+
+def _open_edges(
+    triangles: npt.NDArray[np.float64],
+    tolerance: float,
+    box: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]],
+) -> list[tuple[Any, Any, int]]:
+    """Edges of the union (vertices welded within ``tolerance``) used by other than two
+    triangles, but for those used once on the outside of ``box`` ((low, high) corners in
+    blocks): where chunks left out of the union would join. Triangles with two corners welded
+    together are left out (zero-area slivers of the mesher, not of the encoding)."""
+    points = triangles.reshape(-1, 3)
+    ids = _weld(points, tolerance).reshape(-1, 3)
+    counts: dict[tuple[int, int], int] = {}
+    for corners in ids.tolist():
+        if len(set(corners)) < 3:
+            continue
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edge = (min(corners[a], corners[b]), max(corners[a], corners[b]))
+            counts[edge] = counts.get(edge, 0) + 1
+    first = {int(i): points[n] for n, i in enumerate(ids.reshape(-1))}
+    low, high = box
+    bad = []
+    for (a, b), count in counts.items():
+        pa, pb = first[a], first[b]
+        outside = any(
+            abs(pa[axis] - plane) <= tolerance and abs(pb[axis] - plane) <= tolerance
+            for axis in range(3)
+            for plane in (low[axis], high[axis])
+        )
+        if count != 2 and not (count == 1 and outside):
+            bad.append((pa, pb, count))
+    return bad
+
+
+SEAMS = [  # (coarse LOD-k chunk, k, the face whose neighbours are level k - 1)
+    ((1, 0, -4), 1, "-x"),
+    ((0, 0, -2), 2, "+x"),
+    ((0, 0, -1), 1, "-z"),
+]
+
+
+@pytest.mark.parametrize("variant", ["plain", "quantized", "meshopt"])
+@pytest.mark.parametrize(("coords", "lod", "face"), SEAMS)
+def test_glbs_of_two_levels_join_without_cracks(
+    coords: tuple[int, int, int], lod: int, face: str, variant: str
+) -> None:
+    """The coarse chunk with the rule applied on ``face``, and the four finer chunks on that
+    face, decoded from their GLBs: every edge is shared by exactly two triangles (but on the
+    outside of the block they fill), in the plain layout and the quantized one (whose steps
+    differ by level: the exactness comes from rounding where levels meet to the finer step),
+    and under meshopt (decoded by meshoptimizer: the quantized values, losslessly)."""
+    world = World(SEED)
+    quantize, compression = VARIANTS[variant]
+    fmt = get_format("glb")
+    coarse = world.chunk(*coords, lod=lod)
+    axis = "xyz".index(face[1])
+    side = 1 if face[0] == "+" else -1
+    fine_coords: list[tuple[int, int, int]] = []
+    for offset in np.ndindex(2, 2):
+        fine = [2 * c for c in coords]
+        others = [i for i in range(3) if i != axis]
+        fine[others[0]] += offset[0]
+        fine[others[1]] += offset[1]
+        fine[axis] += 2 if side > 0 else -1
+        fine_coords.append((fine[0], fine[1], fine[2]))
+    coarse_glb = encode_chunk(world, coarse, fmt, quantize=quantize, compression=compression).data
+    names = [node.get("name") for node in glb_json(coarse_glb)["nodes"]]
+    assert chunk_mesh.transition_node(face) in names, "the seam must have surface"
+    triangles = [_world_triangles(coarse_glb, [face])]
+    for neighbour in fine_coords:
+        chunk = world.chunk(*neighbour, lod=lod - 1)
+        encoded = encode_chunk(world, chunk, fmt, quantize=quantize, compression=compression)
+        triangles.append(_world_triangles(encoded.data))
+    union = np.concatenate(triangles)
+    assert any(len(t) for t in triangles[1:])
+    n = coarse.size * coarse.spacing
+    low = np.array(coarse.origin, np.float64)
+    high = low + n
+    if side > 0:
+        high[axis] += n // 2
+    else:
+        low[axis] -= n // 2
+    tolerance = PLAIN_WELD if variant == "plain" else 0.0
+    assert _open_edges(union, tolerance, (low, high)) == []
+    # Control: without the rule (weights 0, transition hidden) the check sees the cracks.
+    ignored = np.concatenate([_world_triangles(coarse_glb), *triangles[1:]])
+    assert _open_edges(ignored, tolerance, (low, high))
+
+
+def test_vertices_no_triangle_uses_are_left_out(chunk: Chunk) -> None:
+    # The mesher drops zero-area transition triangles and may keep their vertices.
+    surface = hand_surface()
+    strip = surface.transitions[0]
+    assert strip.materials is not None
+    extra = Mesh(
+        positions=np.concatenate([strip.positions, [[0, 41, 3]]]).astype(np.float32),
+        normals=np.concatenate([strip.normals, [[0, 1, 0]]]).astype(np.float32),
+        indices=strip.indices,
+        materials=np.concatenate([strip.materials, [materials.SAND]]).astype(np.uint8),
+    )
+    loose = dataclasses.replace(surface, transitions=(extra, *surface.transitions[1:]))
+    parts = chunk_mesh.lod_groups(chunk, loose)
+    assert [p.name for p in parts] == ["body", "transition-x"]
+    assert parts[1].groups[0].mesh.vertex_count == strip.vertex_count
+    targets = chunk_mesh.lod_targets(chunk)
+    packed = gltf.encode_lod_glb(parts, chunk.origin, SPACING, targets, compression="meshopt")
+    assert packed[:4] == b"glTF"
