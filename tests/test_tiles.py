@@ -202,3 +202,15 @@ def test_head_answers_the_headers_of_get_without_a_body(client: TestClient, path
         assert (head.headers["x-cache"], get.headers["x-cache"]) == ("miss", "memory")
         again = client.head(path, headers={"If-None-Match": get.headers["etag"]})
         assert again.status_code == 304
+
+
+@pytest.mark.parametrize("preset", ["default", "default@2"])  # default@2: biomes and ores on
+def test_the_surface_does_not_depend_on_the_threads(preset: str) -> None:
+    # One thread computes the grid as one kernel tile, more threads as 128 x 128 tiles.
+    world = World(SEED, preset)
+    xs = np.arange(-70, 70, dtype=np.int64) * 3
+    zs = np.arange(-70, 70, dtype=np.int64) * 3
+    one = topdown.top_surface(world, xs, zs, threads=1)
+    two = topdown.top_surface(world, xs, zs, threads=2)
+    for field in ("height", "material", "water_depth"):
+        assert np.array_equal(getattr(one, field), getattr(two, field)), field

@@ -571,21 +571,23 @@ def top_surface(
     nz, nx = z_blocks.size, x_blocks.size
     workers = threads or os.cpu_count() or 1
     if workers == 1:
-        return _tile_surface(world, x_blocks, z_blocks)
-    tiles = [(k, i) for k in range(0, nz, TILE) for i in range(0, nx, TILE)]
-    height = np.zeros((nz, nx), dtype=np.int64)
-    material = np.zeros((nz, nx), dtype=np.uint8)
-    water = np.zeros((nz, nx), dtype=np.int64)
+        whole = _tile_surface(world, x_blocks, z_blocks)
+        height, material, water = whole.height, whole.material, whole.water_depth
+    else:
+        height = np.zeros((nz, nx), dtype=np.int64)
+        material = np.zeros((nz, nx), dtype=np.uint8)
+        water = np.zeros((nz, nx), dtype=np.int64)
 
-    def run(tile: tuple[int, int]) -> None:
-        k, i = tile
-        part = _tile_surface(world, x_blocks[i : i + TILE], z_blocks[k : k + TILE])
-        height[k : k + TILE, i : i + TILE] = part.height
-        material[k : k + TILE, i : i + TILE] = part.material
-        water[k : k + TILE, i : i + TILE] = part.water_depth
+        def run(tile: tuple[int, int]) -> None:
+            k, i = tile
+            part = _tile_surface(world, x_blocks[i : i + TILE], z_blocks[k : k + TILE])
+            height[k : k + TILE, i : i + TILE] = part.height
+            material[k : k + TILE, i : i + TILE] = part.material
+            water[k : k + TILE, i : i + TILE] = part.water_depth
 
-    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(run, tiles))
+        tiles = [(k, i) for k in range(0, nz, TILE) for i in range(0, nx, TILE)]
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(run, tiles))
     # Issue 13 (F): the top voxel's biome surface and ore, as the chunks apply them.
     material = biomes.decorate_top(world, x_blocks, z_blocks, height, material)
     return Surface(height=height, material=material, water_depth=water)
