@@ -14,8 +14,8 @@ contract lists ``compression=meshopt``), always with ``Accept-Encoding: br``, ``
 keep-alive connections at once (a browser opens six per host), nearest columns first. Figures:
 requests (column index requests included), bytes on the wire (response bodies as sent,
 compressed), wall time from the first request to the last byte. The meshopt rows also run
-batched (``POST /v1/worlds/{seed}/batch``, up to the server's ``batch_max_chunks`` a POST, a
-chunk's level in its item; on a server whose batches take no level, only the baseline):
+batched (``POST /v1/worlds/{seed}/batch``, one level per batch, up to the server's
+``batch_max_chunks`` a POST; on a server whose batches take no level, only the baseline):
 requests are then batches, and a batch stream is not compressed.
 
 Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{lod}/columns/...``, its
@@ -215,23 +215,28 @@ def fetch_each(
 def fetch_batched(
     client: httpx.Client, seed: int, chunks: Sequence[Chunk], glb: str, most: int
 ) -> Tally:
-    """POST the chunks in batches of at most ``most`` (the server's limit)."""
+    """POST the chunks in batches of one level each (the batch's ``lod``), at most ``most``
+    chunks a batch (the server's limit)."""
     tally = Tally()
-    for start in range(0, len(chunks), most):
-        part = chunks[start : start + most]
-        body: dict[str, Any] = {
-            "format": "glb",
-            "preset": PRESET,
-            "quantize": glb == "quantized",
-            "compression": "meshopt" if glb == "meshopt" else "none",
-            # [cx, cy, cz] at level 0 (every server), [cx, cy, cz, lod] at another level.
-            "chunks": [[cx, cy, cz, lod] if lod else [cx, cy, cz] for lod, cx, cy, cz in part],
-        }
-        answer = client.post(f"/v1/worlds/{seed}/batch", json=body).raise_for_status()
-        tally.add(answer)
-        for frame in read_frames([answer.content]):
-            if not frame.is_end and frame.header.get("status") != 200:
-                raise RuntimeError(f"batch frame failed: {frame.header}")
+    by_level: dict[int, list[list[int]]] = {}
+    for lod, cx, cy, cz in chunks:
+        by_level.setdefault(lod, []).append([cx, cy, cz])
+    for lod, items in sorted(by_level.items()):
+        for start in range(0, len(items), most):
+            body: dict[str, Any] = {
+                "format": "glb",
+                "preset": PRESET,
+                "quantize": glb == "quantized",
+                "compression": "meshopt" if glb == "meshopt" else "none",
+                "chunks": items[start : start + most],
+            }
+            if lod:
+                body["lod"] = lod  # a server without levels takes level-0 batches only
+            answer = client.post(f"/v1/worlds/{seed}/batch", json=body).raise_for_status()
+            tally.add(answer)
+            for frame in read_frames([answer.content]):
+                if not frame.is_end and frame.header.get("status") != 200:
+                    raise RuntimeError(f"batch frame failed: {frame.header}")
     return tally
 
 
@@ -306,7 +311,6 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.skip_baseline:
         del scenarios["baseline"]
-    rows = []
     with tempfile.TemporaryDirectory() as scratch:
         probe = _server(Path(scratch) / "probe")
         with probe:
@@ -320,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
         kinds = [("plain", "plain", False), ("quantized", "quantized", False)]
         if found.meshopt:
             kinds += [("meshopt", "meshopt", False), ("meshopt batched", "meshopt", True)]
+        print(f"seed {args.seed}, {args.connections} connections, Accept-Encoding: br")
+        print("| scenario | GLB | cache | columns | cy from | chunks | requests | MB on wire | s |")
+        print("|---|---|---|---:|---|---:|---:|---:|---:|", flush=True)
         for name, columns in scenarios.items():
             for kind, glb, batched in kinds:
                 if batched and not found.batch_lod and any(c[0] for c in columns):
@@ -331,16 +338,12 @@ def main(argv: list[str] | None = None) -> int:
                             server.url, args.seed, columns, world, glb, batched,
                             args.connections,
                         )  # fmt: skip
-                        rows.append((name, kind, state, len(columns), source, tally))
-    print(f"seed {args.seed}, {args.connections} connections, Accept-Encoding: br")
-    print("| scenario | GLB | cache | columns | cy from | chunks | requests | MB on the wire | s |")
-    print("|---|---|---|---:|---|---:|---:|---:|---:|")
-    for name, kind, state, count, source, tally in rows:
-        print(
-            f"| {name} | {kind} | {state} | {count} | {source} | {tally.chunks} | "
-            f"{tally.requests} | "
-            f"{tally.wire_bytes / 1e6:.1f} | {tally.seconds:.2f} |"
-        )
+                        print(
+                            f"| {name} | {kind} | {state} | {len(columns)} | {source} | "
+                            f"{tally.chunks} | {tally.requests} | "
+                            f"{tally.wire_bytes / 1e6:.1f} | {tally.seconds:.2f} |",
+                            flush=True,
+                        )
     return 0
 
 
