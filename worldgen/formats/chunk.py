@@ -11,9 +11,13 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
+biomes    application/octet-stream    N^2 biome ids of the chunk's columns, [z][x]
+                                      (:mod:`worldgen.formats.biomes`); all 255 (``NO_BIOME``)
+                                      in a world without biomes
 json      application/json            metadata: origin, size, material counts, emptiness, mesh
                                       size, triangles per GLB primitive, byte sizes of the other
-                                      encodings, generator version
+                                      encodings, generator version; with biomes, the biome of
+                                      every column; the preset's version unless it is 1
 ========  ==========================  ============================================================
 
 Level of detail ``k >= 1`` (``World.chunk(..., lod=k)``): every format keeps its byte layout,
@@ -23,6 +27,12 @@ its samples and voxels ``2**k`` blocks apart (voxel i of an axis is the block
 and ``json`` adds ``lod``, ``spacing`` and the triangles of every GLB part (``parts``).
 
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
+Fields of ``json`` that a first-wave world would not have are left out of its document, so
+those bytes (and their ETags) stay the first wave's, as ``WorldConfig.to_json`` leaves out
+its new sections: ``version`` (the preset's version; absent means 1, e.g. ``default@1``; a
+``default@2`` chunk says ``"preset": "default", "version": 2``), ``biomes`` (columns per
+biome name) and ``biome_ids`` (N lists, rows of z, of N biome ids, x: the ``.biomes`` bytes).
+
 Every body is a pure function of the chunk, ``json`` included: the measured generation time
 travels in the ``Server-Timing`` header, not in the body, so every format has a strong ETag.
 """
@@ -37,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
-from worldgen.formats import chunk_mesh, gltf, voxels
+from worldgen.formats import biomes, chunk_mesh, gltf, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -59,6 +69,7 @@ FORMATS: dict[str, Format] = {
         Format("voxels", "application/octet-stream"),
         Format("rle", "application/octet-stream"),
         Format("npy", "application/x-npy"),
+        Format("biomes", "application/octet-stream"),
         Format("json", "application/json"),
     )
 }
@@ -142,6 +153,8 @@ def encode_chunk(
         data = voxels.encode_rle(chunk.materials)
     elif fmt.name == "npy":
         data = voxels.encode_npy(chunk.materials)
+    elif fmt.name == "biomes":
+        data = biomes.encode_biomes(biomes.biome_grid(world, chunk))
     else:
         data = _metadata(world, chunk)
     finished = time.perf_counter()
@@ -181,7 +194,7 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
             "glb_meshopt": len(gltf.encode_glb(groups, chunk.origin, compression="meshopt")),
         },
     }
-    return json.dumps(document, separators=(",", ":")).encode()
+    return _dump(world, chunk, document)
 
 
 def _lod_metadata(world: World, chunk: Chunk) -> bytes:
@@ -225,4 +238,13 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
             "glb_meshopt": glb(compression="meshopt"),
         },
     }
+    return _dump(world, chunk, document)
+
+
+def _dump(world: World, chunk: Chunk, document: dict[str, Any]) -> bytes:
+    """The ``json`` body: ``document`` and the fields a first-wave world leaves out (see the
+    module docstring): ``version`` unless 1, the biome fields with biomes."""
+    if world.config.version != 1:
+        document["version"] = world.config.version
+    document.update(biomes.biome_metadata(world, biomes.biome_grid(world, chunk)))
     return json.dumps(document, separators=(",", ":")).encode()
