@@ -14,8 +14,13 @@ from worldgen.terrain import presets, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 MAX_PRESET_LENGTH = 64
-"""Longest preset name accepted: the longest preset is 7 characters; the bound keeps arbitrary
-strings out of the error messages and the world cache's keys."""
+"""Longest preset name accepted: the longest preset is 9 characters (``default@2``); the bound
+keeps arbitrary strings out of the error messages and the world cache's keys."""
+
+PRESET_DESCRIPTION = (
+    "World preset (see /v1/presets): a plain name (`default`), which may move to a newer "
+    "version, or a pinned name `name@version` (`default@1`, `default@2`), which never changes."
+)
 
 SeedPath = Annotated[
     int,
@@ -103,7 +108,7 @@ async def chunk_query(
     preset: Annotated[
         str,
         Query(
-            description="World preset (see /v1/presets).",
+            description=PRESET_DESCRIPTION,
             examples=["default"],
             max_length=MAX_PRESET_LENGTH,
         ),
@@ -190,7 +195,7 @@ async def map_query(
     preset: Annotated[
         str,
         Query(
-            description="World preset (see /v1/presets).",
+            description=PRESET_DESCRIPTION,
             examples=["default"],
             max_length=MAX_PRESET_LENGTH,
         ),

@@ -1,4 +1,5 @@
-"""Reference data for clients: presets, the material palette, and the service's limits."""
+"""Reference data for clients: presets, the material palette, the biomes, and the service's
+limits."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from worldgen import GENERATOR_VERSION, __version__
 from worldgen.formats import compression
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkService
-from worldgen.terrain import materials, presets
+from worldgen.terrain import biomes, materials, presets
 from worldgen.terrain.config import CHUNK_SIZES, WORLD_XZ_LIMIT
 from worldgen.terrain.lod import FACES, MAX_LOD
 
@@ -21,13 +22,19 @@ router = APIRouter(tags=["reference"])
 
 
 @router.get("/v1/presets", summary="The world presets")
-async def list_presets() -> list[dict[str, str]]:
-    """Every preset: name, description and config digest (part of every chunk's ETag)."""
+async def list_presets() -> list[dict[str, str | int]]:
+    """Every preset once: name, description, config digest (part of every chunk's ETag),
+    version, and the pinned name ``name@version`` that always means this very config (the
+    plain name may move to a newer version; ``?preset=default@1`` never does). Every URL that
+    takes a preset takes plain and pinned names alike; a plain name and its pinned name are one
+    world (same digest, same bytes and ETags)."""
     return [
         {
             "name": name,
             "description": presets.get(name).description,
             "digest": presets.get(name).digest(),
+            "version": presets.version(name),
+            "pinned": presets.pinned(name),
         }
         for name in presets.names()
     ]
@@ -51,6 +58,13 @@ async def get_preset(
 async def list_materials() -> list[dict[str, object]]:
     """Material ids as they appear in voxel bytes, with names and sRGB colours."""
     return [material.to_json() for material in materials.PALETTE]
+
+
+@router.get("/v1/biomes", summary="The biomes")
+async def list_biomes() -> list[dict[str, object]]:
+    """Biome ids as they appear in ``.biomes`` chunks, json metadata and biome map tiles, with
+    names and sRGB map colours. A world without biomes has the id 255 in every column."""
+    return [biome.to_json() for biome in biomes.BIOMES]
 
 
 @router.get("/v1/info", summary="Generator version, chunk layout, bounds, formats and limits")
