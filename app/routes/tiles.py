@@ -1,12 +1,14 @@
 """Slippy map tiles: ``GET /v1/worlds/{seed}/tiles/{z}/{x}/{y}.png`` and ``tiles.json``.
 
 Tiles are cached and revalidated like chunks (strong ETag known before rendering, 304,
-immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`.
+immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`. ``?mode=biomes``
+draws the biome colour mode (each column's biome, ``GET /v1/biomes``) over the same pixels, with
+keys and ETags of its own; ``tiles.json`` lists every mode's URL template under ``modes``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 
@@ -16,7 +18,7 @@ from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_path, redirect_response
 from app.routes.chunks import REDIRECT_RESPONSE
 from worldgen.service import ChunkService
-from worldgen.service.tiles import PNG, TileRequest
+from worldgen.service.tiles import MODES, PNG, TERRAIN, TileRequest
 from worldgen.terrain import tiles
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
@@ -51,6 +53,14 @@ TileIndex = Annotated[
 PresetQuery = Annotated[
     str,
     Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
+]
+ModeQuery = Annotated[
+    Literal["terrain", "biomes"],
+    Query(
+        description="Colour mode: `terrain` (shaded height, materials, water) or `biomes` (each "
+        "column's biome colour as /v1/biomes lists it; black in a world without biomes). "
+        "tiles.json lists each mode's URL template under `modes`."
+    ),
 ]
 
 _HEADERS = {
@@ -101,6 +111,7 @@ async def get_tile(
     y: TileIndex,
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
+    mode: ModeQuery = "terrain",
 ) -> Response:
     """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
     canonical = canonical_path(
@@ -110,7 +121,7 @@ async def get_tile(
         return redirect_response(
             canonical, request.scope["query_string"], ("seed", "z", "x", "y"), request.scope["path"]
         )
-    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset))
+    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset, mode=mode))
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
@@ -146,6 +157,7 @@ async def get_tilejson(
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
     preset: PresetQuery = "default",
+    mode: ModeQuery = "terrain",
 ) -> dict[str, Any] | Response:
     """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
     canonical = canonical_path(TILEJSON_PATH, request.path_params, {"seed": seed})
@@ -157,10 +169,12 @@ async def get_tilejson(
     query = "" if preset == "default" else f"?preset={preset}"
     base = str(request.base_url).rstrip("/")
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
+    template = f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"
     return {
         "tilejson": TILEJSON_VERSION,
-        "name": f"worldgen {seed} ({preset})",
-        "tiles": [f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"],
+        "name": f"worldgen {seed} ({preset})" + ("" if mode == TERRAIN else f" {mode}"),
+        "tiles": [_in_mode(template, mode)],
+        "modes": {name: [_in_mode(template, name)] for name in MODES},
         "scheme": "xyz",
         "minzoom": 0,
         "maxzoom": tiles.MAX_ZOOM,
@@ -168,3 +182,10 @@ async def get_tilejson(
         "center": [0, 0, tiles.MAX_ZOOM - 2],
         "attribution": ATTRIBUTION,
     }
+
+
+def _in_mode(template: str, mode: str) -> str:
+    """The tile URL template ``template`` (terrain mode) in colour mode ``mode``."""
+    if mode == TERRAIN:
+        return template
+    return f"{template}{'&' if '?' in template else '?'}mode={mode}"

@@ -7,6 +7,10 @@ thread) into the value the store keeps. Key layout::
     wg:v<GENERATOR_VERSION>:<config digest>:<seed>:tile:<z>/<x>/<y>:<tile pixels>
 
 The ``tile`` field keeps tile keys apart from chunk keys (a chunk size there) and map keys.
+A tile of another mode than ``terrain`` (``MODES``) has its mode as one more field, so
+terrain tiles keep their keys::
+
+    wg:v<GENERATOR_VERSION>:<config digest>:<seed>:tile:<z>/<x>/<y>:<tile pixels>:biomes
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import dataclasses
 import functools
 import time
 
-from worldgen.errors import InvalidArgumentType
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.noise import check_seed
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
 from worldgen.service.request import ChunkResult, cached_world
@@ -27,6 +31,10 @@ from worldgen.version import GENERATOR_VERSION
 PNG = "image/png"
 PREPARED_CACHE_SIZE = 4096
 """Validated tile requests kept: a few map views' worth at every zoom."""
+TERRAIN = "terrain"
+MODES = (TERRAIN, "biomes")
+"""Tile colour modes: ``terrain`` (shaded height, materials, water: ``tiles.render_tile``) and
+``biomes`` (each column's biome colour: ``tiles.render_biome_tile``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +46,7 @@ class TileRequest:
     x: int
     y: int
     preset: str = "default"
+    mode: str = dataclasses.field(default=TERRAIN, kw_only=True)  # one of MODES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +81,10 @@ def prepare_tile(request: TileRequest) -> PreparedTile:
         raise InvalidArgumentType(
             f"preset must be a string, got {request.preset!r}", parameter="preset"
         )
+    if not isinstance(request.mode, str) or request.mode not in MODES:
+        raise InvalidArgumentValue(
+            f"mode must be one of {', '.join(MODES)}, got {request.mode!r}", parameter="mode"
+        )
     return _prepare(request)
 
 
@@ -83,6 +96,8 @@ def _prepare(request: TileRequest) -> PreparedTile:
     world = cached_world(request.seed, request.preset)
     fields = (KEY_NAMESPACE, f"v{GENERATOR_VERSION}", world.digest, str(world.seed), "tile")
     key = ":".join((*fields, f"{z}/{x}/{y}", str(tiles.TILE_PIXELS)))
+    if request.mode != TERRAIN:
+        key = f"{key}:{request.mode}"
     return PreparedTile(request=request, key=ChunkKey(key=key, etag=etag_of(key)))
 
 
@@ -90,7 +105,10 @@ def render_tile_value(prepared: PreparedTile) -> StoredValue:
     """Render the tile's PNG on this thread (one core) as the value to store."""
     started = time.perf_counter()
     request = prepared.request
-    data = tiles.render_tile(prepared.world, request.z, request.x, request.y, threads=1)
+    if request.mode == TERRAIN:
+        data = tiles.render_tile(prepared.world, request.z, request.x, request.y, threads=1)
+    else:
+        data = tiles.render_biome_tile(prepared.world, request.z, request.x, request.y)
     elapsed_ms = (time.perf_counter() - started) * 1000.0
     return StoredValue(data, PNG, prepared.etag, elapsed_ms)
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import io
 
 from worldgen.errors import InvalidArgumentValue
-from worldgen.terrain import World, topdown
+from worldgen.terrain import World, biomes, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 TILE_PIXELS = 256
@@ -90,4 +90,27 @@ def render_tile(world: World, z: int, x: int, y: int, *, threads: int = 1) -> by
     pixels = topdown.colorize(surface, scale)[MARGIN:-MARGIN, MARGIN:-MARGIN]
     buffer = io.BytesIO()
     Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def render_biome_tile(world: World, z: int, x: int, y: int) -> bytes:
+    """The PNG of tile (z, x, y) in the biome colour mode: each pixel the biome of the column it
+    samples (the blocks of :func:`render_tile`'s pixels) in its ``biomes.COLOR_TABLE`` colour,
+    black in a world without biomes; the pixels of ``biomes.render_map`` over the tile's area
+    at its scale. Raises the errors of :func:`check_tile`.
+    """
+    from PIL import Image  # Pillow is only needed for pictures
+
+    z, x, y = check_tile(z, x, y)
+    scale = tile_scale(z)
+    west, north, _, _ = tile_bounds(z, x, y)
+    half = (TILE_PIXELS * scale) // 2
+    cell = world.config.cell_width
+    ids = biomes.biome_ids(
+        world,
+        topdown.sample_blocks(west + half, TILE_PIXELS, scale, cell),
+        topdown.sample_blocks(north + half, TILE_PIXELS, scale, cell),
+    )
+    buffer = io.BytesIO()
+    Image.fromarray(biomes.colorize(ids), mode="RGB").save(buffer, format="PNG")
     return buffer.getvalue()
