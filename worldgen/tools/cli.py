@@ -116,9 +116,9 @@ async def _run_pregen(job: PregenJob, args: argparse.Namespace) -> PregenSummary
 
 
 def _map(args: argparse.Namespace) -> int:
-    from worldgen.terrain import World
-    from worldgen.terrain.topdown import render_map
+    from worldgen.terrain import World, biomes, topdown
 
+    render_map = biomes.render_map if args.biomes else topdown.render_map
     png = render_map(World(args.seed, args.preset), args.x, args.z, args.size, args.scale)
     args.output.write_bytes(png)
     return 0
@@ -316,6 +316,12 @@ def build_parser() -> argparse.ArgumentParser:
     top.add_argument("--size", type=int, required=True, help="pixels per side")
     top.add_argument("--scale", type=int, default=1, help="blocks per pixel (default: 1)")
     _add_preset(top)
+    top.add_argument(
+        "--biomes",
+        action="store_true",
+        help="colour each pixel by its column's biome instead (GET /v1/biomes lists the "
+        "colours; black in a world without biomes)",
+    )
     top.add_argument("-o", "--output", type=Path, required=True, help="PNG file to write")
     top.set_defaults(handler=_map)
 
