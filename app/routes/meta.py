@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path
+from pydantic import BaseModel
 
 from app.dependencies import MAX_PRESET_LENGTH, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE
@@ -21,21 +22,40 @@ from worldgen.terrain.lod import FACES, MAX_LOD
 router = APIRouter(tags=["reference"])
 
 
+class PresetEntry(BaseModel):
+    """One preset of ``/v1/presets``."""
+
+    name: str
+    description: str
+    digest: str
+    version: int
+    pinned: str
+
+
+class BiomeEntry(BaseModel):
+    """One biome of ``/v1/biomes``: its id (the byte of ``.biomes`` chunks), name and sRGB map
+    colour [r, g, b]."""
+
+    id: int
+    name: str
+    color: list[int]
+
+
 @router.get("/v1/presets", summary="The world presets")
-async def list_presets() -> list[dict[str, str | int]]:
+async def list_presets() -> list[PresetEntry]:
     """Every preset once: name, description, config digest (part of every chunk's ETag),
     version, and the pinned name ``name@version`` that always means this very config (the
     plain name may move to a newer version; ``?preset=default@1`` never does). Every URL that
     takes a preset takes plain and pinned names alike; a plain name and its pinned name are one
     world (same digest, same bytes and ETags)."""
     return [
-        {
-            "name": name,
-            "description": presets.get(name).description,
-            "digest": presets.get(name).digest(),
-            "version": presets.version(name),
-            "pinned": presets.pinned(name),
-        }
+        PresetEntry(
+            name=name,
+            description=presets.get(name).description,
+            digest=presets.get(name).digest(),
+            version=presets.version(name),
+            pinned=presets.pinned(name),
+        )
         for name in presets.names()
     ]
 
@@ -61,10 +81,10 @@ async def list_materials() -> list[dict[str, object]]:
 
 
 @router.get("/v1/biomes", summary="The biomes")
-async def list_biomes() -> list[dict[str, object]]:
+async def list_biomes() -> list[BiomeEntry]:
     """Biome ids as they appear in ``.biomes`` chunks, json metadata and biome map tiles, with
     names and sRGB map colours. A world without biomes has the id 255 in every column."""
-    return [biome.to_json() for biome in biomes.BIOMES]
+    return [BiomeEntry(id=b.id, name=b.name, color=list(b.color)) for b in biomes.BIOMES]
 
 
 @router.get("/v1/info", summary="Generator version, chunk layout, bounds, formats and limits")
