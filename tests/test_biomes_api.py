@@ -247,6 +247,19 @@ def test_http_pinned_names_are_the_plain_names_chunks(server: AppThread) -> None
         unknown = client.get(f"{path}.voxels?preset=default@9")
         assert unknown.status_code == 404
         assert "default@1" in unknown.json()["detail"]
+        # Every other URL that takes a preset: the pinned name is the plain name's world.
+        for other in (
+            f"/v1/worlds/{SEED}/map.png?size=16&preset=",
+            f"/v1/worlds/{SEED}/tiles/6/0/0.png?preset=",
+            f"/v1/worlds/{SEED}/lod/1/columns/0/0.json?preset=",
+            f"/v1/worlds/{SEED}/lod/1/heights/0/0.png?preset=",
+        ):
+            plain, pinned = client.get(f"{other}default"), client.get(f"{other}default@1")
+            assert pinned.status_code == 200, pinned.text
+            assert (pinned.headers["etag"], pinned.content) == (
+                plain.headers["etag"],
+                plain.content,
+            )
         assert client.get(f"/v1/worlds/{SEED}/map.png?size=16&preset=default@2").status_code == 200
 
 
