@@ -110,8 +110,8 @@ async def get_tile(
     x: TileIndex,
     y: TileIndex,
     service: Annotated[ChunkService, Depends(get_service)],
-    preset: PresetQuery = "default",
     mode: ModeQuery = "terrain",
+    preset: PresetQuery = "default",
 ) -> Response:
     """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
     canonical = canonical_path(
@@ -156,8 +156,8 @@ async def get_tilejson(
     request: Request,
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
-    preset: PresetQuery = "default",
     mode: ModeQuery = "terrain",
+    preset: PresetQuery = "default",
 ) -> dict[str, Any] | Response:
     """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
     canonical = canonical_path(TILEJSON_PATH, request.path_params, {"seed": seed})
@@ -169,12 +169,11 @@ async def get_tilejson(
     query = "" if preset == "default" else f"?preset={preset}"
     base = str(request.base_url).rstrip("/")
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
-    template = f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"
     return {
         "tilejson": TILEJSON_VERSION,
         "name": f"worldgen {seed} ({preset})" + ("" if mode == TERRAIN else f" {mode}"),
-        "tiles": [_in_mode(template, mode)],
-        "modes": {name: [_in_mode(template, name)] for name in MODES},
+        "tiles": [_template(base, seed, query, mode)],
+        "modes": {name: [_template(base, seed, query, name)] for name in MODES},
         "scheme": "xyz",
         "minzoom": 0,
         "maxzoom": tiles.MAX_ZOOM,
@@ -184,8 +183,10 @@ async def get_tilejson(
     }
 
 
-def _in_mode(template: str, mode: str) -> str:
-    """The tile URL template ``template`` (terrain mode) in colour mode ``mode``."""
+def _template(base: str, seed: int, query: str, mode: str) -> str:
+    """The tile URL template of world ``seed`` with the world's ``query`` (``""`` or
+    ``?preset=...``), in colour mode ``mode``."""
+    template = f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"
     if mode == TERRAIN:
         return template
     return f"{template}{'&' if '?' in template else '?'}mode={mode}"
