@@ -67,7 +67,9 @@ pattern is declared, not enforced: any other name is an unknown format, 404)."""
 FormatPath = Annotated[
     str,
     Path(
-        description="Output format: " + ", ".join(FORMATS) + ".",
+        description="Output format: " + ", ".join(FORMATS) + ". `biomes` is the biome id "
+        "(see /v1/biomes) of each of the chunk's N x N columns, N^2 bytes [z][x], the columns "
+        "2^lod blocks apart; 255 in every column of a world without biomes.",
         examples=["glb"],
         max_length=16,
         json_schema_extra={"pattern": FORMAT_PATTERN},
