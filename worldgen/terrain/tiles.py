@@ -15,6 +15,9 @@ A tile is the map of :func:`worldgen.terrain.topdown.render_map` over its area a
 cut out of a larger one: its pixels sample the same blocks (``sample_blocks``), and the
 hillshade at its edges sees the pixels beyond them (the surface is computed with one pixel
 of margin), so neighbouring tiles join exactly where a single map would have no seam.
+
+The biome colour mode (:func:`render_biome_tile`) samples the very same blocks and colours each
+pixel by its column's biome (``worldgen.terrain.biomes.render_map`` over the tile's area).
 """
 
 from __future__ import annotations
