@@ -31,7 +31,7 @@ from app.settings import Settings
 from worldgen import World
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats import biomes as biome_format
-from worldgen.formats.chunk import FORMATS, encode_chunk, get_format
+from worldgen.formats.chunk import FORMATS, encode_chunk, encode_columns, get_format
 from worldgen.service.tiles import MODES, TileRequest, prepare_tile
 from worldgen.terrain import biomes, presets, tiles
 from worldgen.tools.client import WorldgenClient
@@ -83,6 +83,27 @@ def test_biomes_bytes_are_the_library_ids_z_major(lod: int, cx: int, cy: int, cz
     # Every chunk of a column has the column's biomes.
     above = encode_chunk(world, world.chunk(cx, cy + 1, cz, lod=lod), get_format("biomes"))
     assert above.data == data
+
+
+@pytest.mark.parametrize(
+    ("preset", "lod", "coords"),
+    [
+        ("default@2", 0, BIOME_CHUNK),
+        ("default@2", LOD_CHUNK[0], LOD_CHUNK[1:]),
+        ("caves", 3, (1, 0, -4)),
+    ],
+)
+def test_columns_alone_give_the_chunks_bytes(
+    preset: str, lod: int, coords: tuple[int, int, int]
+) -> None:
+    # What the service sends (no chunk generated) is what the chunk's own encoding is.
+    world = World(SEED, preset)
+    fmt = get_format("biomes")
+    assert not fmt.needs_voxels
+    expected = encode_chunk(world, world.chunk(*coords, lod=lod), fmt).data
+    assert encode_columns(world, coords, fmt, lod=lod).data == expected
+    with pytest.raises(InvalidArgumentValue):
+        encode_columns(world, coords, get_format("voxels"), lod=lod)
 
 
 @pytest.mark.parametrize("preset", ["default", "default@1", "islands@1", "flat"])

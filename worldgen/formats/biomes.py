@@ -34,8 +34,13 @@ _CHUNK_SIZES = (16, 32, 64)
 def biome_grid(world: World, chunk: Chunk) -> npt.NDArray[np.uint8]:
     """(N, N) uint8 biome ids [z, x] of the columns of ``chunk`` (of ``world``), ``chunk.spacing``
     blocks apart from its origin; all ``biomes.NO_BIOME`` for a world without biomes."""
-    steps = chunk.spacing * np.arange(chunk.size, dtype=np.int64)
-    x0, _, z0 = chunk.origin
+    return column_grid(world, chunk.origin[0], chunk.origin[2], chunk.spacing, chunk.size)
+
+
+def column_grid(world: World, x0: int, z0: int, spacing: int, size: int) -> npt.NDArray[np.uint8]:
+    """(size, size) uint8 biome ids [z, x] of the columns (x0 + i * spacing, z0 + k * spacing):
+    :func:`biome_grid` of the chunk with that origin, spacing and size, without the chunk."""
+    steps = spacing * np.arange(size, dtype=np.int64)
     return biomes.biome_ids(world, x0 + steps, z0 + steps)
 
 

@@ -44,7 +44,7 @@ from collections.abc import Awaitable, Callable, Mapping
 
 from worldgen.errors import Overloaded, StoreError, WorldgenError
 from worldgen.formats import compression
-from worldgen.formats.chunk import encode_chunk
+from worldgen.formats.chunk import encode_chunk, encode_columns
 from worldgen.service.cores import usable_cores
 from worldgen.service.request import (
     ChunkRequest,
@@ -415,19 +415,24 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
     """Generate, mesh, encode and compress one chunk (runs in a worker thread)."""
     started = time.perf_counter()
     request = prepared.request
-    chunk = prepared.world.chunk(*prepared.coords, lod=request.lod)
-    encoded = encode_chunk(
-        prepared.world,
-        chunk,
-        prepared.format,
-        quantize=request.quantize,
-        compression=request.compression,
-    )
+    if prepared.format.needs_voxels:
+        chunk = prepared.world.chunk(*prepared.coords, lod=request.lod)
+        generation_ms = chunk.generation_ms
+        encoded = encode_chunk(
+            prepared.world,
+            chunk,
+            prepared.format,
+            quantize=request.quantize,
+            compression=request.compression,
+        )
+    else:  # the chunk's columns alone (biomes): no chunk to generate
+        generation_ms = 0.0
+        encoded = encode_columns(prepared.world, prepared.coords, prepared.format, lod=request.lod)
     compressed_at = time.perf_counter()
     data = compression.compress(encoded.data, request.encoding, prepared.format.name)
     finished = time.perf_counter()
     timings = {
-        "generate": chunk.generation_ms,
+        "generate": generation_ms,
         "mesh": encoded.mesh_ms,
         "encode": encoded.encode_ms,
         "compress": (finished - compressed_at) * 1000.0,
