@@ -5,7 +5,8 @@ name      content type                body
 ========  ==========================  ============================================================
 glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.formats.gltf`): one
                                       primitive per material, then water
-                                      (:mod:`worldgen.formats.chunk_mesh`); options ``quantize``
+                                      (:mod:`worldgen.formats.chunk_mesh`), trees as instances
+                                      (:mod:`worldgen.formats.instancing`); options ``quantize``
                                       (KHR_mesh_quantization) and ``compression`` (``none`` or
                                       ``meshopt``: EXT_meshopt_compression, implies quantize)
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
@@ -16,8 +17,9 @@ biomes    application/octet-stream    N^2 biome ids of the chunk's columns, [z][
                                       in a world without biomes
 json      application/json            metadata: origin, size, material counts, emptiness, mesh
                                       size, triangles per GLB primitive, byte sizes of the other
-                                      encodings, generator version; with biomes, the biome of
-                                      every column; the preset's version unless it is 1
+                                      encodings, generator version; with trees, their placements
+                                      (:mod:`worldgen.formats.instancing`); with biomes, the
+                                      biome of every column; the preset's version unless it is 1
 ========  ==========================  ============================================================
 
 Level of detail ``k >= 1`` (``World.chunk(..., lod=k)``): every format keeps its byte layout,
@@ -47,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
-from worldgen.formats import biomes, chunk_mesh, gltf, voxels
+from worldgen.formats import biomes, chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -149,7 +151,13 @@ def encode_chunk(
     elif fmt.name == "glb":
         assert mesh is not None
         groups = chunk_mesh.chunk_groups(chunk, mesh)
-        data = gltf.encode_glb(groups, chunk.origin, quantize=quantize, compression=compression)
+        data = gltf.encode_glb(
+            groups,
+            chunk.origin,
+            quantize=quantize,
+            compression=compression,
+            instances=instancing.tree_instances(chunk),
+        )
     elif fmt.name == "voxels":
         data = voxels.encode_raw(chunk.materials)
     elif fmt.name == "rle":
@@ -201,7 +209,8 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
     counts = np.bincount(ids.ravel(), minlength=256)
     mesh = chunk.mesh()
     groups = chunk_mesh.chunk_groups(chunk, mesh)
-    document = {
+    trees = instancing.tree_instances(chunk)
+    document: dict[str, object] = {
         "generator_version": GENERATOR_VERSION,
         "preset": world.config.name,
         "config_digest": world.digest,
@@ -217,11 +226,17 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
         "bytes": {
             "voxels": ids.size,
             "rle": len(voxels.encode_rle(ids)),
-            "glb": len(gltf.encode_glb(groups, chunk.origin)),
-            "glb_quantized": len(gltf.encode_glb(groups, chunk.origin, quantize=True)),
-            "glb_meshopt": len(gltf.encode_glb(groups, chunk.origin, compression="meshopt")),
+            "glb": len(gltf.encode_glb(groups, chunk.origin, instances=trees)),
+            "glb_quantized": len(
+                gltf.encode_glb(groups, chunk.origin, quantize=True, instances=trees)
+            ),
+            "glb_meshopt": len(
+                gltf.encode_glb(groups, chunk.origin, compression="meshopt", instances=trees)
+            ),
         },
     }
+    if world.config.trees is not None:
+        document["trees"] = instancing.placements(chunk)
     return _dump(world, chunk, document)
 
 

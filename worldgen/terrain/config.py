@@ -400,6 +400,31 @@ MAX_VERSION = 999
 
 
 @dataclass(frozen=True)
+class TreesConfig:
+    """Trees (:mod:`worldgen.terrain.trees`): where they may stand and how many there are.
+
+    The world is cut into square cells of ``spacing`` blocks; each cell holds at most one
+    candidate column, jittered inside the cell so that candidates of different cells lie at
+    least ``min_distance`` blocks apart along x or z. A candidate becomes a tree with the
+    probability its biome gives (``worldgen.terrain.trees.BIOME_TREES``) times ``density``
+    (at most 1), where its top surface suits the kind (dry, not steeper than ``max_slope``
+    blocks of height per block to any of its four neighbours, a soil the kind grows on).
+    """
+
+    spacing: int = 8
+    min_distance: int = 4
+    max_slope: float = 1.0
+    density: float = 1.0
+
+    def validate(self, path: str) -> None:
+        """Validate ranges (``min_distance`` at most ``spacing``)."""
+        _check_int(f"{path}.spacing", self.spacing, 2, 64)
+        _check_int(f"{path}.min_distance", self.min_distance, 1, self.spacing)
+        _check_number(f"{path}.max_slope", self.max_slope, 0.0, 16.0)
+        _check_number(f"{path}.density", self.density, 0.0, 16.0)
+
+
+@dataclass(frozen=True)
 class WorldConfig:
     """Everything that shapes a world, apart from its seed.
 
@@ -434,6 +459,7 @@ class WorldConfig:
     biomes: BiomeConfig | None = field(default=None, metadata={"omit_default": True})
     rivers: RiverConfig | None = field(default=None, metadata={"omit_default": True})
     ores: OreConfig | None = field(default=None, metadata={"omit_default": True})
+    trees: TreesConfig | None = field(default=None, metadata={"omit_default": True})
 
     def __post_init__(self) -> None:
         self.validate()
@@ -474,6 +500,10 @@ class WorldConfig:
             self.rivers.validate("rivers")
         if self.ores is not None:
             self.ores.validate("ores")
+        if self.trees is not None:
+            if not isinstance(self.trees, TreesConfig):
+                raise _fail("trees", "must be a trees section (an object) or absent")
+            self.trees.validate("trees")
         low, high = self.surface_bounds()
         if low <= self.min_y + self.surface.bedrock_layers:
             raise _fail("height.continent", f"the surface can fall to {low:.1f}, below min_y")
@@ -583,6 +613,7 @@ _NESTED: dict[str, type] = {
         RiverConfig,
         OreBand,
         OreConfig,
+        TreesConfig,
     )
 }
 """Field annotations (strings under postponed evaluation) that name a nested config class."""
