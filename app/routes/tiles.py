@@ -1,12 +1,14 @@
 """Slippy map tiles: ``GET /v1/worlds/{seed}/tiles/{z}/{x}/{y}.png`` and ``tiles.json``.
 
 Tiles are cached and revalidated like chunks (strong ETag known before rendering, 304,
-immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`.
+immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`. ``?mode=biomes``
+draws the biome colour mode (each column's biome, ``GET /v1/biomes``) over the same pixels, with
+keys and ETags of its own; ``tiles.json`` lists every mode's URL template under ``modes``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
@@ -18,7 +20,7 @@ from app.responses import IMMUTABLE, canonical_path, redirect_response
 from app.routes.chunks import REDIRECT_RESPONSE
 from app.routes.worlds import world_config
 from worldgen.service import ChunkService
-from worldgen.service.tiles import PNG, TileRequest
+from worldgen.service.tiles import MODES, PNG, TERRAIN, TileRequest
 from worldgen.terrain import tiles
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 
@@ -53,6 +55,14 @@ TileIndex = Annotated[
 PresetQuery = Annotated[
     str,
     Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
+]
+ModeQuery = Annotated[
+    Literal["terrain", "biomes"],
+    Query(
+        description="Colour mode: `terrain` (shaded height, materials, water) or `biomes` (each "
+        "column's biome colour as /v1/biomes lists it; black in a world without biomes). "
+        "tiles.json lists each mode's URL template under `modes`."
+    ),
 ]
 
 _HEADERS = {
@@ -95,6 +105,7 @@ async def get_tile(
     y: TileIndex,
     service: Annotated[ChunkService, Depends(get_service)],
     config: Annotated[WorldConfig | None, Depends(world_config)],
+    mode: ModeQuery = "terrain",
     preset: PresetQuery = "default",
 ) -> Response:
     """Serve one tile (GET), or only its headers (HEAD); a non-canonical spelling of an
@@ -106,7 +117,7 @@ async def get_tile(
         return redirect_response(
             canonical, request.scope["query_string"], ("seed", "z", "x", "y"), request.scope["path"]
         )
-    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset, config))
+    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset, config, mode=mode))
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
@@ -156,6 +167,7 @@ async def get_tilejson(
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
     config: Annotated[WorldConfig | None, Depends(world_config)],
+    mode: ModeQuery = "terrain",
     preset: PresetQuery = "default",
 ) -> Response:
     """The world's TileJSON document (GET), or only its headers (HEAD); a non-canonical seed:
@@ -173,8 +185,9 @@ async def get_tilejson(
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
     document = {
         "tilejson": TILEJSON_VERSION,
-        "name": f"worldgen {seed} ({preset})",
-        "tiles": [f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"],
+        "name": f"worldgen {seed} ({preset})" + ("" if mode == TERRAIN else f" {mode}"),
+        "tiles": [_template(base, seed, query, mode)],
+        "modes": {name: [_template(base, seed, query, name)] for name in MODES},
         "scheme": "xyz",
         "minzoom": 0,
         "maxzoom": tiles.MAX_ZOOM,
@@ -216,3 +229,12 @@ for _method, _operation, _summary in (
         responses=_TILEJSON_RESPONSES,
         response_class=Response,
     )
+
+
+def _template(base: str, seed: int, query: str, mode: str) -> str:
+    """The tile URL template of world ``seed`` with the world's ``query`` (``""`` or
+    ``?preset=...``), in colour mode ``mode``."""
+    template = f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"
+    if mode == TERRAIN:
+        return template
+    return f"{template}{'&' if '?' in template else '?'}mode={mode}"

@@ -12,10 +12,14 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
+biomes    application/octet-stream    N^2 biome ids of the chunk's columns, [z][x]
+                                      (:mod:`worldgen.formats.biomes`); all 255 (``NO_BIOME``)
+                                      in a world without biomes
 json      application/json            metadata: origin, size, material counts, emptiness, mesh
                                       size, triangles per GLB primitive, byte sizes of the other
                                       encodings, generator version; with trees, their placements
-                                      (:mod:`worldgen.formats.instancing`)
+                                      (:mod:`worldgen.formats.instancing`); with biomes, the
+                                      biome of every column; the preset's version unless it is 1
 ========  ==========================  ============================================================
 
 Level of detail ``k >= 1`` (``World.chunk(..., lod=k)``): every format keeps its byte layout,
@@ -25,6 +29,12 @@ its samples and voxels ``2**k`` blocks apart (voxel i of an axis is the block
 and ``json`` adds ``lod``, ``spacing`` and the triangles of every GLB part (``parts``).
 
 The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.exports`).
+Fields of ``json`` that a first-wave world would not have are left out of its document, so
+those bytes (and their ETags) stay the first wave's, as ``WorldConfig.to_json`` leaves out
+its new sections: ``version`` (the preset's version; absent means 1, e.g. ``default@1``; a
+``default@2`` chunk says ``"preset": "default", "version": 2``), ``biomes`` (columns per
+biome name) and ``biome_ids`` (N lists, rows of z, of N biome ids, x: the ``.biomes`` bytes).
+
 Every body is a pure function of the chunk, ``json`` included: the measured generation time
 travels in the ``Server-Timing`` header, not in the body, so every format has a strong ETag.
 """
@@ -39,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
-from worldgen.formats import chunk_mesh, gltf, instancing, voxels
+from worldgen.formats import biomes, chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.version import GENERATOR_VERSION
 
@@ -52,6 +62,9 @@ class Format:
     content_type: str
     options: tuple[str, ...] = ()
     needs_mesh: bool = False
+    needs_voxels: bool = True
+    """False for a format of the chunk's columns alone (``biomes``): :func:`encode_columns`
+    makes its bytes without generating the chunk."""
 
 
 FORMATS: dict[str, Format] = {
@@ -61,6 +74,7 @@ FORMATS: dict[str, Format] = {
         Format("voxels", "application/octet-stream"),
         Format("rle", "application/octet-stream"),
         Format("npy", "application/x-npy"),
+        Format("biomes", "application/octet-stream", needs_voxels=False),
         Format("json", "application/json"),
     )
 }
@@ -150,6 +164,8 @@ def encode_chunk(
         data = voxels.encode_rle(chunk.materials)
     elif fmt.name == "npy":
         data = voxels.encode_npy(chunk.materials)
+    elif fmt.name == "biomes":
+        data = biomes.encode_biomes(biomes.biome_grid(world, chunk))
     else:
         data = _metadata(world, chunk)
     finished = time.perf_counter()
@@ -158,6 +174,31 @@ def encode_chunk(
         content_type=fmt.content_type,
         mesh_ms=(meshed - started) * 1000.0,
         encode_ms=(finished - meshed) * 1000.0,
+    )
+
+
+def encode_columns(
+    world: World, coords: tuple[int, int, int], fmt: Format, *, lod: int = 0
+) -> EncodedChunk:
+    """Encode chunk ``coords`` of level ``lod`` of ``world`` as ``fmt``, a format that needs no
+    voxels (``not fmt.needs_voxels``), without generating the chunk: the bytes
+    :func:`encode_chunk` makes of the generated chunk. ``coords`` must be valid
+    (``World.check_chunk``). A ``biomes`` chunk costs ~0.06 ms this way, ~3 ms through a
+    ``default@2`` surface chunk.
+    """
+    if fmt.needs_voxels:
+        raise InvalidArgumentValue(
+            f"format {fmt.name} needs the chunk's voxels: use encode_chunk", parameter="format"
+        )
+    started = time.perf_counter()
+    size, spacing = world.chunk_size, 1 << lod
+    x0, z0 = coords[0] * size * spacing, coords[2] * size * spacing
+    data = biomes.encode_biomes(biomes.column_grid(world, x0, z0, spacing, size))
+    return EncodedChunk(
+        data=data,
+        content_type=fmt.content_type,
+        mesh_ms=0.0,
+        encode_ms=(time.perf_counter() - started) * 1000.0,
     )
 
 
@@ -196,7 +237,7 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
     }
     if world.config.trees is not None:
         document["trees"] = instancing.placements(chunk)
-    return json.dumps(document, separators=(",", ":")).encode()
+    return _dump(world, chunk, document)
 
 
 def _lod_metadata(world: World, chunk: Chunk) -> bytes:
@@ -240,4 +281,13 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
             "glb_meshopt": glb(compression="meshopt"),
         },
     }
+    return _dump(world, chunk, document)
+
+
+def _dump(world: World, chunk: Chunk, document: dict[str, Any]) -> bytes:
+    """The ``json`` body: ``document`` and the fields a first-wave world leaves out (see the
+    module docstring): ``version`` unless 1, the biome fields with biomes."""
+    if world.config.version != 1:
+        document["version"] = world.config.version
+    document.update(biomes.biome_metadata(world, biomes.biome_grid(world, chunk)))
     return json.dumps(document, separators=(",", ":")).encode()
