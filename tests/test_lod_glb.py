@@ -320,24 +320,24 @@ def test_json_lists_level_spacing_and_parts() -> None:
         assert document["parts"][mesh["name"]] == counts
 
 
-def test_transition_vertices_in_air_voxels_take_a_solid_material() -> None:
-    # A transition vertex whose solid sample is a finer one can fall in a coarse voxel of air
-    # (common on real terrain: see the count); the GLB gives it a solid neighbour's material.
+@pytest.mark.parametrize("lod", [1, 2, 3])
+def test_transition_parts_have_no_air_or_water_material(lod: int) -> None:
+    # The mesher gives every transition vertex a solid sample's material (a finer solid sample
+    # in a coarse voxel of air takes its nearest solid coarse sample's), so no primitive of
+    # the GLB is air, and water only in the body (the open water surface).
     world = World(SEED)
-    chunk = world.chunk(0, -1, 0, lod=2)
+    chunk = world.chunk(0, -1, 0, lod=lod)
     surface = chunk_mesh.lod_surface(chunk)
-    in_air = sum(int(np.count_nonzero(t.materials == materials.AIR)) for t in surface.transitions)
-    assert in_air > 0
+    assert any(t.triangle_count for t in surface.transitions)
+    for part in surface.transitions:
+        assert part.materials is not None
+        assert not np.isin(part.materials, [materials.AIR, materials.WATER]).any()
     document = glb_json(encode_chunk(world, chunk, get_format("glb")).data)
-    names = {document["materials"][p["material"]]["name"] for m in document["meshes"]
-             for p in m["primitives"]}  # fmt: skip
-    assert "air" not in names
-    strip = _mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]], 0)
-    assert strip.materials is not None
-    solid = dataclasses.replace(strip, materials=np.array([0, materials.SAND, 0, 0], np.uint8))
-    filled = chunk_mesh._solid_materials(solid)
-    assert filled.materials is not None
-    assert filled.materials.tolist() == [materials.SAND] * 4
+    for mesh in document["meshes"]:
+        names = {document["materials"][p["material"]]["name"] for p in mesh["primitives"]}
+        assert "air" not in names
+        if mesh["name"] != chunk_mesh.BODY_NODE:
+            assert "water" not in names
 
 
 # --- seams across levels, through the GLB bytes ---------------------------------------------
@@ -533,3 +533,4 @@ def test_vertices_no_triangle_uses_are_left_out(chunk: Chunk) -> None:
     targets = chunk_mesh.lod_targets(chunk)
     packed = gltf.encode_lod_glb(parts, chunk.origin, SPACING, targets, compression="meshopt")
     assert packed[:4] == b"glTF"
+

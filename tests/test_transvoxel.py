@@ -28,6 +28,7 @@ from transvoxel_support import (
     grid,
     materials_of,
     placed,
+    ring_layout,
     weld_tolerance,
 )
 
@@ -44,6 +45,7 @@ from worldgen.mesh.transition_tables import (
 )
 from worldgen.mesh.transvoxel import FACES, TRANSITION_WIDTH, LodMesh, lod_mesh
 from worldgen.terrain import World
+from worldgen.terrain import materials as palette
 
 SMALL = 8  # voxels per chunk axis for the analytic seams: several crossings per face
 
@@ -281,54 +283,13 @@ def test_a_linear_field_closes(face: str) -> None:
 # --- nested square rings of levels 0-1-2, as a client lays them out ------------------------------
 
 
-def _ring_level(x: float, z: float, low: Sequence[int], big: int, top: int = 2) -> int | None:
-    """Level at (x, z) in a 4x4 block of level-``top`` columns of width ``big`` from ``low``
-    whose middle 2x2 is one level finer, recursively down to ``top - 2``; None outside."""
-    span = 4 * big
-    if not (low[0] <= x < low[0] + span and low[2] <= z < low[2] + span):
-        return None
-    level = top
-    u, w = (x - low[0]) / big, (z - low[2]) / big
-    while level > top - 2 and 1 <= u < 3 and 1 <= w < 3:
-        u, w = (u - 1) * 2, (w - 1) * 2
-        level -= 1
-    return level
-
-
-def _finer_faces(x: int, z: int, size: int, level: int, low: Sequence[int], big: int) -> list[str]:
-    """The x/z faces of the column at (x, z) whose neighbour is one level finer."""
-    middle = size / 2
-    across = {
-        "-x": (x - 0.5, z + middle),
-        "+x": (x + size + 0.5, z + middle),
-        "-z": (x + middle, z - 0.5),
-        "+z": (x + middle, z + size + 0.5),
-    }
-    finer = []
-    for face, point in across.items():
-        other = _ring_level(*point, low, big)
-        if other is not None and other < level:
-            assert other == level - 1
-            finer.append(face)
-    return finer
-
-
 def _rings(field: Field, n: int, low: Sequence[int], top: int = 2) -> Report:
-    """Nested rings (see :func:`_ring_level`) of chunks sampled from ``field``, each column one
+    """Nested rings (see :func:`transvoxel_support.ring_level`) of chunks sampled from ``field``, each column one
     level-``top`` chunk high."""
     big = n * 2**top
     parts: list[Part] = []
-    for level in range(top - 2, top + 1):
-        size = n * 2**level
-        for i in range(4 * big // size):
-            for k in range(4 * big // size):
-                x, z = low[0] + i * size, low[2] + k * size
-                if _ring_level(x + size / 2, z + size / 2, low, big, top) != level:
-                    continue
-                finer = _finer_faces(x, z, size, level, low, big)
-                for j in range(big // size):
-                    origin = (x, low[1] + j * size, z)
-                    parts += placed(chunk_meshes(field, origin, n, level), origin, finer)
+    for level, origin, finer in ring_layout(low, n, top):
+        parts += placed(chunk_meshes(field, origin, n, level), origin, finer)
     tolerance = weld_tolerance(n, top)
     high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
     return check_union(parts, tolerance, box_boundary(low, high, tolerance))
@@ -514,18 +475,13 @@ def test_world_nested_rings_of_levels_0_1_2_close() -> None:
     def world_rings() -> Report:
         big = 4 * n
         parts: list[Part] = []
-        for level in range(3):
-            size = n * 2**level
-            for i in range(4 * big // size):
-                for k in range(4 * big // size):
-                    x, z = low[0] + i * size, low[2] + k * size
-                    if _ring_level(x + size / 2, z + size / 2, low, big) != level:
-                        continue
-                    finer = _finer_faces(x, z, size, level, low, big)
-                    for j in range(big // size):
-                        coords = (x // size, (low[1] + j * size) // size, z // size)
-                        chunk = _world_chunk(coords, level)
-                        parts += placed(chunk, _origin(coords, level), finer)
+        for level, origin, finer in ring_layout(low, n):
+            coords = (
+                origin[0] // (n * 2**level),
+                origin[1] // (n * 2**level),
+                origin[2] // (n * 2**level),
+            )
+            parts += placed(_world_chunk(coords, level), origin, finer)
         tolerance = weld_tolerance(n, 2)
         high = (low[0] + 4 * big, low[1] + big, low[2] + 4 * big)
         return check_union(parts, tolerance, box_boundary(low, high, tolerance))
@@ -644,17 +600,38 @@ def test_transition_normals_point_from_solid_into_air() -> None:
         assert (np.sum(facing * middle, axis=1) > 0).all()
 
 
-def test_transition_materials_are_the_coarse_voxel_of_the_solid_sample() -> None:
+def _nearest_solid(
+    density: np.ndarray, materials: np.ndarray, point: np.ndarray, step: int
+) -> tuple[int, bool]:
+    """Reference rule, by brute force: the material of the solid coarse sample nearest
+    ``point`` (chunk-local blocks, x y z) among the halo samples the materials cover, ties to
+    the larger density then the lower (y, z, x) index; and whether the coarse voxel ``point``
+    falls in (what the vertex took before this rule) is one of air."""
+    covered = density[: materials.shape[0], : materials.shape[1], : materials.shape[2]]
+    y, z, x = np.nonzero(covered > 0)
+    xyz = (np.stack([x, y, z], axis=1) - 1) * step  # chunk-local blocks of each sample
+    d2 = np.sum((xyz - point) ** 2, axis=1)
+    order = np.lexsort((x, z, y, -covered[y, z, x], d2))
+    best = order[0]
+    voxel = np.floor(point / step).astype(np.int64) + 1
+    in_air = bool(density[voxel[1], voxel[2], voxel[0]] <= 0)
+    return int(materials[y[best], z[best], x[best]]), in_air
+
+
+def test_transition_materials_are_the_nearest_solid_coarse_sample() -> None:
     """Front vertices (on the face) sit on fine edges, inner ones on coarse edges; off the
-    chunk's edge lines the depth says which. The solid end's coarse voxel holds the material."""
+    chunk's edge lines the depth says which. Each takes the material of the solid coarse
+    sample nearest its edge's solid end (a brute-force reference here), which for a fine
+    bump between coarse samples of air is a neighbour's, not the air voxel's."""
     level, n = 1, SMALL
     step = 2**level
     extent = n * step
     origin = (extent, 0, -extent)
     field = _waves(2.0)
     mesh = _chunk(level, field, origin)
+    density = grid(field, origin, -1, n + 3, step)
     voxels = materials_of(origin, n, step)
-    checked = 0
+    checked = in_air_voxel = 0
     for index, face in enumerate(FACES):
         axis, side = FACE_AXES[face]
         part = mesh.transitions[index]
@@ -675,10 +652,70 @@ def test_transition_materials_are_the_coarse_voxel_of_the_solid_sample() -> None
                 for end in (below, above)
             ]
             solid = below if values[0] > 0 else above
-            voxel = [int(np.floor(solid[c] / step)) + 1 for c in range(3)]
-            assert part.materials[v] == voxels[voxel[1], voxel[2], voxel[0]], (face, v)
+            expected, in_air = _nearest_solid(density, voxels, solid, step)
+            assert part.materials[v] == expected, (face, v)
             checked += 1
+            in_air_voxel += in_air
     assert checked > 100
+    assert in_air_voxel > 0, "the field must have fine solid samples in coarse voxels of air"
+
+
+def test_a_chunk_without_solid_samples_gives_the_fallback_material() -> None:
+    """A fine bump on the face of a chunk whose own samples are all air: nothing to take a
+    material from, so the transition vertices take ``fallback_material``."""
+    n, step = 4, 2
+    density = np.full((n + 3,) * 3, -1.0, dtype=np.float32)
+    faces = np.full((6, 2 * n + 1, 2 * n + 1), -1.0, dtype=np.float32)
+    faces[FACES.index("+y"), 3, 5] = 1.0  # an odd sample: between coarse samples
+    materials = np.zeros((n + 2,) * 3, dtype=np.uint8)
+    for fallback, expected in ((None, 0), (9, 9)):
+        extra = {} if fallback is None else {"fallback_material": fallback}
+        mesh = lod_mesh(density, materials, faces, step, **extra)
+        part = mesh.transitions[FACES.index("+y")]
+        assert part.triangle_count > 0
+        assert part.materials is not None
+        assert set(part.materials.tolist()) == {expected}
+    with pytest.raises(InvalidArgumentValue, match="fallback_material"):
+        lod_mesh(density, materials, faces, step, fallback_material=256)
+    with pytest.raises(InvalidArgumentType, match="fallback_material"):
+        lod_mesh(density, materials, faces, step, fallback_material=1.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("level", range(1, 7))
+def test_world_transition_vertices_are_never_air_or_water_and_match_the_body(level: int) -> None:
+    """Real chunks of two worlds at every level: no transition vertex has the material of air
+    or water (every one is on a solid sample's edge), and every inner vertex (the body's face
+    vertex after the shift) has exactly the body vertex's material."""
+    checked = 0
+    for seed, coords in ((42, (0, -1, 0)), (1234, (-1, -1, 0)), (1234, (0, -1, -1))):
+        chunk = World(seed, "default").chunk(*coords, lod=level)
+        assert chunk.face_density is not None
+        mesh = lod_mesh(chunk.density_halo, chunk.materials_halo, chunk.face_density, chunk.spacing)
+        assert mesh.body.materials is not None
+        for index, face in enumerate(FACES):
+            part = mesh.transitions[index]
+            assert part.materials is not None
+            assert not np.isin(part.materials, [palette.AIR, palette.WATER]).any(), face
+            axis, side = FACE_AXES[face]
+            extent = chunk.size * chunk.spacing
+            moved = mesh.body.positions + mesh.body_shifts[index]
+            body_material = {
+                tuple(p): int(m)
+                for p, m, on in zip(
+                    moved.tolist(),
+                    mesh.body.materials.tolist(),
+                    (mesh.body.positions[:, axis] == side * extent).tolist(),
+                    strict=True,
+                )
+                if on
+            }
+            inner = part.positions[:, axis] != side * extent
+            for position, material in zip(
+                part.positions[inner].tolist(), part.materials[inner].tolist(), strict=True
+            ):
+                assert body_material[tuple(position)] == material, (seed, coords, face)
+                checked += 1
+    assert checked > 0
 
 
 def test_uniform_chunk_has_empty_transitions() -> None:

@@ -109,6 +109,62 @@ def placed(chunk: LodMesh | Part, origin: Sequence[int], finer: Sequence[str] = 
     return parts
 
 
+def ring_level(x: float, z: float, low: Sequence[int], big: int, top: int = 2) -> int | None:
+    """Level at (x, z) in a 4x4 block of level-``top`` columns of width ``big`` from ``low``
+    whose middle 2x2 is one level finer, recursively down to ``top - 2``; None outside."""
+    span = 4 * big
+    if not (low[0] <= x < low[0] + span and low[2] <= z < low[2] + span):
+        return None
+    level = top
+    u, w = (x - low[0]) / big, (z - low[2]) / big
+    while level > top - 2 and 1 <= u < 3 and 1 <= w < 3:
+        u, w = (u - 1) * 2, (w - 1) * 2
+        level -= 1
+    return level
+
+
+def finer_faces(
+    x: int, z: int, size: int, level: int, low: Sequence[int], big: int, top: int = 2
+) -> list[str]:
+    """The x/z faces of the column at (x, z) whose neighbour is one level finer."""
+    middle = size / 2
+    across = {
+        "-x": (x - 0.5, z + middle),
+        "+x": (x + size + 0.5, z + middle),
+        "-z": (x + middle, z - 0.5),
+        "+z": (x + middle, z + size + 0.5),
+    }
+    finer = []
+    for face, point in across.items():
+        other = ring_level(*point, low, big, top)
+        if other is not None and other < level:
+            assert other == level - 1
+            finer.append(face)
+    return finer
+
+
+def ring_layout(
+    low: Sequence[int], n: int, top: int = 2
+) -> list[tuple[int, tuple[int, int, int], list[str]]]:
+    """A client's layout of nested square rings in x and z (see :func:`ring_level`), each
+    column one level-``top`` chunk high from ``low`` (block coordinates, multiples of the
+    level-``top`` chunk extent): (level, origin in blocks, faces whose neighbour is one level
+    finer) of every chunk, finest level first."""
+    big = n * 2**top
+    layout = []
+    for level in range(top - 2, top + 1):
+        size = n * 2**level
+        for i in range(4 * big // size):
+            for k in range(4 * big // size):
+                x, z = low[0] + i * size, low[2] + k * size
+                if ring_level(x + size / 2, z + size / 2, low, big, top) != level:
+                    continue
+                finer = finer_faces(x, z, size, level, low, big, top)
+                for j in range(big // size):
+                    layout.append((level, (x, low[1] + j * size, z), finer))
+    return layout
+
+
 def weld_tolerance(n: int, level: int) -> float:
     """Welding distance in blocks: float32 rounding of local coordinates up to N * 2**level."""
     return float(max(n * 2**level * 2.0**-20, 2.0**-16))

@@ -127,12 +127,19 @@ def transition_node(face: str) -> str:
 
 def lod_surface(chunk: Chunk) -> LodMesh:
     """The surface of a LOD chunk (``chunk.lod >= 1``): :func:`worldgen.mesh.lod_mesh` over its
-    samples and face densities; a proved-uniform chunk gives empty meshes without meshing (its
-    face planes at the finer spacing lie inside the region proved uniform, so no transition
-    part could have a triangle either)."""
+    samples and face densities (a transition vertex of a chunk with no solid sample, on a
+    feature thinner than its spacing, is stone); a proved-uniform chunk gives empty meshes
+    without meshing (its face planes at the finer spacing lie inside the region proved
+    uniform, so no transition part could have a triangle either)."""
     faces = None if chunk.uniform is not None else chunk.face_density
     if faces is not None:
-        return lod_mesh(chunk.density_halo, chunk.materials_halo, faces, chunk.spacing)
+        return lod_mesh(
+            chunk.density_halo,
+            chunk.materials_halo,
+            faces,
+            chunk.spacing,
+            fallback_material=materials.STONE,
+        )
     empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
     return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
 
@@ -159,7 +166,7 @@ def lod_groups(chunk: Chunk, surface: LodMesh) -> list[LodPart]:
     for (face, plane), mesh in zip(lod_targets(chunk), surface.transitions, strict=True):
         if mesh.triangle_count:
             no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
-            part, parts, _ = _morphed_group(_solid_materials(mesh), no_targets)
+            part, parts, _ = _morphed_group(mesh, no_targets)
             content.append(LodPart(transition_node(face), [Group(part, parts)], plane))
     return content
 
@@ -169,29 +176,6 @@ def lod_targets(chunk: Chunk) -> list[tuple[str, tuple[int, float]]]:
     (position column 0, 1, 2 for x, y, z; coordinate 0 or N * spacing blocks)."""
     side = float(chunk.size * chunk.spacing)
     return [(face, (_FACE_AXES[face[1]], 0.0 if face[0] == "-" else side)) for face in FACES]
-
-
-def _solid_materials(mesh: Mesh) -> Mesh:
-    """``mesh`` with no vertex of material air: a transition vertex whose edge's solid sample
-    is a finer sample can fall in a coarse voxel of air. Such a vertex takes the material of a
-    non-air vertex of a triangle it belongs to (the last one, in triangle order), and one in no
-    such triangle the mesh's most common non-air material (stone if there is none)."""
-    assert mesh.materials is not None
-    ids = mesh.materials.copy()
-    air = ids == materials.AIR
-    if not air.any():
-        return mesh
-    corners = mesh.indices.ravel()
-    solid_corner = np.repeat(ids[mesh.indices].reshape(-1, 3), 3, axis=0)
-    for column in range(3):  # each corner looks at the three corners of its triangle
-        donor = solid_corner[:, column]
-        take = air[corners] & (donor != materials.AIR)
-        ids[corners[take]] = donor[take]
-    left = ids == materials.AIR
-    if left.any():
-        counts = np.bincount(ids[~left], minlength=len(materials.PALETTE))
-        ids[left] = np.argmax(counts) if counts.any() else materials.STONE
-    return dataclasses.replace(mesh, materials=ids)
 
 
 def lod_part_triangles(content: list[LodPart]) -> dict[str, dict[str, int]]:

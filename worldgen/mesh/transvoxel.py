@@ -35,8 +35,16 @@ near-zero area, inherent to closing the seam there.
 
 Normals of transition vertices are the negated coarse density gradient (central differences
 over the density halo, as the body), bilinearly interpolated on the face plane at the vertex.
-Each vertex's material is that of the coarse voxel holding its edge's solid sample (the voxel
-whose minimum corner is the coarse sample at or below it on the face).
+Each vertex's material is that of the **nearest solid coarse sample** to its edge's solid
+sample (the voxel whose minimum corner that sample is, as the body's vertices take theirs),
+in 3-D over the samples the materials cover (halo included); ties go to the larger density,
+then to the lower (y, z, x) index. So an inner vertex (its solid sample is a coarse one) has
+the body's material bit for bit, and a front vertex whose solid sample is a finer one between
+coarse samples of air (the finer chunk's bumps) never takes the air or water of the coarse
+voxel it falls in, but the material of the surface next to it. Where the chunk holds no solid
+sample at all (a feature thinner than the spacing, only on the face) a vertex takes
+``fallback_material``. The rule depends on the point alone, not on the face, so a vertex on
+a chunk edge line gets the same material in both faces' parts.
 
 Finer neighbours on two faces that share an edge (which the client layout, nested square rings
 in x and z, never has) close too in the tests, but the two transition layers then share the
@@ -110,6 +118,8 @@ def lod_mesh(
     materials_halo: npt.NDArray[np.uint8],
     face_density: npt.ArrayLike,
     spacing: int,
+    *,
+    fallback_material: int = 0,
 ) -> LodMesh:
     """Mesh a LOD chunk: body, body shifts and the six transition parts.
 
@@ -126,6 +136,9 @@ def lod_mesh(
         [z, x], z faces [y, x]); entries at even indices must equal the chunk's own samples.
     spacing : int
         Sample spacing ``s = 2**k`` in blocks, k >= 1.
+    fallback_material : int
+        Material (0..255) of transition vertices when no sample of the chunk, halo included,
+        is solid (see the module doc; a caller with a palette passes a solid one).
 
     Returns
     -------
@@ -136,7 +149,8 @@ def lod_mesh(
     ------
     InvalidArgumentType, InvalidArgumentValue
         For arrays of the wrong kind or shape, non-finite samples, a spacing that is not a
-        power of two >= 2, or face samples that disagree with the chunk's own.
+        power of two >= 2, face samples that disagree with the chunk's own, or a fallback
+        material that is not an integer in 0..255.
     """
     step = _as_spacing(spacing)
     density = _as_density(density_halo)
@@ -147,6 +161,7 @@ def lod_mesh(
             parameter="density_halo",
         )
     materials = _as_materials(materials_halo, n)
+    fallback = _as_material_id(fallback_material)
     faces = _as_face_density(face_density, density, n)
     positions, normals, indices, vertex_materials = _march(density, 0.0, 1, materials, True)
     positions *= np.float32(step)
@@ -154,7 +169,8 @@ def lod_mesh(
     shifts = np.zeros((len(FACES), len(positions), 3), dtype=np.float32)
     _body_shifts(positions, n * step, step, _FACE_AXES_ARRAY, shifts)
     transitions = tuple(
-        _transition(density, materials, faces[face], face, n, step) for face in range(len(FACES))
+        _transition(density, materials, faces[face], face, n, step, fallback)
+        for face in range(len(FACES))
     )
     return LodMesh(body=body, body_shifts=shifts, transitions=transitions)
 
@@ -191,11 +207,12 @@ def _transition(
     face: int,
     n: int,
     step: int,
+    fallback: int,
 ) -> Mesh:
     """The transition part of one face: a layer of N x N transition cells."""
     axis, side, p_axis, q_axis = _FACE_AXES[face]
     positions, normals, indices, vertex_materials = _transition_kernel(
-        fine, density, materials, n, step, axis, side, p_axis, q_axis, _FLIPS[face]
+        fine, density, materials, n, step, axis, side, p_axis, q_axis, _FLIPS[face], fallback
     )
     return Mesh(positions, normals, indices, vertex_materials)
 
@@ -260,7 +277,7 @@ def _write_vertex(
     materials: np.ndarray,
     gradient: np.ndarray,
     known: np.ndarray,
-    frame: tuple[int, int, int, int, int, int],
+    frame: tuple[int, int, int, int, int, int, int],
     positions: np.ndarray,
     normals: np.ndarray,
     vertex_materials: np.ndarray,
@@ -271,9 +288,9 @@ def _write_vertex(
     ``coarse`` grids (the back) are the chunk's own samples, spacing ``s``, shifted inward off
     the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` and
     ``known`` cache the density gradient at the face's samples. ``frame`` is (axis, side,
-    p axis, q axis, N, spacing).
+    p axis, q axis, N, spacing, fallback material).
     """
-    axis, side, p_axis, q_axis, n, step = frame
+    axis, side, p_axis, q_axis, n, step, fallback = frame
     axes = (axis, p_axis, q_axis)
     index = 1 + (0 if side == 0 else n)
     extent = n * step
@@ -320,9 +337,71 @@ def _write_vertex(
             normals[v, k] = normals[v, k] * scale
     else:  # no gradient: along the edge, from its solid sample to its air sample
         normals[v, p_axis if along == 0 else q_axis] = 1.0 if lower_solid else -1.0
-    # Material: the coarse voxel holding the edge's solid sample.
+    # Material: that of the coarse sample nearest the edge's solid sample (see the module).
     sa, sb = (a, b) if lower_solid else (a2, b2)
-    vertex_materials[v] = _at(materials, axes, index, sa // ratio + 1, sb // ratio + 1)
+    vertex_materials[v] = _nearest_solid_material(
+        density, materials, axes, 2 * index, (2 // ratio) * sa + 2, (2 // ratio) * sb + 2, fallback
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_solid_material(
+    density: np.ndarray,
+    materials: np.ndarray,
+    axes: tuple[int, int, int],
+    normal: int,
+    p: int,
+    q: int,
+    fallback: int,
+) -> int:
+    """The material of the solid coarse sample nearest the point ``normal``, ``p``, ``q`` (on
+    the face's normal, p and q axes, in half-spacing units from the halo's first sample),
+    among the samples ``materials`` covers (halo indices 0..N+1); ties to the larger density,
+    then to the lower (y, z, x) index; ``fallback`` if none is solid.
+
+    Searches shells of growing Chebyshev radius ``r`` (in samples) around the sample at or
+    below the point, which lie at least ``2r - 1`` half-spacings away, so the search stops
+    once a shell cannot hold anything nearer.
+    """
+    axis, p_axis, q_axis = axes
+    target = np.empty(3, dtype=np.int64)  # (x, y, z) in half spacings
+    target[axis], target[p_axis], target[q_axis] = normal, p, q
+    tx, ty, tz = target[0], target[1], target[2]
+    bx, by, bz = tx // 2, ty // 2, tz // 2
+    last = materials.shape[0] - 1
+    reach = max(bx, by, bz, last - bx, last - by, last - bz)
+    best_d2 = -1
+    best_value = np.float32(0)
+    best_y = best_z = best_x = 0
+    for r in range(reach + 1):
+        if best_d2 >= 0 and best_d2 < (2 * r - 1) ** 2:
+            break
+        for y in range(max(by - r, 0), min(by + r, last) + 1):
+            for z in range(max(bz - r, 0), min(bz + r, last) + 1):
+                if abs(y - by) == r or abs(z - bz) == r:  # the whole row is on the shell
+                    start, stop, stride = max(bx - r, 0), min(bx + r, last) + 1, 1
+                else:  # only its two ends (r >= 1 here)
+                    start, stop, stride = bx - r, bx + r + 1, 2 * r
+                for x in range(start, stop, stride):
+                    if x < 0 or x > last or density[y, z, x] <= 0:
+                        continue
+                    value = density[y, z, x]
+                    d2 = (2 * x - tx) ** 2 + (2 * y - ty) ** 2 + (2 * z - tz) ** 2
+                    if (
+                        best_d2 < 0
+                        or d2 < best_d2
+                        or (d2 == best_d2 and value > best_value)
+                        or (
+                            d2 == best_d2
+                            and value == best_value
+                            and (y, z, x) < (best_y, best_z, best_x)
+                        )
+                    ):
+                        best_d2, best_value = d2, value
+                        best_y, best_z, best_x = y, z, x
+    if best_d2 < 0:
+        return fallback
+    return int(materials[best_y, best_z, best_x])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -348,6 +427,7 @@ def _transition_kernel(
     p_axis: int,
     q_axis: int,
     flip: bool,
+    fallback: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Positions, normals, triangles and materials of one face's transition part.
 
@@ -392,7 +472,7 @@ def _transition_kernel(
     coarse = np.ascontiguousarray(fine[::2, ::2])
     gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
     known = np.zeros((n + 1, n + 1), dtype=np.bool_)
-    frame = (axis, side, p_axis, q_axis, n, step)
+    frame = (axis, side, p_axis, q_axis, n, step, fallback)
     mask = (1 << _PACK) - 1
     for v in range(count):
         kind = where[v] >> (2 * _PACK)
@@ -502,6 +582,21 @@ def _as_spacing(spacing: object) -> int:
             parameter="spacing",
         )
     return value
+
+
+def _as_material_id(material: object) -> int:
+    """``material`` as an int in 0..255, or raise."""
+    if isinstance(material, bool) or not isinstance(material, int | np.integer):
+        raise InvalidArgumentType(
+            f"fallback_material must be an integer, got {type(material).__name__}",
+            parameter="fallback_material",
+        )
+    if not 0 <= int(material) <= np.iinfo(np.uint8).max:
+        raise InvalidArgumentValue(
+            f"fallback_material must be in [0, 255], got {int(material)}",
+            parameter="fallback_material",
+        )
+    return int(material)
 
 
 def _as_materials(materials: object, n: int) -> npt.NDArray[np.uint8]:
