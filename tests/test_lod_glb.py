@@ -22,6 +22,7 @@ import pygltflib
 import pytest
 import scipy.spatial
 from gltf_validator import decode_with_three, validate
+from transvoxel_support import Part, Report, box_boundary, check_union, ring_layout
 
 from worldgen import World
 from worldgen.errors import InvalidArgumentValue
@@ -534,3 +535,112 @@ def test_vertices_no_triangle_uses_are_left_out(chunk: Chunk) -> None:
     packed = gltf.encode_lod_glb(parts, chunk.origin, SPACING, targets, compression="meshopt")
     assert packed[:4] == b"glTF"
 
+
+# --- a mixed block of levels 0-1-2 as a client lays it out, through the GLB bytes ----------
+
+RING_LOW = (-8 * 32, -4 * 32, -8 * 32)
+"""Minimum corner (blocks) of the block: 4 x 4 LOD-2 columns one chunk high (y -128..0, where
+seed 42 has its surface), their middle 2 x 2 LOD 1, whose middle 2 x 2 is LOD 0."""
+
+
+@pytest.fixture(scope="module")
+def ring_chunks() -> list[tuple[Chunk, list[str]]]:
+    """Every chunk of the block with the faces whose neighbour is one level finer."""
+    world = World(SEED)
+    chunks = []
+    for level, origin, finer in ring_layout(RING_LOW, world.chunk_size):
+        extent = world.chunk_size * 2**level
+        coords = (origin[0] // extent, origin[1] // extent, origin[2] // extent)
+        chunks.append((world.chunk(*coords, lod=level), finer))
+    return chunks
+
+
+EXACT_WELD = 1e-6
+"""Blocks within which the quantized (meshopt) layout is welded: below its finest step
+(1/1024 block at LOD 0), so only equal points weld."""
+
+
+def _union_report(soups: Sequence[npt.NDArray[np.float64]], tolerance: float) -> Report:
+    """``check_union`` of (F, 3, 3) world triangles (points equal after decoding made one
+    vertex first), open edges allowed on the block's outside only."""
+    points = np.concatenate(soups).reshape(-1, 3)
+    unique, inverse = np.unique(points, axis=0, return_inverse=True)
+    union = Part(unique, inverse.reshape(-1, 3).astype(np.int64))
+    extent = 32 * 4  # blocks on a side of a LOD-2 chunk
+    high = (RING_LOW[0] + 4 * extent, RING_LOW[1] + extent, RING_LOW[2] + 4 * extent)
+    return check_union([union], tolerance, box_boundary(RING_LOW, high, tolerance))
+
+
+QUANTIZED_SPLIT = 4 * gltf.POSITION_STEP / 2
+"""Blocks: the position unit of a LOD-2 chunk (half its step), the coarsest in the block."""
+
+
+def _vertex_splits(open_edges: Sequence[tuple[Any, Any]], step: float) -> bool:
+    """Whether every open edge has a twin among them whose ends each lie within ``step`` of
+    its own (a vertex that two chunks quantized one unit apart, not a hole)."""
+
+    def near(u: Any, v: Any) -> bool:
+        return bool(np.abs(np.asarray(u) - np.asarray(v)).max() <= step)
+
+    def twin(k: int) -> bool:
+        a, b = open_edges[k]
+        return any(
+            (near(c, a) and near(d, b)) or (near(c, b) and near(d, a))
+            for j, (c, d) in enumerate(open_edges)
+            if j != k
+        )
+
+    return all(twin(k) for k in range(len(open_edges)))
+
+
+@pytest.mark.parametrize("variant", ["plain", "meshopt"])
+def test_mixed_block_of_levels_0_1_2_closes_through_glbs(
+    ring_chunks: list[tuple[Chunk, list[str]]], variant: str
+) -> None:
+    """The block's chunks (LOD 0, 1, 2 in nested square rings) encoded as the service encodes
+    them, decoded (meshopt views by meshoptimizer), placed at their origins with the client
+    rule (each face whose neighbour is one level finer: morph weight 1, transition node shown):
+    in world coordinates no edge shared by more than two triangles or used twice in one
+    direction, no zero-area triangle, and no open edge inside the block (plain, welded at
+    :data:`PLAIN_WELD`). Control: the same GLBs without the rule (weights 0, transitions
+    hidden) crack.
+
+    Quantized (meshopt) the union is exact but for a few vertices that two chunks round one
+    position unit apart (each shows as four open edges, two pairs of twins one unit apart):
+    at a ring corner, where a coarse chunk's edge line on its finer face is shared with a
+    chunk of its own level that has no finer face (the second rounds to its whole step, the
+    first to the finer level's, as it must where fine and coarse crossings coincide), and
+    where a transition front vertex and the finer chunk's, equal only to float32 rounding,
+    straddle a rounding boundary. Both are known limits of per-chunk quantization (see the
+    report of issue 10's seam work); the test pins them to such splits."""
+    world = World(SEED)
+    quantize, compression = VARIANTS[variant]
+    fmt = get_format("glb")
+    glbs = [
+        encode_chunk(world, chunk, fmt, quantize=quantize, compression=compression).data
+        for chunk, _ in ring_chunks
+    ]
+    faces = [finer for _, finer in ring_chunks]
+    assert {chunk.lod for chunk, _ in ring_chunks} == {0, 1, 2}
+    # 8 of the 12 columns of each ring touch the finer middle (the 4 corners only diagonally):
+    # 8 LOD-2 chunks and 8 x 2 LOD-1 chunks show transitions.
+    assert sum(bool(finer) for finer in faces) == 8 + 2 * 8
+    tolerance = PLAIN_WELD if variant == "plain" else EXACT_WELD
+    drawn = [_world_triangles(glb, finer) for glb, finer in zip(glbs, faces, strict=True)]
+    ignored = [_world_triangles(glb) for glb in glbs]
+    transition_triangles = sum(map(len, drawn)) - sum(map(len, ignored))
+    assert transition_triangles > 1000, "the rings' seams must cross the surface"
+    report = _union_report(drawn, tolerance)
+    assert report.triangles > 10000
+    assert report.crowded_edges == 0
+    assert report.misoriented_edges == 0
+    assert report.zero_area == 0
+    assert report.collapsed == 0
+    if variant == "plain":
+        assert report.open_edges == []
+    else:
+        assert len(report.open_edges) <= transition_triangles // 100
+        assert _vertex_splits(report.open_edges, QUANTIZED_SPLIT)
+    control = _union_report(ignored, tolerance).open_edges
+    assert len(control) > 100
+    assert not _vertex_splits(control, QUANTIZED_SPLIT)
