@@ -237,32 +237,28 @@ def _add_edge(ids: np.ndarray, kind: int, a: int, b: int, where: np.ndarray, cou
     return count + 1
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _ensure_gradient(
-    density: np.ndarray,
-    index: int,
-    axes: tuple[int, int, int],
-    p: int,
-    q: int,
-    gradient: np.ndarray,
-    known: np.ndarray,
+@numba.njit(cache=True, nogil=True)
+def _face_gradient(
+    density: np.ndarray, index: int, axes: tuple[int, int, int], n: int, gradient: np.ndarray
 ) -> None:
-    """Fill ``gradient[p, q]`` (x, y, z central differences at the face's sample (p, q), the
-    face at ``index`` on its normal axis) unless ``known[p, q]`` says it is there."""
-    if known[p, q]:
-        return
+    """Fill ``gradient`` (N+1, N+1, 3) float64 with the x, y, z central differences at the
+    face's samples (the face at ``index`` on its normal axis)."""
     axis, p_axis, q_axis = axes
-    a, b = p + 1, q + 1
-    gradient[p, q, axis] = 0.5 * (
-        np.float64(_at(density, axes, index + 1, a, b)) - _at(density, axes, index - 1, a, b)
-    )
-    gradient[p, q, p_axis] = 0.5 * (
-        np.float64(_at(density, axes, index, a + 1, b)) - _at(density, axes, index, a - 1, b)
-    )
-    gradient[p, q, q_axis] = 0.5 * (
-        np.float64(_at(density, axes, index, a, b + 1)) - _at(density, axes, index, a, b - 1)
-    )
-    known[p, q] = True
+    for p in range(n + 1):
+        for q in range(n + 1):
+            a, b = p + 1, q + 1
+            gradient[p, q, axis] = 0.5 * (
+                np.float64(_at(density, axes, index + 1, a, b))
+                - _at(density, axes, index - 1, a, b)
+            )
+            gradient[p, q, p_axis] = 0.5 * (
+                np.float64(_at(density, axes, index, a + 1, b))
+                - _at(density, axes, index, a - 1, b)
+            )
+            gradient[p, q, q_axis] = 0.5 * (
+                np.float64(_at(density, axes, index, a, b + 1))
+                - _at(density, axes, index, a, b - 1)
+            )
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -276,7 +272,6 @@ def _write_vertex(
     density: np.ndarray,
     materials: np.ndarray,
     gradient: np.ndarray,
-    known: np.ndarray,
     frame: tuple[int, int, int, int, int, int, int],
     positions: np.ndarray,
     normals: np.ndarray,
@@ -286,8 +281,8 @@ def _write_vertex(
     along ``along`` (0 = p, 1 = q).
 
     ``coarse`` grids (the back) are the chunk's own samples, spacing ``s``, shifted inward off
-    the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` and
-    ``known`` cache the density gradient at the face's samples. ``frame`` is (axis, side,
+    the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` is
+    the density gradient at the face's samples (:func:`_face_gradient`). ``frame`` is (axis, side,
     p axis, q axis, N, spacing, fallback material).
     """
     axis, side, p_axis, q_axis, n, step, fallback = frame
@@ -318,8 +313,6 @@ def _write_vertex(
     cq = (b + (t if along == 1 else 0.0)) / ratio
     p0, q0 = min(int(cp), n - 1), min(int(cq), n - 1)
     fp, fq = cp - p0, cq - q0
-    for corner in range(4):
-        _ensure_gradient(density, index, axes, p0 + corner % 2, q0 + corner // 2, gradient, known)
     length = 0.0
     for k in range(3):
         g = (
@@ -344,7 +337,7 @@ def _write_vertex(
     )
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _nearest_solid_material(
     density: np.ndarray,
     materials: np.ndarray,
@@ -363,16 +356,27 @@ def _nearest_solid_material(
     below the point, which lie at least ``2r - 1`` half-spacings away, so the search stops
     once a shell cannot hold anything nearer.
     """
-    axis, p_axis, q_axis = axes
-    target = np.empty(3, dtype=np.int64)  # (x, y, z) in half spacings
-    target[axis], target[p_axis], target[q_axis] = normal, p, q
-    tx, ty, tz = target[0], target[1], target[2]
+    # (x, y, z) of the point in half spacings.
+    tx = normal if axes[0] == 0 else (p if axes[1] == 0 else q)
+    ty = normal if axes[0] == 1 else (p if axes[1] == 1 else q)
+    tz = normal if axes[0] == 2 else (p if axes[1] == 2 else q)
     bx, by, bz = tx // 2, ty // 2, tz // 2
     last = materials.shape[0] - 1
+    # The samples at or next to the point (1, 2 or 4: it lies on a sample, an edge or a
+    # square) are all at the least distance any sample can have; if one is solid, the best
+    # of them is the answer (the loops run in (y, z, x) order, so ties keep the first).
+    best_value = np.float32(0)
+    best_y = best_z = best_x = -1
+    for y in range(by, min(by + ty % 2, last) + 1):
+        for z in range(bz, min(bz + tz % 2, last) + 1):
+            for x in range(bx, min(bx + tx % 2, last) + 1):
+                value = density[y, z, x]
+                if value > 0 and (best_y < 0 or value > best_value):
+                    best_value, best_y, best_z, best_x = value, y, z, x
+    if best_y >= 0:
+        return int(materials[best_y, best_z, best_x])
     reach = max(bx, by, bz, last - bx, last - by, last - bz)
     best_d2 = -1
-    best_value = np.float32(0)
-    best_y = best_z = best_x = 0
     for r in range(reach + 1):
         if best_d2 >= 0 and best_d2 < (2 * r - 1) ** 2:
             break
@@ -471,7 +475,7 @@ def _transition_kernel(
     vertex_materials = np.empty(count, dtype=np.uint8)
     coarse = np.ascontiguousarray(fine[::2, ::2])
     gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
-    known = np.zeros((n + 1, n + 1), dtype=np.bool_)
+    _face_gradient(density, 1 + (0 if side == 0 else n), (axis, p_axis, q_axis), n, gradient)
     frame = (axis, side, p_axis, q_axis, n, step, fallback)
     mask = (1 << _PACK) - 1
     for v in range(count):
@@ -486,7 +490,6 @@ def _transition_kernel(
             density,
             materials,
             gradient,
-            known,
             frame,
             positions,
             normals,
