@@ -350,12 +350,7 @@ def _nearest_solid_material(
     """The material of the solid coarse sample nearest the point ``normal``, ``p``, ``q`` (on
     the face's normal, p and q axes, in half-spacing units from the halo's first sample),
     among the samples ``materials`` covers (halo indices 0..N+1); ties to the larger density,
-    then to the lower (y, z, x) index; ``fallback`` if none is solid.
-
-    Searches shells of growing Chebyshev radius ``r`` (in samples) around the sample at or
-    below the point, which lie at least ``2r - 1`` half-spacings away, so the search stops
-    once a shell cannot hold anything nearer.
-    """
+    then to the lower (y, z, x) index; ``fallback`` if none is solid."""
     # (x, y, z) of the point in half spacings.
     tx = normal if axes[0] == 0 else (p if axes[1] == 0 else q)
     ty = normal if axes[0] == 1 else (p if axes[1] == 1 else q)
@@ -375,6 +370,21 @@ def _nearest_solid_material(
                     best_value, best_y, best_z, best_x = value, y, z, x
     if best_y >= 0:
         return int(materials[best_y, best_z, best_x])
+    return _nearest_solid_search(density, materials, tx, ty, tz, fallback)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_solid_search(
+    density: np.ndarray, materials: np.ndarray, tx: int, ty: int, tz: int, fallback: int
+) -> int:
+    """:func:`_nearest_solid_material` of the point (``tx``, ``ty``, ``tz``) (half spacings
+    from the halo's first sample) when no sample next to it is solid: shells of growing
+    Chebyshev radius ``r`` (in samples) around the sample at or below the point, which lie
+    at least ``2r - 1`` half-spacings away, until a shell cannot hold anything nearer."""
+    bx, by, bz = tx // 2, ty // 2, tz // 2
+    last = materials.shape[0] - 1
+    best_value = np.float32(0)
+    best_y = best_z = best_x = -1
     reach = max(bx, by, bz, last - bx, last - by, last - bz)
     best_d2 = -1
     for r in range(reach + 1):
