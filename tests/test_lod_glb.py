@@ -611,8 +611,8 @@ def test_mixed_block_of_levels_0_1_2_closes_through_glbs(
     chunk of its own level that has no finer face (the second rounds to its whole step, the
     first to the finer level's, as it must where fine and coarse crossings coincide), and
     where a transition front vertex and the finer chunk's, equal only to float32 rounding,
-    straddle a rounding boundary. Both are known limits of per-chunk quantization (see the
-    report of issue 10's seam work); the test pins them to such splits."""
+    straddle a rounding boundary. Both are limits of rounding each chunk on its own (a chunk
+    cannot know its diagonal neighbour's level); the test pins them to such splits."""
     world = World(SEED)
     quantize, compression = VARIANTS[variant]
     fmt = get_format("glb")
