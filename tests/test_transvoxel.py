@@ -284,8 +284,8 @@ def test_a_linear_field_closes(face: str) -> None:
 
 
 def _rings(field: Field, n: int, low: Sequence[int], top: int = 2) -> Report:
-    """Nested rings (see :func:`transvoxel_support.ring_level`) of chunks sampled from ``field``, each column one
-    level-``top`` chunk high."""
+    """Nested rings (see :func:`transvoxel_support.ring_level`) of chunks sampled from
+    ``field``, each column one level-``top`` chunk high."""
     big = n * 2**top
     parts: list[Part] = []
     for level, origin, finer in ring_layout(low, n, top):
