@@ -35,8 +35,16 @@ near-zero area, inherent to closing the seam there.
 
 Normals of transition vertices are the negated coarse density gradient (central differences
 over the density halo, as the body), bilinearly interpolated on the face plane at the vertex.
-Each vertex's material is that of the coarse voxel holding its edge's solid sample (the voxel
-whose minimum corner is the coarse sample at or below it on the face).
+Each vertex's material is that of the **nearest solid coarse sample** to its edge's solid
+sample (the voxel whose minimum corner that sample is, as the body's vertices take theirs),
+in 3-D over the samples the materials cover (halo included); ties go to the larger density,
+then to the lower (y, z, x) index. So an inner vertex (its solid sample is a coarse one) has
+the body's material bit for bit, and a front vertex whose solid sample is a finer one between
+coarse samples of air (the finer chunk's bumps) never takes the air or water of the coarse
+voxel it falls in, but the material of the surface next to it. Where the chunk holds no solid
+sample at all (a feature thinner than the spacing, only on the face) a vertex takes
+``fallback_material``. The rule depends on the point alone, not on the face, so a vertex on
+a chunk edge line gets the same material in both faces' parts.
 
 Finer neighbours on two faces that share an edge (which the client layout, nested square rings
 in x and z, never has) close too in the tests, but the two transition layers then share the
@@ -110,6 +118,8 @@ def lod_mesh(
     materials_halo: npt.NDArray[np.uint8],
     face_density: npt.ArrayLike,
     spacing: int,
+    *,
+    fallback_material: int = 0,
 ) -> LodMesh:
     """Mesh a LOD chunk: body, body shifts and the six transition parts.
 
@@ -126,6 +136,9 @@ def lod_mesh(
         [z, x], z faces [y, x]); entries at even indices must equal the chunk's own samples.
     spacing : int
         Sample spacing ``s = 2**k`` in blocks, k >= 1.
+    fallback_material : int
+        Material (0..255) of transition vertices when no sample of the chunk, halo included,
+        is solid (see the module doc; a caller with a palette passes a solid one).
 
     Returns
     -------
@@ -136,7 +149,8 @@ def lod_mesh(
     ------
     InvalidArgumentType, InvalidArgumentValue
         For arrays of the wrong kind or shape, non-finite samples, a spacing that is not a
-        power of two >= 2, or face samples that disagree with the chunk's own.
+        power of two >= 2, face samples that disagree with the chunk's own, or a fallback
+        material that is not an integer in 0..255.
     """
     step = _as_spacing(spacing)
     density = _as_density(density_halo)
@@ -147,6 +161,7 @@ def lod_mesh(
             parameter="density_halo",
         )
     materials = _as_materials(materials_halo, n)
+    fallback = _as_material_id(fallback_material)
     faces = _as_face_density(face_density, density, n)
     positions, normals, indices, vertex_materials = _march(density, 0.0, 1, materials, True)
     positions *= np.float32(step)
@@ -154,7 +169,8 @@ def lod_mesh(
     shifts = np.zeros((len(FACES), len(positions), 3), dtype=np.float32)
     _body_shifts(positions, n * step, step, _FACE_AXES_ARRAY, shifts)
     transitions = tuple(
-        _transition(density, materials, faces[face], face, n, step) for face in range(len(FACES))
+        _transition(density, materials, faces[face], face, n, step, fallback)
+        for face in range(len(FACES))
     )
     return LodMesh(body=body, body_shifts=shifts, transitions=transitions)
 
@@ -191,11 +207,12 @@ def _transition(
     face: int,
     n: int,
     step: int,
+    fallback: int,
 ) -> Mesh:
     """The transition part of one face: a layer of N x N transition cells."""
     axis, side, p_axis, q_axis = _FACE_AXES[face]
     positions, normals, indices, vertex_materials = _transition_kernel(
-        fine, density, materials, n, step, axis, side, p_axis, q_axis, _FLIPS[face]
+        fine, density, materials, n, step, axis, side, p_axis, q_axis, _FLIPS[face], fallback
     )
     return Mesh(positions, normals, indices, vertex_materials)
 
@@ -220,32 +237,28 @@ def _add_edge(ids: np.ndarray, kind: int, a: int, b: int, where: np.ndarray, cou
     return count + 1
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _ensure_gradient(
-    density: np.ndarray,
-    index: int,
-    axes: tuple[int, int, int],
-    p: int,
-    q: int,
-    gradient: np.ndarray,
-    known: np.ndarray,
+@numba.njit(cache=True, nogil=True)
+def _face_gradient(
+    density: np.ndarray, index: int, axes: tuple[int, int, int], n: int, gradient: np.ndarray
 ) -> None:
-    """Fill ``gradient[p, q]`` (x, y, z central differences at the face's sample (p, q), the
-    face at ``index`` on its normal axis) unless ``known[p, q]`` says it is there."""
-    if known[p, q]:
-        return
+    """Fill ``gradient`` (N+1, N+1, 3) float64 with the x, y, z central differences at the
+    face's samples (the face at ``index`` on its normal axis)."""
     axis, p_axis, q_axis = axes
-    a, b = p + 1, q + 1
-    gradient[p, q, axis] = 0.5 * (
-        np.float64(_at(density, axes, index + 1, a, b)) - _at(density, axes, index - 1, a, b)
-    )
-    gradient[p, q, p_axis] = 0.5 * (
-        np.float64(_at(density, axes, index, a + 1, b)) - _at(density, axes, index, a - 1, b)
-    )
-    gradient[p, q, q_axis] = 0.5 * (
-        np.float64(_at(density, axes, index, a, b + 1)) - _at(density, axes, index, a, b - 1)
-    )
-    known[p, q] = True
+    for p in range(n + 1):
+        for q in range(n + 1):
+            a, b = p + 1, q + 1
+            gradient[p, q, axis] = 0.5 * (
+                np.float64(_at(density, axes, index + 1, a, b))
+                - _at(density, axes, index - 1, a, b)
+            )
+            gradient[p, q, p_axis] = 0.5 * (
+                np.float64(_at(density, axes, index, a + 1, b))
+                - _at(density, axes, index, a - 1, b)
+            )
+            gradient[p, q, q_axis] = 0.5 * (
+                np.float64(_at(density, axes, index, a, b + 1))
+                - _at(density, axes, index, a, b - 1)
+            )
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -259,8 +272,7 @@ def _write_vertex(
     density: np.ndarray,
     materials: np.ndarray,
     gradient: np.ndarray,
-    known: np.ndarray,
-    frame: tuple[int, int, int, int, int, int],
+    frame: tuple[int, int, int, int, int, int, int],
     positions: np.ndarray,
     normals: np.ndarray,
     vertex_materials: np.ndarray,
@@ -269,11 +281,11 @@ def _write_vertex(
     along ``along`` (0 = p, 1 = q).
 
     ``coarse`` grids (the back) are the chunk's own samples, spacing ``s``, shifted inward off
-    the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` and
-    ``known`` cache the density gradient at the face's samples. ``frame`` is (axis, side,
-    p axis, q axis, N, spacing).
+    the chunk's edge lines; the other is the face density, spacing ``s/2``. ``gradient`` is
+    the density gradient at the face's samples (:func:`_face_gradient`). ``frame`` is (axis, side,
+    p axis, q axis, N, spacing, fallback material).
     """
-    axis, side, p_axis, q_axis, n, step = frame
+    axis, side, p_axis, q_axis, n, step, fallback = frame
     axes = (axis, p_axis, q_axis)
     index = 1 + (0 if side == 0 else n)
     extent = n * step
@@ -301,8 +313,6 @@ def _write_vertex(
     cq = (b + (t if along == 1 else 0.0)) / ratio
     p0, q0 = min(int(cp), n - 1), min(int(cq), n - 1)
     fp, fq = cp - p0, cq - q0
-    for corner in range(4):
-        _ensure_gradient(density, index, axes, p0 + corner % 2, q0 + corner // 2, gradient, known)
     length = 0.0
     for k in range(3):
         g = (
@@ -320,9 +330,92 @@ def _write_vertex(
             normals[v, k] = normals[v, k] * scale
     else:  # no gradient: along the edge, from its solid sample to its air sample
         normals[v, p_axis if along == 0 else q_axis] = 1.0 if lower_solid else -1.0
-    # Material: the coarse voxel holding the edge's solid sample.
+    # Material: that of the coarse sample nearest the edge's solid sample (see the module).
     sa, sb = (a, b) if lower_solid else (a2, b2)
-    vertex_materials[v] = _at(materials, axes, index, sa // ratio + 1, sb // ratio + 1)
+    vertex_materials[v] = _nearest_solid_material(
+        density, materials, axes, 2 * index, (2 // ratio) * sa + 2, (2 // ratio) * sb + 2, fallback
+    )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _nearest_solid_material(
+    density: np.ndarray,
+    materials: np.ndarray,
+    axes: tuple[int, int, int],
+    normal: int,
+    p: int,
+    q: int,
+    fallback: int,
+) -> int:
+    """The material of the solid coarse sample nearest the point ``normal``, ``p``, ``q`` (on
+    the face's normal, p and q axes, in half-spacing units from the halo's first sample),
+    among the samples ``materials`` covers (halo indices 0..N+1); ties to the larger density,
+    then to the lower (y, z, x) index; ``fallback`` if none is solid."""
+    # (x, y, z) of the point in half spacings.
+    tx = normal if axes[0] == 0 else (p if axes[1] == 0 else q)
+    ty = normal if axes[0] == 1 else (p if axes[1] == 1 else q)
+    tz = normal if axes[0] == 2 else (p if axes[1] == 2 else q)
+    bx, by, bz = tx // 2, ty // 2, tz // 2
+    last = materials.shape[0] - 1
+    # The samples at or next to the point (1, 2 or 4: it lies on a sample, an edge or a
+    # square) are all at the least distance any sample can have; if one is solid, the best
+    # of them is the answer (the loops run in (y, z, x) order, so ties keep the first).
+    best_value = np.float32(0)
+    best_y = best_z = best_x = -1
+    for y in range(by, min(by + ty % 2, last) + 1):
+        for z in range(bz, min(bz + tz % 2, last) + 1):
+            for x in range(bx, min(bx + tx % 2, last) + 1):
+                value = density[y, z, x]
+                if value > 0 and (best_y < 0 or value > best_value):
+                    best_value, best_y, best_z, best_x = value, y, z, x
+    if best_y >= 0:
+        return int(materials[best_y, best_z, best_x])
+    return _nearest_solid_search(density, materials, tx, ty, tz, fallback)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_solid_search(
+    density: np.ndarray, materials: np.ndarray, tx: int, ty: int, tz: int, fallback: int
+) -> int:
+    """:func:`_nearest_solid_material` of the point (``tx``, ``ty``, ``tz``) (half spacings
+    from the halo's first sample) when no sample next to it is solid: shells of growing
+    Chebyshev radius ``r`` (in samples) around the sample at or below the point, which lie
+    at least ``2r - 1`` half-spacings away, until a shell cannot hold anything nearer."""
+    bx, by, bz = tx // 2, ty // 2, tz // 2
+    last = materials.shape[0] - 1
+    best_value = np.float32(0)
+    best_y = best_z = best_x = -1
+    reach = max(bx, by, bz, last - bx, last - by, last - bz)
+    best_d2 = -1
+    for r in range(reach + 1):
+        if best_d2 >= 0 and best_d2 < (2 * r - 1) ** 2:
+            break
+        for y in range(max(by - r, 0), min(by + r, last) + 1):
+            for z in range(max(bz - r, 0), min(bz + r, last) + 1):
+                if abs(y - by) == r or abs(z - bz) == r:  # the whole row is on the shell
+                    start, stop, stride = max(bx - r, 0), min(bx + r, last) + 1, 1
+                else:  # only its two ends (r >= 1 here)
+                    start, stop, stride = bx - r, bx + r + 1, 2 * r
+                for x in range(start, stop, stride):
+                    if x < 0 or x > last or density[y, z, x] <= 0:
+                        continue
+                    value = density[y, z, x]
+                    d2 = (2 * x - tx) ** 2 + (2 * y - ty) ** 2 + (2 * z - tz) ** 2
+                    if (
+                        best_d2 < 0
+                        or d2 < best_d2
+                        or (d2 == best_d2 and value > best_value)
+                        or (
+                            d2 == best_d2
+                            and value == best_value
+                            and (y, z, x) < (best_y, best_z, best_x)
+                        )
+                    ):
+                        best_d2, best_value = d2, value
+                        best_y, best_z, best_x = y, z, x
+    if best_d2 < 0:
+        return fallback
+    return int(materials[best_y, best_z, best_x])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -348,6 +441,7 @@ def _transition_kernel(
     p_axis: int,
     q_axis: int,
     flip: bool,
+    fallback: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Positions, normals, triangles and materials of one face's transition part.
 
@@ -391,8 +485,8 @@ def _transition_kernel(
     vertex_materials = np.empty(count, dtype=np.uint8)
     coarse = np.ascontiguousarray(fine[::2, ::2])
     gradient = np.empty((n + 1, n + 1, 3), dtype=np.float64)
-    known = np.zeros((n + 1, n + 1), dtype=np.bool_)
-    frame = (axis, side, p_axis, q_axis, n, step)
+    _face_gradient(density, 1 + (0 if side == 0 else n), (axis, p_axis, q_axis), n, gradient)
+    frame = (axis, side, p_axis, q_axis, n, step, fallback)
     mask = (1 << _PACK) - 1
     for v in range(count):
         kind = where[v] >> (2 * _PACK)
@@ -406,7 +500,6 @@ def _transition_kernel(
             density,
             materials,
             gradient,
-            known,
             frame,
             positions,
             normals,
@@ -502,6 +595,21 @@ def _as_spacing(spacing: object) -> int:
             parameter="spacing",
         )
     return value
+
+
+def _as_material_id(material: object) -> int:
+    """``material`` as an int in 0..255, or raise."""
+    if isinstance(material, bool) or not isinstance(material, int | np.integer):
+        raise InvalidArgumentType(
+            f"fallback_material must be an integer, got {type(material).__name__}",
+            parameter="fallback_material",
+        )
+    if not 0 <= int(material) <= np.iinfo(np.uint8).max:
+        raise InvalidArgumentValue(
+            f"fallback_material must be in [0, 255], got {int(material)}",
+            parameter="fallback_material",
+        )
+    return int(material)
 
 
 def _as_materials(materials: object, n: int) -> npt.NDArray[np.uint8]:
