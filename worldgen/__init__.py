@@ -6,7 +6,12 @@ holds the noise functions. The library never imports FastAPI or pydantic; the HT
 up front (or loads it from numba's on-disk cache).
 """
 
-from worldgen import _warmup
+# First, before any kernel is defined: importing it points numba's cache at a directory of
+# this version of the source (worldgen/_numba_cache.py).
+from worldgen import (
+    _numba_cache,  # noqa: F401
+    _warmup,
+)
 
 # Importing a module registers its kernels' warm-up tasks (nothing is compiled here): these
 # noise modules and the top-down map are the ones the terrain does not import already.
