@@ -1,24 +1,28 @@
 """Slippy map tiles: ``GET /v1/worlds/{seed}/tiles/{z}/{x}/{y}.png`` and ``tiles.json``.
 
 Tiles are cached and revalidated like chunks (strong ETag known before rendering, 304,
-immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`.
+immutable caching, X-Cache); the tile scheme is :mod:`worldgen.terrain.tiles`. ``?mode=biomes``
+draws the biome colour mode (each column's biome, ``GET /v1/biomes``) over the same pixels, with
+keys and ETags of its own; ``tiles.json`` lists every mode's URL template under ``modes``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from fastapi.responses import JSONResponse
 
 from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_path, redirect_response
 from app.routes.chunks import REDIRECT_RESPONSE
+from app.routes.worlds import world_config
 from worldgen.service import ChunkService
-from worldgen.service.tiles import PNG, TileRequest
+from worldgen.service.tiles import MODES, PNG, TERRAIN, TileRequest
 from worldgen.terrain import tiles
-from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
 
 router = APIRouter(tags=["maps"])
 
@@ -52,6 +56,14 @@ PresetQuery = Annotated[
     str,
     Query(description="World preset (see /v1/presets).", examples=["default"], max_length=64),
 ]
+ModeQuery = Annotated[
+    Literal["terrain", "biomes"],
+    Query(
+        description="Colour mode: `terrain` (shaded height, materials, water) or `biomes` (each "
+        "column's biome colour as /v1/biomes lists it; black in a world without biomes). "
+        "tiles.json lists each mode's URL template under `modes`."
+    ),
+]
 
 _HEADERS = {
     "ETag": {"description": "Strong ETag of the tile.", "schema": {"type": "string"}},
@@ -72,8 +84,11 @@ TILE_RESPONSES: dict[int | str, dict[str, Any]] = {
         "headers": {k: _HEADERS[k] for k in ("ETag", "Cache-Control")},
     },
     308: REDIRECT_RESPONSE,
-    404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-    422: {"description": "Bad seed, zoom or tile index (naming the bound).", **PROBLEM_RESPONSE},
+    404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+    422: {
+        "description": "Bad seed, zoom or tile index (naming the bound), or both world and preset.",
+        **PROBLEM_RESPONSE,
+    },
     503: {"description": "Overloaded: retry after the Retry-After seconds.", **PROBLEM_RESPONSE},
 }
 
@@ -82,17 +97,6 @@ TILE_PATH = "/v1/worlds/{seed}/tiles/{z}/{x}/{y}.png"
 TILEJSON_PATH = "/v1/worlds/{seed}/tiles.json"
 
 
-@router.get(
-    TILE_PATH,
-    operation_id="get_tile",
-    summary="One slippy-map tile of the top-down map",
-    description=(
-        "256 x 256 px of the same picture as `worldgen map` and `map.png` (shaded height, "
-        "materials, water), in world block coordinates: x east, z south. Cached like chunks."
-    ),
-    responses=TILE_RESPONSES,
-    response_class=Response,
-)
 async def get_tile(
     request: Request,
     seed: SeedPath,
@@ -100,9 +104,12 @@ async def get_tile(
     x: TileIndex,
     y: TileIndex,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
+    mode: ModeQuery = "terrain",
     preset: PresetQuery = "default",
 ) -> Response:
-    """Serve one tile (a non-canonical spelling of an integer: 308 to the canonical URL)."""
+    """Serve one tile (GET), or only its headers (HEAD); a non-canonical spelling of an
+    integer: 308 to the canonical URL."""
     canonical = canonical_path(
         TILE_PATH, request.path_params, {"seed": seed, "z": z, "x": x, "y": y}
     )
@@ -110,57 +117,77 @@ async def get_tile(
         return redirect_response(
             canonical, request.scope["query_string"], ("seed", "z", "x", "y"), request.scope["path"]
         )
-    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset))
+    prepared = service.prepare_tile(TileRequest(seed, z, x, y, preset, config, mode=mode))
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
     result = await service.fetch_tile(prepared)
     headers["X-Cache"] = result.cache
-    return Response(result.data, media_type=PNG, headers=headers)
+    return head_or_get(request.method, result.data, PNG, headers)
 
 
-@router.get(
-    TILEJSON_PATH,
-    operation_id="get_tilejson",
-    summary="TileJSON 3.0 of a world's tiles",
-    description=(
-        "The tile URL template, zooms, and bounds in blocks as [min x, min z, max x, max z] "
-        "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
-        "with `L.CRS.Simple`."
-    ),
-    response_model=None,  # a document, or a redirect
-    responses={
-        200: {
-            "description": "The TileJSON document.",
-            "content": {
-                "application/json": {"schema": {"type": "object", "additionalProperties": True}}
-            },
-        },
-        308: REDIRECT_RESPONSE,
-        404: {"description": "Unknown preset.", **PROBLEM_RESPONSE},
-        422: {"description": "Bad seed.", **PROBLEM_RESPONSE},
-    },
+def head_or_get(method: str, body: bytes, media_type: str, headers: dict[str, str]) -> Response:
+    """The 200 response carrying ``body``, or for HEAD the same headers (Content-Length of
+    ``body`` included) and no body."""
+    if method != "HEAD":
+        return Response(body, media_type=media_type, headers=headers)
+    response = Response(b"", media_type=media_type, headers=headers)
+    response.headers["content-length"] = str(len(body))
+    return response
+
+
+_TILE_DESCRIPTION = (
+    "256 x 256 px of the same picture as `worldgen map` and `map.png` (shaded height, "
+    "materials, water), in world block coordinates: x east, z south. Cached like chunks."
 )
+router.add_api_route(
+    TILE_PATH,
+    get_tile,
+    methods=["GET"],
+    operation_id="get_tile",
+    summary="One slippy-map tile of the top-down map",
+    description=_TILE_DESCRIPTION,
+    responses=TILE_RESPONSES,
+    response_class=Response,
+)
+router.add_api_route(
+    TILE_PATH,
+    get_tile,
+    methods=["HEAD"],
+    operation_id="head_tile",
+    summary="The headers of one tile (size, ETag) without its body",
+    description=_TILE_DESCRIPTION,
+    responses=TILE_RESPONSES,
+    response_class=Response,
+)
+
+
 async def get_tilejson(
     request: Request,
     seed: SeedPath,
     service: Annotated[ChunkService, Depends(get_service)],
+    config: Annotated[WorldConfig | None, Depends(world_config)],
+    mode: ModeQuery = "terrain",
     preset: PresetQuery = "default",
-) -> dict[str, Any] | Response:
-    """The world's TileJSON document (a non-canonical seed: 308 to the canonical URL)."""
+) -> Response:
+    """The world's TileJSON document (GET), or only its headers (HEAD); a non-canonical seed:
+    308 to the canonical URL."""
     canonical = canonical_path(TILEJSON_PATH, request.path_params, {"seed": seed})
     if canonical is not None:
         return redirect_response(
             canonical, request.scope["query_string"], ("seed",), request.scope["path"]
         )
-    service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset))  # seed and preset
+    service.prepare_tile(TileRequest(seed, tiles.MAX_ZOOM, 0, 0, preset, config))  # seed, world
     query = "" if preset == "default" else f"?preset={preset}"
+    if config is not None:
+        query, preset = f"?world={config.digest()}", config.name
     base = str(request.base_url).rstrip("/")
     edge = WORLD_XZ_LIMIT - (tiles.TILE_PIXELS << tiles.MAX_ZOOM)
-    return {
+    document = {
         "tilejson": TILEJSON_VERSION,
-        "name": f"worldgen {seed} ({preset})",
-        "tiles": [f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"],
+        "name": f"worldgen {seed} ({preset})" + ("" if mode == TERRAIN else f" {mode}"),
+        "tiles": [_template(base, seed, query, mode)],
+        "modes": {name: [_template(base, seed, query, name)] for name in MODES},
         "scheme": "xyz",
         "minzoom": 0,
         "maxzoom": tiles.MAX_ZOOM,
@@ -168,3 +195,46 @@ async def get_tilejson(
         "center": [0, 0, tiles.MAX_ZOOM - 2],
         "attribution": ATTRIBUTION,
     }
+    body = JSONResponse(document).body
+    return head_or_get(request.method, bytes(body), "application/json", {})
+
+
+_TILEJSON_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "The TileJSON document.",
+        "content": {
+            "application/json": {"schema": {"type": "object", "additionalProperties": True}}
+        },
+    },
+    308: REDIRECT_RESPONSE,
+    404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+    422: {"description": "Bad seed, or both world and preset.", **PROBLEM_RESPONSE},
+}
+_TILEJSON_DESCRIPTION = (
+    "The tile URL template, zooms, and bounds in blocks as [min x, min z, max x, max z] "
+    "(x east, z south; not longitude and latitude): for map clients such as Leaflet "
+    "with `L.CRS.Simple`."
+)
+for _method, _operation, _summary in (
+    ("GET", "get_tilejson", "TileJSON 3.0 of a world's tiles"),
+    ("HEAD", "head_tilejson", "The headers of a world's TileJSON document without its body"),
+):
+    router.add_api_route(
+        TILEJSON_PATH,
+        get_tilejson,
+        methods=[_method],
+        operation_id=_operation,
+        summary=_summary,
+        description=_TILEJSON_DESCRIPTION,
+        responses=_TILEJSON_RESPONSES,
+        response_class=Response,
+    )
+
+
+def _template(base: str, seed: int, query: str, mode: str) -> str:
+    """The tile URL template of world ``seed`` with the world's ``query`` (``""`` or
+    ``?preset=...``), in colour mode ``mode``."""
+    template = f"{base}/v1/worlds/{seed}/tiles/{{z}}/{{x}}/{{y}}.png{query}"
+    if mode == TERRAIN:
+        return template
+    return f"{template}{'&' if '?' in template else '?'}mode={mode}"

@@ -15,6 +15,9 @@ A tile is the map of :func:`worldgen.terrain.topdown.render_map` over its area a
 cut out of a larger one: its pixels sample the same blocks (``sample_blocks``), and the
 hillshade at its edges sees the pixels beyond them (the surface is computed with one pixel
 of margin), so neighbouring tiles join exactly where a single map would have no seam.
+
+The biome colour mode (:func:`render_biome_tile`) samples the very same blocks and colours each
+pixel by its column's biome (``worldgen.terrain.biomes.render_map`` over the tile's area).
 """
 
 from __future__ import annotations
@@ -22,11 +25,15 @@ from __future__ import annotations
 import io
 
 from worldgen.errors import InvalidArgumentValue
-from worldgen.terrain import World, topdown
+from worldgen.terrain import World, biomes, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
 
 TILE_PIXELS = 256
 """Pixels per tile side: the web map convention (Leaflet, OpenLayers, TileJSON)."""
+PNG_LEVEL = 3
+"""zlib level of the tile PNGs: level 6 (Pillow's default) took 18-26 ms of a ~100 ms cold tile
+for 10 % fewer bytes; level 3 takes ~5 ms. Part of the tile key (``service/tiles.py``): the bytes
+of a tile change with it."""
 MAX_ZOOM = 6
 """One block per pixel; zoom 0 is ``2 ** 6 = 64`` blocks per pixel, topdown.MAX_SCALE."""
 MARGIN = 1
@@ -89,5 +96,28 @@ def render_tile(world: World, z: int, x: int, y: int, *, threads: int = 1) -> by
     surface = topdown.top_surface(world, xs, zs, threads=threads)
     pixels = topdown.colorize(surface, scale)[MARGIN:-MARGIN, MARGIN:-MARGIN]
     buffer = io.BytesIO()
-    Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG")
+    Image.fromarray(pixels, mode="RGB").save(buffer, format="PNG", compress_level=PNG_LEVEL)
+    return buffer.getvalue()
+
+
+def render_biome_tile(world: World, z: int, x: int, y: int) -> bytes:
+    """The PNG of tile (z, x, y) in the biome colour mode: each pixel the biome of the column it
+    samples (the blocks of :func:`render_tile`'s pixels) in its ``biomes.COLOR_TABLE`` colour,
+    black in a world without biomes; the pixels of ``biomes.render_map`` over the tile's area
+    at its scale. Raises the errors of :func:`check_tile`.
+    """
+    from PIL import Image  # Pillow is only needed for pictures
+
+    z, x, y = check_tile(z, x, y)
+    scale = tile_scale(z)
+    west, north, _, _ = tile_bounds(z, x, y)
+    half = (TILE_PIXELS * scale) // 2
+    cell = world.config.cell_width
+    ids = biomes.biome_ids(
+        world,
+        topdown.sample_blocks(west + half, TILE_PIXELS, scale, cell),
+        topdown.sample_blocks(north + half, TILE_PIXELS, scale, cell),
+    )
+    buffer = io.BytesIO()
+    Image.fromarray(biomes.colorize(ids), mode="RGB").save(buffer, format="PNG")
     return buffer.getvalue()

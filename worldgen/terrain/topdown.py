@@ -149,8 +149,10 @@ Ints = npt.NDArray[np.int64]
 Packed = tuple[Floats, Ints, Floats, Ints, Floats, Ints]
 """A world's packed parameters: layers, seeds, splines, spline counts, scalars, permutation
 tables (``params``)."""
-Cache = tuple[Floats, Ints, Floats, Ints]
-"""columns, column_tags, values, value_tags (see :func:`_column`)."""
+Cache = tuple[Floats, Ints, Floats, Ints, Ints]
+"""columns, column_tags, values, value_tags (see :func:`_column`), starts: (RING, mx, 2) int64,
+per lattice cell column the top voxel of its first cell that can be solid and the z slot it
+was found for (see :func:`_top_of_column`)."""
 Geometry = tuple[int, int, int]
 """cell (blocks between lattice columns), cell_y (between lattice levels), level0 (the
 lowest lattice level held)."""
@@ -259,8 +261,10 @@ def _point(
     y: int,
     geometry: Geometry,
     cache: Cache,
+    with_terrain: bool,
 ) -> tuple[np.float32, np.float32]:
-    """float32 (final, terrain) density at integer height y of a column, as a chunk has it.
+    """float32 (final, terrain) density at integer height y of a column, as a chunk has it
+    (terrain 0 unless ``with_terrain``: most reads need only the final density).
 
     The column lies in lattice cell (xs, zs) (slots) at fractions (fx, fz). The eight corners
     are evaluated into the cache first (the arrays are touched directly here: passing them
@@ -280,6 +284,8 @@ def _point(
     r0 = zs % _RING
     r1 = (zs + 1) % _RING
     final = _trilinear(values, r0, r1, xs, j, _FINAL, fx, fz, fy)
+    if not with_terrain:
+        return np.float32(final), np.float32(0.0)
     terrain = _trilinear(values, r0, r1, xs, j, _TERRAIN, fx, fz, fy)
     return np.float32(final), np.float32(terrain)
 
@@ -339,24 +345,37 @@ def _top_height(
     """y of the top solid voxel of the column in lattice cell (xs, zs) at fractions (fx, fz),
     or ``min_y - 1`` if it has none."""
     min_y, max_y = world_y
-    columns = cache[0]
-    # Highest lattice level whose terrain can be positive: y < height + amplitude.
-    reach = -np.inf
-    for dk in range(2):
-        for di in range(2):
-            ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
-            amplitude = max(columns[ring, xs + di, 1], 0.0)
-            reach = max(reach, columns[ring, xs + di, 0] + amplitude)
-    cell_y = geometry[1]
-    top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
-    y = min((top_level + 1) * cell_y - 1, max_y - 1)
-    level0 = geometry[2]
+    columns, starts = cache[0], cache[4]
+    cell_y, level0 = geometry[1], geometry[2]
+    here = zs % _RING
+    if starts[here, xs, 1] == zs:
+        y = int(starts[here, xs, 0])  # another column of this lattice cell found it
+    else:
+        # Highest lattice level whose terrain can be positive: y < height + amplitude.
+        reach = -np.inf
+        for dk in range(2):
+            for di in range(2):
+                ring = _column(packed, lat_x, lat_z, xs + di, zs + dk, geometry[0], cache)
+                amplitude = max(columns[ring, xs + di, 1], 0.0)
+                reach = max(reach, columns[ring, xs + di, 0] + amplitude)
+        top_level = math.floor(reach / cell_y) + _LEVEL_MARGIN
+        y = min((top_level + 1) * cell_y - 1, max_y - 1)
+        # Down to the first lattice cell with a voxel that can be solid: the same for every
+        # column of the cell (whether a cell can be solid depends on its corners only).
+        while y >= min_y:
+            if _cell_can_be_solid(
+                packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache
+            ):
+                break
+            y = max((y // cell_y) * cell_y, min_y) - 1
+        starts[here, xs, 0] = y
+        starts[here, xs, 1] = zs
     while y >= min_y:
         # The voxels from y down to the bottom of its lattice cell, unless none can be solid.
         cell_bottom = max((y // cell_y) * cell_y, min_y)
         if _cell_can_be_solid(packed, lat_x, lat_z, xs, zs, y // cell_y - level0, geometry, cache):
             while y >= cell_bottom:
-                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache)
+                density, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y, geometry, cache, False)
                 if density > 0.0:
                     return y
                 y -= 1
@@ -391,20 +410,32 @@ def _top_of_column(
     sea_level = int(scalars[params.SEA_LEVEL])
     water = 0
     if y < sea_level - 1:
-        _, terrain = _point(packed, lat_x, lat_z, xs, fx, zs, fz, sea_level - 1, geometry, cache)
+        _, terrain = _point(
+            packed, lat_x, lat_z, xs, fx, zs, fz, sea_level - 1, geometry, cache, True
+        )
         if terrain <= 0.0:
             water = sea_level - 1 - y
     # The surface rules of a voxel whose upper neighbour is not solid (assign_materials).
     if y < scalars[params.MIN_Y] + scalars[params.BEDROCK_LAYERS]:
         return y, materials.BEDROCK, water
-    above, terrain_above = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y + 1, geometry, cache)
+    above, terrain_above = _point(
+        packed, lat_x, lat_z, xs, fx, zs, fz, y + 1, geometry, cache, True
+    )
     if terrain_above > 0.0:
         return y, materials.STONE, water  # under cave air: not open to the sky
-    below, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y - 1, geometry, cache)
-    west, _ = _point(packed, lat_x, lat_z, x_slots[0], x_fracs[0], zs, fz, y, geometry, cache)
-    east, _ = _point(packed, lat_x, lat_z, x_slots[2], x_fracs[2], zs, fz, y, geometry, cache)
-    north, _ = _point(packed, lat_x, lat_z, xs, fx, z_slots[0], z_fracs[0], y, geometry, cache)
-    south, _ = _point(packed, lat_x, lat_z, xs, fx, z_slots[2], z_fracs[2], y, geometry, cache)
+    below, _ = _point(packed, lat_x, lat_z, xs, fx, zs, fz, y - 1, geometry, cache, False)
+    west, _ = _point(
+        packed, lat_x, lat_z, x_slots[0], x_fracs[0], zs, fz, y, geometry, cache, False
+    )
+    east, _ = _point(
+        packed, lat_x, lat_z, x_slots[2], x_fracs[2], zs, fz, y, geometry, cache, False
+    )
+    north, _ = _point(
+        packed, lat_x, lat_z, xs, fx, z_slots[0], z_fracs[0], y, geometry, cache, False
+    )
+    south, _ = _point(
+        packed, lat_x, lat_z, xs, fx, z_slots[2], z_fracs[2], y, geometry, cache, False
+    )
     # The outward normal's y as surface._normal_y computes it.
     gx = float(east) - float(west)
     gy = float(above) - float(below)
@@ -460,7 +491,10 @@ def _surface_kernel(
         _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
         _borrowed(packed[3]), _borrowed(packed[4]), _borrowed(packed[5]),
     )  # fmt: skip
-    cache = (_borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]))
+    cache = (
+        _borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]),
+        _borrowed(cache[4]),
+    )  # fmt: skip
     lat_x, lat_z = _borrowed(lat_x), _borrowed(lat_z)
     x_slots, x_fracs = _borrowed(x_slots), _borrowed(x_fracs)
     z_slots, z_fracs = _borrowed(z_slots), _borrowed(z_fracs)
@@ -533,6 +567,7 @@ def _kernel_inputs(
         np.full((_RING, mx), -1, dtype=np.int64),
         np.empty((levels, _RING, mx, 2), dtype=np.float64),
         np.full((levels, _RING, mx), -1, dtype=np.int64),
+        np.full((_RING, mx, 2), -1, dtype=np.int64),
     )
     arrays = (
         packed.layers,
@@ -585,7 +620,10 @@ def _points_kernel(
         _borrowed(packed[0]), _borrowed(packed[1]), _borrowed(packed[2]),
         _borrowed(packed[3]), _borrowed(packed[4]), _borrowed(packed[5]),
     )  # fmt: skip
-    cache = (_borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]), _borrowed(cache[3]))
+    cache = (
+        _borrowed(cache[0]), _borrowed(cache[1]), _borrowed(cache[2]),
+        _borrowed(cache[3]), _borrowed(cache[4]),
+    )  # fmt: skip
     n = x_slots.shape[1]
     height = np.zeros(n, dtype=np.int64)
     material = np.zeros(n, dtype=np.uint8)
@@ -653,28 +691,34 @@ def top_surface(
     """The top of the columns (x, z) for x in ``xs``, z in ``zs`` (1D int arrays, z ascending).
 
     Tiles of ``TILE`` x ``TILE`` columns run in ``threads`` threads (default: one per core);
-    the kernel releases the GIL. The result does not depend on the tiling.
+    the kernel releases the GIL. On one thread the whole grid is one tile (no lattice column
+    is evaluated twice at tile edges: ~5 % of a map tile). The result does not depend on the
+    tiling.
     """
     x_blocks = np.asarray(xs, dtype=np.int64)
     z_blocks = np.asarray(zs, dtype=np.int64)
     if np.any(np.diff(z_blocks) < 0):
         raise InvalidArgumentValue("zs must be ascending", parameter="zs")
     nz, nx = z_blocks.size, x_blocks.size
-    tiles = [(k, i) for k in range(0, nz, TILE) for i in range(0, nx, TILE)]
-    height = np.zeros((nz, nx), dtype=np.int64)
-    material = np.zeros((nz, nx), dtype=np.uint8)
-    water = np.zeros((nz, nx), dtype=np.int64)
-
-    def run(tile: tuple[int, int]) -> None:
-        k, i = tile
-        part = _tile_surface(world, x_blocks[i : i + TILE], z_blocks[k : k + TILE])
-        height[k : k + TILE, i : i + TILE] = part.height
-        material[k : k + TILE, i : i + TILE] = part.material
-        water[k : k + TILE, i : i + TILE] = part.water_depth
-
     workers = threads or os.cpu_count() or 1
-    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(run, tiles))
+    if workers == 1:
+        whole = _tile_surface(world, x_blocks, z_blocks)
+        height, material, water = whole.height, whole.material, whole.water_depth
+    else:
+        height = np.zeros((nz, nx), dtype=np.int64)
+        material = np.zeros((nz, nx), dtype=np.uint8)
+        water = np.zeros((nz, nx), dtype=np.int64)
+
+        def run(tile: tuple[int, int]) -> None:
+            k, i = tile
+            part = _tile_surface(world, x_blocks[i : i + TILE], z_blocks[k : k + TILE])
+            height[k : k + TILE, i : i + TILE] = part.height
+            material[k : k + TILE, i : i + TILE] = part.material
+            water[k : k + TILE, i : i + TILE] = part.water_depth
+
+        tiles = [(k, i) for k in range(0, nz, TILE) for i in range(0, nx, TILE)]
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(run, tiles))
     # Issue 13 (F): the top voxel's biome surface and ore, as the chunks apply them.
     material = biomes.decorate_top(world, x_blocks, z_blocks, height, material)
     return Surface(height=height, material=material, water_depth=water)
