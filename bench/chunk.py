@@ -27,8 +27,9 @@ that level (the highest chunk of a random column holding both solid and air samp
 median of ``world.chunk(cx, cy, cz, lod=k)`` (density and materials), of that plus
 ``face_density`` (what a transition mesher needs), and of the body with its marching-cubes
 mesh (``Chunk.mesh``), each as a ratio to a LOD-0 surface chunk (the median above). Each run
-uses a fresh ``World`` (made before the clock starts), so no chunk profits from the per-world
-column cache (``world.COLUMN_CACHE_SIZE``): these are the cold, worst-case figures.
+uses a fresh ``World`` (made before the clock starts) and empty LOD caches
+(``world.clear_lod_caches``), so no chunk profits from the column cache
+(``world.COLUMN_CACHE_SIZE``): these are the cold, worst-case figures.
 
 **Per chunk column**: for ``LOD_COLUMNS`` random chunk columns (k, cx, cz) per level, every
 chunk of the column's ``surface`` range (``worldgen.terrain.columns.column_index``: the
@@ -152,6 +153,8 @@ def median_ms(
     """
 
     def run(c: tuple[int, int, int]) -> float:
+        if cold:
+            world_module.clear_lod_caches()
         target = World(SEED, PRESET) if cold else world
         started = CLOCK()
         chunk = target.chunk(*c, lod=lod)
@@ -184,6 +187,7 @@ def block_ms(world: World, lod: int) -> tuple[int, float]:
     ]
 
     def run() -> float:
+        world_module.clear_lod_caches()
         fresh = World(SEED, PRESET)
         started = CLOCK()
         for c in stack:
@@ -210,6 +214,7 @@ def column_ms(world: World, lod: int, count: int) -> tuple[float, float, float]:
         stack = [(cx, cy, cz) for cy in range(low, high + 1)]
 
         def run(faces: bool, stack: list[tuple[int, int, int]] = stack) -> float:
+            world_module.clear_lod_caches()
             fresh = World(SEED, PRESET)
             started = CLOCK()
             for c in stack:
@@ -281,7 +286,8 @@ def stage_shares(
         for c in coords:
             for name in stages:
                 spent[name].append(0.0)
-            (World(SEED, PRESET) if lod else world).chunk(*c, lod=lod)  # LOD: cold caches
+            world_module.clear_lod_caches()  # LOD: cold caches
+            world.chunk(*c, lod=lod)
     finally:
         for name, (module, attr) in stages.items():
             setattr(module, attr, originals[name])

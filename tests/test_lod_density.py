@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import random
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +21,7 @@ from worldgen.errors import (
 )
 from worldgen.terrain import density as density_field
 from worldgen.terrain import materials, presets
+from worldgen.terrain import world as world_module
 from worldgen.terrain.lod import FACES, MAX_LOD
 from worldgen.terrain.topdown import top_surface
 
@@ -464,6 +467,11 @@ def test_chunks_at_the_edge_of_the_world(lod: int) -> None:
 # --- the column cache ----------------------------------------------------------------------
 
 
+def _kept(world: World, cache: Mapping[tuple[Any, ...], object]) -> list[tuple[Any, ...]]:
+    """The keys of ``world``'s entries in one of the process's LOD caches."""
+    return [key for key in cache if key[:2] == world._cache_id]
+
+
 def _chunk_bytes(world: World, coords: tuple[int, int, int], lod: int) -> bytes:
     chunk = world.chunk(*coords, lod=lod)
     faces = chunk.face_density
@@ -476,25 +484,33 @@ def test_column_cache_hits_give_the_same_bytes(lod: int) -> None:
     """Chunks of one column in any order, faces first or last, equal fresh worlds' chunks."""
     span = N << lod
     stack = [(2, cy, -3) for cy in range(-(-384 // span) - 1, -256 // span - 1, -1)]
-    alone = [_chunk_bytes(World(11, "default"), c, lod) for c in stack]
+    alone = []
+    for c in stack:
+        world_module.clear_lod_caches()
+        alone.append(_chunk_bytes(World(11, "default"), c, lod))
+    world_module.clear_lod_caches()
     shared = World(11, "default")
     cy = _surface_cy(shared, 2, -3, lod)  # fills the body columns
     faces_first = shared.chunk(2, cy, -3, lod=lod).face_density  # and the face columns
     assert faces_first is not None
     assert [_chunk_bytes(shared, c, lod) for c in stack] == alone
-    assert len(shared._columns) == 1
+    assert len(_kept(shared, world_module._COLUMNS)) == 1
 
 
-def test_column_cache_is_bounded() -> None:
-    from worldgen.terrain import world as world_module
-
+def test_column_cache_is_bounded_and_shared_by_equal_worlds() -> None:
+    world_module.clear_lod_caches()
     world = World(11, "default")
     size = world_module.COLUMN_CACHE_SIZE
     for cx in range(size + 3):
         world.chunk(cx, 0, 0, lod=2)
-    assert len(world._columns) == size
-    assert (4, 0, 0) not in world._columns  # the least recently used went first
-    assert (4, (size + 2) * N * 4, 0) in world._columns
+    kept = world_module._COLUMNS
+    assert len(kept) == size
+    assert (*world._cache_id, 4, 0, 0) not in kept  # the least recently used went first
+    assert (*world._cache_id, 4, (size + 2) * N * 4, 0) in kept
+    World(11, "default").chunk(size + 2, 0, 0, lod=2)  # the same config and seed: a hit
+    World(12, "default").chunk(size + 2, 0, 0, lod=2)  # another seed: its own entry
+    assert len(kept) == size
+    assert len(_kept(World(12, "default"), kept)) == 1
 
 
 @pytest.mark.parametrize("preset", presets.names())
@@ -553,6 +569,7 @@ def test_capped_layer3_is_layer3_or_a_proof(preset: str) -> None:
 @pytest.mark.parametrize("lod", [1, 2, 4])
 def test_lod_column_fields_are_column_grid_and_shared(lod: int) -> None:
     """What the column index can ask for: column_grid's values, kept for the chunks."""
+    world_module.clear_lod_caches()
     world = World(11, "default")
     packed = world._packed
     span, step = N << lod, max(world.config.cell_width, (1 << lod) // 2)
@@ -574,7 +591,7 @@ def test_lod_column_fields_are_column_grid_and_shared(lod: int) -> None:
     )
     for field, want in zip(got, expected, strict=True):
         assert field.tobytes() == want.tobytes()
-    grid = world._columns[(1 << lod, -span, 2 * span)]
+    grid = world_module._COLUMNS[(*world._cache_id, 1 << lod, -span, 2 * span)]
     assert int(grid.done.sum()) == xs.size * zs.size
     cy = _surface_cy(world, -1, 2, lod)
     assert _chunk_bytes(world, (-1, cy, 2), lod) == _chunk_bytes(
@@ -593,7 +610,12 @@ def test_shared_face_planes_give_the_same_bytes(lod: int) -> None:
     """Neighbours across a face (beside and below) reuse its plane: same bytes as alone."""
     cy = _surface_cy(_world("default"), 1, 1, lod)
     coords = [(1, cy, 1), (2, cy, 1), (1, cy, 2), (1, cy + 1, 1)]
-    alone = [_chunk_bytes(World(11, "default"), c, lod) for c in coords]
+    alone = []
+    for c in coords:
+        world_module.clear_lod_caches()
+        alone.append(_chunk_bytes(World(11, "default"), c, lod))
+    world_module.clear_lod_caches()
     shared = World(11, "default")
     assert [_chunk_bytes(shared, c, lod) for c in coords] == alone
-    assert len(shared._planes) == 6 * len(coords) - 3  # three planes computed once for two
+    # Three planes computed once for two chunks.
+    assert len(_kept(shared, world_module._PLANES)) == 6 * len(coords) - 3

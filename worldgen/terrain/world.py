@@ -12,9 +12,10 @@ gives the same bytes.
 Level of detail: a LOD-k chunk (``World.chunk(cx, cy, cz, lod=k)``) holds the same arrays
 with samples ``s = 2^k`` blocks apart, so it covers [c*N*s, (c + 1)*N*s) per axis. Each
 density sample is the LOD-0 density at that world point bit for bit, computed there directly
-from only the lattice points it needs (``density.axis_cells``). A world keeps the lattice
-column fields of the last ``COLUMN_CACHE_SIZE`` LOD chunk columns it generated, which all
-chunks of a column share (they depend on x and z only).
+from only the lattice points it needs (``density.axis_cells``). The process keeps the
+lattice column fields of the last ``COLUMN_CACHE_SIZE`` LOD chunk columns generated, which
+all chunks of a column share (they depend on x and z only), and the last
+``PLANE_CACHE_SIZE`` face planes, which neighbours across a face share.
 """
 
 from __future__ import annotations
@@ -58,12 +59,13 @@ HALO = 2
 of the mesh, one more for the steepness of the materials on the chunk's outer voxels."""
 
 COLUMN_CACHE_SIZE = 256
-"""LOD chunk columns (lod, cx, cz) whose lattice column fields a ``World`` keeps, least
+"""LOD chunk columns (world, lod, cx, cz) whose lattice column fields the process keeps (one
+cache for every ``World``, worlds of one config digest and seed sharing entries), least
 recently used dropped first. Column fields depend on (x, z) only, so every chunk of a chunk
 column (any cy) and its face planes use the same ones: the second and later chunks of a
 column compute none. An entry is at most (N + 4 + N + 1)^2 columns (the body's halo columns
 at spacing s and the face planes' at s/2) of three float64 and a flag: about 110 KB for
-N = 32 with faces, 31 KB without, so at most about 28 MB per world. Hit or miss, a chunk's
+N = 32 with faces, 31 KB without, so at most about 28 MB. Hit or miss, a chunk's
 bytes are the same (the fields are a pure function of the column)."""
 
 
@@ -209,7 +211,8 @@ class Chunk:
 
 PLANE_CACHE_SIZE = 1024
 """LOD face planes (one (2N+1)^2 float32 plane of ``Chunk.face_density``, 17 KB for N = 32)
-a ``World`` keeps, least recently used dropped first: at most about 17 MB. Two chunks that
+the process keeps (one cache for every ``World``, as ``COLUMN_CACHE_SIZE``), least recently
+used dropped first: at most about 17 MB. Two chunks that
 share a face (the same level, neighbours across it, vertically or horizontally) share its
 plane, so the second one's ``face_density`` computes none of it; the bytes are the same
 either way (a plane holds world points' densities)."""
@@ -264,6 +267,24 @@ class _ColumnGrid:
         return picked[0], picked[1], picked[2]
 
 
+_CACHE_LOCK = threading.Lock()
+_COLUMNS: OrderedDict[tuple[str, int, int, int, int], _ColumnGrid] = OrderedDict()
+"""The process's kept chunk-column grids, by (config digest, seed, spacing, x, z)."""
+_PLANES: OrderedDict[tuple[str, int, int, int, int, int, int], npt.NDArray[np.float32]] = (
+    OrderedDict()
+)
+"""The process's kept face planes, by (config digest, seed, axis, spacing, plane
+coordinate, in-plane origins)."""
+
+
+def clear_lod_caches() -> None:
+    """Drop every kept column grid and face plane (``COLUMN_CACHE_SIZE``,
+    ``PLANE_CACHE_SIZE``); benchmarks use it for cold figures. Changes no chunk's bytes."""
+    with _CACHE_LOCK:
+        _COLUMNS.clear()
+        _PLANES.clear()
+
+
 class World:
     """A world: a config and a seed. Cheap to create; chunks are generated on demand.
 
@@ -294,13 +315,9 @@ class World:
         low, high = config.surface_bounds()
         self._surface_low = low
         self._surface_high = high
-        # LOD chunk columns' lattice column fields, by (spacing, x, z) of the column's origin.
-        self._columns: OrderedDict[tuple[int, int, int], _ColumnGrid] = OrderedDict()
-        self._columns_lock = threading.Lock()  # guards _planes too
-        # LOD face planes (Chunk.face_density), by (axis, spacing, plane, in-plane origins).
-        self._planes: OrderedDict[tuple[int, int, int, int, int], npt.NDArray[np.float32]] = (
-            OrderedDict()
-        )
+        # The key of this world's entries in the process's LOD caches: worlds of one config
+        # and seed have the same column fields and planes.
+        self._cache_id = (self.digest, self.seed)
 
     def __repr__(self) -> str:
         return f"World(seed={self.seed}, preset={self.config.name!r})"
@@ -523,7 +540,7 @@ class World:
         ``cell_width``) of the column's bodies or face planes: within [ox, ox + N*s] (ox =
         cx * N * s) at steps of ``max(cell_width, s // 2)``, for instance. Returns height,
         overhang amplitude and cave ceiling, each (len(zs), len(xs)) float64 [z][x], the
-        values of ``density.column_grid``; they stay in the world's column cache
+        values of ``density.column_grid``; they stay in the process's column cache
         (``COLUMN_CACHE_SIZE``), so the column's chunks generated next compute none of them
         (what the column index, ``worldgen.terrain.columns``, can share with the chunks).
         ``lod`` must be at least 1 (LOD 0 keeps no columns); raises the errors of
@@ -555,11 +572,11 @@ class World:
     def _column_grid(self, origin: tuple[int, int, int], spacing: int) -> _ColumnGrid:
         """The kept column fields of the LOD chunk column at ``origin`` (x and z), made empty on
         first use; least recently used ones beyond ``COLUMN_CACHE_SIZE`` are dropped."""
-        key = (spacing, origin[0], origin[2])
-        with self._columns_lock:
-            grid = self._columns.get(key)
+        key = (*self._cache_id, spacing, origin[0], origin[2])
+        with _CACHE_LOCK:
+            grid = _COLUMNS.get(key)
             if grid is not None:
-                self._columns.move_to_end(key)
+                _COLUMNS.move_to_end(key)
                 return grid
         n, cell = self.chunk_size, self.config.cell_width
         body_x, _, body_z = self.sample_axes(origin, spacing)
@@ -571,11 +588,11 @@ class World:
                     density_field.axis_cells(body, cell)[0], density_field.axis_cells(face, cell)[0]
                 )
             )
-        with self._columns_lock:
-            grid = self._columns.setdefault(key, _ColumnGrid(axes[0], axes[1]))
-            self._columns.move_to_end(key)
-            while len(self._columns) > COLUMN_CACHE_SIZE:
-                self._columns.popitem(last=False)
+        with _CACHE_LOCK:
+            grid = _COLUMNS.setdefault(key, _ColumnGrid(axes[0], axes[1]))
+            _COLUMNS.move_to_end(key)
+            while len(_COLUMNS) > COLUMN_CACHE_SIZE:
+                _COLUMNS.popitem(last=False)
         return grid
 
     def sample_axes(
@@ -727,23 +744,23 @@ class World:
         return faces
 
     def _kept_plane(self, key: tuple[int, int, int, int, int]) -> npt.NDArray[np.float32] | None:
-        """The face plane kept under ``key`` (axis, spacing, plane coordinate, in-plane
-        origins), or None."""
-        with self._columns_lock:
-            plane = self._planes.get(key)
+        """This world's face plane kept under ``key`` (axis, spacing, plane coordinate,
+        in-plane origins), or None."""
+        with _CACHE_LOCK:
+            plane = _PLANES.get((*self._cache_id, *key))
             if plane is not None:
-                self._planes.move_to_end(key)
+                _PLANES.move_to_end((*self._cache_id, *key))
             return plane
 
     def _keep_plane(
         self, key: tuple[int, int, int, int, int], plane: npt.NDArray[np.float32]
     ) -> None:
         """Keep face plane ``plane`` ((2N+1, 2N+1) float32, not changed after) under ``key``."""
-        with self._columns_lock:
-            self._planes[key] = plane
-            self._planes.move_to_end(key)
-            while len(self._planes) > PLANE_CACHE_SIZE:
-                self._planes.popitem(last=False)
+        with _CACHE_LOCK:
+            _PLANES[(*self._cache_id, *key)] = plane
+            _PLANES.move_to_end((*self._cache_id, *key))
+            while len(_PLANES) > PLANE_CACHE_SIZE:
+                _PLANES.popitem(last=False)
 
     def _uniform(
         self, origin: tuple[int, int, int], value: float, *, open_air: bool, spacing: int = 1
