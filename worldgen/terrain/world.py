@@ -740,7 +740,7 @@ class World:
                 )
             for plane, high in zip(pair, todo, strict=True):
                 faces[2 * axis + high] = plane
-                self._keep_plane(keys[high], plane)
+                self._keep_plane(keys[high], plane.copy())  # its own 17 KB, not the pair
         return faces
 
     def _kept_plane(self, key: tuple[int, int, int, int, int]) -> npt.NDArray[np.float32] | None:
