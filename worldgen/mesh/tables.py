@@ -171,26 +171,29 @@ def _triangulate(polygon: list[int]) -> list[tuple[int, int, int]]:
     return triangles(0, n - 1)
 
 
-def _case_triangles(case: int) -> list[tuple[int, int, int]]:
-    """Triangles (as edge triples) of one case: face segments chained into polygons."""
-    next_edge = dict(seg for loop in _FACE_LOOPS for seg in _face_segments(case, loop))
-    triangles = []
+def chain_loops(segments: list[tuple[int, int]]) -> list[list[int]]:
+    """Directed segments (from, to), each id the start of exactly one, chained into closed
+    loops; each loop starts at its smallest id, loops in order of their starts."""
+    next_edge = dict(segments)
+    loops = []
     while next_edge:
         start = min(next_edge)
-        polygon = [start]
+        loop = [start]
         edge = next_edge.pop(start)
         while edge != start:
-            polygon.append(edge)
+            loop.append(edge)
             edge = next_edge.pop(edge)
-        triangles.extend(_triangulate(polygon))
-    return triangles
+        loops.append(loop)
+    return loops
 
 
-def _build_tables() -> tuple[npt.NDArray[np.int8], npt.NDArray[np.uint8]]:
-    """Triangle table (-1 padded) and triangle count per case, both read-only."""
-    per_case = [_case_triangles(case) for case in range(CASE_COUNT)]
+def pack_cases(
+    per_case: list[list[tuple[int, int, int]]],
+) -> tuple[npt.NDArray[np.int8], npt.NDArray[np.uint8]]:
+    """The triangles of every case as a read-only (cases, most triangles, 3) int8 table, -1
+    padded, and the read-only (cases,) uint8 count of each case's triangles."""
     width = max(len(triangles) for triangles in per_case)
-    table = np.full((CASE_COUNT, width, 3), -1, dtype=np.int8)
+    table = np.full((len(per_case), width, 3), -1, dtype=np.int8)
     for case, triangles in enumerate(per_case):
         for slot, triangle in enumerate(triangles):
             table[case, slot] = triangle
@@ -200,13 +203,19 @@ def _build_tables() -> tuple[npt.NDArray[np.int8], npt.NDArray[np.uint8]]:
     return table, counts
 
 
+def _case_triangles(case: int) -> list[tuple[int, int, int]]:
+    """Triangles (as edge triples) of one case: face segments chained into polygons."""
+    segments = [seg for loop in _FACE_LOOPS for seg in _face_segments(case, loop)]
+    return [t for polygon in chain_loops(segments) for t in _triangulate(polygon)]
+
+
 EDGE_AXIS = np.array([axis for axis, _ in _EDGES], dtype=np.int64)
 """(12,) int64: axis of each edge (0 = x, 1 = y, 2 = z)."""
 EDGE_OFFSET = np.array([offset for _, offset in _EDGES], dtype=np.int64)
 """(12, 3) int64: (x, y, z) offset of each edge's lower corner from the cube's lowest corner."""
 CORNER_OFFSET = np.array([_corner_offset(c) for c in range(CORNER_COUNT)], dtype=np.int64)
 """(8, 3) int64: (x, y, z) offset of each corner; bit ``c`` of a case is corner ``c``."""
-TRIANGLES, TRIANGLE_COUNT = _build_tables()
+TRIANGLES, TRIANGLE_COUNT = pack_cases([_case_triangles(case) for case in range(CASE_COUNT)])
 """TRIANGLES: (256, MAX_TRIANGLES, 3) int8 edge indices, -1 padded; TRIANGLE_COUNT: (256,) uint8."""
 MAX_TRIANGLES_PER_CUBE = TRIANGLES.shape[1]
 

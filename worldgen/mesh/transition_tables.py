@@ -49,8 +49,7 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
-import numpy.typing as npt
+from worldgen.mesh.tables import chain_loops, pack_cases
 
 FRONT_SAMPLES = 9
 CASE_COUNT = 1 << FRONT_SAMPLES  # one case per solid/air pattern of the 9 front samples
@@ -242,33 +241,11 @@ def case_segments(case: int) -> list[tuple[int, int]]:
 
 def _case_triangles(case: int) -> list[tuple[int, int, int]]:
     """Triangles (as vertex-slot triples) of one case."""
-    next_edge = dict(case_segments(case))
-    triangles = []
-    while next_edge:
-        start = min(next_edge)
-        polygon = [start]
-        edge = next_edge.pop(start)
-        while edge != start:
-            polygon.append(edge)
-            edge = next_edge.pop(edge)
-        triangles.extend(_triangulate(polygon))
-    return triangles
+    return [t for polygon in chain_loops(case_segments(case)) for t in _triangulate(polygon)]
 
 
-def _build_tables() -> tuple[npt.NDArray[np.int8], npt.NDArray[np.uint8]]:
-    """Triangle table (-1 padded) and triangle count per case, both read-only."""
-    per_case = [_case_triangles(case) for case in range(CASE_COUNT)]
-    width = max(len(triangles) for triangles in per_case)
-    table = np.full((CASE_COUNT, width, 3), -1, dtype=np.int8)
-    for case, triangles in enumerate(per_case):
-        for slot, triangle in enumerate(triangles):
-            table[case, slot] = triangle
-    counts = np.array([len(triangles) for triangles in per_case], dtype=np.uint8)
-    table.flags.writeable = False
-    counts.flags.writeable = False
-    return table, counts
-
-
-TRANSITION_TRIANGLES, TRANSITION_TRIANGLE_COUNT = _build_tables()
+TRANSITION_TRIANGLES, TRANSITION_TRIANGLE_COUNT = pack_cases(
+    [_case_triangles(case) for case in range(CASE_COUNT)]
+)
 """TRANSITION_TRIANGLES: (512, MAX, 3) int8 vertex slots, -1 padded, counter-clockwise seen from
 the air side in the right-handed (p, q, d) frame; TRANSITION_TRIANGLE_COUNT: (512,) uint8."""

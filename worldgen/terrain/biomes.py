@@ -57,6 +57,7 @@ from worldgen.terrain.density import (
     Tables,
     axis_cells,
     layer2,
+    lerp_slot,
     ridged_layer2,
     river_channel,
 )
@@ -243,14 +244,6 @@ def _climate(
 
 
 @numba.njit(cache=True, nogil=True)
-def _lerp(lower: float, upper_slot: int, upper: float, fraction: float) -> float:
-    # The rule of density.sparse_interpolate: no upper corner where the fraction is 0.
-    if upper_slot < 0:
-        return lower
-    return lower + fraction * (upper - lower)
-
-
-@numba.njit(cache=True, nogil=True)
 def _nearest(point: Floats, boxes: Floats) -> int:
     """Index (in lookup order) of the box nearest ``point``, ties to the lower index."""
     best = 0
@@ -397,10 +390,10 @@ def biome_kernel(
                 row = rows[held[end]]
                 for p in range(_P):
                     up = x_upper[i]
-                    along_x[end, p] = _lerp(row[x_lower[i], p], up, row[max(up, 0), p], fxs[i])
+                    along_x[end, p] = lerp_slot(row[x_lower[i], p], up, row[max(up, 0), p], fxs[i])
             h = block_hash(hash_seed, xs[i], 0, z_block)
             for p in range(_P):
-                value = _lerp(along_x[0, p], z_upper[k], along_x[1, p], fzs[k])
+                value = lerp_slot(along_x[0, p], z_upper[k], along_x[1, p], fzs[k])
                 jitter = (((h >> (_JITTER_BITS * p)) & mask) + 0.5) * scale - 1.0
                 point[p] = value + dither * jitter
             out[k, i] = order[_nearest(point, boxes)]

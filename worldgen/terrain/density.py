@@ -460,42 +460,12 @@ def lattice_grid(
     arrays are (nz, nx) from :func:`column_grid`. Returns two (ny, nz, nx) float64 arrays.
     """
     nz, nx = height.shape
-    terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
-    final = np.empty((ny, nz, nx), dtype=np.float64)
-    limit = scalars[params.DENSITY_LIMIT]
-    caves_below = scalars[params.CAVE_MIN_Y] if scalars[params.CAVES_ENABLED] != 0.0 else np.inf
-    for j in range(ny):
-        y = float(y0 + j * cell_y)
-        for k in range(nz):
-            z = float(z0 + k * cell)
-            for i in range(nx):
-                # The shortcut of sparse_lattice_grid (open sky, cave-free rock).
-                base = height[k, i] - y
-                a = amplitude[k, i]
-                if a <= 0.0 or not abs(base) < a + limit:
-                    if base <= -limit:
-                        terrain[j, k, i] = -limit
-                        final[j, k, i] = -limit
-                        continue
-                    if base >= limit and y < caves_below:
-                        terrain[j, k, i] = limit
-                        final[j, k, i] = limit
-                        continue
-                t, d = lazy_lattice_density(
-                    layers,
-                    seeds,
-                    tables,
-                    scalars,
-                    float(x0 + i * cell),
-                    y,
-                    z,
-                    height[k, i],
-                    amplitude[k, i],
-                    ceiling[k, i],
-                )
-                terrain[j, k, i] = t
-                final[j, k, i] = d
-    return terrain, final
+    xs = x0 + cell * np.arange(nx, dtype=np.int64)
+    ys = y0 + cell_y * np.arange(ny, dtype=np.int64)
+    zs = z0 + cell * np.arange(nz, dtype=np.int64)
+    return sparse_lattice_grid(
+        layers, seeds, tables, scalars, xs, ys, zs, height, amplitude, ceiling
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -744,8 +714,9 @@ def sparse_lattice_grid(
 
 
 @numba.njit(cache=True, nogil=True)
-def _lerp(lower: float, upper_slot: int, upper: float, fraction: float) -> float:
-    # `upper` is read only when `upper_slot >= 0`; see the note above on skipping it.
+def lerp_slot(lower: float, upper_slot: int, upper: float, fraction: float) -> float:
+    """``lower + fraction * (upper - lower)``, or ``lower`` where there is no upper corner
+    (``upper_slot < 0``: the fraction is 0; see the note above on skipping it)."""
     if upper_slot < 0:
         return lower
     return lower + fraction * (upper - lower)
@@ -786,7 +757,7 @@ def sparse_interpolate(
             row = lattice[j, k]
             for i in range(nx):
                 up = x_upper[i]
-                along_x[j, k, i] = _lerp(row[x_lower[i]], up, row[max(up, 0)], fxs[i])
+                along_x[j, k, i] = lerp_slot(row[x_lower[i]], up, row[max(up, 0)], fxs[i])
     along_z = np.empty((lattice_y, nz, nx), dtype=np.float64)  # all written below
     for j in range(lattice_y):
         for k in range(nz):
@@ -795,7 +766,7 @@ def sparse_interpolate(
             row0 = along_x[j, z_lower[k]]
             row1 = along_x[j, max(up, 0)]
             for i in range(nx):
-                along_z[j, k, i] = _lerp(row0[i], up, row1[i], fz)
+                along_z[j, k, i] = lerp_slot(row0[i], up, row1[i], fz)
     for j in range(ny):
         fy = fys[j]
         up = y_upper[j]
@@ -803,5 +774,5 @@ def sparse_interpolate(
         plane1 = along_z[max(up, 0)]
         for k in range(nz):
             for i in range(nx):
-                out[j, k, i] = _lerp(plane0[k, i], up, plane1[k, i], fy)
+                out[j, k, i] = lerp_slot(plane0[k, i], up, plane1[k, i], fy)
     return out

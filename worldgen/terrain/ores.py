@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.terrain import materials, params
-from worldgen.terrain.density import Floats, Ints, Tables, axis_cells, layer3
+from worldgen.terrain.density import Floats, Ints, Tables, axis_cells, layer3, lerp_slot
 
 ORE_CELL = 8
 """Blocks between ore lattice points in x and z: ore blobs are a few blocks across, so a
@@ -66,13 +66,6 @@ def block_hash(seed: int, x: int, y: int, z: int) -> int:
     h = (h ^ ((h >> 30) & 0x3FFFFFFFF)) * _MIX_1
     h = (h ^ ((h >> 27) & 0x1FFFFFFFFF)) * _MIX_2
     return h ^ ((h >> 31) & 0x1FFFFFFFF)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _lerp(lower: float, upper_slot: int, upper: float, fraction: float) -> float:
-    if upper_slot < 0:
-        return lower
-    return lower + fraction * (upper - lower)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -153,10 +146,10 @@ def _column_value(
     field: int,
 ) -> float:
     """Field ``field`` at lattice x slot ``i``, interpolated along z, then y."""
-    low = _lerp(values[yl, kl, i, field], zu, values[yl, max(zu, 0), i, field], fz)
+    low = lerp_slot(values[yl, kl, i, field], zu, values[yl, max(zu, 0), i, field], fz)
     if yu < 0:
         return low
-    high = _lerp(values[yu, kl, i, field], zu, values[yu, max(zu, 0), i, field], fz)
+    high = lerp_slot(values[yu, kl, i, field], zu, values[yu, max(zu, 0), i, field], fz)
     return low + fy * (high - low)
 
 
@@ -273,7 +266,7 @@ def apply_ores(
                     while candidates != 0:
                         if candidates & 1:
                             # Then along x.
-                            value = _lerp(ends[n, 0], x_upper[i], ends[n, 1], x_fractions[i])
+                            value = lerp_slot(ends[n, 0], x_upper[i], ends[n, 1], x_fractions[i])
                             if _SIGN[n] * value >= bands[n, 2]:
                                 material = _ORE_MATERIALS[n]
                                 break
