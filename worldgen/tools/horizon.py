@@ -30,10 +30,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from worldgen.errors import InvalidArgumentValue
+from worldgen.terrain.lod import MAX_LOD
+
 RING0_BLOCKS = 128
 """How far level 0 reaches from the camera, in blocks."""
-MAX_LOD = 6
-"""The coarsest level a server has (spacing 64 blocks)."""
 CHUNK_SIZE = 32
 """The chunk size of every preset today (voxels per side)."""
 SIDE_FACES = ("-x", "+x", "-z", "+z")
@@ -61,10 +62,13 @@ class Square:
 def reaches(radius: int) -> list[int]:
     """The reach of each level in blocks, from level 0 out: 128, 256, ... with the last ``radius``.
 
-    Raises ValueError when ``radius`` is not positive or beyond level ``MAX_LOD``'s reach.
+    Raises ``InvalidArgumentValue`` (a ValueError) when ``radius`` is not positive or beyond
+    level ``MAX_LOD``'s reach.
     """
     if radius <= 0 or radius > RING0_BLOCKS << MAX_LOD:
-        raise ValueError(f"radius={radius} must be in [1, {RING0_BLOCKS << MAX_LOD}]")
+        raise InvalidArgumentValue(
+            f"radius={radius} must be in [1, {RING0_BLOCKS << MAX_LOD}]", parameter="radius"
+        )
     out = []
     k = 0
     while True:
