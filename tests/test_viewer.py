@@ -9,6 +9,7 @@ documented API routes.
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import math
@@ -23,6 +24,7 @@ import pytest
 from conftest import load_script
 from pages_browser import PageLog, chromium, live_server, undocumented, watch
 from PIL import Image
+from playwright.sync_api import Error as PlaywrightError
 
 from worldgen.terrain import World, topdown
 from worldgen.tools import horizon
@@ -168,24 +170,36 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
 
 
 def test_requests_out_of_range_are_cancelled(context: Any, server: AppThread) -> None:
-    page, log = open_viewer(context, server, f"seed={SEED}&x=-3000&y=60&z=3000&d={DISTANCE}")
-    page.wait_for_function("window.worldgenViewer.state().counters.inFlight >= 4")
-    # In one task: no response can arrive between reading the count and the jump.
-    in_flight = page.evaluate(
-        """() => {
-          const viewer = window.worldgenViewer;
-          const count = viewer.state().counters.inFlight;
-          viewer.setPose({x: 3000});
-          viewer.streamNow();
-          return count;
-        }"""
-    )
-    # Each was aborted, or (its body already in) parsed and thrown away.
-    page.wait_for_function(
-        "(({aborted, discarded}) => aborted + discarded)(window.worldgenViewer.state().counters)"
-        f" >= {in_flight}"
-    )
-    assert page.evaluate("window.worldgenViewer.state().counters.aborted") > 0
+    # Chunk requests are held (not answered) until the camera has jumped away, so they are
+    # surely in flight when they fall out of range: a fast server would otherwise answer some
+    # or all of them first, and the page could only throw the bodies away.
+    held: list[Any] = []
+    hold = held.append
+    context.route(CHUNK_ROUTES, hold)
+    try:
+        page, log = open_viewer(context, server, f"seed={SEED}&x=-3000&y=60&z=3000&d={DISTANCE}")
+        page.wait_for_function("window.worldgenViewer.state().counters.inFlight >= 4")
+        # In one task: no response can arrive between reading the count and the jump.
+        in_flight = page.evaluate(
+            """() => {
+              const viewer = window.worldgenViewer;
+              const count = viewer.state().counters.inFlight;
+              viewer.setPose({x: 3000});
+              viewer.streamNow();
+              return count;
+            }"""
+        )
+        # Each was aborted, or (its body already in) parsed and thrown away.
+        page.wait_for_function(
+            "(({aborted, discarded}) => aborted + discarded)(window.worldgenViewer.state()"
+            f".counters) >= {in_flight}"
+        )
+        assert page.evaluate("window.worldgenViewer.state().counters.aborted") > 0
+    finally:
+        context.unroute(CHUNK_ROUTES, hold)
+        for route in held:  # the aborted ones are gone: continuing them fails, as it should
+            with contextlib.suppress(PlaywrightError):
+                route.continue_()
     wait_complete(page)
     assert all(
         int(key.split(",")[0]) > 0 for key in page.evaluate("window.worldgenViewer.loadedKeys()")
@@ -203,6 +217,8 @@ def test_the_pixel_statistics_tell_sky_from_terrain(context: Any, server: AppThr
     assert log.errors == []
 
 
+CHUNK_ROUTES = re.compile(r".*/chunks/.*")
+"""Playwright route pattern of every chunk URL (LOD 0 and LOD k)."""
 WATER_BLUE_MARGIN = 40
 """A pixel is water when its blue exceeds its red by this much: the water material (48, 92, 180)
 over any bottom is blue, while grass, dirt, stone, sand and snow are not (sky is out of view
