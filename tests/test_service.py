@@ -387,8 +387,9 @@ async def test_a_failed_generation_with_no_caller_left_is_logged_once(
     await service.close()
     errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
     assert len(errors) == 1
-    assert errors[0].exc_info is not None
-    assert isinstance(errors[0].exc_info[1], RuntimeError)
+    exc_info = errors[0].exc_info
+    assert isinstance(exc_info, tuple)
+    assert isinstance(exc_info[1], RuntimeError)
 
 
 async def test_a_failed_generation_is_raised_to_its_callers_not_logged(

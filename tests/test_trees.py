@@ -496,7 +496,9 @@ def test_meshes_follow_the_voxels_and_face_outwards(kind: trees.TreeKind) -> Non
     wood = mesh.indices[: group.parts[0].triangles]
     corners = mesh.positions[wood]
     normal = mesh.normals[wood[:, 0]]
-    outward = corners.mean(axis=1) * [1, 0, 1] + [0, 1, 0] * (normal[:, 1:2] > 0.5)
+    outward = corners.mean(axis=1) * np.array([1, 0, 1]) + np.array([0, 1, 0]) * (
+        normal[:, 1:2] > 0.5
+    )
     assert ((normal * outward).sum(axis=1) > 0).all()
 
 
