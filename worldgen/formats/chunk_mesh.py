@@ -189,13 +189,17 @@ def _morphed_group(
     """``mesh`` without vertices no triangle uses (the mesher may leave some, of a triangle it
     dropped), sorted by material and reordered (:func:`_reordered`), its parts, and its
     (T, V', 3) morph in the new vertex order."""
-    used = np.unique(mesh.indices)
-    if len(used) < mesh.vertex_count:
+    # A mask, not np.unique: the same ascending vertices, without sorting the indices.
+    in_use = np.zeros(mesh.vertex_count, dtype=np.bool_)
+    in_use[mesh.indices] = True
+    if not in_use.all():
         assert mesh.materials is not None
+        used = np.flatnonzero(in_use)
+        renumbered = (np.cumsum(in_use, dtype=np.int64) - 1).astype(np.uint32)
         mesh = Mesh(
             positions=mesh.positions[used],
             normals=mesh.normals[used],
-            indices=np.searchsorted(used, mesh.indices).astype(np.uint32),
+            indices=renumbered[mesh.indices],
             materials=mesh.materials[used],
         )
         morph = morph[:, used]

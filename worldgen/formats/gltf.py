@@ -571,8 +571,7 @@ class _BufferWriter:
         if normalized:
             accessor["normalized"] = True
         if with_bounds:
-            accessor["min"] = [_json_number(v) for v in values.min(axis=0)]
-            accessor["max"] = [_json_number(v) for v in values.max(axis=0)]
+            accessor["min"], accessor["max"] = _bounds(values)
         return self._add_vertices(rows, accessor)
 
     def normals(self, normals: npt.NDArray[np.float32]) -> int:
@@ -622,12 +621,13 @@ class _BufferWriter:
         meshopt): only the rows that are not all zero, their indices (uint16 below 65,536
         vertices, else uint32) then their values, each a tightly packed view (no rows: no
         view at all); return the accessor."""
+        low, high = _bounds(values)
         accessor: dict[str, Any] = {
             "componentType": component_type,
             "count": len(values),
             "type": "VEC3",
-            "min": [_json_number(v) for v in values.min(axis=0)],
-            "max": [_json_number(v) for v in values.max(axis=0)],
+            "min": low,
+            "max": high,
         }
         moved = np.flatnonzero(values.any(axis=1))
         if len(moved):
@@ -727,6 +727,19 @@ def _quantized_positions(
 def _quantized_normals(normals: npt.NDArray[np.float32]) -> npt.NDArray[np.int8]:
     """(V, 3) normalised int8 normals."""
     return np.rint(normals * NORMAL_SCALE).astype(np.int8)
+
+
+def _bounds(values: npt.NDArray[Any]) -> tuple[list[int | float], list[int | float]]:
+    """Per-component min and max of (V, C) ``values`` (V >= 1) as JSON numbers.
+
+    Reduced over a (C, V) copy: numpy reduces a (V, 3) array along axis 0 some 15x slower
+    than three contiguous rows (55-85 us against 4 for 2,000 rows), and a LOD chunk's GLB
+    takes about 40 such bounds."""
+    rows = np.ascontiguousarray(values.T)
+    return (
+        [_json_number(v) for v in rows.min(axis=1)],
+        [_json_number(v) for v in rows.max(axis=1)],
+    )
 
 
 def _json_number(value: np.generic) -> int | float:
