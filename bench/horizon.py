@@ -19,11 +19,13 @@ batched (``POST /v1/worlds/{seed}/batch``, one level per batch, up to the server
 requests are then batches, and a batch stream is not compressed.
 
 Which cy to ask for: the column index (``/v1/worlds/{seed}/lod/{lod}/columns/...``, its
-``surface`` range: the chunks the top surface may cross) when the server has it (one region
-request per 16 x 16 columns when the region form exists). Without it the bench stands in for
-it with the library's top-down surface (``worldgen.terrain.topdown.top_surface`` at the level's
-spacing, computed before the clock starts and not counted): the cy whose blocks hold the top
-voxel of some column (one sample of slack up and down); the rows say which was used. Without
+``surface`` range: the chunks the top surface may cross) when the server has it: one
+``POST /v1/worlds/{seed}/columns`` for every column when the server takes it, else one
+region request per 16 x 16 columns when the region form exists, else a request per column.
+Without an index the bench stands in for it with the library's top-down surface
+(``worldgen.terrain.topdown.top_surface`` at the level's spacing, computed before the clock
+starts and not counted): the cy whose blocks hold the top voxel of some column (one sample of
+slack up and down); the rows say which was used. Without
 LOD routes only the baseline runs.
 
 Targets (issue 10): horizon at most 600 requests (or batches), at most 25 MB with brotli and at
@@ -71,6 +73,7 @@ class Features:
     lod_chunks: bool
     column_index: bool
     column_regions: bool
+    column_batch: bool
     meshopt: bool
     batch_lod: bool
     batch_max_chunks: int
@@ -93,6 +96,9 @@ class Tally:
 LOD_CHUNKS = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/chunks/")
 COLUMN = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/\{cx\}/\{cz\}\.json")
 REGION = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/regions/\{rx\}/\{rz\}\.json")
+COLUMN_BATCH = "/v1/worlds/{seed}/columns"
+COLUMN_BATCH_MOST = 4096
+"""Columns per POST of the column batch (the server's limit)."""
 
 
 def features(client: httpx.Client) -> Features:
@@ -106,6 +112,7 @@ def features(client: httpx.Client) -> Features:
         lod_chunks=any(LOD_CHUNKS.match(p) for p in paths),
         column_index=any(COLUMN.fullmatch(p) for p in paths),
         column_regions=any(REGION.fullmatch(p) for p in paths),
+        column_batch="post" in paths.get(COLUMN_BATCH, {}),
         meshopt='"meshopt"' in text,
         batch_lod='"lod"' in batch,
         batch_max_chunks=int(info["limits"]["batch_max_chunks"]),
@@ -146,7 +153,19 @@ def plan_from_index(
         return client.get(f"/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json").raise_for_status()
 
     with concurrent.futures.ThreadPoolExecutor(max_workers=connections) as pool:
-        if found.column_regions:
+        if found.column_batch:
+            for start in range(0, len(columns), COLUMN_BATCH_MOST):
+                asked = [
+                    {"lod": lod, "cx": cx, "cz": cz}
+                    for lod, cx, cz in columns[start : start + COLUMN_BATCH_MOST]
+                ]
+                answer = client.post(f"/v1/worlds/{seed}/columns", json={"columns": asked})
+                tally.add(answer.raise_for_status())
+                for document in answer.json()["columns"]:
+                    surface = document["surface"]
+                    key = (document["lod"], document["cx"], document["cz"])
+                    ranges[key] = (int(surface["cy_min"]), int(surface["cy_max"]))
+        elif found.column_regions:
             keys = {(lod, cx // REGION_COLUMNS, cz // REGION_COLUMNS) for lod, cx, cz in columns}
             for answer in pool.map(region, sorted(keys)):
                 tally.add(answer)
@@ -300,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=SEED)
     parser.add_argument("--connections", type=int, default=6)
     parser.add_argument("--skip-baseline", action="store_true")
+    parser.add_argument(
+        "--workers", type=int, default=1, help="server processes (worldgen serve --workers)"
+    )
     parser.add_argument("--horizon-blocks", type=int, default=HORIZON_BLOCKS)
     parser.add_argument("--baseline-blocks", type=int, default=BASELINE_BLOCKS)
     args = parser.parse_args(argv)
@@ -331,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
             for kind, glb, batched in kinds:
                 if batched and not found.batch_lod and any(c[0] for c in columns):
                     continue  # the batch endpoint does not take levels
-                server = _server(Path(scratch) / f"{name}-{kind}")
+                server = _server(Path(scratch) / f"{name}-{kind}", args.workers)
                 with server:
                     for state in ("cold", "warm"):
                         tally, source = timed_run(
@@ -347,9 +369,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _server(cache: Path) -> Any:
+def _server(cache: Path, workers: int = 1) -> Any:
     env = clean_environment({"WORLDGEN_CACHE_DIR": str(cache)})
-    return worldgen_process(free_port(), env, workers=1, log=cache.with_suffix(".log"))
+    return worldgen_process(free_port(), env, workers=workers, log=cache.with_suffix(".log"))
 
 
 if __name__ == "__main__":

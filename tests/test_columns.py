@@ -21,6 +21,7 @@ from worldgen.service import ChunkService
 from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
 from worldgen.store import MemoryStore, TieredStore
 from worldgen.terrain import Chunk, materials, presets
+from worldgen.terrain import world as world_module
 from worldgen.terrain.columns import (
     REGION_COLUMNS,
     ColumnIndex,
@@ -349,6 +350,99 @@ def test_http_problems(server: AppThread, path: str, status: int, parameter: str
     assert response.status_code == status, response.text
     assert response.headers["content-type"] == "application/problem+json"
     assert response.json().get("parameter") == parameter
+
+
+BATCH_COLUMNS = [[0, 0, 0], [3, -1, 2], [5, 2, -3], [1, -7, 4], [0, 0, 0]]
+
+
+def test_http_column_batch_is_each_columns_get(server: AppThread) -> None:
+    url = f"{server.url}/v1/worlds/42/columns"
+    with httpx.Client(headers={"Accept-Encoding": "br"}) as client:
+        asked = [{"lod": lod, "cx": cx, "cz": cz} for lod, cx, cz in BATCH_COLUMNS]
+        answer = client.post(url, json={"preset": "caves", "columns": asked})
+        assert answer.status_code == 200, answer.text
+        assert answer.headers["content-type"] == "application/json"
+        assert answer.headers["content-encoding"] == "br"
+        assert answer.headers["cache-control"] == "no-store"
+        documents = answer.json()["columns"]
+        assert len(documents) == len(BATCH_COLUMNS)
+        for (lod, cx, cz), document in zip(BATCH_COLUMNS, documents, strict=True):
+            single = client.get(
+                f"{server.url}/v1/worlds/42/lod/{lod}/columns/{cx}/{cz}.json?preset=caves",
+                headers={"Accept-Encoding": "identity"},
+            )
+            assert single.headers["x-cache"] == "memory"  # the batch stored it
+            assert document == single.json()
+            index = column_index(World(42, "caves"), lod, cx, cz)
+            assert (document["lod"], document["cx"], document["cz"]) == (lod, cx, cz)
+            assert document["surface"] == {"cy_min": index.surface[0], "cy_max": index.surface[1]}
+
+
+def _columns(*columns: tuple[object, object, object]) -> list[dict[str, object]]:
+    return [{"lod": lod, "cx": cx, "cz": cz} for lod, cx, cz in columns]
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "parameter"),
+    [
+        ({"columns": _columns((0, 0, 0), (6, 16384, 0))}, 422, "columns[1].cx"),
+        ({"columns": _columns((3, 0, -131073))}, 422, "columns[0].cz"),
+        ({"columns": _columns((7, 0, 0))}, 422, "columns.0.lod"),
+        ({"columns": _columns((0, 0, 0)), "preset": "nope"}, 404, "preset"),
+        ({"columns": _columns((0, 0, 0)), "world": "w-unknown"}, 404, None),
+        ({"columns": _columns((0, 0, 0)), "world": "w-unknown", "preset": "default"}, 422, "world"),
+    ],
+)
+def test_http_column_batch_problems(
+    server: AppThread, body: dict[str, object], status: int, parameter: str | None
+) -> None:
+    response = httpx.post(f"{server.url}/v1/worlds/42/columns", json=body)
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    if parameter is not None:
+        assert response.json().get("parameter") == parameter
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"columns": []},
+        {"columns": [[0, 0, 0]]},
+        {"columns": [{"lod": 0, "cx": 0}]},
+        {"columns": _columns((0, 0, 0.5))},
+        {"columns": _columns((0, 0, "1"))},
+        {"columns": _columns((True, 0, 0))},
+        {"columns": _columns((0, 0, 0)) * 4097},
+        {"columns": _columns((0, 0, 0)), "extra": 1},
+        {"columns": [{"lod": 0, "cx": 0, "cz": 0, "cy": 0}]},
+    ],
+)
+def test_http_column_batch_malformed(server: AppThread, body: dict[str, object]) -> None:
+    response = httpx.post(f"{server.url}/v1/worlds/42/columns", json=body)
+    assert response.status_code == 422, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+
+
+def test_a_column_index_leaves_its_fields_to_the_chunks() -> None:
+    # The index of a chunk column at level >= 1 computes its lattice columns in the world's
+    # column cache; the column's chunks then compute none of them, and their bytes are those
+    # of a cold chunk.
+    world_module.clear_lod_caches()
+    world = World(5, "default")
+    index = column_index(world, 3, 2, -1)
+    grid = world._column_grid((2 * 256, 0, -1 * 256), 8)
+    filled = int(grid.done.sum())
+    assert filled >= 65 * 65  # the index's columns, every 4 blocks over the chunk column
+    chunk = world.chunk(2, index.surface[1], -1, lod=3)
+    faces = chunk.face_density
+    assert int(grid.done.sum()) - filled < 3 * 69 + 3 * 66  # the body's halo columns only
+    world_module.clear_lod_caches()
+    cold = World(5, "default").chunk(2, index.surface[1], -1, lod=3)
+    assert chunk.digest() == cold.digest()
+    cold_faces = cold.face_density
+    assert faces is not None
+    assert cold_faces is not None
+    assert np.array_equal(faces, cold_faces)
 
 
 # --- the service ----------------------------------------------------------------------------

@@ -4,8 +4,9 @@ The fuzzing runs schemathesis with all its checks (the response time's too, with
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
 uvicorn server, reading the committed file. Five cases alone are let off one check. The first:
 a cy inside the contract's range (the widest over the presets) but outside the range of the
-preset the query names, or a chunk or column-region coordinate of a LOD URL inside the
-contract's range (level 0's) but outside its level's (level 0's divided by 2^lod). A schema
+preset the query names, or a chunk or column-region coordinate of a LOD URL (or a column of a
+column batch) inside the contract's range (level 0's) but outside its level's (level 0's
+divided by 2^lod). A schema
 cannot tie a path parameter's range to a query parameter or to another path parameter, so
 that request is schema-valid and still rightly refused (422, naming the preset's or the
 level's own bound); every other check still runs on it. The second, likewise: a perlin or
@@ -239,6 +240,39 @@ def _chunk_outside_its_preset_or_level(case: Any) -> bool:
     return False
 
 
+def _column_outside_its_level(case: Any) -> bool:
+    """Whether ``case`` posts a column batch listing a column inside the contract's range
+    (level 0's) but outside its level's: each item in range, the pair refused (422, naming
+    ``columns[i].cx`` or ``.cz``), and a schema cannot tie an item to another."""
+    body = case.body if isinstance(case.body, dict) else {}
+    if case.method.upper() != "POST" or not case.path.endswith("/columns"):
+        return False
+    for column in body.get("columns") or []:
+        if not isinstance(column, dict):
+            continue
+        # JSON Schema counts 2.0 as an integer, and so does the server.
+        lod, cx, cz = (_json_integer(column.get(name)) for name in ("lod", "cx", "cz"))
+        if lod is None or cx is None or cz is None:
+            continue
+        if not 0 <= lod <= MAX_LOD:
+            continue
+        ranges = _level_ranges(presets.get("default"), lod)
+        if cx not in ranges["cx"] or cz not in ranges["cz"]:
+            return True
+    return False
+
+
+def _json_integer(value: object) -> int | None:
+    """The integer a JSON value is (``2`` or ``2.0``), or None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return None
+
+
 def _texture_off_its_lattice(case: Any) -> bool:
     """Whether ``case`` asks for a perlin or value texture whose period is not a whole number of
     lattice cells (``period * frequency``): each parameter is in range, the pair is refused
@@ -289,6 +323,7 @@ def _cross_field(case: Any) -> bool:
     """The cases whose parameters are each valid but not together (see the five above)."""
     return (
         _chunk_outside_its_preset_or_level(case)
+        or _column_outside_its_level(case)
         or _texture_off_its_lattice(case)
         or _tile_outside_its_zoom(case)
         or _world_and_preset(case)

@@ -6,11 +6,15 @@
   16 x 16 chunk columns of region (rx, rz) at once;
 - ``GET/HEAD /v1/worlds/{seed}/lod/{lod}/heights/{cx}/{cz}.{fmt}``: the top voxel, its
   material and the water depth of the 32 x 32 columns of chunk column (cx, cz), 2^lod blocks
-  apart, as ``bin``, ``npy`` or ``png`` (:mod:`worldgen.formats.heights`).
+  apart, as ``bin``, ``npy`` or ``png`` (:mod:`worldgen.formats.heights`);
+- ``POST /v1/worlds/{seed}/columns``: the indexes of any list of chunk columns of any levels
+  in one answer (a horizon client's ~300 columns in one request, without the regions'
+  columns it does not need), each document as its GET has it.
 
-Strong ETag known before any work, 304, immutable caching, X-Cache, compression by
-Accept-Encoding (not of ``png``), the ``preset`` query and 308 redirects of non-canonical
-integers, as for chunks; bad input is a problem document.
+The GET routes: strong ETag known before any work, 304, immutable caching, X-Cache,
+compression by Accept-Encoding (not of ``png``), the ``preset`` query and 308 redirects of
+non-canonical integers, as for chunks. The POST: compression by Accept-Encoding, each column
+cached as its GET is. Bad input is a problem document.
 """
 
 from __future__ import annotations
@@ -19,16 +23,27 @@ import dataclasses
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from app.dependencies import SeedPath, get_service
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
 from app.responses import IMMUTABLE, canonical_path, chunk_response, redirect_response
-from app.routes.worlds import world_config
-from worldgen.errors import InvalidArgumentValue
+from app.routes.worlds import stored_world, world_config
+from worldgen.errors import InvalidArgumentValue, InvalidRequest
+from worldgen.formats import compression
 from worldgen.formats.heights import MEDIA_TYPES
 from worldgen.service import ChunkService
-from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
+from worldgen.service.columns import (
+    COLUMN_BATCH_MAX,
+    ColumnRequest,
+    PreparedColumns,
+    fetch_column_batch,
+    fetch_columns,
+    prepare_columns,
+)
+from worldgen.service.worlds import WORLD_ID
+from worldgen.terrain import presets
 from worldgen.terrain.columns import REGION_COLUMNS
 from worldgen.terrain.config import WorldConfig
 from worldgen.terrain.lod import MAX_LOD
@@ -38,6 +53,7 @@ router = APIRouter(tags=["columns"])
 COLUMN_PATH = "/v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json"
 REGION_PATH = "/v1/worlds/{seed}/lod/{lod}/columns/regions/{rx}/{rz}.json"
 HEIGHTS_PATH = "/v1/worlds/{seed}/lod/{lod}/heights/{cx}/{cz}.{fmt}"
+BATCH_PATH = "/v1/worlds/{seed}/columns"
 
 LEVELS = {str(level): level for level in range(10)}
 """The spellings of a level in a URL: one digit (the library names the bound of 7 to 9)."""
@@ -267,3 +283,126 @@ for _path, _endpoint, _name, _summary, _description, _responses_of in _ROUTES:
             responses=_responses_of,
             response_class=Response,
         )
+
+
+def _json_integer(value: object) -> object:
+    """A JSON integer (``1``, or ``1.0`` as JSON Schema counts them; pydantic then refuses
+    ``1.5``), never a string or a boolean."""
+    if isinstance(value, bool | str):
+        raise ValueError(f"expected an integer, got {value!r}")
+    return value
+
+
+# The bounds before the validator: after it, pydantic writes them into the schema as "ge"/"le".
+BatchLevel = Annotated[int, Field(ge=0, le=MAX_LOD), BeforeValidator(_json_integer)]
+"""A column's level in a column batch."""
+BatchCoordinate = Annotated[int, Field(ge=-(2**20), le=2**20 - 1), BeforeValidator(_json_integer)]
+"""A column's cx or cz in a column batch: level 0's range, which holds every level's (level
+0's divided by 2^lod; a column outside its own level's is a 422 naming ``columns[i].cx``)."""
+
+
+class ColumnRef(BaseModel):
+    """One chunk column of a column batch: its level and coordinates."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    lod: BatchLevel = Field(description=f"Level of detail, 0..{MAX_LOD}.")
+    cx: BatchCoordinate = Field(description="Chunk column x at that level.")
+    cz: BatchCoordinate = Field(description="Chunk column z at that level.")
+
+
+class ColumnBatch(BaseModel):
+    """Chunk columns whose indexes to answer at once, of any levels; a custom world by id or a
+    preset. The body is bounded by the service's 1 MiB limit, the list by
+    ``COLUMN_BATCH_MAX``."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [{"columns": [{"lod": 0, "cx": 0, "cz": 0}, {"lod": 3, "cx": -1, "cz": 2}]}]
+        },
+    )
+
+    preset: str = Field("default", description="World preset.", max_length=64)
+    world: str | None = Field(
+        None,
+        description="A custom world's id (POST /v1/worlds), in place of preset: an unknown id "
+        "is a 404 problem, both given a 422.",
+        max_length=64,
+        json_schema_extra={"pattern": WORLD_ID.pattern},
+    )
+    columns: list[ColumnRef] = Field(
+        description=f"Chunk columns, at most {COLUMN_BATCH_MAX}; a column out of "
+        "bounds at its level makes the whole request a 422 naming it.",
+        min_length=1,
+        max_length=COLUMN_BATCH_MAX,
+    )
+
+
+def _prepare_batch(
+    seed: int, batch: ColumnBatch, config: WorldConfig | None
+) -> list[PreparedColumns]:
+    """Each listed column as a validated single-column request; a bad one raises its error
+    with ``columns[i]`` prefixed to the message and the parameter."""
+    out = []
+    for position, column in enumerate(batch.columns):
+        single = ColumnRequest(
+            seed, column.lod, column.cx, column.cz, "column", "json", batch.preset, config=config
+        )
+        try:
+            out.append(prepare_columns(single))
+        except InvalidRequest as error:
+            where = f"columns[{position}]"
+            parameter = where if error.parameter is None else f"{where}.{error.parameter}"
+            raise type(error)(f"{where}: {error}", parameter=parameter) from error
+    return out
+
+
+async def post_columns(
+    request: Request,
+    seed: SeedPath,
+    batch: ColumnBatch,
+    service: Annotated[ChunkService, Depends(get_service)],
+) -> Response:
+    """The indexes of many chunk columns in one answer."""
+    presets.get(batch.preset)  # an unknown preset is the whole request's 404, not a column's
+    config = None
+    if batch.world is not None:
+        if "preset" in batch.model_fields_set:
+            raise InvalidArgumentValue("world and preset: give one of them", parameter="world")
+        config = (await stored_world(request, batch.world)).config
+    document = await fetch_column_batch(service, _prepare_batch(seed, batch, config))
+    encoding = choose_encoding(request.headers.get("accept-encoding"))
+    headers = {"Vary": "Accept-Encoding", "Cache-Control": "no-store"}
+    if encoding != compression.IDENTITY:
+        document = compression.compress(document, encoding)
+        headers["Content-Encoding"] = encoding
+    return Response(document, media_type="application/json", headers=headers)
+
+
+router.add_api_route(
+    BATCH_PATH,
+    post_columns,
+    methods=["POST"],
+    operation_id="post_columns",
+    summary="The cy ranges of many chunk columns, of any levels, at once",
+    description='`{"columns": [...]}`: for each listed column, in order, the document '
+    "its `GET /v1/worlds/{seed}/lod/{lod}/columns/{cx}/{cz}.json` has (each column cached as "
+    "that one is). What a client at the centre of its level-of-detail rings asks first: a "
+    "horizon of 4,096 blocks is about 300 columns, one request instead of a region per "
+    "level and quarter. " + _CONSERVATIVE,
+    responses={
+        200: {"description": "The columns' indexes, in the order asked.", "content": _JSON},
+        404: {"description": "Unknown preset or world.", **PROBLEM_RESPONSE},
+        422: {
+            "description": "Malformed body or seed, a bad level or a column outside the world "
+            "at its level (the problem names `columns[i]`), or both world and preset.",
+            **PROBLEM_RESPONSE,
+        },
+        503: {
+            "description": "Overloaded: retry after the Retry-After seconds.",
+            **PROBLEM_RESPONSE,
+        },
+    },
+    response_class=Response,
+)

@@ -248,3 +248,39 @@ async def _compute(service: ChunkService, prepared: PreparedColumns) -> ChunkRes
     value = await asyncio.to_thread(render_columns_value, prepared)
     await service.store.put(prepared.key.key, value, behind=True)
     return _result(prepared, value, "miss")
+
+
+COLUMN_BATCH_MAX = 4096
+"""The most chunk columns one :func:`fetch_column_batch` may ask for (a horizon of 4,096
+blocks needs about 300)."""
+COLUMN_BATCH_CONCURRENCY = 8
+"""Columns of one batch looked up or computed at once: enough to keep every core busy, far
+below any queue limit."""
+
+
+async def fetch_column_batch(service: ChunkService, items: list[PreparedColumns]) -> bytes:
+    """The JSON document ``{"columns": [...]}`` of the single-column indexes ``items``
+    (prepared ``kind="column"``, ``fmt="json"``, ``encoding="identity"`` requests), in their
+    order, each the bytes its ``GET .../columns/{cx}/{cz}.json`` has.
+
+    Each column is answered as :func:`fetch_columns` answers it (the store, or computed once
+    and stored), at most ``COLUMN_BATCH_CONCURRENCY`` at a time, so a batch never fills the
+    queue that would make it ``Overloaded``. At level >= 1 a computed column leaves its
+    column fields in the process's column cache, where its chunks find them.
+    """
+    for prepared in items:
+        request = prepared.request
+        if (request.kind, request.fmt, prepared.encoding) != ("column", "json", "identity"):
+            raise InvalidArgumentValue(
+                "a column batch holds identity-coded JSON column indexes only, got "
+                f"{request.kind} {request.fmt} {prepared.encoding}",
+                parameter="columns",
+            )
+    gate = asyncio.Semaphore(COLUMN_BATCH_CONCURRENCY)
+
+    async def one(prepared: PreparedColumns) -> bytes:
+        async with gate:
+            return (await fetch_columns(service, prepared)).data
+
+    documents = await asyncio.gather(*(one(prepared) for prepared in items))
+    return b'{"columns":[' + b",".join(documents) + b"]}"

@@ -44,8 +44,10 @@ chunks, made per chunk instead of per world):
 
 The bounds use the column fields (``density.column_grid``) at the same world points as the
 chunks, so they hold bit for bit. Cost: (N*s/step + 1)^2 column evaluations per chunk column
-(at most 65^2 for N = 32), a few ms; :func:`column_region` answers ``REGION_COLUMNS`` x
-``REGION_COLUMNS`` chunk columns from one shared grid.
+(at most 65^2 for N = 32), a few ms; :func:`column_index` takes them from the world's
+column cache at levels >= 1 (``World.lod_column_fields``: the column's chunks then compute
+none), :func:`column_region` answers ``REGION_COLUMNS`` x ``REGION_COLUMNS`` chunk columns
+from one shared grid of its own.
 
 Height tiles
 ------------
@@ -287,7 +289,15 @@ def _ranges(world: World, lod: int, cx0: int, cz0: int, count: int) -> tuple[Int
     step = max(config.cell_width, (1 << lod) // 2)
     per = span // step  # lattice columns per chunk column, minus one
     side = count * per + 1
-    heights, amplitudes, ceilings = _column_fields(world, cx0 * span, cz0 * span, side, step)
+    if count == 1 and lod >= 1:
+        # One chunk column: its lattice columns are a subset of those its chunks sample, so
+        # they come from (and stay in) the world's column cache, and the chunks a client
+        # fetches next compute none of them (World.lod_column_fields).
+        xs = cx0 * span + step * np.arange(side, dtype=np.int64)
+        zs = cz0 * span + step * np.arange(side, dtype=np.int64)
+        heights, amplitudes, ceilings = world.lod_column_fields(lod, cx0, cz0, xs, zs)
+    else:
+        heights, amplitudes, ceilings = _column_fields(world, cx0 * span, cz0 * span, side, step)
     amplitudes = np.maximum(amplitudes, 0.0)
     upper = _block_extremes(heights + amplitudes, count, per, lowest=False)
     lower = _block_extremes(heights - amplitudes, count, per, lowest=True)
