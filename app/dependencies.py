@@ -5,13 +5,15 @@ from __future__ import annotations
 import dataclasses
 from typing import Annotated, Any, Literal
 
-from fastapi import Path, Query, Request
+from fastapi import Depends, Path, Query, Request
 
 from app.settings import Settings
+from worldgen.mesh.faces import FACES_PATTERN
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
 from worldgen.terrain import presets, topdown
 from worldgen.terrain.config import WORLD_XZ_LIMIT
+from worldgen.terrain.lod import FACES, NO_FACES, parse_faces
 
 MAX_PRESET_LENGTH = 64
 """Longest preset name accepted: the longest preset is 9 characters (``default@2``); the bound
@@ -102,6 +104,7 @@ class ChunkQuery:
     preset: str
     quantize: bool
     compression: str = "none"
+    faces: tuple[str, ...] | None = None
 
 
 async def chunk_query(
@@ -128,6 +131,31 @@ async def chunk_query(
 ) -> ChunkQuery:
     """The chunk endpoints' query parameters, grouped."""
     return ChunkQuery(preset, quantize, compression)
+
+
+FacesQuery = Annotated[
+    str | None,
+    Query(
+        description="glb only, lod >= 1: the faces whose transition parts and morph targets "
+        f"the GLB carries, comma-separated in the order `{','.join(FACES)}`, or `{NO_FACES}`; "
+        "left out, all six. A client that knows its rings asks for the faces whose neighbour is "
+        "one level finer (`none` for most chunks: about a third of the bytes, and less work); "
+        "each list is a body and an ETag of its own.",
+        examples=["-x,+z"],
+        max_length=len(",".join(FACES)),
+        json_schema_extra={"pattern": FACES_PATTERN},
+    ),
+]
+
+
+async def lod_chunk_query(
+    query: Annotated[ChunkQuery, Depends(chunk_query)], faces: FacesQuery = None
+) -> ChunkQuery:
+    """The LOD chunk endpoints' query parameters: those of :func:`chunk_query` and ``faces``
+    (``InvalidArgumentValue`` for a list spelt otherwise than in ``FACES`` order)."""
+    if faces is None:
+        return query
+    return dataclasses.replace(query, faces=parse_faces(faces))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,7 +7,7 @@ ASGI layer answers the chunk requests whose URL it parses exactly as the route w
 integers in decimal digits (an optional ``-``, at most 19 or 10 digits) with a seed in range,
 and no query parameters but ``preset``, ``quantize`` and ``compression`` in their plain forms;
 the LOD URL (``/v1/worlds/{seed}/lod/{lod}/chunks/...``) too, its level one digit 0..6 (the
-route refuses any other spelling).
+route refuses any other spelling), and its ``faces`` spelt as the route takes it.
 It sends the route's responses (``app.responses``): a ``308`` to the canonical URL for a
 leading zero or ``-0``, else the chunk's ``200`` or ``304``, and the problem document of a
 library error raised by the store lookup or the generation (``Overloaded``, ``StoreError``).
@@ -39,6 +39,7 @@ from app.routes import chunks
 from app.routes.chunks import CHUNK_INTEGERS, CHUNK_PATH, LEVELS, LOD_CHUNK_PATH
 from worldgen.errors import WorldgenError
 from worldgen.formats.gltf import COMPRESSIONS
+from worldgen.mesh.faces import FACES_PATTERN, parse_faces
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkRequest, ChunkService, PreparedRequest
 
@@ -140,6 +141,10 @@ def _header(scope: Scope, name: bytes) -> str | None:
     return None
 
 
+FACES_SPELLING = re.compile(FACES_PATTERN)
+"""The ``faces`` values the LOD route takes (others go to the route for its problem)."""
+
+
 def _parse(scope: Scope) -> tuple[ChunkRequest, str, str | None] | None:
     """The request of a chunk URL, its route's path template, and its canonical path when the
     URL spells an integer otherwise (a leading zero, ``-0``); None when the route should judge
@@ -171,6 +176,8 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str, str | None] | None:
                 query["quantize"] = _BOOLEANS[value]
             elif name == "compression" and value in COMPRESSIONS:
                 query["compression"] = value
+            elif name == "faces" and template == LOD_CHUNK_PATH and FACES_SPELLING.fullmatch(value):
+                query["faces"] = parse_faces(value)
             else:
                 return None
     encoding = choose_encoding(_header(scope, b"accept-encoding"))
@@ -185,6 +192,7 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str, str | None] | None:
         encoding,
         query["compression"],
         lod,
+        faces=query.get("faces"),
     )
     if canonical_spelling:
         return request, template, None

@@ -1,12 +1,15 @@
 """The horizon: what a client at spawn fetches to see 4,096 blocks with LOD rings, cold and warm.
 
-Run ``python -m bench.horizon [--seed 42] [--connections 6] [--skip-baseline]``. Against a real
-``worldgen serve`` on loopback (one worker, a fresh cache directory per cold run; the warm run
-repeats the same requests on the same server, answered from its memory tier):
+Run ``python -m bench.horizon [--seed 42] [--connections 6] [--workers 1] [--faces finer]
+[--skip-baseline]``. Against a real ``worldgen serve`` on loopback (``--workers`` processes,
+one by default; a fresh cache directory per cold run; the warm run repeats the same requests
+on the same server, answered from its memory tier):
 
 - **horizon**: the columns of :mod:`worldgen.tools.horizon` around block (0, 0) out to 4,096
   blocks (LOD 0 to 128 blocks, then each level twice as far), every chunk of a column that
-  holds the top surface, as GLB at its level (``/v1/worlds/{seed}/lod/{k}/chunks/...``);
+  holds the top surface, as GLB at its level (``/v1/worlds/{seed}/lod/{k}/chunks/...``), with
+  the transition parts of the faces whose neighbour is one level finer only (``faces``, what
+  a client that knows its rings asks for; ``--faces every`` for every face's);
 - **baseline**: LOD 0 only out to 1,024 blocks (today's client), the same way.
 
 Each is fetched as plain GLB, as quantized GLB (``quantize=true``) and as meshopt GLB (when the
@@ -42,6 +45,7 @@ import re
 import sys
 import tempfile
 import time
+import urllib.parse
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -51,6 +55,7 @@ import numpy as np
 
 from worldgen.formats.batchstream import read_frames
 from worldgen.terrain import World
+from worldgen.terrain.lod import faces_spelling
 from worldgen.terrain.topdown import top_surface
 from worldgen.tools import horizon
 from worldgen.tools.servers import clean_environment, free_port, worldgen_process
@@ -64,6 +69,9 @@ REGION_COLUMNS = 16
 
 Chunk = tuple[int, int, int, int]
 """(lod, cx, cy, cz)."""
+Faces = dict[horizon.Column, tuple[str, ...]]
+"""The faces asked for per LOD column (``faces`` of the chunk URL); a column not listed, or
+no such mapping, asks for every face."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +82,7 @@ class Features:
     column_index: bool
     column_regions: bool
     column_batch: bool
+    faces: bool
     meshopt: bool
     batch_lod: bool
     batch_max_chunks: int
@@ -113,6 +122,12 @@ def features(client: httpx.Client) -> Features:
         column_index=any(COLUMN.fullmatch(p) for p in paths),
         column_regions=any(REGION.fullmatch(p) for p in paths),
         column_batch="post" in paths.get(COLUMN_BATCH, {}),
+        faces=any(
+            parameter.get("name") == "faces"
+            for path, item in paths.items()
+            if LOD_CHUNKS.match(path)
+            for parameter in item.get("get", {}).get("parameters", [])
+        ),
         meshopt='"meshopt"' in text,
         batch_lod='"lod"' in batch,
         batch_max_chunks=int(info["limits"]["batch_max_chunks"]),
@@ -123,12 +138,22 @@ GLB_QUERIES = {"plain": "", "quantized": "?quantize=true", "meshopt": "?compress
 """The GLB variants fetched, by name: their query strings."""
 
 
-def chunk_url(seed: int, chunk: Chunk, glb: str) -> str:
+def chunk_url(seed: int, chunk: Chunk, glb: str, faces: Faces | None = None) -> str:
     lod, cx, cy, cz = chunk
     query = GLB_QUERIES[glb]
     if lod == 0:
         return f"/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.glb{query}"
+    if faces is not None and (lod, cx, cz) in faces:
+        asked = urllib.parse.quote(faces_spelling(faces[(lod, cx, cz)]), safe=",")
+        query += ("&" if query else "?") + f"faces={asked}"
     return f"/v1/worlds/{seed}/lod/{lod}/chunks/{cx}/{cy}/{cz}.glb{query}"
+
+
+def finer_faces(columns: Sequence[horizon.Column], blocks: int, n: int) -> Faces:
+    """Per LOD column of the rings around (0, 0), the faces whose neighbour is one level finer
+    (``horizon.finer_faces``): the transition parts a client at spawn shows."""
+    rings = horizon.squares(0, 0, blocks, n)
+    return {c: tuple(horizon.finer_faces(rings, c, n)) for c in columns if c[0]}
 
 
 def plan_from_index(
@@ -213,14 +238,19 @@ def plan_from_surface(world: World, columns: Sequence[horizon.Column]) -> list[C
 
 
 def fetch_each(
-    client: httpx.Client, seed: int, chunks: Iterable[Chunk], glb: str, connections: int
+    client: httpx.Client,
+    seed: int,
+    chunks: Iterable[Chunk],
+    glb: str,
+    connections: int,
+    faces: Faces | None = None,
 ) -> Tally:
     """GET every chunk, ``connections`` at a time; a 503 is retried after its Retry-After."""
     tally = Tally()
 
     def one(chunk: Chunk) -> httpx.Response:
         while True:
-            answer = client.get(chunk_url(seed, chunk, glb))
+            answer = client.get(chunk_url(seed, chunk, glb, faces))
             if answer.status_code != 503:
                 return answer.raise_for_status()
             time.sleep(float(answer.headers.get("retry-after", "1")))
@@ -232,15 +262,21 @@ def fetch_each(
 
 
 def fetch_batched(
-    client: httpx.Client, seed: int, chunks: Sequence[Chunk], glb: str, most: int
+    client: httpx.Client,
+    seed: int,
+    chunks: Sequence[Chunk],
+    glb: str,
+    most: int,
+    faces: Faces | None = None,
 ) -> Tally:
-    """POST the chunks in batches of one level each (the batch's ``lod``), at most ``most``
-    chunks a batch (the server's limit)."""
+    """POST the chunks in batches of one level (the batch's ``lod``) and one list of faces
+    each, at most ``most`` chunks a batch (the server's limit)."""
     tally = Tally()
-    by_level: dict[int, list[list[int]]] = {}
+    by_level: dict[tuple[int, tuple[str, ...] | None], list[list[int]]] = {}
     for lod, cx, cy, cz in chunks:
-        by_level.setdefault(lod, []).append([cx, cy, cz])
-    for lod, items in sorted(by_level.items()):
+        asked = None if faces is None else faces.get((lod, cx, cz))
+        by_level.setdefault((lod, asked), []).append([cx, cy, cz])
+    for (lod, asked), items in sorted(by_level.items(), key=lambda item: repr(item[0])):
         for start in range(0, len(items), most):
             body: dict[str, Any] = {
                 "format": "glb",
@@ -251,6 +287,8 @@ def fetch_batched(
             }
             if lod:
                 body["lod"] = lod  # a server without levels takes level-0 batches only
+            if asked is not None:
+                body["faces"] = list(asked)
             answer = client.post(f"/v1/worlds/{seed}/batch", json=body).raise_for_status()
             tally.add(answer)
             for frame in read_frames([answer.content]):
@@ -267,6 +305,7 @@ def timed_run(
     glb: str,
     batched: bool,
     connections: int,
+    faces: Faces | None = None,
 ) -> tuple[Tally, str]:
     """One fetch of everything: plan (by the index if any), then the chunks; and the plan's
     source ("index" or "surface")."""
@@ -282,9 +321,9 @@ def timed_run(
         else:
             chunks, source = _STAND_IN[(seed, tuple(columns))], "surface"
         if batched:
-            tally = fetch_batched(client, seed, chunks, glb, found.batch_max_chunks)
+            tally = fetch_batched(client, seed, chunks, glb, found.batch_max_chunks, faces)
         else:
-            tally = fetch_each(client, seed, chunks, glb, connections)
+            tally = fetch_each(client, seed, chunks, glb, connections, faces)
         tally.seconds = time.perf_counter() - started
     tally.chunks = len(chunks)
     tally.requests += index.requests
@@ -322,6 +361,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--workers", type=int, default=1, help="server processes (worldgen serve --workers)"
     )
+    parser.add_argument(
+        "--faces",
+        choices=["finer", "every"],
+        default="finer",
+        help="LOD chunks with the transition parts of their finer faces only (faces=), or all",
+    )
     parser.add_argument("--horizon-blocks", type=int, default=HORIZON_BLOCKS)
     parser.add_argument("--baseline-blocks", type=int, default=BASELINE_BLOCKS)
     args = parser.parse_args(argv)
@@ -343,10 +388,16 @@ def main(argv: list[str] | None = None) -> int:
         if not found.column_index:
             for columns in scenarios.values():
                 _STAND_IN[(args.seed, tuple(columns))] = plan_from_surface(world, columns)
+        faces = None
+        if found.faces and args.faces == "finer":
+            faces = finer_faces(scenarios.get("horizon", []), args.horizon_blocks, n)
         kinds = [("plain", "plain", False), ("quantized", "quantized", False)]
         if found.meshopt:
             kinds += [("meshopt", "meshopt", False), ("meshopt batched", "meshopt", True)]
-        print(f"seed {args.seed}, {args.connections} connections, Accept-Encoding: br")
+        print(
+            f"seed {args.seed}, {args.connections} connections, {args.workers} worker(s), "
+            f"Accept-Encoding: br, LOD faces: {'finer' if faces is not None else 'every'}"
+        )
         print("| scenario | GLB | cache | columns | cy from | chunks | requests | MB on wire | s |")
         print("|---|---|---|---:|---|---:|---:|---:|---:|", flush=True)
         for name, columns in scenarios.items():
@@ -358,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
                     for state in ("cold", "warm"):
                         tally, source = timed_run(
                             server.url, args.seed, columns, world, glb, batched,
-                            args.connections,
+                            args.connections, faces,
                         )  # fmt: skip
                         print(
                             f"| {name} | {kind} | {state} | {len(columns)} | {source} | "

@@ -30,6 +30,7 @@ from worldgen.formats import chunk_mesh, gltf
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.mesh import LodMesh, Mesh
 from worldgen.terrain import Chunk, materials
+from worldgen.terrain import world as world_module
 from worldgen.terrain.lod import FACES
 
 SEED = 42
@@ -151,15 +152,26 @@ def files(chunk: Chunk, tmp_path_factory: pytest.TempPathFactory) -> dict[str, P
     """The hand surface in every variant, and real LOD chunks (surface and sky) in each."""
     folder = tmp_path_factory.mktemp("lod-glb")
     world = World(SEED)
-    real = {"surface": world.chunk(0, 0, 0, lod=1), "sky": world.chunk(0, 1, 0, lod=3)}
+    surface = world.chunk(0, 0, 0, lod=1)
+    real = {
+        "surface": (surface, FACES),
+        "sky": (world.chunk(0, 1, 0, lod=3), FACES),
+        "surface -y,+x": (surface, ("+x", "-y")),
+        "surface none": (surface, ()),
+    }
     paths = {}
     for variant, (quantize, compression) in VARIANTS.items():
         paths[f"hand {variant}"] = folder / f"hand-{variant}.glb"
         paths[f"hand {variant}"].write_bytes(hand_glb(chunk, variant))
-        for name, real_chunk in real.items():
-            path = folder / f"{name}-{variant}.glb"
+        for name, (real_chunk, faces) in real.items():
+            path = folder / f"{name.replace(' ', '-')}-{variant}.glb"
             encoded = encode_chunk(
-                world, real_chunk, get_format("glb"), quantize=quantize, compression=compression
+                world,
+                real_chunk,
+                get_format("glb"),
+                quantize=quantize,
+                compression=compression,
+                faces=faces,
             )
             path.write_bytes(encoded.data)
             paths[f"{name} {variant}"] = path
@@ -172,7 +184,7 @@ def reports(files: dict[str, Path]) -> dict[str, dict[str, Any]]:
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-@pytest.mark.parametrize("content", ["hand", "surface", "sky"])
+@pytest.mark.parametrize("content", ["hand", "surface", "sky", "surface -y,+x", "surface none"])
 def test_validator_reports_no_errors_or_warnings(
     reports: dict[str, dict[str, Any]], content: str, variant: str
 ) -> None:
@@ -218,6 +230,76 @@ def test_nodes_are_the_body_and_the_non_empty_transitions(chunk: Chunk, variant:
         for m in document["meshes"]
     ]
     assert names == [["stone", "grass"], ["sand"]]  # by material id
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("faces", [("+x", "-y"), ("-z",), ()])
+def test_faces_keep_their_own_targets_and_transitions(variant: str, faces: tuple[str, ...]) -> None:
+    """A GLB asked for with ``faces`` is the full GLB with only those faces' morph targets and
+    transition nodes: the body's vertices and triangles, those targets and those transition
+    parts decode to the same values."""
+    world = World(SEED)
+    chunk = world.chunk(0, 0, 0, lod=1)
+    quantize, compression = VARIANTS[variant]
+    fmt = get_format("glb")
+    full = _load(encode_chunk(world, chunk, fmt, quantize=quantize, compression=compression).data)
+    some = _load(
+        encode_chunk(
+            world, chunk, fmt, quantize=quantize, compression=compression, faces=faces
+        ).data
+    )
+
+    def meshes(document: pygltflib.GLTF2) -> dict[str, Any]:
+        return {
+            node.name: document.meshes[node.mesh]
+            for node in document.nodes
+            if node.mesh is not None
+        }
+
+    full_meshes, some_meshes = meshes(full), meshes(some)
+    wanted = {"body", *(chunk_mesh.transition_node(face) for face in faces)}
+    assert set(some_meshes) == wanted & set(full_meshes)
+    for name, mesh in some_meshes.items():
+        reference = full_meshes[name]
+        assert len(mesh.primitives) == len(reference.primitives)
+        names = (mesh.extras or {}).get("targetNames", [])
+        assert names == (list(faces) if name == "body" else [])
+        assert (mesh.weights or []) == [0.0] * len(names)
+        reference_names = (reference.extras or {}).get("targetNames", [])
+        for primitive, expected in zip(mesh.primitives, reference.primitives, strict=True):
+            np.testing.assert_array_equal(
+                accessor_values(some, primitive.attributes.POSITION),
+                accessor_values(full, expected.attributes.POSITION),
+            )
+            np.testing.assert_array_equal(
+                _indices(some, primitive.indices), _indices(full, expected.indices)
+            )
+            assert len(primitive.targets or []) == len(names)
+            for face, target in zip(names, primitive.targets or [], strict=True):
+                own = expected.targets[reference_names.index(face)]["POSITION"]
+                np.testing.assert_array_equal(
+                    accessor_values(some, target["POSITION"]), accessor_values(full, own)
+                )
+
+
+def test_faces_compute_only_their_own_planes() -> None:
+    # A fresh chunk asked for one face's transition part computes that face plane only.
+    world_module.clear_lod_caches()
+    chunk = World(SEED).chunk(0, 0, 0, lod=1)
+    surface = chunk_mesh.lod_surface(chunk, ("+x",))
+    assert len(world_module._PLANES) == 1
+    full = chunk_mesh.lod_surface(chunk)
+    assert len(world_module._PLANES) == len(FACES)
+    for face, (mesh, reference) in enumerate(
+        zip(surface.transitions, full.transitions, strict=True)
+    ):
+        if FACES[face] == "+x":
+            np.testing.assert_array_equal(mesh.positions, reference.positions)
+            np.testing.assert_array_equal(mesh.indices, reference.indices)
+        else:
+            assert mesh.is_empty
+    np.testing.assert_array_equal(surface.body.positions, full.body.positions)
+    np.testing.assert_array_equal(surface.body_shifts, full.body_shifts)
 
 
 def test_transition_node_names_are_stable() -> None:
@@ -365,13 +447,15 @@ def _world_triangles(glb: bytes, finer_faces: Sequence[str] = ()) -> npt.NDArray
         nodes = [node for node in nodes if node.name in shown]
     triangles = []
     for node in nodes:
-        for primitive in document.meshes[node.mesh].primitives:
+        mesh = document.meshes[node.mesh]
+        names = (mesh.extras or {}).get("targetNames", [])
+        for primitive in mesh.primitives:
             if document.materials[primitive.material].name == "water":
                 continue
             positions = accessor_values(document, primitive.attributes.POSITION)
             for face in finer_faces:
                 if primitive.targets:
-                    target = primitive.targets[FACES.index(face)]["POSITION"]
+                    target = primitive.targets[names.index(face)]["POSITION"]
                     positions = positions + accessor_values(document, target)
             indices = _indices(document, primitive.indices)
             triangles.append((translation + scale * positions)[indices])
@@ -468,16 +552,18 @@ SEAMS = [  # (coarse LOD-k chunk, k, the face whose neighbours are level k - 1)
 ]
 
 
+@pytest.mark.parametrize("asked", ["every face", "the finer face"])
 @pytest.mark.parametrize("variant", ["plain", "quantized", "meshopt"])
 @pytest.mark.parametrize(("coords", "lod", "face"), SEAMS)
 def test_glbs_of_two_levels_join_without_cracks(
-    coords: tuple[int, int, int], lod: int, face: str, variant: str
+    coords: tuple[int, int, int], lod: int, face: str, variant: str, asked: str
 ) -> None:
     """The coarse chunk with the rule applied on ``face``, and the four finer chunks on that
     face, decoded from their GLBs: every edge is shared by exactly two triangles (but on the
     outside of the block they fill), in the plain layout and the quantized one (whose steps
     differ by level: the exactness comes from rounding where levels meet to the finer step),
-    and under meshopt (decoded by meshoptimizer: the quantized values, losslessly)."""
+    and under meshopt (decoded by meshoptimizer: the quantized values, losslessly); the
+    coarse GLB with every face's parts, or only the finer face's (``faces``)."""
     world = World(SEED)
     quantize, compression = VARIANTS[variant]
     fmt = get_format("glb")
@@ -492,7 +578,10 @@ def test_glbs_of_two_levels_join_without_cracks(
         fine[others[1]] += offset[1]
         fine[axis] += 2 if side > 0 else -1
         fine_coords.append((fine[0], fine[1], fine[2]))
-    coarse_glb = encode_chunk(world, coarse, fmt, quantize=quantize, compression=compression).data
+    faces = FACES if asked == "every face" else (face,)
+    coarse_glb = encode_chunk(
+        world, coarse, fmt, quantize=quantize, compression=compression, faces=faces
+    ).data
     names = [node.get("name") for node in glb_json(coarse_glb)["nodes"]]
     assert chunk_mesh.transition_node(face) in names, "the seam must have surface"
     triangles = [_world_triangles(coarse_glb, [face])]
@@ -593,9 +682,10 @@ def _vertex_splits(open_edges: Sequence[tuple[Any, Any]], step: float) -> bool:
     return all(twin(k) for k in range(len(open_edges)))
 
 
+@pytest.mark.parametrize("asked", ["every face", "the finer faces"])
 @pytest.mark.parametrize("variant", ["plain", "meshopt"])
 def test_mixed_block_of_levels_0_1_2_closes_through_glbs(
-    ring_chunks: list[tuple[Chunk, list[str]]], variant: str
+    ring_chunks: list[tuple[Chunk, list[str]]], variant: str, asked: str
 ) -> None:
     """The block's chunks (LOD 0, 1, 2 in nested square rings) encoded as the service encodes
     them, decoded (meshopt views by meshoptimizer), placed at their origins with the client
@@ -617,8 +707,18 @@ def test_mixed_block_of_levels_0_1_2_closes_through_glbs(
     quantize, compression = VARIANTS[variant]
     fmt = get_format("glb")
     glbs = [
-        encode_chunk(world, chunk, fmt, quantize=quantize, compression=compression).data
-        for chunk, _ in ring_chunks
+        encode_chunk(
+            world,
+            chunk,
+            fmt,
+            quantize=quantize,
+            compression=compression,
+            # A client that knows its rings asks for its finer faces' parts only (``faces``).
+            faces=FACES
+            if asked == "every face" or not chunk.lod
+            else tuple(f for f in FACES if f in finer),
+        ).data
+        for chunk, finer in ring_chunks
     ]
     faces = [finer for _, finer in ring_chunks]
     assert {chunk.lod for chunk, _ in ring_chunks} == {0, 1, 2}

@@ -9,6 +9,7 @@ import io
 import json
 import subprocess
 import sys
+import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -343,3 +344,100 @@ def test_a_real_server_serves_levels_to_the_client(tmp_path: Path) -> None:
             assert frames[0].payload == first
     finally:
         server.stop()
+
+
+# --- faces: the transition parts a client asks for ------------------------------------------
+
+
+@pytest.mark.parametrize("via", ["", "&via=1"])  # the fast path, or the route
+def test_faces_are_a_body_and_an_etag_of_their_own(client: TestClient, via: str) -> None:
+    plain = {"Accept-Encoding": "identity"}
+    path = lod_path(1, SURFACE_LOD_1)
+    every = client.get(path, headers=plain)
+    etags = {every.headers["etag"]}
+    for faces, nodes in (("none", {"chunk", "body"}), ("-x,+z", None)):
+        query = f"?faces={urllib.parse.quote(faces, safe=',')}{via}"
+        response, by = _get(client, "GET", path + query, headers=plain)
+        assert (response.status_code, by) == (200, "route" if via else "fast")
+        document = _glb_json(response.content)
+        names = {node.get("name") for node in document["nodes"]}
+        if nodes is not None:
+            assert names == nodes
+        else:
+            assert names <= {"chunk", "body", "transition-x", "transition+z"}
+        body = next(m for m in document["meshes"] if m["name"] == "body")
+        listed = [] if faces == "none" else faces.split(",")
+        assert body.get("extras", {}).get("targetNames", []) == listed
+        assert len(body["primitives"][0].get("targets", [])) == len(listed)
+        assert len(response.content) < len(every.content)
+        key = prepare_chunk(
+            ChunkRequest(SEED, *SURFACE_LOD_1, "glb", lod=1, faces=tuple(listed))
+        ).key
+        assert response.headers["etag"] == key.etag
+        assert f"faces={faces.replace(',', '') if listed else 'none'}" in key.key
+        etags.add(response.headers["etag"])
+        revalidated, _ = _get(
+            client,
+            "GET",
+            path + query,
+            headers={**plain, "If-None-Match": key.etag},
+        )
+        assert revalidated.status_code == 304
+    assert len(etags) == 3
+    # All six, listed: the chunk of the URL without faces (one key, one body).
+    six = client.get(f"{path}?faces=-x,%2Bx,-y,%2By,-z,%2Bz", headers=plain)
+    assert six.headers["etag"] == every.headers["etag"]
+    assert six.content == every.content
+
+
+def _glb_json(glb: bytes) -> dict[str, Any]:
+    length = int.from_bytes(glb[12:16], "little")
+    document: dict[str, Any] = json.loads(glb[20 : 20 + length])
+    return document
+
+
+@pytest.mark.parametrize(
+    ("query", "lod", "fmt"),
+    [
+        ("faces=%2Bz,-x", 1, "glb"),  # out of order
+        ("faces=-x,+z", 1, "glb"),  # a + unescaped: a space
+        ("faces=-x,-x", 1, "glb"),  # twice
+        ("faces=x", 1, "glb"),
+        ("faces=", 1, "glb"),
+        ("faces=none,-x", 1, "glb"),
+        ("faces=-x", 0, "glb"),  # level 0 has no transition parts
+        ("faces=none", 2, "voxels"),  # neither has a voxel format
+    ],
+)
+def test_bad_faces_are_a_problem_naming_them(
+    client: TestClient, query: str, lod: int, fmt: str
+) -> None:
+    response = client.get(f"{lod_path(lod, fmt=fmt)}?{query}")
+    assert response.status_code == 422, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    assert response.json()["parameter"] == "faces"
+    assert _stats(client)["generations"] == 0
+
+
+def test_the_level_0_url_takes_no_faces(client: TestClient) -> None:
+    # Not a parameter of the level-0 route: an unknown query parameter is ignored there, as
+    # every unknown one is; the body is the plain level-0 chunk.
+    plain = {"Accept-Encoding": "identity"}
+    with_faces = client.get(f"{OLD}.glb?faces=-x", headers=plain)
+    assert with_faces.headers["etag"] == client.get(f"{OLD}.glb", headers=plain).headers["etag"]
+
+
+def test_a_batch_takes_faces_in_any_order(client: TestClient) -> None:
+    plain = {"Accept-Encoding": "identity"}
+    body = {"format": "glb", "lod": 1, "faces": ["+z", "-x", "+z"], "chunks": [list(SURFACE_LOD_1)]}
+    chunk, end = _frames(client, body)
+    assert end.header["errors"] == 0
+    single = client.get(f"{lod_path(1, SURFACE_LOD_1)}?faces=-x,%2Bz", headers=plain)
+    assert chunk.header["etag"] == single.headers["etag"]
+    assert chunk.payload == single.content
+    for bad, parameter in (({"lod": 0}, "faces"), ({"format": "voxels"}, "faces")):
+        response = client.post(f"/v1/worlds/{SEED}/batch", json={**body, **bad})
+        assert response.status_code == 422
+        assert response.json()["parameter"] == parameter
+    unknown = client.post(f"/v1/worlds/{SEED}/batch", json={**body, "faces": ["x"]})
+    assert unknown.status_code == 422

@@ -2,7 +2,7 @@
 
 The fuzzing runs schemathesis with all its checks (the response time's too, with a limit that
 catches hangs) and all its phases (examples, coverage, fuzzing, stateful) against a real
-uvicorn server, reading the committed file. Five cases alone are let off one check. The first:
+uvicorn server, reading the committed file. Six cases alone are let off one check. The first:
 a cy inside the contract's range (the widest over the presets) but outside the range of the
 preset the query names, or a chunk or column-region coordinate of a LOD URL (or a column of a
 column batch) inside the contract's range (level 0's) but outside its level's (level 0's
@@ -15,6 +15,8 @@ parameters). The third: a tile x or y inside the deepest zoom's range but outsid
 zoom's. The fourth: a custom world and a preset named together (422, naming ``world``). The
 fifth: a posted world config valid field by field but not across fields (spline x values
 increasing, the surface between min_y and max_y, the cost limits), which no schema can say.
+The sixth: ``faces`` (a LOD URL's query or a batch's field) for level 0 or a format other
+than glb.
 """
 
 from __future__ import annotations
@@ -262,6 +264,20 @@ def _column_outside_its_level(case: Any) -> bool:
     return False
 
 
+def _faces_off_a_lod_glb(case: Any) -> bool:
+    """Whether ``case`` asks for ``faces`` (a LOD chunk URL's query or a batch body's) of a
+    level-0 chunk or a format other than glb: each valid, the pair refused (422, naming
+    ``faces``), and a schema cannot tie a query parameter to a path parameter or two fields
+    to each other."""
+    body = case.body if isinstance(case.body, dict) else {}
+    if (case.query or {}).get("faces") is not None:
+        parameters = case.path_parameters or {}
+        return str(parameters.get("lod")) == "0" or str(parameters.get("fmt")) != "glb"
+    if body.get("faces") is not None:
+        return _json_integer(body.get("lod", 0)) == 0 or body.get("format", "glb") != "glb"
+    return False
+
+
 def _json_integer(value: object) -> int | None:
     """The integer a JSON value is (``2`` or ``2.0``), or None."""
     if isinstance(value, bool):
@@ -320,10 +336,11 @@ def _world_config(case: Any) -> bool:
 
 
 def _cross_field(case: Any) -> bool:
-    """The cases whose parameters are each valid but not together (see the five above)."""
+    """The cases whose parameters are each valid but not together (see the six above)."""
     return (
         _chunk_outside_its_preset_or_level(case)
         or _column_outside_its_level(case)
+        or _faces_off_a_lod_glb(case)
         or _texture_off_its_lattice(case)
         or _tile_outside_its_zoom(case)
         or _world_and_preset(case)

@@ -34,6 +34,7 @@ from transvoxel_support import (
 
 from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, InvalidArgumentValue
 from worldgen.mesh import marching_cubes_with_halo
+from worldgen.mesh.faces import FACES
 from worldgen.mesh.transition_tables import (
     CASE_COUNT,
     CELL_FACES,
@@ -43,7 +44,7 @@ from worldgen.mesh.transition_tables import (
     TRANSITION_TRIANGLES,
     case_segments,
 )
-from worldgen.mesh.transvoxel import FACES, TRANSITION_WIDTH, LodMesh, lod_mesh
+from worldgen.mesh.transvoxel import TRANSITION_WIDTH, LodMesh, lod_mesh
 from worldgen.terrain import World
 from worldgen.terrain import materials as palette
 

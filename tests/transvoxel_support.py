@@ -15,7 +15,8 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from worldgen.mesh import marching_cubes_with_halo
-from worldgen.mesh.transvoxel import FACES, LodMesh, lod_mesh
+from worldgen.mesh.faces import FACES
+from worldgen.mesh.transvoxel import LodMesh, lod_mesh
 
 Field = Callable[
     [npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]],

@@ -37,7 +37,7 @@ from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.service.worlds import WORLD_ID
 from worldgen.terrain import presets
 from worldgen.terrain.config import WorldConfig
-from worldgen.terrain.lod import MAX_LOD
+from worldgen.terrain.lod import FACES, MAX_LOD
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without
@@ -46,9 +46,10 @@ MAX_BATCH_CHUNKS = 4096
 """The most chunks any batch may list: the upper bound of the ``batch_max_chunks`` setting."""
 FORMAT_MAX_LENGTH = 16
 PRESET_MAX_LENGTH = 64
-BRACKETS_OUTSIDE_CHUNKS = 1 + FORMAT_MAX_LENGTH + PRESET_MAX_LENGTH
-"""``[`` bytes a valid body may hold besides one per chunk: the list's own, and any inside the
-format and preset strings (no other field is a list or a long string)."""
+BRACKETS_OUTSIDE_CHUNKS = 2 + FORMAT_MAX_LENGTH + PRESET_MAX_LENGTH
+"""``[`` bytes a valid body may hold besides one per chunk: the chunk list's own, the faces
+list's, and any inside the format and preset strings (no other field is a list or a long
+string)."""
 BATCH_RETRY_SECONDS = 2.0
 """Retry-After of a batch refused for the cap: a cold batch of 256 chunks takes a few seconds."""
 
@@ -89,6 +90,13 @@ class BatchRequest(BaseModel):
         le=MAX_LOD,
         description=f"Level of detail of every chunk, 0..{MAX_LOD} (coordinates count chunks "
         "of 32 * 2^lod blocks); each frame's header repeats it as `lod`.",
+    )
+    faces: list[Literal[FACES]] | None = Field(  # type: ignore[valid-type]
+        None,
+        description="glb only, lod >= 1: the faces whose transition parts and morph targets "
+        "every chunk's GLB carries (as the `faces` query of a LOD chunk URL; here in any order, "
+        "each counted once); left out, all six. A client groups its chunks by level and faces.",
+        max_length=len(FACES),
     )
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(
         description="Chunk coordinates [cx, cy, cz]; at most the server's batch limit (/v1/info).",
@@ -221,6 +229,7 @@ async def _frame(
             compression=batch.compression,
             lod=batch.lod,
             config=config,
+            faces=None if batch.faces is None else tuple(batch.faces),
         )
         result: ChunkResult = await service.get(request)
     except WorldgenError as error:
@@ -292,6 +301,14 @@ async def post_batch(
         )
     get_format(batch.format)  # unknown format, preset or world: the whole batch is a 404
     presets.get(batch.preset)
+    if batch.faces is not None:  # any order, each face once: one spelling, one key
+        if batch.lod == 0 or batch.format != "glb":
+            raise InvalidArgumentValue(
+                "faces chooses the transition parts of level-of-detail GLBs: it needs lod >= 1 "
+                f"and format glb, got lod {batch.lod} and format {batch.format}",
+                parameter="faces",
+            )
+        batch = batch.model_copy(update={"faces": [f for f in FACES if f in batch.faces]})
     config = None
     if batch.world is not None:
         if "preset" in batch.model_fields_set:

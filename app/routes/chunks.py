@@ -29,6 +29,7 @@ from app.dependencies import (
     SeedPath,
     chunk_query,
     get_service,
+    lod_chunk_query,
 )
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import choose_encoding, none_match
@@ -164,7 +165,7 @@ async def get_lod_chunk(
     cy: LodCyPath,
     cz: LodCzPath,
     fmt: FormatPath,
-    query: Annotated[ChunkQuery, Depends(chunk_query)],
+    query: Annotated[ChunkQuery, Depends(lod_chunk_query)],
     service: Annotated[ChunkService, Depends(get_service)],
     config: Annotated[WorldConfig | None, Depends(world_config)],
 ) -> Response:
@@ -208,6 +209,7 @@ async def _serve(
             query.compression,
             lod,
             config,
+            query.faces,
         )
     )
     if none_match(request.headers.get("if-none-match"), prepared.etag):
@@ -253,7 +255,10 @@ _LOD_DESCRIPTION = (
     "`transition-z` or `transition+z`. The body's mesh has six morph targets named in "
     "`extras.targetNames` (`-x`, `+x`, `-y`, `+y`, `-z`, `+z`). Client rule: for each face whose "
     "neighbour chunk is one level finer, set that face's morph weight to 1 on the body and "
-    "show that face's transition node; otherwise weight 0 and hide the node. "
+    "show that face's transition node; otherwise weight 0 and hide the node. A glb asked for "
+    "with `faces` carries the targets (named so, in that order) and transition nodes of those "
+    "faces only: a client that knows its neighbours' levels asks for the finer ones' (and "
+    "fetches the chunk again when they change). "
     "Coordinates are bounded at each level (the bounds divided by 2^lod). Caching, ETags, "
     "304, compression and redirects are those of level 0."
 )

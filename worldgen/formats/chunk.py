@@ -51,6 +51,7 @@ import numpy as np
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import biomes, chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
+from worldgen.terrain.lod import FACES
 from worldgen.version import GENERATOR_VERSION
 
 
@@ -124,27 +125,33 @@ def check_options(
 
 
 def encode_chunk(
-    world: World, chunk: Chunk, fmt: Format, *, quantize: bool = False, compression: str = "none"
+    world: World,
+    chunk: Chunk,
+    fmt: Format,
+    *,
+    quantize: bool = False,
+    compression: str = "none",
+    faces: tuple[str, ...] = FACES,
 ) -> EncodedChunk:
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
-    A chunk of level ``chunk.lod >= 1`` is meshed with its transition parts
-    (:func:`worldgen.formats.chunk_mesh.lod_surface`); its GLB has them as named nodes and the
-    body's morph targets
+    A chunk of level ``chunk.lod >= 1`` is meshed with the transition parts of ``faces``
+    (names of ``FACES`` in that order; :func:`worldgen.formats.chunk_mesh.lod_surface`); its
+    GLB has them as named nodes and the body's morph targets of those faces
     (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
     LOD 0, samples ``chunk.spacing`` blocks apart.
     """
     started = time.perf_counter()
     lod = fmt.needs_mesh and chunk.lod > 0
-    surface = chunk_mesh.lod_surface(chunk) if lod else None
+    surface = chunk_mesh.lod_surface(chunk, faces) if lod else None
     mesh = chunk.mesh() if fmt.needs_mesh and not lod else None
     meshed = time.perf_counter()
     if surface is not None:
         data = gltf.encode_lod_glb(
-            chunk_mesh.lod_groups(chunk, surface),
+            chunk_mesh.lod_groups(chunk, surface, faces),
             chunk.origin,
             chunk.spacing,
-            chunk_mesh.lod_targets(chunk),
+            chunk_mesh.lod_targets(chunk, faces),
             quantize=quantize,
             compression=compression,
         )

@@ -17,6 +17,7 @@
 Level-of-detail chunks (:func:`lod_groups`): the same parts from the body of
 :func:`lod_surface` (positions in blocks, the water scaled to blocks too), then one group per
 face's transition part; the body carries six morph targets (see :mod:`worldgen.formats.gltf`).
+A client that asks for some faces only gets their targets and transition parts only.
 
 Materials are the palette's: ``baseColorFactor`` is the palette's sRGB colour converted to
 linear (glTF factors are linear), opaque for ground.
@@ -33,7 +34,7 @@ from worldgen.formats import meshopt_codec
 from worldgen.formats.gltf import Group, LodPart, Material, Part
 from worldgen.mesh import LodMesh, Mesh, lod_mesh, water_surface
 from worldgen.terrain import Chunk, materials
-from worldgen.terrain.lod import FACES
+from worldgen.terrain.lod import FACES, check_faces
 
 SHARED_VERTICES = True
 """One vertex set for all parts rather than one per part: bench/mesh.py measures both; shared
@@ -125,45 +126,53 @@ def transition_node(face: str) -> str:
     return f"transition{face}"
 
 
-def lod_surface(chunk: Chunk) -> LodMesh:
+def lod_surface(chunk: Chunk, faces: tuple[str, ...] = FACES) -> LodMesh:
     """The surface of a LOD chunk (``chunk.lod >= 1``): :func:`worldgen.mesh.lod_mesh` over its
-    samples and face densities (a transition vertex of a chunk with no solid sample, on a
-    feature thinner than its spacing, is stone); a proved-uniform chunk gives empty meshes
-    without meshing (its face planes at the finer spacing lie inside the region proved
-    uniform, so no transition part could have a triangle either)."""
-    faces = None if chunk.uniform is not None else chunk.face_density
-    if faces is not None:
+    samples and the face densities of ``faces`` (names of ``FACES`` in that order; the other
+    faces' transition parts are empty and their planes never computed; a transition vertex of
+    a chunk with no solid sample, on a feature thinner than its spacing, is stone); a
+    proved-uniform chunk gives empty meshes without meshing (its face planes at the finer
+    spacing lie inside the region proved uniform, so no transition part could have a
+    triangle either)."""
+    planes = None if chunk.uniform is not None else chunk.face_planes(faces)
+    if planes is not None:
         return lod_mesh(
             chunk.density_halo,
             chunk.materials_halo,
-            faces,
+            planes,
             chunk.spacing,
             fallback_material=materials.STONE,
+            faces=faces,
         )
     empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
     return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
 
 
-def lod_groups(chunk: Chunk, surface: LodMesh) -> list[LodPart]:
+def lod_groups(chunk: Chunk, surface: LodMesh, faces: tuple[str, ...] = FACES) -> list[LodPart]:
     """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
-    vertex set) with the six morph targets (water's zero) as ``body``, then each face's
-    non-empty transition part (by material id, no targets) as ``transition<face>``, with its
-    face plane as the ``fine_plane`` (quantized, it meets the finer chunks exactly).
+    vertex set) with a morph target per face of ``faces`` (water's zero; none without faces)
+    as ``body``, then each of those faces' non-empty transition part (by material id, no
+    targets) as ``transition<face>``, with its face plane as the ``fine_plane`` (quantized, it
+    meets the finer chunks exactly). ``surface`` is :func:`lod_surface` of those faces (or of
+    more).
 
     Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
     """
     water = water_mesh(chunk)
     water = dataclasses.replace(water, positions=water.positions * np.float32(chunk.spacing))
-    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_shifts)
+    listed = [FACES.index(face) for face in check_faces(faces)]
+    ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_shifts[listed])
+    morph = np.concatenate(
+        [ground_morph, np.zeros((len(listed), water.vertex_count, 3), np.float32)], axis=1
+    )
     body = Group(
         _concatenate([ground, water]),
         (*ground_parts, Part(MATERIALS[materials.WATER], water.triangle_count)),
-        np.concatenate(
-            [ground_morph, np.zeros((len(FACES), water.vertex_count, 3), np.float32)], axis=1
-        ),
+        morph if listed else None,
     )
     content = [LodPart(BODY_NODE, [body])]
-    for (face, plane), mesh in zip(lod_targets(chunk), surface.transitions, strict=True):
+    for (face, plane), index in zip(lod_targets(chunk, faces), listed, strict=True):
+        mesh = surface.transitions[index]
         if mesh.triangle_count:
             no_targets = np.zeros((0, mesh.vertex_count, 3), np.float32)
             part, parts, _ = _morphed_group(mesh, no_targets)
@@ -171,11 +180,17 @@ def lod_groups(chunk: Chunk, surface: LodMesh) -> list[LodPart]:
     return content
 
 
-def lod_targets(chunk: Chunk) -> list[tuple[str, tuple[int, float]]]:
-    """The morph targets of a LOD chunk's GLB: each face of :data:`FACES` with its plane
-    (position column 0, 1, 2 for x, y, z; coordinate 0 or N * spacing blocks)."""
+def lod_targets(
+    chunk: Chunk, faces: tuple[str, ...] = FACES
+) -> list[tuple[str, tuple[int, float]]]:
+    """The morph targets of a LOD chunk's GLB: each face of ``faces`` (names of :data:`FACES`
+    in that order) with its plane (position column 0, 1, 2 for x, y, z; coordinate 0 or
+    N * spacing blocks)."""
     side = float(chunk.size * chunk.spacing)
-    return [(face, (_FACE_AXES[face[1]], 0.0 if face[0] == "-" else side)) for face in FACES]
+    return [
+        (face, (_FACE_AXES[face[1]], 0.0 if face[0] == "-" else side))
+        for face in check_faces(faces)
+    ]
 
 
 def lod_part_triangles(content: list[LodPart]) -> dict[str, dict[str, int]]:

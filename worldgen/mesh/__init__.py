@@ -1,7 +1,8 @@
 """Meshing: marching cubes over density grids, LOD transitions, open water; into a Mesh."""
 
+from worldgen.mesh.faces import FACES
 from worldgen.mesh.marching_cubes import GRID_CLEARANCE, marching_cubes, marching_cubes_with_halo
-from worldgen.mesh.transvoxel import FACES, TRANSITION_WIDTH, LodMesh, lod_mesh
+from worldgen.mesh.transvoxel import TRANSITION_WIDTH, LodMesh, lod_mesh
 from worldgen.mesh.types import Mesh
 from worldgen.mesh.water import SURFACE_HEIGHT, water_surface
 

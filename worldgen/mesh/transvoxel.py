@@ -62,12 +62,11 @@ import numpy.typing as npt
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
+from worldgen.mesh.faces import FACES, check_faces
 from worldgen.mesh.marching_cubes import _as_density, _edge_fraction, _march
 from worldgen.mesh.transition_tables import TRANSITION_TRIANGLE_COUNT, TRANSITION_TRIANGLES
 from worldgen.mesh.types import Mesh
 
-FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
-"""The six faces of a chunk, in the order of every per-face array."""
 TRANSITION_WIDTH = 0.5
 """Depth of the transition cells as a fraction of the chunk's spacing ``s``."""
 
@@ -120,8 +119,9 @@ def lod_mesh(
     spacing: int,
     *,
     fallback_material: int = 0,
+    faces: tuple[str, ...] = FACES,
 ) -> LodMesh:
-    """Mesh a LOD chunk: body, body shifts and the six transition parts.
+    """Mesh a LOD chunk: body, body shifts and the transition parts of ``faces``.
 
     Parameters
     ----------
@@ -130,15 +130,20 @@ def lod_mesh(
         ``density_halo``); ``density > 0`` is solid.
     materials_halo : (N+2, N+2, N+2) uint8, [y, z, x]
         Material of each voxel, halo included (as a LOD-0 chunk's).
-    face_density : (6, 2N+1, 2N+1) real array
-        Density on each face plane at spacing ``spacing / 2``, :data:`FACES` order, in-plane
-        dimensions those of the chunk arrays without the normal axis (x faces [y, z], y faces
-        [z, x], z faces [y, x]); entries at even indices must equal the chunk's own samples.
+    face_density : (len(faces), 2N+1, 2N+1) real array
+        Density on each face plane of ``faces`` at spacing ``spacing / 2``, in that order,
+        in-plane dimensions those of the chunk arrays without the normal axis (x faces [y, z],
+        y faces [z, x], z faces [y, x]); entries at even indices must equal the chunk's own
+        samples.
     spacing : int
         Sample spacing ``s = 2**k`` in blocks, k >= 1.
     fallback_material : int
         Material (0..255) of transition vertices when no sample of the chunk, halo included,
         is solid (see the module doc; a caller with a palette passes a solid one).
+    faces : tuple of str
+        The faces whose transition parts to mesh (names of :data:`FACES` in that order,
+        ``worldgen.terrain.lod.check_faces``); the others' are empty. Every face's body shift
+        is computed whatever ``faces`` says (it needs no face samples).
 
     Returns
     -------
@@ -162,15 +167,24 @@ def lod_mesh(
         )
     materials = _as_materials(materials_halo, n)
     fallback = _as_material_id(fallback_material)
-    faces = _as_face_density(face_density, density, n)
+    meshed = check_faces(faces)
+    planes = _as_face_density(face_density, density, n, meshed)
     positions, normals, indices, vertex_materials = _march(density, 0.0, 1, materials, True)
     positions *= np.float32(step)
     body = Mesh(positions, normals, indices, vertex_materials)
     shifts = np.zeros((len(FACES), len(positions), 3), dtype=np.float32)
     _body_shifts(positions, n * step, step, _FACE_AXES_ARRAY, shifts)
+    empty = Mesh(
+        np.zeros((0, 3), np.float32),
+        np.zeros((0, 3), np.float32),
+        np.zeros((0, 3), np.uint32),
+        np.zeros(0, np.uint8),
+    )
     transitions = tuple(
-        _transition(density, materials, faces[face], face, n, step, fallback)
-        for face in range(len(FACES))
+        _transition(density, materials, planes[meshed.index(name)], face, n, step, fallback)
+        if name in meshed
+        else empty
+        for face, name in enumerate(FACES)
     )
     return LodMesh(body=body, body_shifts=shifts, transitions=transitions)
 
@@ -628,33 +642,37 @@ def _as_materials(materials: object, n: int) -> npt.NDArray[np.uint8]:
 
 
 def _as_face_density(
-    face_density: npt.ArrayLike, density: npt.NDArray[np.float32], n: int
+    face_density: npt.ArrayLike,
+    density: npt.NDArray[np.float32],
+    n: int,
+    faces: tuple[str, ...],
 ) -> npt.NDArray[np.float32]:
-    """``face_density`` as read-only (6, 2N+1, 2N+1) float32 agreeing with the chunk's
-    samples, or raise."""
+    """``face_density`` as read-only (len(faces), 2N+1, 2N+1) float32 agreeing with the
+    chunk's samples on those faces, or raise."""
     array = np.asarray(face_density)
     if array.dtype.kind not in "iuf":
         raise InvalidArgumentType(
             f"face_density must be an array of real numbers, got dtype {array.dtype}",
             parameter="face_density",
         )
-    shape = (len(FACES), 2 * n + 1, 2 * n + 1)
+    shape = (len(faces), 2 * n + 1, 2 * n + 1)
     if array.shape != shape:
         raise InvalidArgumentValue(
             f"face_density must have shape {shape}, got {array.shape}", parameter="face_density"
         )
-    faces = np.ascontiguousarray(array, dtype=np.float32)
-    if not np.isfinite(faces).all():
+    planes = np.ascontiguousarray(array, dtype=np.float32)
+    if not np.isfinite(planes).all():
         raise InvalidArgumentValue(
             "face_density must be finite, got NaN or infinity", parameter="face_density"
         )
     # A read-only view, as ``Chunk.face_density`` is: one compiled signature for both.
-    view = faces.view()
+    view = planes.view()
     view.flags.writeable = False
-    mismatch = _disagreeing_face(view, density, n, _FACE_AXES_ARRAY)
+    axes = _FACE_AXES_ARRAY[[FACES.index(face) for face in faces]]
+    mismatch = _disagreeing_face(view, density, n, axes)
     if mismatch >= 0:
         raise InvalidArgumentValue(
-            f"face_density[{mismatch}] ({FACES[mismatch]}) at even indices must equal the "
+            f"face_density[{mismatch}] ({faces[mismatch]}) at even indices must equal the "
             "chunk's own samples on that face",
             parameter="face_density",
         )

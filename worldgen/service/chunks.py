@@ -66,6 +66,7 @@ from worldgen.store.base import StoredValue
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
 from worldgen.terrain import topdown
+from worldgen.terrain.lod import FACES
 
 log = logging.getLogger("worldgen.service")
 
@@ -424,6 +425,7 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
             prepared.format,
             quantize=request.quantize,
             compression=request.compression,
+            faces=FACES if request.faces is None else request.faces,
         )
     else:  # the chunk's columns alone (biomes): no chunk to generate
         generation_ms = 0.0

@@ -19,6 +19,7 @@ from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, topdown
 from worldgen.terrain.config import WorldConfig
+from worldgen.terrain.lod import FACES, NO_FACES, check_faces
 
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
@@ -38,7 +39,9 @@ class ChunkRequest:
     and ``br``/``zstd`` when installed); bodies are stored already encoded. ``lod`` is the
     chunk's level of detail (0 to ``worldgen.terrain.MAX_LOD``): (cx, cy, cz) count chunks of
     that level, ``N * 2**lod`` blocks on a side. ``config`` is a custom world's config (``POST
-    /v1/worlds``) in place of ``preset``, which then stays ``default``.
+    /v1/worlds``) in place of ``preset``, which then stays ``default``. ``faces`` (a LOD GLB
+    only) are the faces whose transition parts and morph targets the GLB carries, names of
+    ``worldgen.terrain.lod.FACES`` in that order; None (or all six) for every face.
     """
 
     seed: int
@@ -52,6 +55,7 @@ class ChunkRequest:
     compression: str = "none"  # glb only: "meshopt" for EXT_meshopt_compression
     lod: int = 0
     config: WorldConfig | None = None
+    faces: tuple[str, ...] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,6 +174,11 @@ def _check_field_types(request: ChunkRequest) -> None:
                 f"{parameter} must be a {kind.__name__}, got {getattr(request, name)!r}",
                 parameter=parameter,
             )
+    if request.faces is not None and not isinstance(request.faces, tuple):
+        raise InvalidArgumentType(
+            f"faces must be a tuple of face names or None, got {request.faces!r}",
+            parameter="faces",
+        )
 
 
 @functools.lru_cache(maxsize=PREPARED_CACHE_SIZE)
@@ -180,6 +189,9 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
     options: dict[str, OptionValue] = dict(
         check_options(fmt, request.quantize, request.compression)
     )
+    faces = _check_faces(request, fmt)
+    if faces is not None:
+        options["faces"] = "".join(faces) or NO_FACES
     if request.encoding != compression.IDENTITY:
         if request.encoding not in compression.available_encodings():
             raise InvalidArgumentValue(
@@ -196,6 +208,21 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
         lod=request.lod,
     )
     return PreparedRequest(request=request, format=fmt, coords=coords, key=key)
+
+
+def _check_faces(request: ChunkRequest, fmt: Format) -> tuple[str, ...] | None:
+    """The request's faces (``worldgen.terrain.lod.check_faces``), None for all six; they
+    choose the transition parts of a LOD GLB, so they need ``lod >= 1`` and ``glb``."""
+    if request.faces is None:
+        return None
+    faces = check_faces(request.faces)
+    if request.lod == 0 or fmt.name != "glb":
+        raise InvalidArgumentValue(
+            "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
+            f"and format glb, got lod {request.lod} and format {fmt.name}",
+            parameter="faces",
+        )
+    return None if faces == FACES else faces
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)

@@ -45,7 +45,7 @@ from worldgen.noise import check_seed
 from worldgen.terrain import biomes, materials, presets
 from worldgen.terrain import density as density_field
 from worldgen.terrain.config import WORLD_XZ_LIMIT, WorldConfig
-from worldgen.terrain.lod import FACES, MAX_LOD
+from worldgen.terrain.lod import FACES, MAX_LOD, check_faces
 from worldgen.terrain.params import PackedWorld, pack
 from worldgen.terrain.surface import assign_materials, surface_scan
 
@@ -144,7 +144,9 @@ class Chunk:
     generation_ms: float = 0.0
     lod: int = 0
     spacing: int = 1
-    _faces: Callable[[], npt.NDArray[np.float32]] | None = field(default=None, repr=False)
+    _faces: Callable[[tuple[str, ...]], npt.NDArray[np.float32]] | None = field(
+        default=None, repr=False
+    )
     trees: tuple[Tree, ...] = ()
 
     @functools.cached_property
@@ -172,7 +174,20 @@ class Chunk:
         """
         if self._faces is None:
             return None
-        return _readonly(self._faces())
+        return _readonly(self._faces(FACES))
+
+    def face_planes(self, faces: tuple[str, ...]) -> npt.NDArray[np.float32] | None:
+        """(len(faces), 2N+1, 2N+1) float32: the planes of ``face_density`` of ``faces``
+        (names of ``FACES`` in that order, ``worldgen.terrain.lod.check_faces``) only, in that
+        order, computing no other face's; None at LOD 0. Read-only."""
+        faces = check_faces(faces)
+        if self._faces is None:
+            return None
+        if faces == FACES or "face_density" in self.__dict__:  # all six, or already computed
+            planes = self.face_density
+            assert planes is not None  # a LOD chunk
+            return _readonly(planes[[FACES.index(face) for face in faces]])
+        return _readonly(self._faces(faces))
 
     def mesh(self) -> Mesh:
         """The chunk's surface: seamless marching cubes with per-vertex material and colour.
@@ -683,8 +698,10 @@ class World:
         origin: tuple[int, int, int],
         spacing: int,
         density_halo: npt.NDArray[np.float32],
+        wanted: tuple[str, ...],
     ) -> npt.NDArray[np.float32]:
-        """(6, 2N+1, 2N+1) float32: ``Chunk.face_density`` of the LOD chunk at ``origin``.
+        """(len(wanted), 2N+1, 2N+1) float32: the planes of ``Chunk.face_density`` of the LOD
+        chunk at ``origin`` of the faces ``wanted`` (in ``FACES`` order), no other computed.
 
         The even entries are the chunk's own samples (``density_halo``, copied). Where the
         finer spacing is at least a lattice cell the odd entries need lattice points of their
@@ -696,7 +713,7 @@ class World:
         n = self.chunk_size
         half = spacing // 2
         side = 2 * n + 1
-        faces = np.empty((len(FACES), side, side), dtype=np.float32)
+        faces = np.empty((len(FACES), side, side), dtype=np.float32)  # the wanted written
         density = density_halo[1 : n + 2, 1 : n + 2, 1 : n + 2]
         every = [_axis(origin[a], side, half) for a in range(3)]
         grid = functools.partial(self._column_grid, origin, spacing)
@@ -712,6 +729,8 @@ class World:
             ]
             todo = []
             for high, key in enumerate(keys):
+                if FACES[2 * axis + high] not in wanted:
+                    continue
                 kept = self._kept_plane(key)
                 if kept is None:
                     todo.append(high)
@@ -741,7 +760,7 @@ class World:
             for plane, high in zip(pair, todo, strict=True):
                 faces[2 * axis + high] = plane
                 self._keep_plane(keys[high], plane.copy())  # its own 17 KB, not the pair
-        return faces
+        return faces if wanted == FACES else faces[[FACES.index(face) for face in wanted]]
 
     def _kept_plane(self, key: tuple[int, int, int, int, int]) -> npt.NDArray[np.float32] | None:
         """This world's face plane kept under ``key`` (axis, spacing, plane coordinate,
