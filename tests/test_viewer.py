@@ -310,17 +310,33 @@ def test_the_page_lays_out_lod_rings_by_the_documented_rule(
     assert log.errors == []
 
 
+COLUMN_BATCH_PATH = "/v1/worlds/{seed}/columns"
+
+
+@pytest.mark.parametrize("index", ["batch", "regions"])
 def test_lod_rings_load_and_show_transitions_where_the_neighbour_is_finer(
-    context: Any, server: AppThread
+    context: Any, server: AppThread, index: str
 ) -> None:
     if not any("/lod/{" in path and "/chunks/" in path for path in contract_paths()):
         pytest.skip("the contract has no LOD chunk route yet (issue 10)")
+
+    def without_column_batch(route: Any) -> None:
+        document = route.fetch().json()
+        document["paths"].pop(COLUMN_BATCH_PATH)
+        route.fulfill(json=document)
+
+    if index == "regions":  # a service without the column batch: the page asks for regions
+        context.route("**/openapi.json", without_column_batch)
     x, z = 400, -200
     y = surface_y(x, z) + 60
-    page, log = open_viewer(
-        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-20&d={LOD_DISTANCE}"
-    )
-    state = wait_complete(page)
+    try:
+        page, log = open_viewer(
+            context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-20&d={LOD_DISTANCE}"
+        )
+        state = wait_complete(page)
+    finally:
+        context.unroute("**/openapi.json")
+    assert state["indexMode"] == index
     counters = state["counters"]
     assert state["rings"]
     assert counters["errors"] == 0, counters["lastError"]
@@ -346,9 +362,15 @@ def test_lod_rings_load_and_show_transitions_where_the_neighbour_is_finer(
             assert weights == [1 if face in finer else 0] * len(weights), (chunk["key"], face)
         shown += len(chunk["shown"])
     assert shown > 0
-    if state["features"]["columns"] or state["features"]["columnRegions"]:
-        assert state["indexRequests"] > 0
-        assert state["indexFailures"] == 0
+    assert state["indexRequests"] > 0
+    assert state["indexFailures"] == 0
+    posts = [url for method, url in log.requests if method == "POST" and "/columns" in url]
+    regions = [url for _, url in log.requests if "/columns/regions/" in url]
+    if index == "batch":  # the columns of one pass in one POST, no region
+        assert (len(posts), regions) == (state["indexRequests"], [])
+        assert len(posts) <= 3
+    else:
+        assert (posts, len(regions)) == ([], state["indexRequests"])
 
 
 def test_without_lod_routes_in_the_contract_the_page_shows_lod_0(

@@ -12,6 +12,7 @@ export const CHUNK_ROUTE = '/v1/worlds/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}';
 const LOD_CHUNKS = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/chunks\//;
 const COLUMN_ROUTE = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/columns\/\{cx\}\/\{cz\}\.json$/;
 const REGION_ROUTE = /^\/v1\/worlds\/\{seed\}\/lod\/\{[a-z]+\}\/columns\/regions\/\{rx\}\/\{rz\}\.json$/;
+const COLUMN_BATCH_ROUTE = '/v1/worlds/{seed}/columns';
 
 /** A seed as the canonical decimal string, or null when it is not a signed 64-bit integer. */
 export function parseSeed(text) {
@@ -53,6 +54,7 @@ export async function discover() {
     lod: paths.some((p) => LOD_CHUNKS.test(p)),
     columns: paths.some((p) => COLUMN_ROUTE.test(p)),
     columnRegions: paths.some((p) => REGION_ROUTE.test(p)),
+    columnBatch: Boolean(contract.paths[COLUMN_BATCH_ROUTE]?.post),
     tiles: paths.some((p) => p.includes('/tiles/{z}/{x}/{y}.png')),
   };
 }

@@ -1,17 +1,27 @@
-// The column index of the service (GET /v1/worlds/{seed}/lod/{lod}/columns/...): which cy of a
-// chunk column the top surface may cross (``surface``: conservative, may list an empty chunk,
-// never leaves one out). Read a region of 16 x 16 columns at a time when the service has the
-// region form, else column by column; kept for the world's lifetime (a few numbers a column).
+// The column index of the service: which cy of a chunk column the top surface may cross
+// (``surface``: conservative, may list an empty chunk, never leaves one out). Asked for, by what
+// the service has, in one of three ways:
+//
+// - ``batch``: the columns asked for within one tick go in one ``POST /v1/worlds/{seed}/columns``
+//   (a view of 4,096 blocks is ~300 columns: one request, and no column it does not need);
+// - ``regions``: ``GET .../lod/{lod}/columns/regions/{rx}/{rz}.json``, 16 x 16 columns at a time;
+// - ``columns``: ``GET .../lod/{lod}/columns/{cx}/{cz}.json``, column by column.
+//
+// Kept for the world's lifetime (a few numbers a column).
 
 export const REGION_COLUMNS = 16;
+export const BATCH_COLUMNS = 4096; // the most one POST may list
 
 export class ColumnIndex {
-  /** base: ``/v1/worlds/{seed}/lod``; query: '' or '?preset=…'; regions: the region form. */
-  constructor(base, query, regions) {
-    this.base = base;
-    this.query = query;
-    this.regions = regions;
+  /** seedBase: ``/v1/worlds/{seed}``; preset: the world's preset; mode: 'batch', 'regions' or
+   * 'columns'. */
+  constructor(seedBase, preset, mode) {
+    this.seedBase = seedBase;
+    this.preset = preset;
+    this.query = preset === 'default' ? '' : `?preset=${encodeURIComponent(preset)}`;
+    this.mode = mode;
     this.known = new Map(); // region or column key -> 'pending' | 'failed' | document
+    this.queued = []; // batch mode: [lod, cx, cz] waiting for the next POST
     this.requests = 0;
     this.failures = 0;
   }
@@ -22,19 +32,55 @@ export class ColumnIndex {
   range(lod, cx, cz) {
     const rx = Math.floor(cx / REGION_COLUMNS);
     const rz = Math.floor(cz / REGION_COLUMNS);
-    const key = this.regions ? `${lod}/r${rx},${rz}` : `${lod}/${cx},${cz}`;
+    const regions = this.mode === 'regions';
+    const key = regions ? `${lod}/r${rx},${rz}` : `${lod}/${cx},${cz}`;
     const known = this.known.get(key);
     if (known === undefined) {
-      const path = this.regions ? `columns/regions/${rx}/${rz}` : `columns/${cx}/${cz}`;
-      this.fetch(key, `${this.base}/${lod}/${path}.json${this.query}`);
+      if (this.mode === 'batch') {
+        this.queue(key, lod, cx, cz);
+      } else {
+        const path = regions ? `columns/regions/${rx}/${rz}` : `columns/${cx}/${cz}`;
+        this.fetch(key, `${this.seedBase}/lod/${lod}/${path}.json${this.query}`);
+      }
       return undefined;
     }
     if (known === 'pending') return undefined;
     if (known === 'failed') return false;
-    if (!this.regions) return { min: known.surface.cy_min, max: known.surface.cy_max };
+    if (!regions) return { min: known.surface.cy_min, max: known.surface.cy_max };
     const i = cx - known.cx_min;
     const j = cz - known.cz_min;
     return { min: known.surface_min[j][i], max: known.surface_max[j][i] };
+  }
+
+  queue(key, lod, cx, cz) {
+    this.known.set(key, 'pending');
+    if (this.queued.length === 0) queueMicrotask(() => this.flush());
+    this.queued.push({ lod, cx, cz });
+  }
+
+  /** POST what was queued (at most BATCH_COLUMNS a request). */
+  flush() {
+    while (this.queued.length) {
+      this.post(this.queued.splice(0, BATCH_COLUMNS));
+    }
+  }
+
+  async post(columns) {
+    this.requests += 1;
+    const keys = columns.map((c) => `${c.lod}/${c.cx},${c.cz}`);
+    try {
+      const response = await fetch(`${this.seedBase}/columns`, {
+        method: 'POST',
+        headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify({ preset: this.preset, columns }),
+      });
+      if (!response.ok) throw new Error(`${response.status}`);
+      const documents = (await response.json()).columns;
+      keys.forEach((key, i) => this.known.set(key, documents[i]));
+    } catch {
+      this.failures += 1;
+      keys.forEach((key) => this.known.set(key, 'failed'));
+    }
   }
 
   async fetch(key, url) {

@@ -119,9 +119,11 @@ async function start() {
     const distance = features.lod ? wantedDistance : Math.min(wantedDistance, LOD0_MAX_DISTANCE);
     world = { seed, preset, distance };
     if (streamer !== null) streamer.clear();
-    const query = preset === 'default' ? '' : `?preset=${encodeURIComponent(preset)}`;
-    index = features.columns || features.columnRegions
-      ? new ColumnIndex(`/v1/worlds/${seed}/lod`, query, features.columnRegions) : null;
+    let mode = null;
+    if (features.columnBatch) mode = 'batch';
+    else if (features.columnRegions) mode = 'regions';
+    else if (features.columns) mode = 'columns';
+    index = mode === null ? null : new ColumnIndex(`/v1/worlds/${seed}`, preset, mode);
     streamer = new ChunkStreamer({
       scene,
       material,
@@ -318,7 +320,9 @@ async function start() {
         features: {
           quantize: features.quantize, meshopt: features.meshoptParameter, lod: features.lod,
           columns: features.columns, columnRegions: features.columnRegions,
+          columnBatch: features.columnBatch,
         },
+        indexMode: index?.mode ?? null,
         rings: streamer?.rings ?? false,
         indexRequests: index?.requests ?? 0,
         indexFailures: index?.failures ?? 0,
