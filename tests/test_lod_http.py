@@ -297,12 +297,34 @@ def test_cli_chunk_takes_a_level(fmt: str) -> None:
         assert json.loads(result.stdout)["lod"] == LOD
 
 
-@pytest.mark.parametrize("args", [("--lod", "7"), ("--lod", "-1")])
+def test_cli_chunk_takes_faces() -> None:
+    cx, cy, cz = SURFACE_LOD_1
+    args = ("chunk", "42", str(cx), str(cy), str(cz), "--format", "glb", "--lod", "1")
+    result = worldgen(*args, "--faces=-x,+z")
+    assert result.returncode == 0, result.stderr
+    world = World(SEED)
+    chunk = world.chunk(*SURFACE_LOD_1, lod=1)
+    expected = encode_chunk(world, chunk, get_format("glb"), faces=("-x", "+z")).data
+    assert result.stdout == expected
+    assert len(expected) < len(encode_chunk(world, chunk, get_format("glb")).data)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--lod", "7"),
+        ("--lod", "-1"),
+        ("--format", "glb", "--faces=-x"),  # level 0
+        ("--format", "glb", "--lod", "1", "--faces=+z,-x"),
+        ("--format", "glb", "--lod", "1", "--faces=up"),
+    ],
+)
 def test_cli_bad_level_is_one_line_and_status_2(args: tuple[str, ...]) -> None:
-    result = worldgen("chunk", "42", "0", "0", "0", "--format", "json", *args)
+    command = args if "--format" in args else ("--format", "json", *args)
+    result = worldgen("chunk", "42", "0", "0", "0", *command)
     stderr = result.stderr.decode()
     assert result.returncode == 2
-    assert "lod" in stderr
+    assert ("faces" if any("--faces" in a for a in args) else "lod") in stderr
     assert "Traceback" not in stderr
     assert len(stderr.strip().splitlines()) == 1
 

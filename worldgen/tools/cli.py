@@ -23,7 +23,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from worldgen.errors import InvalidRequest
+from worldgen.errors import InvalidArgumentValue, InvalidRequest
 
 if TYPE_CHECKING:
     from worldgen.terrain import World
@@ -49,15 +49,23 @@ COMMAND_GROUP = "worldgen.commands"
 def _chunk(args: argparse.Namespace) -> int:
     from worldgen.formats.chunk import encode_chunk, get_format
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
+    from worldgen.terrain.lod import FACES, parse_faces
 
     world = _world(args)
+    faces = FACES if args.faces is None else parse_faces(args.faces)
+    if args.faces is not None and (args.lod == 0 or args.format != "glb"):
+        raise InvalidArgumentValue(
+            "--faces chooses the transition parts of a level-of-detail GLB: it needs --lod 1 "
+            f"or more and --format glb, got --lod {args.lod} and --format {args.format}",
+            parameter="faces",
+        )
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
         data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
     else:
         fmt = get_format(args.format)
         data = encode_chunk(
-            world, chunk, fmt, quantize=args.quantize, compression=args.compression
+            world, chunk, fmt, quantize=args.quantize, compression=args.compression, faces=faces
         ).data
     _write(data, args.output)
     return 0
@@ -287,6 +295,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("none", "meshopt"),
         default="none",
         help="EXT_meshopt_compression over KHR_mesh_quantization (glb)",
+    )
+    chunk.add_argument(
+        "--faces",
+        metavar="FACES",
+        help="glb with --lod >= 1: the faces whose transition parts and morph targets it "
+        "carries, comma-separated in the order -x,+x,-y,+y,-z,+z, or none (default: all six)",
     )
     chunk.add_argument("-o", "--output", type=Path, help="output file (default: stdout)")
     chunk.set_defaults(handler=_chunk)
