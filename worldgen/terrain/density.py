@@ -120,22 +120,7 @@ def layer3(
 
     OpenSimplex2S layers use ``noise3_improve_xz`` (isotropic in XZ, Y up); Perlin layers
     ``perlin.noise3``, whose lattice has no preferred plane."""
-    octaves = int(layers[index, params.OCTAVES])
-    if octaves == 0:
-        return 0.0
-    frequency = layers[index, params.FREQUENCY]
-    lacunarity = layers[index, params.LACUNARITY]
-    gain = layers[index, params.GAIN]
-    fx = x * frequency
-    fy = y * frequency
-    fz = z * frequency
-    if layers[index, params.FAMILY] == params.PERLIN:
-        return float(
-            fbm3_kernel(perlin.noise3_kernel, tables[index], fx, fy, fz, octaves, lacunarity, gain)
-        )
-    return float(
-        fbm3_kernel(noise3_improve_xz_kernel, seeds[index], fx, fy, fz, octaves, lacunarity, gain)
-    )
+    return _fbm3(layer3_parameters(layers, index), seeds, tables, x, y, z)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -266,43 +251,77 @@ def lattice_density(
 CAP_MARGIN = 1e-9
 """Slack in :func:`capped_layer3`'s proof against rounding (its sums err by ~1e-15)."""
 
+Layer3 = tuple[bool, int, int, float, float, float]
+"""One 3D layer's parameters, read once (:func:`layer3_parameters`): Perlin family or not,
+index (of its seed and Perlin tables), octaves, frequency, lacunarity, gain."""
 
-@numba.njit(cache=True, nogil=True)
-def capped_layer3(
-    layers: Floats,
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def layer3_parameters(layers: Floats, index: int) -> Layer3:
+    """Layer ``index``'s parameters as :func:`layer3` reads them."""
+    return (
+        layers[index, params.FAMILY] == params.PERLIN,
+        index,
+        int(layers[index, params.OCTAVES]),
+        layers[index, params.FREQUENCY],
+        layers[index, params.LACUNARITY],
+        layers[index, params.GAIN],
+    )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _fbm3(layer: Layer3, seeds: Ints, tables: Tables, x: float, y: float, z: float) -> float:
+    """:func:`layer3` of a layer whose parameters are ``layer``: the same operations."""
+    perlin_family, index, octaves, frequency, lacunarity, gain = layer
+    if octaves == 0:
+        return 0.0
+    fx = x * frequency
+    fy = y * frequency
+    fz = z * frequency
+    if perlin_family:
+        return float(
+            fbm3_kernel(perlin.noise3_kernel, tables[index], fx, fy, fz, octaves, lacunarity, gain)
+        )
+    return float(
+        fbm3_kernel(noise3_improve_xz_kernel, seeds[index], fx, fy, fz, octaves, lacunarity, gain)
+    )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _octave_bounds(layer: Layer3) -> tuple[float, float]:
+    """(norm, reach) of a layer's fBm: the sum of its octaves' amplitudes, and of their
+    absolute values (what all octaves can add), summed in octave order."""
+    gain = layer[5]
+    norm = 0.0
+    reach = 0.0
+    amplitude = 1.0
+    for _ in range(layer[2]):
+        norm += amplitude
+        reach += abs(amplitude)
+        amplitude *= gain
+    return norm, reach
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _capped_fbm3(
+    layer: Layer3,
+    bounds: tuple[float, float],
     seeds: Ints,
     tables: Tables,
-    index: int,
     x: float,
     y: float,
     z: float,
     cap: float,
 ) -> tuple[float, bool]:
-    """(:func:`layer3` bit for bit, True), or (partial sum, False) once it is proved <= cap.
-
-    The octaves are summed as :func:`layer3`'s fBm does (same operations, same order); after
-    each octave but the last, if the sum so far plus the most the remaining octaves can add
-    (each noise in [-1, 1], the premise :func:`lattice_density` already bounds caves with),
-    normalised, is at most ``cap - CAP_MARGIN``, the final value is at most ``cap`` and the
-    rest is not sampled.
-    """
-    octaves = int(layers[index, params.OCTAVES])
+    """:func:`capped_layer3` of a layer whose parameters are ``layer`` and whose
+    :func:`_octave_bounds` are ``bounds``."""
+    perlin_family, index, octaves, frequency, lacunarity, gain = layer
     if octaves == 0:
         return 0.0, True
-    frequency = layers[index, params.FREQUENCY]
-    lacunarity = layers[index, params.LACUNARITY]
-    gain = layers[index, params.GAIN]
-    perlin_family = layers[index, params.FAMILY] == params.PERLIN
+    norm, reach = bounds
     fx = x * frequency
     fy = y * frequency
     fz = z * frequency
-    norm = 0.0
-    reach = 0.0  # what all octaves' amplitudes can add, |a_i| summed
-    amplitude = 1.0
-    for _ in range(octaves):
-        norm += amplitude
-        reach += abs(amplitude)
-        amplitude *= gain
     total = 0.0
     octave_frequency = 1.0
     amplitude = 1.0
@@ -331,6 +350,121 @@ def capped_layer3(
 
 
 @numba.njit(cache=True, nogil=True)
+def capped_layer3(
+    layers: Floats,
+    seeds: Ints,
+    tables: Tables,
+    index: int,
+    x: float,
+    y: float,
+    z: float,
+    cap: float,
+) -> tuple[float, bool]:
+    """(:func:`layer3` bit for bit, True), or (partial sum, False) once it is proved <= cap.
+
+    The octaves are summed as :func:`layer3`'s fBm does (same operations, same order); after
+    each octave but the last, if the sum so far plus the most the remaining octaves can add
+    (each noise in [-1, 1], the premise :func:`lattice_density` already bounds caves with),
+    normalised, is at most ``cap - CAP_MARGIN``, the final value is at most ``cap`` and the
+    rest is not sampled.
+    """
+    layer = layer3_parameters(layers, index)
+    return _capped_fbm3(layer, _octave_bounds(layer), seeds, tables, x, y, z, cap)
+
+
+LazyTerms = tuple[
+    tuple[float, float, float, float, float, float, float, float, float, float, float],
+    tuple[Layer3, Layer3, Layer3, Layer3],
+    tuple[float, float],
+]
+"""What :func:`lazy_point` reads, read once per grid (:func:`lazy_terms`): the scalars (density
+limit, the lowest y caves carve at (+inf without caves), fade, cheese threshold and sharpness,
+spaghetti radius and sharpness, the least cheese and spaghetti terms, overhang and cheese
+stretch), the overhang, cheese, spaghetti A and B layers, and the cheese's octave bounds."""
+
+
+@numba.njit(cache=True, nogil=True)
+def lazy_terms(layers: Floats, scalars: Floats) -> LazyTerms:
+    """The :data:`LazyTerms` of a world's packed parameters."""
+    threshold = scalars[params.CHEESE_THRESHOLD]
+    cheese_sharpness = scalars[params.CHEESE_SHARPNESS]
+    radius = scalars[params.SPAGHETTI_RADIUS]
+    spaghetti_sharpness = scalars[params.SPAGHETTI_SHARPNESS]
+    caves_enabled = scalars[params.CAVES_ENABLED] != 0.0
+    cheese = layer3_parameters(layers, params.CHEESE)
+    return (
+        (
+            scalars[params.DENSITY_LIMIT],
+            scalars[params.CAVE_MIN_Y] if caves_enabled else np.inf,
+            scalars[params.CAVE_FADE],
+            threshold,
+            cheese_sharpness,
+            radius,
+            spaghetti_sharpness,
+            (threshold - 1.0) * cheese_sharpness,
+            -radius * spaghetti_sharpness,
+            scalars[params.OVERHANG_STRETCH],
+            scalars[params.CHEESE_STRETCH],
+        ),
+        (
+            layer3_parameters(layers, params.OVERHANG),
+            cheese,
+            layer3_parameters(layers, params.SPAGHETTI_A),
+            layer3_parameters(layers, params.SPAGHETTI_B),
+        ),
+        _octave_bounds(cheese),
+    )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def lazy_point(
+    terms: LazyTerms,
+    seeds: Ints,
+    tables: Tables,
+    x: float,
+    y: float,
+    z: float,
+    height: float,
+    amplitude: float,
+    ceiling: float,
+) -> tuple[float, float]:
+    """:func:`lazy_lattice_density` with the world's :func:`lazy_terms` read once (the grid
+    kernels call it per point, inlined; the same operations, so the same bits)."""
+    scalar, layer, cheese_bounds = terms
+    limit, caves_below, fade = scalar[0], scalar[1], scalar[2]
+    threshold, cheese_sharpness, radius, spaghetti_sharpness = scalar[3:7]
+    lowest_cheese, lowest_spaghetti = scalar[7], scalar[8]
+    base = height - y
+    terrain = base
+    if amplitude > 0.0 and abs(base) < amplitude + limit:
+        terrain = base + amplitude * _fbm3(layer[0], seeds, tables, x, y * scalar[9], z)
+    terrain = _clamp(terrain, limit)
+    if not (terrain > -limit and y >= caves_below):
+        return terrain, terrain
+    # Above the ceiling caves are lifted shut at `fade` blocks of density per block.
+    lift = max(y - ceiling, 0.0) * fade
+    if min(lowest_cheese, lowest_spaghetti) + lift >= terrain:
+        return terrain, terrain  # lattice_density's own skip
+    least = terrain  # the running minimum
+    if lowest_cheese + lift < least:
+        # cheese + lift >= least (cannot matter) once the noise is at most this:
+        cap = threshold - (least - lift) / cheese_sharpness if cheese_sharpness > 0 else -np.inf
+        noise, exact = _capped_fbm3(
+            layer[1], cheese_bounds, seeds, tables, x, y * scalar[10], z, cap
+        )
+        if exact:
+            cheese = (threshold - noise) * cheese_sharpness
+            least = min(least, cheese + lift)
+    if least > -limit and lowest_spaghetti + lift < least:
+        a = _fbm3(layer[2], seeds, tables, x, y, z)
+        if (math.sqrt(a * a) - radius) * spaghetti_sharpness + lift < least:
+            b = _fbm3(layer[3], seeds, tables, x, y, z)
+            spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
+            least = min(least, spaghetti + lift)
+    return terrain, _clamp(least, limit)
+
+
+@numba.njit(cache=True, nogil=True)
 def lazy_lattice_density(
     layers: Floats,
     seeds: Ints,
@@ -355,48 +489,10 @@ def lazy_lattice_density(
     running minimum, and the spaghetti only if the least it can be at all is (the cheese
     already at ``-L`` decides the clamp). A term at or above the running minimum cannot
     change it, so the result is the same value; the noise lies in [-1, 1] as
-    :func:`lattice_density` assumes for its own bound.
+    :func:`lattice_density` assumes for its own bound. (:func:`lazy_point` does the work.)
     """
-    limit = scalars[params.DENSITY_LIMIT]
-    base = height - y
-    terrain = base
-    if amplitude > 0.0 and abs(base) < amplitude + limit:
-        stretch = scalars[params.OVERHANG_STRETCH]
-        terrain = base + amplitude * layer3(
-            layers, seeds, tables, params.OVERHANG, x, y * stretch, z
-        )
-    terrain = _clamp(terrain, limit)
-    if not (
-        scalars[params.CAVES_ENABLED] != 0.0
-        and terrain > -limit
-        and y >= scalars[params.CAVE_MIN_Y]
-    ):
-        return terrain, terrain
-    lift = max(y - ceiling, 0.0) * scalars[params.CAVE_FADE]
-    threshold = scalars[params.CHEESE_THRESHOLD]
-    cheese_sharpness = scalars[params.CHEESE_SHARPNESS]
-    radius = scalars[params.SPAGHETTI_RADIUS]
-    spaghetti_sharpness = scalars[params.SPAGHETTI_SHARPNESS]
-    lowest_cheese = (threshold - 1.0) * cheese_sharpness
-    lowest_spaghetti = -radius * spaghetti_sharpness
-    if min(lowest_cheese, lowest_spaghetti) + lift >= terrain:
-        return terrain, terrain  # lattice_density's own skip
-    least = terrain  # the running minimum
-    if lowest_cheese + lift < least:
-        cheese_y = y * scalars[params.CHEESE_STRETCH]
-        # cheese + lift >= least (cannot matter) once the noise is at most this:
-        cap = threshold - (least - lift) / cheese_sharpness if cheese_sharpness > 0 else -np.inf
-        noise, exact = capped_layer3(layers, seeds, tables, params.CHEESE, x, cheese_y, z, cap)
-        if exact:
-            cheese = (threshold - noise) * cheese_sharpness
-            least = min(least, cheese + lift)
-    if least > -limit and lowest_spaghetti + lift < least:
-        a = layer3(layers, seeds, tables, params.SPAGHETTI_A, x, y, z)
-        if (math.sqrt(a * a) - radius) * spaghetti_sharpness + lift < least:
-            b = layer3(layers, seeds, tables, params.SPAGHETTI_B, x, y, z)
-            spaghetti = (math.sqrt(a * a + b * b) - radius) * spaghetti_sharpness
-            least = min(least, spaghetti + lift)
-    return terrain, _clamp(least, limit)
+    terms = lazy_terms(layers, scalars)
+    return lazy_point(terms, seeds, tables, x, y, z, height, amplitude, ceiling)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -674,6 +770,7 @@ def sparse_lattice_grid(
     ny = ys.size
     terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
     final = np.empty((ny, nz, nx), dtype=np.float64)
+    terms = lazy_terms(layers, scalars)  # read once, not per point
     limit = scalars[params.DENSITY_LIMIT]
     caves_below = scalars[params.CAVE_MIN_Y] if scalars[params.CAVES_ENABLED] != 0.0 else np.inf
     for j in range(ny):
@@ -696,11 +793,10 @@ def sparse_lattice_grid(
                         terrain[j, k, i] = limit
                         final[j, k, i] = limit
                         continue
-                t, d = lazy_lattice_density(
-                    layers,
+                t, d = lazy_point(
+                    terms,
                     seeds,
                     tables,
-                    scalars,
                     float(xs[i]),
                     y,
                     z,
