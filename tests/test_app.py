@@ -384,7 +384,7 @@ def test_presets_materials_and_info(client: TestClient) -> None:
     assert palette == [m.to_json() for m in materials.PALETTE]
     info = client.get("/v1/info").json()
     assert info["chunk_size"] == 32
-    assert info["generator_version"] == "2"
+    assert info["generator_version"] == "3"
     assert set(info["formats"]) == set(FORMATS)
     assert info["limits"]["batch_max_chunks"] == 256
     assert info["bounds"]["y"]["flat"] == [-64, 64]

@@ -28,12 +28,14 @@ from worldgen import World
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats import chunk_mesh, gltf
 from worldgen.formats.chunk import encode_chunk, get_format
-from worldgen.mesh import LodMesh, Mesh
+from worldgen.mesh import SURFACE_HEIGHT, LodMesh, Mesh
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain import world as world_module
-from worldgen.terrain.lod import FACES
+from worldgen.terrain.lod import FACES, MAX_LOD
 
 SEED = 42
+SEA_LEVEL = 0
+"""default's sea level (the hand surface's chunk is in that world)."""
 LOD = 2
 SPACING = 2**LOD
 SIDE = 32 * SPACING  # blocks on a side of a LOD-2 chunk
@@ -98,7 +100,7 @@ def chunk() -> Chunk:
 
 def hand_glb(chunk: Chunk, variant: str) -> bytes:
     quantize, compression = VARIANTS[variant]
-    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    content = chunk_mesh.lod_groups(chunk, hand_surface(), sea_level=SEA_LEVEL)
     targets = chunk_mesh.lod_targets(chunk)
     return gltf.encode_lod_glb(content, chunk.origin, SPACING, targets, quantize, compression)
 
@@ -302,6 +304,44 @@ def test_faces_compute_only_their_own_planes() -> None:
     np.testing.assert_array_equal(surface.body_shifts, full.body_shifts)
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_the_sea_lies_where_level_0_has_it_at_every_level(variant: str) -> None:
+    """The water plane of every level is LOD 0's (the top water block, y = sea_level - 1), in
+    the decoded GLB: not the top water sample's, s blocks down at level k (a step at every
+    ring and a sunken far sea)."""
+    world = World(SEED)
+    quantize, compression = VARIANTS[variant]
+    heights = set()
+    # Not level 6: its samples 64 blocks apart find the sea floor above y = -64 here.
+    for lod in range(MAX_LOD):
+        span = world.chunk_size << lod
+        at_sea = (
+            chunk
+            for cx in range(-1, -9, -1)
+            if chunk_mesh.water_mesh(
+                chunk := world.chunk(cx, (SEA_LEVEL - 1) // span, 0, lod=lod)
+            ).vertex_count
+        )
+        glb = encode_chunk(
+            world, next(at_sea), get_format("glb"), quantize=quantize, compression=compression
+        ).data
+        document = _load(glb)
+        root = document.nodes[0]
+        scale = root.scale[0] if root.scale else 1.0
+        water = [
+            accessor_values(document, primitive.attributes.POSITION)[
+                np.unique(_indices(document, primitive.indices))
+            ]
+            for mesh in document.meshes
+            for primitive in mesh.primitives
+            if document.materials[primitive.material].name == "water"
+        ]
+        assert water, f"no sea in the level-{lod} chunk"
+        ys = root.translation[1] + scale * np.concatenate(water)[:, 1]
+        heights.update(np.round(ys, 6).tolist())
+    assert heights == {SEA_LEVEL - 1 + SURFACE_HEIGHT}
+
+
 def test_transition_node_names_are_stable() -> None:
     assert [chunk_mesh.transition_node(face) for face in FACES] == TRANSITION_NAMES
     assert chunk_mesh.BODY_NODE == "body"
@@ -378,7 +418,7 @@ def test_lod_0_glb_has_no_targets_and_no_names() -> None:
 
 
 def test_every_group_needs_one_target_per_name(chunk: Chunk) -> None:
-    content = chunk_mesh.lod_groups(chunk, hand_surface())
+    content = chunk_mesh.lod_groups(chunk, hand_surface(), sea_level=SEA_LEVEL)
     with pytest.raises(InvalidArgumentValue, match="12 morph targets each, or none"):
         gltf.encode_lod_glb(content, chunk.origin, SPACING, chunk_mesh.lod_targets(chunk) * 2)
     with pytest.raises(InvalidArgumentValue, match="power of two"):
@@ -617,7 +657,7 @@ def test_vertices_no_triangle_uses_are_left_out(chunk: Chunk) -> None:
         materials=np.concatenate([strip.materials, [materials.SAND]]).astype(np.uint8),
     )
     loose = dataclasses.replace(surface, transitions=(extra, *surface.transitions[1:]))
-    parts = chunk_mesh.lod_groups(chunk, loose)
+    parts = chunk_mesh.lod_groups(chunk, loose, sea_level=SEA_LEVEL)
     assert [p.name for p in parts] == ["body", "transition-x"]
     assert parts[1].groups[0].mesh.vertex_count == strip.vertex_count
     targets = chunk_mesh.lod_targets(chunk)

@@ -153,7 +153,7 @@ async def test_json_metadata(service: ChunkService) -> None:
     assert sum(document["materials"].values()) == 32**3
     assert document["bytes"]["voxels"] == 32**3
     assert document["bytes"]["glb_quantized"] < document["bytes"]["glb"]
-    assert document["generator_version"] == "2"
+    assert document["generator_version"] == "3"
     assert "generation_ms" not in document  # measured times travel in Server-Timing
 
 

@@ -148,7 +148,7 @@ def encode_chunk(
     meshed = time.perf_counter()
     if surface is not None:
         data = gltf.encode_lod_glb(
-            chunk_mesh.lod_groups(chunk, surface, faces),
+            chunk_mesh.lod_groups(chunk, surface, faces, sea_level=world.config.sea_level),
             chunk.origin,
             chunk.spacing,
             chunk_mesh.lod_targets(chunk, faces),
@@ -254,7 +254,7 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
     ids = chunk.materials
     counts = np.bincount(ids.ravel(), minlength=256)
     surface = chunk_mesh.lod_surface(chunk)
-    content = chunk_mesh.lod_groups(chunk, surface)
+    content = chunk_mesh.lod_groups(chunk, surface, sea_level=world.config.sea_level)
 
     def glb(**options: Any) -> int:
         targets = chunk_mesh.lod_targets(chunk)

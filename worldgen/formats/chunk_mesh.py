@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from worldgen.formats import meshopt_codec
 from worldgen.formats.gltf import Group, LodPart, Material, Part
-from worldgen.mesh import LodMesh, Mesh, lod_mesh, water_surface
+from worldgen.mesh import SURFACE_HEIGHT, LodMesh, Mesh, lod_mesh, water_surface
 from worldgen.terrain import Chunk, materials
 from worldgen.terrain.lod import FACES, check_faces
 
@@ -148,7 +148,9 @@ def lod_surface(chunk: Chunk, faces: tuple[str, ...] = FACES) -> LodMesh:
     return LodMesh(empty, np.zeros((len(FACES), 0, 3), np.float32), (empty,) * len(FACES))
 
 
-def lod_groups(chunk: Chunk, surface: LodMesh, faces: tuple[str, ...] = FACES) -> list[LodPart]:
+def lod_groups(
+    chunk: Chunk, surface: LodMesh, faces: tuple[str, ...] = FACES, *, sea_level: int
+) -> list[LodPart]:
     """A LOD chunk's GLB content: the body (terrain parts by material id, then water, one
     vertex set) with a morph target per face of ``faces`` (water's zero; none without faces)
     as ``body``, then each of those faces' non-empty transition part (by material id, no
@@ -156,10 +158,10 @@ def lod_groups(chunk: Chunk, surface: LodMesh, faces: tuple[str, ...] = FACES) -
     meets the finer chunks exactly). ``surface`` is :func:`lod_surface` of those faces (or of
     more).
 
-    Positions are in blocks: the water surface (in samples) is scaled by ``chunk.spacing``.
+    Positions are in blocks. The water surface (:func:`lod_water`) lies where LOD 0's does,
+    at the top water block ``sea_level - 1``, at every level.
     """
-    water = water_mesh(chunk)
-    water = dataclasses.replace(water, positions=water.positions * np.float32(chunk.spacing))
+    water = lod_water(chunk, sea_level)
     listed = [FACES.index(face) for face in check_faces(faces)]
     ground, ground_parts, ground_morph = _morphed_group(surface.body, surface.body_shifts[listed])
     morph = np.concatenate(
@@ -178,6 +180,25 @@ def lod_groups(chunk: Chunk, surface: LodMesh, faces: tuple[str, ...] = FACES) -
             part, parts, _ = _morphed_group(mesh, no_targets)
             content.append(LodPart(transition_node(face), [Group(part, parts)], plane))
     return content
+
+
+def lod_water(chunk: Chunk, sea_level: int) -> Mesh:
+    """The open water of a LOD chunk, positions in blocks, its plane at LOD 0's.
+
+    :func:`water_mesh` puts the plane through the top water samples, ``spacing`` blocks apart:
+    ``sea_level - spacing`` at level k, a step down at every ring of levels (and the far sea
+    up to 63 blocks low). Every open water sample lies below the sea and the sample above it
+    at or above it (water is what is not solid below ``sea_level``), so LOD 0's plane
+    ``sea_level - 1 + SURFACE_HEIGHT`` lies within the sample's own spacing above it; a vertex
+    is moved there, and one for which it would not (no such water today) keeps its plane.
+    """
+    water = water_mesh(chunk)
+    spacing = np.float32(chunk.spacing)
+    positions = water.positions * spacing
+    target = np.float32(sea_level - 1 + SURFACE_HEIGHT - chunk.origin[1])
+    own = positions[:, 1]
+    positions[:, 1] = np.where((own <= target) & (target < own + spacing), target, own)
+    return dataclasses.replace(water, positions=positions)
 
 
 def lod_targets(
