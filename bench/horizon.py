@@ -106,7 +106,7 @@ LOD_CHUNKS = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/chunks/")
 COLUMN = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/\{cx\}/\{cz\}\.json")
 REGION = re.compile(r"/v1/worlds/\{seed\}/lod/\{[a-z]+\}/columns/regions/\{rx\}/\{rz\}\.json")
 COLUMN_BATCH = "/v1/worlds/{seed}/columns"
-COLUMN_BATCH_MOST = 4096
+COLUMN_BATCH_MOST = 1024
 """Columns per POST of the column batch (the server's limit)."""
 
 

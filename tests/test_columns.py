@@ -412,7 +412,7 @@ def test_http_column_batch_problems(
         {"columns": _columns((0, 0, 0.5))},
         {"columns": _columns((0, 0, "1"))},
         {"columns": _columns((True, 0, 0))},
-        {"columns": _columns((0, 0, 0)) * 4097},
+        {"columns": _columns((0, 0, 0)) * 1025},
         {"columns": _columns((0, 0, 0)), "extra": 1},
         {"columns": [{"lod": 0, "cx": 0, "cz": 0, "cy": 0}]},
     ],

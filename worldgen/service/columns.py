@@ -250,9 +250,10 @@ async def _compute(service: ChunkService, prepared: PreparedColumns) -> ChunkRes
     return _result(prepared, value, "miss")
 
 
-COLUMN_BATCH_MAX = 4096
-"""The most chunk columns one :func:`fetch_column_batch` may ask for (a horizon of 4,096
-blocks needs about 300)."""
+COLUMN_BATCH_MAX = 1024
+"""The most chunk columns one :func:`fetch_column_batch` may ask for: a view of 4,096 blocks
+needs 304; a cold batch of this many costs at most about 2.5 s of CPU (2-3 ms a column at
+LOD 3-6), so one request cannot hold the workers for long."""
 COLUMN_BATCH_CONCURRENCY = 8
 """Columns of one batch looked up or computed at once: enough to keep every core busy, far
 below any queue limit."""

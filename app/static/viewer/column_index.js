@@ -10,7 +10,7 @@
 // Kept for the world's lifetime (a few numbers a column).
 
 export const REGION_COLUMNS = 16;
-export const BATCH_COLUMNS = 4096; // the most one POST may list
+export const BATCH_COLUMNS = 1024; // the most one POST may list
 
 export class ColumnIndex {
   /** seedBase: ``/v1/worlds/{seed}``; preset: the world's preset; mode: 'batch', 'regions' or
