@@ -670,8 +670,10 @@ def test_a_chunk_without_solid_samples_gives_the_fallback_material() -> None:
     faces[FACES.index("+y"), 3, 5] = 1.0  # an odd sample: between coarse samples
     materials = np.zeros((n + 2,) * 3, dtype=np.uint8)
     for fallback, expected in ((None, 0), (9, 9)):
-        extra = {} if fallback is None else {"fallback_material": fallback}
-        mesh = lod_mesh(density, materials, faces, step, **extra)
+        if fallback is None:  # the default
+            mesh = lod_mesh(density, materials, faces, step)
+        else:
+            mesh = lod_mesh(density, materials, faces, step, fallback_material=fallback)
         part = mesh.transitions[FACES.index("+y")]
         assert part.triangle_count > 0
         assert part.materials is not None
