@@ -28,8 +28,7 @@ region request per 16 x 16 columns when the region form exists, else a request p
 Without an index the bench stands in for it with the library's top-down surface
 (``worldgen.terrain.topdown.top_surface`` at the level's spacing, computed before the clock
 starts and not counted): the cy whose blocks hold the top voxel of some column (one sample of
-slack up and down); the rows say which was used. Without
-LOD routes only the baseline runs.
+slack up and down); the rows say which was used. Without LOD routes only the baseline runs.
 
 Targets (issue 10): horizon at most 600 requests (or batches), at most 25 MB with brotli and at
 most 12 MB with meshopt, cold at most 3 s on this machine.

@@ -32,7 +32,7 @@ from app.routes.worlds import stored_world
 from app.settings import Settings
 from worldgen.errors import InvalidArgumentValue, Overloaded, WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
-from worldgen.formats.chunk import FORMATS, get_format
+from worldgen.formats.chunk import FORMATS, check_faces_option, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.service.worlds import WORLD_ID
 from worldgen.terrain import presets
@@ -302,13 +302,9 @@ async def post_batch(
     get_format(batch.format)  # unknown format, preset or world: the whole batch is a 404
     presets.get(batch.preset)
     if batch.faces is not None:  # any order, each face once: one spelling, one key
-        if batch.lod == 0 or batch.format != "glb":
-            raise InvalidArgumentValue(
-                "faces chooses the transition parts of level-of-detail GLBs: it needs lod >= 1 "
-                f"and format glb, got lod {batch.lod} and format {batch.format}",
-                parameter="faces",
-            )
-        batch = batch.model_copy(update={"faces": [f for f in FACES if f in batch.faces]})
+        ordered = tuple(face for face in FACES if face in batch.faces)
+        faces = check_faces_option(batch.format, batch.lod, ordered)
+        batch = batch.model_copy(update={"faces": list(faces)})
     config = None
     if batch.world is not None:
         if "preset" in batch.model_fields_set:

@@ -51,7 +51,7 @@ import numpy as np
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import biomes, chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
-from worldgen.terrain.lod import FACES
+from worldgen.terrain.lod import FACES, check_faces
 from worldgen.version import GENERATOR_VERSION
 
 
@@ -122,6 +122,20 @@ def check_options(
     if "quantize" not in fmt.options:
         return {}
     return {"quantize": quantize or compression == "meshopt", "compression": compression}
+
+
+def check_faces_option(fmt: str, lod: int, faces: object) -> tuple[str, ...]:
+    """``faces`` checked (``worldgen.terrain.lod.check_faces``) as the option of a chunk of
+    format ``fmt`` at level ``lod``: it chooses the transition parts of a level-of-detail GLB,
+    so it needs ``lod >= 1`` and ``glb`` (``InvalidArgumentValue`` naming ``faces``)."""
+    checked = check_faces(faces)
+    if lod == 0 or fmt != "glb":
+        raise InvalidArgumentValue(
+            "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
+            f"and format glb, got lod {lod} and format {fmt}",
+            parameter="faces",
+        )
+    return checked
 
 
 def encode_chunk(

@@ -53,6 +53,7 @@ column ``[0, w*s]^2`` along that edge and may intersect there: not supported.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -174,12 +175,7 @@ def lod_mesh(
     body = Mesh(positions, normals, indices, vertex_materials)
     shifts = np.zeros((len(FACES), len(positions), 3), dtype=np.float32)
     _body_shifts(positions, n * step, step, _FACE_AXES_ARRAY, shifts)
-    empty = Mesh(
-        np.zeros((0, 3), np.float32),
-        np.zeros((0, 3), np.float32),
-        np.zeros((0, 3), np.uint32),
-        np.zeros(0, np.uint8),
-    )
+    empty = dataclasses.replace(Mesh.empty(), materials=np.zeros(0, np.uint8))
     transitions = tuple(
         _transition(density, materials, planes[meshed.index(name)], face, n, step, fallback)
         if name in meshed

@@ -13,13 +13,13 @@ from collections.abc import Mapping
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.formats import compression
-from worldgen.formats.chunk import Format, check_options, get_format
+from worldgen.formats.chunk import Format, check_faces_option, check_options, get_format
 from worldgen.noise import check_seed
 from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, topdown
 from worldgen.terrain.config import WorldConfig
-from worldgen.terrain.lod import FACES, NO_FACES, check_faces
+from worldgen.terrain.lod import FACES, NO_FACES
 
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
@@ -211,17 +211,10 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
 
 
 def _check_faces(request: ChunkRequest, fmt: Format) -> tuple[str, ...] | None:
-    """The request's faces (``worldgen.terrain.lod.check_faces``), None for all six; they
-    choose the transition parts of a LOD GLB, so they need ``lod >= 1`` and ``glb``."""
+    """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for all six."""
     if request.faces is None:
         return None
-    faces = check_faces(request.faces)
-    if request.lod == 0 or fmt.name != "glb":
-        raise InvalidArgumentValue(
-            "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
-            f"and format glb, got lod {request.lod} and format {fmt.name}",
-            parameter="faces",
-        )
+    faces = check_faces_option(fmt.name, request.lod, request.faces)
     return None if faces == FACES else faces
 
 

@@ -771,17 +771,16 @@ def sparse_lattice_grid(
     terrain = np.empty((ny, nz, nx), dtype=np.float64)  # every element written below
     final = np.empty((ny, nz, nx), dtype=np.float64)
     terms = lazy_terms(layers, scalars)  # read once, not per point
-    limit = scalars[params.DENSITY_LIMIT]
-    caves_below = scalars[params.CAVE_MIN_Y] if scalars[params.CAVES_ENABLED] != 0.0 else np.inf
+    limit, caves_below = terms[0][0], terms[0][1]
     for j in range(ny):
         y = float(ys[j])
         for k in range(nz):
             z = float(zs[k])
             for i in range(nx):
-                # Open sky, or rock where no cave reaches, without calling lattice_density
-                # (whose array arguments cost more than these points' arithmetic): there the
-                # overhang noise is skipped (|base| >= A + L or A <= 0) and the clamp gives
-                # -L (sky: the caves are skipped too) or +L (below caves.min_y), as it would.
+                # Open sky, or rock where no cave reaches, decided here without lazy_point
+                # (most points of a chunk are one or the other): there the overhang noise is
+                # skipped (|base| >= A + L or A <= 0) and the clamp gives -L (sky: the caves
+                # are skipped too) or +L (below caves.min_y), as lazy_point would.
                 base = height[k, i] - y
                 a = amplitude[k, i]
                 if a <= 0.0 or not abs(base) < a + limit:

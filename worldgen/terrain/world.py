@@ -183,7 +183,9 @@ class Chunk:
         faces = check_faces(faces)
         if self._faces is None:
             return None
-        if faces == FACES or "face_density" in self.__dict__:  # all six, or already computed
+        if faces == FACES:
+            return self.face_density
+        if "face_density" in self.__dict__:  # already computed: a slice of it
             planes = self.face_density
             assert planes is not None  # a LOD chunk
             return _readonly(planes[[FACES.index(face) for face in faces]])

@@ -23,7 +23,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from worldgen.errors import InvalidArgumentValue, InvalidRequest
+from worldgen.errors import InvalidRequest
 
 if TYPE_CHECKING:
     from worldgen.terrain import World
@@ -47,18 +47,14 @@ COMMAND_GROUP = "worldgen.commands"
 
 
 def _chunk(args: argparse.Namespace) -> int:
-    from worldgen.formats.chunk import encode_chunk, get_format
+    from worldgen.formats.chunk import check_faces_option, encode_chunk, get_format
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
     from worldgen.terrain.lod import FACES, parse_faces
 
     world = _world(args)
-    faces = FACES if args.faces is None else parse_faces(args.faces)
-    if args.faces is not None and (args.lod == 0 or args.format != "glb"):
-        raise InvalidArgumentValue(
-            "--faces chooses the transition parts of a level-of-detail GLB: it needs --lod 1 "
-            f"or more and --format glb, got --lod {args.lod} and --format {args.format}",
-            parameter="faces",
-        )
+    faces: tuple[str, ...] = FACES
+    if args.faces is not None:
+        faces = check_faces_option(args.format, args.lod, parse_faces(args.faces))
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
         data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)

@@ -21,7 +21,7 @@ export class ColumnIndex {
     this.query = preset === 'default' ? '' : `?preset=${encodeURIComponent(preset)}`;
     this.mode = mode;
     this.known = new Map(); // region or column key -> 'pending' | 'failed' | document
-    this.queued = []; // batch mode: [lod, cx, cz] waiting for the next POST
+    this.queued = []; // batch mode: {lod, cx, cz} waiting for the next POST
     this.requests = 0;
     this.failures = 0;
   }
