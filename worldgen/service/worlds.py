@@ -22,8 +22,9 @@ until that tier drops it: the config is immutable, so what it serves is still ri
 tiers are caches and bound themselves too (memory LRU, disk size limit, Redis TTL or
 ``maxmemory``): a config may leave them before the cap evicts it, with the same remedy.
 
-Cost: a config whose generation would cost more than :data:`COST_LIMITS` allow is refused with
-``ConfigTooCostly`` (an ``InvalidConfig`` naming the field), see :func:`check_cost`.
+Cost: a config whose generation would cost more than the limits of
+:mod:`worldgen.service.cost` allow is refused with ``ConfigTooCostly`` (an ``InvalidConfig``
+naming the field), see :func:`~worldgen.service.cost.check_cost`.
 
 The JSON schema of a config (:func:`config_schema`) is generated from the config classes: the
 structure from their fields and types, every range from their own validation (each leaf is
@@ -53,12 +54,13 @@ from redis.asyncio.retry import Retry
 from redis.backoff import NoBackoff
 
 from worldgen.errors import (
-    ConfigTooCostly,
     InvalidConfig,
     StoreError,
     UnknownWorld,
 )
+from worldgen.service.cost import check_cost
 from worldgen.service.keys import KEY_NAMESPACE
+from worldgen.service.work import WorkBoard
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import TieredStore
 from worldgen.store.urls import redact, scrub
@@ -68,7 +70,6 @@ from worldgen.terrain.config import (
     MAX_SPLINE_POINTS,
     WORLD_Y_MAX,
     WORLD_Y_MIN,
-    NoiseLayer,
     Spline,
     WorldConfig,
 )
@@ -86,87 +87,6 @@ PARSED_CACHE_SIZE = 256
 INDEX_TIMEOUT_SECONDS = 0.5
 """Seconds a Redis index call may take (connect, pool and reply together): a creation is rare
 and may wait longer than a chunk read, but not hang."""
-
-
-# --- cost -------------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True)
-class CostLimits:
-    """What one config may cost to generate; each bound is documented in the API.
-
-    Attributes
-    ----------
-    noise_layers : int
-        Noise layers switched on (``octaves > 0``) in the whole config, every section counted.
-    total_octaves : int
-        Octaves summed over every layer: each is one noise evaluation per sample.
-    lattice_octaves : float
-        3D octaves per 4 x 4 x 4 blocks (the default lattice cell): the octaves of the 3D layers
-        (overhangs, the caves when enabled, the ores when on; spaghetti and the ores count
-        twice, each is two noises) times
-        the lattice points per default cell, ``(4 / cell_width)^2 * (4 / cell_height)``. 3D
-        noise on the lattice is most of a surface chunk's time.
-    """
-
-    noise_layers: int = 32
-    total_octaves: int = 64
-    lattice_octaves: float = 16.0
-
-
-COST_LIMITS = CostLimits()
-"""``default@2`` (biomes, rivers and ores on) uses 11 layers, 27 octaves and 8 lattice octaves
-(``default@1`` 7, 18 and 6): a custom world may cost twice its 3D noise, and no more."""
-_DEFAULT_CELL = 4
-
-
-def noise_layers(value: object, path: str = "") -> Iterator[tuple[str, NoiseLayer]]:
-    """Every ``NoiseLayer`` in a config tree, with its field path, depth first."""
-    if isinstance(value, NoiseLayer):
-        yield path, value
-    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
-        for f in dataclasses.fields(value):
-            yield from noise_layers(getattr(value, f.name), f"{path}.{f.name}".lstrip("."))
-    elif isinstance(value, tuple):
-        for index, item in enumerate(value):
-            yield from noise_layers(item, f"{path}[{index}]")
-
-
-def lattice_octaves(config: WorldConfig) -> float:
-    """3D octaves per default lattice cell of ``config`` (see :class:`CostLimits`)."""
-    octaves = config.overhangs.noise.octaves
-    if config.caves.enabled:
-        octaves += config.caves.cheese.octaves + 2 * config.caves.spaghetti.octaves
-    if config.ores is not None:
-        octaves += 2 * config.ores.noise.octaves  # two fields of one layer
-    cells = (_DEFAULT_CELL / config.cell_width) ** 2 * (_DEFAULT_CELL / config.cell_height)
-    return octaves * cells
-
-
-def check_cost(config: WorldConfig, limits: CostLimits = COST_LIMITS) -> None:
-    """Raise ``ConfigTooCostly`` naming a field if ``config`` costs more than ``limits``."""
-    active = [(path, layer) for path, layer in noise_layers(config) if layer.octaves > 0]
-    if len(active) > limits.noise_layers:
-        path = active[limits.noise_layers][0]
-        raise ConfigTooCostly(
-            f"{path}: {len(active)} noise layers are on; at most {limits.noise_layers} may be",
-            parameter=path,
-        )
-    total = sum(layer.octaves for _, layer in active)
-    if total > limits.total_octaves:
-        path = max(active, key=lambda item: item[1].octaves)[0]
-        raise ConfigTooCostly(
-            f"{path}.octaves: {total} octaves over all layers; at most {limits.total_octaves}",
-            parameter=f"{path}.octaves",
-        )
-    lattice = lattice_octaves(config)
-    if lattice > limits.lattice_octaves:
-        raise ConfigTooCostly(
-            f"cell_width: {lattice:g} 3D octaves per 4x4x4 blocks (overhangs, caves and ores "
-            f"times the lattice points of cell {config.cell_width}x{config.cell_height}); at most "
-            f"{limits.lattice_octaves:g}",
-            parameter="cell_width",
-        )
 
 
 def parse_config(data: object) -> WorldConfig:
@@ -601,6 +521,7 @@ class WorldRegistry:
         self.index = index
         self.max_worlds = max_worlds
         self._parsed: collections.OrderedDict[str, StoredWorld] = collections.OrderedDict()
+        self._lookups = WorkBoard()
 
     async def create(self, config: WorldConfig) -> Created:
         """Store ``config`` (validated; see :func:`parse_config`) and index it as the most
@@ -633,7 +554,8 @@ class WorldRegistry:
         if found is not None:
             self._parsed.move_to_end(world_id)
             return found
-        world = await self._read(world_id)
+        # Concurrent first requests of one world read it once (a Redis round trip, a parse).
+        world = await self._lookups.share(world_key(world_id), lambda _: self._read(world_id))
         if world is None:
             raise UnknownWorld(
                 f"unknown world {world_id}: never created here, or evicted (POST its config "
