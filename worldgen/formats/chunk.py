@@ -187,6 +187,7 @@ def encode_chunk(
             chunk_mesh.lod_targets(chunk, faces),
             quantize=quantize,
             compression=compression,
+            step=gltf.position_step(chunk.size),
         )
     elif fmt.name == "glb":
         assert mesh is not None
@@ -198,6 +199,7 @@ def encode_chunk(
             compression=compression,
             instances=instancing.tree_instances(chunk),
             instancing=trees,
+            step=gltf.position_step(chunk.size),
         )
     elif fmt.name == "voxels":
         data = voxels.encode_raw(chunk.materials)
@@ -251,6 +253,7 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
     mesh = chunk.mesh()
     groups = chunk_mesh.chunk_groups(chunk, mesh)
     trees = instancing.tree_instances(chunk)
+    step = gltf.position_step(chunk.size)
     document: dict[str, object] = {
         "generator_version": GENERATOR_VERSION,
         "preset": world.config.name,
@@ -269,10 +272,12 @@ def _metadata(world: World, chunk: Chunk) -> bytes:
             "rle": len(voxels.encode_rle(ids)),
             "glb": len(gltf.encode_glb(groups, chunk.origin, instances=trees)),
             "glb_quantized": len(
-                gltf.encode_glb(groups, chunk.origin, quantize=True, instances=trees)
+                gltf.encode_glb(groups, chunk.origin, quantize=True, instances=trees, step=step)
             ),
             "glb_meshopt": len(
-                gltf.encode_glb(groups, chunk.origin, compression="meshopt", instances=trees)
+                gltf.encode_glb(
+                    groups, chunk.origin, compression="meshopt", instances=trees, step=step
+                )
             ),
         },
     }
@@ -292,7 +297,16 @@ def _lod_metadata(world: World, chunk: Chunk) -> bytes:
 
     def glb(**options: Any) -> int:
         targets = chunk_mesh.lod_targets(chunk)
-        return len(gltf.encode_lod_glb(content, chunk.origin, chunk.spacing, targets, **options))
+        return len(
+            gltf.encode_lod_glb(
+                content,
+                chunk.origin,
+                chunk.spacing,
+                targets,
+                step=gltf.position_step(chunk.size),
+                **options,
+            )
+        )
 
     parts = chunk_mesh.lod_part_triangles(content)
     document = {

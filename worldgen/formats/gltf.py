@@ -61,7 +61,8 @@ its plain GLB is about half as large as with dense targets (with brotli, 1-2 % l
 meshopt they are dense int16 VEC3 (stride 8), compressed like the attributes (vertex codec, no
 filter): there the zero rows cost next to nothing and dense is smaller.
 Positions are in blocks relative to the origin; quantized, they are counts of half the
-chunk's step ``spacing * POSITION_STEP`` (1/512 of a cell, as at level 0), rounded to whole
+chunk's step ``spacing * position_step(N)`` (1/512 of a cell at N <= 32, 1/256 at N = 64, as
+at level 0), rounded to whole
 steps except where a vertex meets a finer chunk, so that quantized neighbours of every level
 pair join exactly (see :func:`encode_lod_glb`).
 
@@ -117,7 +118,27 @@ POSITION_STEP = GRID_CLEARANCE
 """Grid units per step of a quantised position: 1/512, the mesher's clearance from grid
 points, so no quantized vertex lands on a grid point. A power of two keeps dequantised
 positions exact; 1/1024 would overflow uint16 at N = 64 (64 * 1024 = 65,536), 1/512 fits
-chunks up to N = 127 and is finer than anyone sees (2 mm for 1 m voxels)."""
+chunks up to N = 127 and is finer than anyone sees (2 mm for 1 m voxels). A level-of-detail
+chunk counts half steps, twice as many: :func:`position_step` is the step of each chunk
+size."""
+
+
+def position_step(chunk_size: int) -> float:
+    """Grid units per step of a quantized position in chunks of ``chunk_size``.
+
+    :data:`POSITION_STEP`, doubled until a level-of-detail chunk's half steps fit uint16: a
+    LOD chunk counts ``2 * N / step`` half steps along an axis (``0..N`` cells, both ends
+    included), so N = 16 and 32 keep 1/512 (32,768 counts at N = 32), and N = 64 takes 1/256
+    (the same 32,768), at every level and in plain chunks alike, so that quantized
+    neighbours of every level pair still join exactly. There a vertex may round onto a grid
+    point (its clearance is 1/512): a triangle may then have no area, which nothing draws.
+    """
+    step = POSITION_STEP
+    while 2 * chunk_size / step > np.iinfo(np.uint16).max:
+        step *= 2
+    return step
+
+
 NORMAL_SCALE = 127  # normalised int8: -127..127 maps to -1..1
 
 GLB_MAGIC = 0x46546C67  # "glTF"
@@ -245,6 +266,7 @@ def encode_glb(
     compression: str = "none",
     instances: Sequence[Instances] = (),
     instancing: str = "nodes",
+    step: float = POSITION_STEP,
 ) -> bytes:
     """Encode a mesh, or groups of parts with materials, as GLB bytes placed at ``origin``.
 
@@ -267,6 +289,8 @@ def encode_glb(
     instancing : "nodes" or "gpu"
         How ``instances`` are drawn: a child node per instance (plain glTF), or
         EXT_mesh_gpu_instancing (required then).
+    step : float
+        Grid units per quantized step: :func:`position_step` of the chunk size.
 
     Returns
     -------
@@ -274,7 +298,7 @@ def encode_glb(
         A glTF 2.0 binary file.
     """
     groups = [Group.whole(content)] if isinstance(content, Mesh) else list(content)
-    grid = _Grid(POSITION_STEP, lod=False)
+    grid = _Grid(step, lod=False)
     return _encode(
         [LodPart("", groups)], origin, quantize, compression, grid, (), instances, instancing
     )
@@ -287,6 +311,7 @@ def encode_lod_glb(
     targets: Sequence[tuple[str, tuple[int, float]]],
     quantize: bool = False,
     compression: str = "none",
+    step: float = POSITION_STEP,
 ) -> bytes:
     """Encode the named parts of one level-of-detail chunk, some with the same morph targets.
 
@@ -300,14 +325,15 @@ def encode_lod_glb(
     finer neighbour on that face, and the plane it shares with that neighbour.
 
     Positions are in blocks (chunk-local, ``0..N * spacing``). Quantized, they are counts of
-    half the chunk's step ``spacing * POSITION_STEP`` (so up to N * 1024 counts: N <= 63),
-    rounded so that every level meets its neighbours' quantized vertices exactly:
+    half the chunk's step ``spacing * step`` (``step``: :func:`position_step` of the chunk
+    size, so that the ``2 * N / step`` half steps fit uint16), rounded so that every level
+    meets its neighbours' quantized vertices exactly:
 
     - to whole steps (even counts), what a neighbour of the same level or a coarser one's
       transition part rounds them to, except
     - a transition vertex on its ``fine_plane``, and a body vertex displaced by a target that
       lies on that target's plane after the displacement: to half steps, the finer level's
-      own step (``2**(k-1) * POSITION_STEP``), which the finer chunks round theirs to.
+      own step (``2**(k-1) * step``), which the finer chunks round theirs to.
 
     Morph displacements are signed int16 counts: the rounded displaced position less the
     rounded position.
@@ -321,7 +347,7 @@ def encode_lod_glb(
                 f"none (a part with a fine plane: none), got {sorted(counts)}",
                 parameter="morph",
             )
-    grid = _Grid(POSITION_STEP * _check_spacing(spacing) / 2, lod=True)
+    grid = _Grid(step * _check_spacing(spacing) / 2, lod=True)
     return _encode(parts, origin, quantize, compression, grid, tuple(targets))
 
 
