@@ -11,20 +11,23 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import functools
 import logging
+import math
 import threading
+import time
 import uuid
-from collections.abc import AsyncIterator, Callable
-from typing import TypeVar, cast
+from collections.abc import AsyncIterator, Callable, Coroutine
+from typing import Any, TypeVar, cast
 
 from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
 import worldgen
-from app import contract, errors
+from app import contract, disconnect, errors
 from app.fastpath import ChunkFastPath
 from app.legacy import LegacyRedirects
-from app.limits import BodySizeLimit
+from app.limits import BodySizeLimit, HeaderLimits
 from app.metrics import Metrics, RequestMetrics
 from app.routes import batch, chunks, columns, health, maps, meta, noise, pages, tiles, worlds
 from app.settings import Settings
@@ -41,17 +44,65 @@ MIB = 1 << 20
 T = TypeVar("T")
 
 
+READINESS_PROBE_SECONDS = 2.0
+"""The local tiers are probed again once their last probe is older than this (``/readyz``
+starts the probe and answers at once with what the last one found): a disk that failed at
+start-up is seen working once it works, and one that fails later is seen."""
+PROBE_TIMEOUT_SECONDS = 5.0
+"""A probe that has not answered by then counts as failed (a disk whose writes all wait)."""
+
+
 @dataclasses.dataclass
 class Readiness:
-    """What ``/readyz`` reports."""
+    """What ``/readyz`` reports, and the probe of the local tiers behind ``local_store``."""
 
+    probe: Callable[[], Coroutine[Any, Any, bool]] | None = None
     warmup: str = "pending"  # pending | running | done | failed
-    local_store: str = "unknown"  # unknown | ok | failed
+    local_store: str = "unknown"  # unknown | ok | failed: its latest probe
+    worked: bool = False  # the local tiers answered a probe since start-up
+    probed_at: float = -math.inf
+    _probing: asyncio.Task[None] | None = None
 
     @property
     def ready(self) -> bool:
-        """Warm-up done and the local tiers answered a probe."""
-        return self.warmup == "done" and self.local_store == "ok"
+        """Warm-up done and the local tiers answered a probe since start-up.
+
+        A local store that fails later shows in ``local_store`` and in its tier's breaker, but
+        keeps the replica ready: it goes on serving from memory and the shared tiers, as it
+        does through a Redis outage, rather than leave the load balancer's rotation."""
+        return self.warmup == "done" and self.worked
+
+    async def probe_now(self) -> None:
+        """Probe the local tiers and wait for the outcome (at start-up)."""
+        if self._probing is None:
+            self._probing = asyncio.create_task(self._run_probe())
+        await asyncio.shield(self._probing)
+
+    def refresh(self) -> None:
+        """Start a probe in the background if the last one is older than
+        ``READINESS_PROBE_SECONDS`` and none is running: a readiness check never waits for
+        a slow disk, and sees what the probe found at its next call."""
+        stale = time.monotonic() - self.probed_at >= READINESS_PROBE_SECONDS
+        if self.probe is not None and self._probing is None and stale:
+            self._probing = asyncio.create_task(self._run_probe())
+
+    async def _run_probe(self) -> None:
+        assert self.probe is not None
+        try:
+            works = await asyncio.wait_for(self.probe(), PROBE_TIMEOUT_SECONDS)
+        except TimeoutError:
+            log.error("local store probe had no answer within %g s", PROBE_TIMEOUT_SECONDS)
+            works = False
+        finally:
+            self._probing = None
+            self.probed_at = time.monotonic()
+        self.local_store = "ok" if works else "failed"
+        self.worked = self.worked or works
+
+    def stop(self) -> None:
+        """Cancel a probe still running (shut-down)."""
+        if self._probing is not None:
+            self._probing.cancel()
 
 
 def build_service(
@@ -110,7 +161,8 @@ async def _probe(stores: list[MemoryStore | DiskStore]) -> bool:
 
 async def _warm_up(app: FastAPI, settings: Settings, local: list[MemoryStore | DiskStore]) -> None:
     state: Readiness = app.state.readiness
-    state.local_store = "ok" if await _probe(local) else "failed"
+    state.probe = functools.partial(_probe, local)
+    await state.probe_now()
     if not settings.warmup:
         state.warmup = "done"
         return
@@ -166,14 +218,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         service, local = build_service(settings, app.state.metrics)
         app.state.service = service
         app.state.worlds = worlds.build_registry(settings, service.store)
+        app.state.world_limiter = worlds.build_limiter(settings)
         app.state.metrics.watch(service)
         warming = asyncio.create_task(_warm_up(app, settings, local))
         try:
             yield
         finally:
             warming.cancel()
+            app.state.readiness.stop()
             await service.close()
             await app.state.worlds.close()
+            await app.state.world_limiter.close()
 
     app = FastAPI(
         title="worldgen",
@@ -198,8 +253,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.readiness = Readiness()
     app.state.metrics = Metrics()
-    app.state.batch_slots = batch.BatchSlots(settings.batch_max_concurrent)
+    app.state.batch_slots = batch.batch_slots(settings.batch_max_concurrent)
     errors.install(app)
+    disconnect.install(app)
     contract.install(app, settings)
     for router in (
         chunks.router,
@@ -214,7 +270,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
     worlds.install(app, settings)
     pages.install(app)
-    # Innermost: CORS, the body limit and the request metrics wrap the fast path too.
+    # Innermost first: CORS, the body and header limits and the request metrics wrap the
+    # fast path too.
     if settings.fast_path:
         app.add_middleware(ChunkFastPath, fastapi_app=app)
     app.add_middleware(LegacyRedirects)
@@ -229,5 +286,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             max_age=86400,
         )
     app.add_middleware(BodySizeLimit, max_bytes=MAX_BODY_BYTES)
+    app.add_middleware(HeaderLimits)
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     return app

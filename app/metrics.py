@@ -43,11 +43,13 @@ class _ServiceCollector(Collector):
         overloads = CounterMetricFamily(
             "worldgen_overload_rejections", "Requests refused with 503 because the queue was full."
         )
-        overloads.add_metric([], float(self._service.counters.overloaded))
+        overloads.add_metric([], float(self._service.overloaded))
         yield overloads
         generations = CounterMetricFamily("worldgen_generations", "Chunks generated.")
         generations.add_metric([], float(self._service.counters.generations))
         yield generations
+        yield from _lane_metrics(self._service)
+        yield from _board_metrics(self._service)
         store = stats["store"]
         assert isinstance(store, dict)
         answers = CounterMetricFamily(
@@ -74,6 +76,56 @@ class _ServiceCollector(Collector):
         yield tier_errors
         yield corrupt
         yield breaker
+
+
+def _lane_metrics(service: ChunkService) -> Iterator[CounterMetricFamily | GaugeMetricFamily]:
+    """Each lane's admitted work now, its estimated milliseconds, and what it refused and made
+    wait (``worldgen.service.work.Lane``)."""
+    families: dict[str, CounterMetricFamily | GaugeMetricFamily] = {
+        "items": GaugeMetricFamily(
+            "worldgen_lane_items", "Work admitted (queued or running) now.", labels=["lane"]
+        ),
+        "cost_ms": GaugeMetricFamily(
+            "worldgen_lane_cost_ms",
+            "Estimated milliseconds of the work admitted now.",
+            labels=["lane"],
+        ),
+        "refused": CounterMetricFamily(
+            "worldgen_lane_refused",
+            "Work refused (503) because the lane was full.",
+            labels=["lane"],
+        ),
+        "waited": CounterMetricFamily(
+            "worldgen_lane_waited",
+            "Work of batches that waited in line for room.",
+            labels=["lane"],
+        ),
+        "cancelled": CounterMetricFamily(
+            "worldgen_lane_cancelled",
+            "Work cancelled before it started: nobody waited for it.",
+            labels=["lane"],
+        ),
+    }
+    for lane in service.lanes:
+        stats = lane.stats()
+        for name, family in families.items():
+            value = stats[name]
+            assert isinstance(value, int | float)
+            family.add_metric([lane.name], float(value))
+    yield from families.values()
+
+
+def _board_metrics(service: ChunkService) -> Iterator[CounterMetricFamily]:
+    """Work started and joined (single flight) by the service's board."""
+    counters = service.board.counters
+    started = CounterMetricFamily("worldgen_work_started", "Work started (not joined).")
+    started.add_metric([], float(counters.started))
+    joined = CounterMetricFamily(
+        "worldgen_work_joined", "Requests that joined identical work already in flight."
+    )
+    joined.add_metric([], float(counters.joined))
+    yield started
+    yield joined
 
 
 class _FastPathCollector(Collector):

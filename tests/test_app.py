@@ -3,22 +3,26 @@
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import gzip
 import json
 import logging
 import socket
+import sqlite3
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import brotli
+import diskcache
 import numpy as np
 import pytest
 import zstandard
 from fastapi.testclient import TestClient
 from urls import world_url
 
-from app.main import create_app
+from app.main import READINESS_PROBE_SECONDS, create_app
 from app.settings import Settings
 from app.urls import GENERATOR
 from worldgen import World
@@ -90,6 +94,52 @@ def test_head_sends_the_headers_without_the_body(client: TestClient) -> None:
     assert head.content == b""
     assert head.headers["content-length"] == str(len(get.content))
     assert head.headers["etag"] == get.headers["etag"]
+
+
+def test_every_get_route_answers_head() -> None:
+    routes = create_app(Settings(warmup=False)).routes
+    methods: dict[str, set[str]] = {}
+    for route in routes:
+        methods.setdefault(getattr(route, "path", ""), set()).update(
+            getattr(route, "methods", None) or set()
+        )
+    assert sorted(path for path, known in methods.items() if "GET" in known) != []
+    assert (
+        sorted(path for path, known in methods.items() if known & {"GET", "HEAD"} == {"GET"}) == []
+    )
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/healthz",
+        "/v1/info",
+        "/metrics",
+        f"{world_url(5)}/map.png?size=64",
+        "/v1/g/{generator}/noise/perlin.png?size=64",
+    ],
+)
+def test_head_answers_what_get_does_without_the_body(client: TestClient, path: str) -> None:
+    path = path.replace("{generator}", str(GENERATOR))
+    plain = {"Accept-Encoding": "identity"}
+    get = client.get(path, headers=plain)
+    head = client.head(path, headers=plain)
+    assert (head.status_code, get.status_code) == (200, 200)
+    assert head.content == b""
+    assert head.headers["content-type"] == get.headers["content-type"]
+    if path != "/metrics":  # its counters move between the two requests
+        assert head.headers["content-length"] == str(len(get.content))
+
+
+def test_head_of_a_custom_world(client: TestClient) -> None:
+    body = {**presets.get("default").to_json(), "name": "headed"}
+    created = client.post("/v1/worlds", json=body)
+    assert created.status_code == 201
+    url = created.headers["location"]
+    get, head = client.get(url), client.head(url)
+    assert (head.status_code, head.content) == (200, b"")
+    assert head.headers["etag"] == get.headers["etag"]
+    assert head.headers["content-length"] == str(len(get.content))
 
 
 def test_server_timing_on_a_miss(client: TestClient) -> None:
@@ -326,6 +376,9 @@ def test_an_overloaded_request_is_looked_up_and_counted_once(
         assert stats["store"]["answered"]["miss"] == len(paths)
         metrics = client.get("/metrics").text
     assert f"worldgen_overload_rejections_total {len(refused)}.0" in metrics
+    assert f'worldgen_lane_refused_total{{lane="chunks"}} {len(refused)}.0' in metrics
+    assert 'worldgen_lane_refused_total{lane="background"} 0.0' in metrics
+    assert f"worldgen_work_started_total {len(paths) - len(refused)}.0" in metrics
     assert f"worldgen_http_fast_path_responses_total {len(paths) if fast_path else 0}.0" in metrics
 
 
@@ -434,8 +487,8 @@ def test_presets_materials_and_info(client: TestClient) -> None:
     assert palette == [m.to_json() for m in materials.PALETTE]
     info = client.get("/v1/info").json()
     assert info["chunk_size"] == 32
-    assert info["generator_version"] == "4"
-    assert info["generators"] == [4]
+    assert info["generator_version"] == "5"
+    assert info["generators"] == [5]
     assert set(info["formats"]) == set(FORMATS)
     assert info["limits"]["batch_max_chunks"] == 256
     assert info["bounds"]["y"]["flat"] == [-64, 64]
@@ -473,6 +526,9 @@ def test_metrics_cover_requests_stages_tiers_and_queue(client: TestClient) -> No
     assert 'worldgen_cache_answers_total{tier="miss"} 1.0' in text
     assert "worldgen_queue_depth 0.0" in text
     assert "worldgen_overload_rejections_total 0.0" in text
+    assert 'worldgen_lane_items{lane="chunks"} 0.0' in text
+    assert 'worldgen_lane_cost_ms{lane="background"} 0.0' in text
+    assert "worldgen_work_joined_total 0.0" in text
     assert 'worldgen_store_errors_total{tier="disk"} 0.0' in text
 
 
@@ -507,14 +563,57 @@ def test_healthz(client: TestClient) -> None:
     assert client.get("/healthz").json() == {"status": "ok"}
 
 
+def _hold_disk_write_lock(cache_dir: Path) -> sqlite3.Connection:
+    """Take the disk cache's SQLite write lock from here (``rollback`` and ``close`` release
+    it): the tier's writes fail (its busy timeout) while it is held, as on a full or stalled
+    disk; reads go on."""
+    database = sqlite3.connect(cache_dir / "cache.db", check_same_thread=False)
+    database.execute("BEGIN EXCLUSIVE")
+    return database
+
+
+@contextlib.contextmanager
+def _disk_write_lock(cache_dir: Path) -> Iterator[None]:
+    database = _hold_disk_write_lock(cache_dir)
+    with contextlib.closing(database):
+        yield
+        database.rollback()
+
+
+def _readiness_until(client: TestClient, local_store: str) -> Any:
+    """``/readyz`` once its ``local_store`` reads ``local_store`` (the probe repeats every
+    ``READINESS_PROBE_SECONDS``)."""
+    deadline = time.monotonic() + 10 * READINESS_PROBE_SECONDS
+    while True:
+        answer = client.get("/readyz")
+        if answer.json()["local_store"] == local_store:
+            return answer
+        assert time.monotonic() < deadline, answer.json()
+        time.sleep(0.1)
+
+
+def test_readiness_probes_the_disk_again(tmp_path: Path) -> None:
+    cache_dir = tmp_path / "cache"
+    diskcache.Cache(cache_dir).close()
+    held = _hold_disk_write_lock(cache_dir)
+    with contextlib.closing(held), _client(tmp_path) as client:
+        refused = _readiness_until(client, "failed")  # a disk failing at start-up keeps it out
+        assert refused.status_code == 503
+        held.rollback()
+        assert _readiness_until(client, "ok").status_code == 200  # ... until it works
+        with _disk_write_lock(cache_dir):
+            failing = _readiness_until(client, "failed")  # failing later shows ...
+            assert failing.status_code == 200  # ... and it goes on serving from memory
+            assert client.get(f"{world_url(1)}/chunks/0/0/0.rle").status_code == 200
+        assert _readiness_until(client, "ok").status_code == 200
+
+
 def test_readiness_waits_for_warm_up(tmp_path: Path) -> None:
     settings = Settings(cache_dir=tmp_path / "cache", warmup=True)
     with TestClient(create_app(settings)) as client:
         first = client.get("/readyz")
         assert first.status_code == 503
         assert first.json()["warmup"] in ("pending", "running")
-        import time
-
         deadline = time.monotonic() + 300
         while client.get("/readyz").status_code != 200:
             assert time.monotonic() < deadline

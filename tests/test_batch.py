@@ -40,6 +40,8 @@ QUIET_SECONDS = 1.5
 """The server counts as done generating once its generation count held still this long."""
 QUIET_TIMEOUT_SECONDS = 120.0
 POLL_SECONDS = 0.1
+SEND_TIMEOUT_SECONDS = 2.0
+"""The send timeout of the server whose stalled readers are let go."""
 RECEIVE_BUFFER_BYTES = 4096
 """The slow clients' socket receive buffer: they take in almost nothing."""
 REQUEST_TIMEOUT_SECONDS = 60.0
@@ -106,12 +108,58 @@ def _grid(count: int) -> list[list[int]]:
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     process = worldgen_server(
         tmp_path_factory.mktemp("batch-server"),
-        settings={"WORLDGEN_GENERATION_THREADS": "2", "WORLDGEN_DISK_CACHE_MB": "0"},
+        settings={
+            "WORLDGEN_GENERATION_THREADS": "2",
+            "WORLDGEN_DISK_CACHE_MB": "0",
+            # The stalled readers here must hold their slots for the whole test.
+            "WORLDGEN_BATCH_SEND_TIMEOUT_SECONDS": str(10 * REQUEST_TIMEOUT_SECONDS),
+        },
     )
     process.start()
     try:
         yield process
     finally:
+        process.stop()
+
+
+@pytest.mark.slow
+def test_readers_that_stop_reading_lose_their_slots_after_the_send_timeout(
+    tmp_path: Path,
+) -> None:
+    process = worldgen_server(
+        tmp_path,
+        settings={
+            "WORLDGEN_GENERATION_THREADS": "2",
+            "WORLDGEN_DISK_CACHE_MB": "0",
+            "WORLDGEN_BATCH_SEND_TIMEOUT_SECONDS": str(SEND_TIMEOUT_SECONDS),
+        },
+    )
+    process.start()
+    chunks = _grid(CHUNKS_PER_BATCH)
+    opened = [_open_slow_batch(process.port, seed, chunks) for seed in range(SLOW_BATCHES)]
+    try:
+        assert [status for _, status in opened] == [200] * SLOW_BATCHES
+        full = httpx.post(
+            f"{process.url}{world_url(7)}/batch",
+            json={"format": "rle", "chunks": [[0, 0, 0]]},
+            timeout=REQUEST_TIMEOUT_SECONDS,
+        )
+        assert full.status_code == 503  # every slot is held by a reader that does not read
+        # Each stalled stream ends once a frame waited the send timeout, though its client
+        # keeps the connection open and still reads nothing: the slots are free again.
+        deadline = time.monotonic() + REQUEST_TIMEOUT_SECONDS
+        while process.log_text().count("for the client to read") < SLOW_BATCHES:
+            assert time.monotonic() < deadline, process.log_text()[-2000:]
+            time.sleep(POLL_SECONDS)
+        probe = httpx.post(
+            f"{process.url}{world_url(7)}/batch",
+            json={"format": "rle", "chunks": [[0, 0, 0]]},
+            timeout=REQUEST_TIMEOUT_SECONDS,
+        )
+        assert probe.status_code == 200, "the stalled readers still hold the slots"
+    finally:
+        for connection, _ in opened:
+            connection.close()
         process.stop()
 
 

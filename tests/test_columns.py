@@ -19,7 +19,7 @@ from worldgen.errors import ChunkOutOfBounds, InvalidArgumentType, LevelOutOfRan
 from worldgen.formats.chunk_mesh import water_mesh
 from worldgen.mesh import lod_mesh
 from worldgen.service import ChunkService
-from worldgen.service.columns import ColumnRequest, fetch_columns, prepare_columns
+from worldgen.service.columns import PRIOR_MS, ColumnRequest, fetch_columns, prepare_columns
 from worldgen.store import MemoryStore, TieredStore
 from worldgen.terrain import Chunk, materials, presets
 from worldgen.terrain import world as world_module
@@ -463,13 +463,17 @@ async def test_concurrent_identical_requests_compute_once() -> None:
 
 
 @pytest.mark.anyio
-async def test_too_many_computations_raise_overloaded() -> None:
+async def test_regions_wait_their_turn_until_the_line_is_full() -> None:
     service = ChunkService(TieredStore(memory=MemoryStore()), workers=1, queue_limit=2)
+    lane = service.background_lane
+    lane.line_budget_ms = 2 * PRIOR_MS["region"]  # two regions may wait, before any is measured
     requests = [ColumnRequest(3, 3, i, 0, "region", "json") for i in range(6)]
     outcomes = await asyncio.gather(
         *(fetch_columns(service, prepare_columns(r)) for r in requests), return_exceptions=True
     )
     await service.close()
     rejected = [outcome for outcome in outcomes if isinstance(outcome, Overloaded)]
-    assert len(rejected) == 4
+    assert len(rejected) == 2  # two admitted, two waited in line, two found the line full
     assert all(outcome.retry_after > 0 for outcome in rejected)
+    assert (lane.counters.admitted, lane.counters.waited) == (4, 2)
+    assert service.overloaded == 2

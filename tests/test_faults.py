@@ -38,12 +38,10 @@ import asyncio
 import contextlib
 import dataclasses
 import itertools
-import json
 import os
 import random
 import re
 import signal
-import socket
 import sqlite3
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine, Iterator
@@ -53,14 +51,12 @@ from typing import Any
 import httpx
 import pytest
 from conftest import REDIS_BINARY, RedisServer, unavailable, worldgen_server
+from server_support import Reference, first_views, open_slow_batch, rss_mib, worker_pids
 from urls import world_url
 
-from app.urls import pinned_world, templates_of
-from worldgen import World
-from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.store.breaker import DEFAULT_COOLDOWN_SECONDS, DEFAULT_FAILURE_THRESHOLD
 from worldgen.tools import loadtest
-from worldgen.tools.loadtest import LoadTest, Player, Results
+from worldgen.tools.loadtest import LoadTest, Results
 from worldgen.tools.servers import ServerProcess
 
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
@@ -84,9 +80,6 @@ REPLACEMENT_TIMEOUT_SECONDS = 60.0
 """A killed worker's replacement loads every kernel from numba's cache before it is ready."""
 SLOW_BATCHES = 8
 """Slow batch clients: the per-process cap, so none may be refused whichever worker each meets."""
-SLOW_BATCH_PRESET = "caves"
-"""Its GLBs at cy = -1 are 70 to 150 KB: the biggest chunks a client can ask."""
-RECEIVE_BUFFER_BYTES = 4096
 PIN_TIMEOUT_SECONDS = 60.0
 """How long to keep opening connections until one reaches each worker (the kernel picks which
 worker accepts; a worker that is still starting accepts none)."""
@@ -100,17 +93,19 @@ QUEUE_LIMIT = 64
 """Each worker's generation queue: more than the players' requests in flight (4 each), the
 checker's one and every slow batch's window (2 per generation thread) all at one worker, so
 the queue cannot fill, and a 503 without a fault would be a bug."""
-WORKER_RSS_BOUND_MIB = 400.0
+WORKER_RSS_BOUND_MIB = 450.0
 """RSS of each worker at any moment: ~285 MiB once warm (numba, numpy, the kernels), the full
 64 MiB memory tier, and ~50 MiB for generation and write-behind buffers, each slow batch's
-window and allocator slack. Measured: at most 360 MiB; without the batch window, 427 MiB."""
-REDIS_STALL_P99_BOUND_MS = 500.0
-"""What a Redis stall may add to the baseline's p99 under the same load. The issue aims at a p99
-under 250 ms during a stall; here the first requests of the stall each wait for Redis timeouts
-in a row (0.1 s each: the lookup, then the fleet lock) until their worker's breakers open, so on
-a quiet machine the stall added 79 to 346 ms over runs, and a p99 of 3 requests in 324 is
-the spread of those first few. The bound is twice the aim: it fails the old 0.5 s timeouts, under
-which such a request waits a second or more, without failing on the run-to-run spread."""
+window and allocator slack. Measured: at most 360 MiB with one generation thread; with the
+chunk lane's and the background lane's threads (``worldgen.service.work``; the slow batches'
+chunks run on the second) 381 to 400 MiB."""
+REDIS_STALL_P99_BOUND_MS = 250.0
+"""What a Redis stall may add to the baseline's p99 under the same load: the issue's aim. The
+first requests of the stall wait for the lookup's Redis timeout (0.1 s) until their worker's
+read breaker opens; the fleet lock, on the same Redis, is not tried while it is open
+(``ChunkService``), so no request waits for a second timeout. Measured: the stall phase's p99
+at 243 and 394 ms against the baseline's 412 and 521 (the cold players' own load); with the
+lock still tried, the stall added 79 to 346 ms."""
 FAILURES_BEFORE_OPEN_BOUND = 2 * (
     DEFAULT_FAILURE_THRESHOLD + PLAYERS * loadtest.REQUESTS_IN_FLIGHT_PER_PLAYER
 )
@@ -213,20 +208,6 @@ class Scenario:
 # --- processes ------------------------------------------------------------------------------
 
 
-def worker_pids(master: int) -> list[int]:
-    """The uvicorn worker processes of ``master`` (its spawned children; not the tracker)."""
-    children: list[int] = []
-    for task in Path(f"/proc/{master}/task").iterdir():
-        with contextlib.suppress(OSError):
-            children += [int(pid) for pid in (task / "children").read_text().split()]
-    workers = []
-    for pid in children:
-        with contextlib.suppress(OSError):
-            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
-                workers.append(pid)
-    return sorted(workers)
-
-
 def worker_of(connection: httpx.Response, workers: list[int]) -> int | None:
     """Which of ``workers`` holds the server side of the connection ``connection`` came on:
     the socket whose inode ``/proc/net/tcp`` lists for that pair of ports."""
@@ -277,42 +258,6 @@ async def all_ready(pinned: list[httpx.AsyncClient]) -> bool:
     """Whether ``/readyz`` is 200 on every pinned connection (so in every worker)."""
     answers = [await client.get("/readyz") for client in pinned]
     return all(answer.status_code == 200 for answer in answers)
-
-
-def rss_mib(pid: int) -> float | None:
-    """Resident memory of ``pid`` in MiB, or None once it is gone."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return None
-    found = re.search(r"^VmRSS:\s+(\d+) kB", status, flags=re.MULTILINE)
-    return int(found.group(1)) / 1024 if found else None
-
-
-# --- the library's bytes --------------------------------------------------------------------
-
-CHUNK_PATH = re.compile(
-    r"^/v1/g/\d+/worlds/([\w@]+)/(-?\d+)/chunks/(-?\d+)/(-?\d+)/(-?\d+)\.(\w+)$"
-)
-
-
-@dataclasses.dataclass
-class Reference:
-    """The library's bytes of chunk paths, computed once each."""
-
-    worlds: dict[tuple[str, int], World] = dataclasses.field(default_factory=dict)
-    known: dict[str, bytes] = dataclasses.field(default_factory=dict)
-
-    def of(self, path: str) -> bytes:
-        if path not in self.known:
-            found = CHUNK_PATH.match(path)
-            assert found is not None, path
-            name = found.group(1)
-            seed, cx, cy, cz = (int(part) for part in found.groups()[1:5])
-            world = self.worlds.setdefault((name, seed), World(seed, name))
-            chunk = world.chunk(cx, cy, cz)
-            self.known[path] = encode_chunk(world, chunk, get_format(found.group(6))).data
-        return self.known[path]
 
 
 # --- the phase's companions -----------------------------------------------------------------
@@ -384,12 +329,6 @@ async def watch(
             await asyncio.wait_for(stop.wait(), POLL_SECONDS)
 
 
-def first_views(test: LoadTest) -> list[str]:
-    """Every chunk the players of ``test`` ask for where they start."""
-    template = templates_of(pinned_world(test.preset), test.seed)["chunk"]
-    return sorted({path for i in range(test.players) for path in Player(test, i, template).view()})
-
-
 async def run_phase(
     server: ServerProcess,
     phase: Phase,
@@ -420,24 +359,6 @@ async def run_phase(
 
 
 # --- faults ---------------------------------------------------------------------------------
-
-
-def open_slow_batch(port: int, seed: int) -> tuple[socket.socket, int]:
-    """Send a 256-chunk batch of big chunks and read only its status line."""
-    chunks = [[x, -1, z] for x in range(16) for z in range(16)]
-    body = json.dumps({"format": "glb", "chunks": chunks}).encode()
-    connection = socket.socket()
-    connection.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
-    connection.settimeout(REQUEST_TIMEOUT_SECONDS)
-    connection.connect(("127.0.0.1", port))
-    connection.sendall(
-        f"POST {world_url(seed, pinned_world(SLOW_BATCH_PRESET))}/batch HTTP/1.1\r\n"
-        "Host: 127.0.0.1\r\n"
-        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n".encode()
-        + body
-    )
-    status_line = connection.recv(64).split(b"\r\n", 1)[0]
-    return connection, int(status_line.split()[1])
 
 
 @contextlib.asynccontextmanager
@@ -503,6 +424,14 @@ async def play(server: ServerProcess, cache_dir: Path, redis: RedisServer) -> Sc
                 for z, client in enumerate(pinned):
                     path = f"{world_url(PROBE_SEED)}/chunks/{x}/0/{z}.voxels"
                     response = await client.get(path)
+                    if response.status_code == 503:  # judged with the checker's 503s
+                        recovery.checker_503s.append(
+                            {
+                                "retry-after": response.headers.get("Retry-After", ""),
+                                "type": response.json().get("type", ""),
+                            }
+                        )
+                        continue
                     recovery.checked += 1
                     if response.content != await asyncio.to_thread(reference.of, path):
                         recovery.wrong.append(path)

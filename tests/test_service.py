@@ -53,7 +53,7 @@ async def test_fifty_concurrent_identical_requests_generate_once(service: ChunkS
     request = ChunkRequest(seed=5, cx=1, cy=0, cz=-2, fmt="voxels")
     results = await asyncio.gather(*(service.get(request) for _ in range(50)))
     assert service.counters.generations == 1
-    assert service.counters.joined == 49
+    assert service.board.counters.joined == 49
     assert len({r.data for r in results}) == 1
     expected = World(5).chunk(1, 0, -2).materials
     assert np.array_equal(voxels.decode_raw(results[0].data, 32), expected)
@@ -93,7 +93,7 @@ async def test_a_full_queue_raises_overloaded(tmp_path: Path) -> None:
     rejected = [o for o in outcomes if isinstance(o, Overloaded)]
     assert len(rejected) == 4
     assert all(o.retry_after > 0 for o in rejected)
-    assert service.counters.overloaded == 4
+    assert service.overloaded == 4
     assert service.queue_depth == 0
 
 
@@ -244,7 +244,7 @@ async def test_generation_goes_on_when_redis_is_down(
     await service.close()
 
 
-async def test_a_stalled_redis_costs_the_fleet_lock_a_few_timeouts_only(
+async def test_a_stalled_redis_is_not_asked_for_the_fleet_lock_once_its_reads_fail(
     tmp_path: Path, redis_server: RedisServer
 ) -> None:
     service = _replica(tmp_path, "a", redis_server.url)
@@ -257,9 +257,11 @@ async def test_a_stalled_redis_costs_the_fleet_lock_a_few_timeouts_only(
             result = await service.get(ChunkRequest(seed=14, cx=i, cy=0, cz=0, fmt="voxels"))
             durations.append(loop.time() - started)
             assert result.cache == "miss"
-        # The breaker opens after a few failures: later misses no longer wait on Redis.
-        assert service.fleet_lock is not None
-        assert service.fleet_lock.breaker.state.value == "open"
+        # The store's read breaker opens after three failed lookups: from then on a miss
+        # does not wait for the lock's timeout on the same Redis either.
+        assert service.store.breaker("redis").state.value == "open"
+        assert service.counters.lock_errors <= 2
+        assert service.counters.lock_skipped == 8 - service.counters.lock_errors
         assert max(durations[-3:]) < 0.2
     finally:
         redis_server.resume()

@@ -10,8 +10,13 @@ Memory stays bounded whatever the client's pace:
   slowly slows its own batch down instead of making the server hold the whole batch.
 - **A cap on batches**: one process streams at most ``batch_max_concurrent`` batches at once;
   beyond that a batch is refused with 503 and ``Retry-After`` before anything is generated.
-  With the defaults the batches' windows together use at most half of the generation queue,
-  so plain chunk requests still get in.
+- **Its own lane**: a batch's chunks wait in line on the service's background lane
+  (``ChunkService.fetch(..., bulk=True)``), whose threads yield the cores to the chunk lane's,
+  so batches neither fail chunk by chunk when the service is busy nor take the room of plain
+  chunk requests.
+- **A bound on stalled readers**: a frame that cannot be sent within
+  ``batch_send_timeout_seconds`` (the client stopped reading, its socket buffers are full) ends
+  the stream and frees its slot, so clients that never read cannot hold every slot.
 - **A bounded body**: a body holding more coordinate lists than a batch may is refused (413)
   before it is parsed into Python objects (``BatchRoute``); the model bounds the list too.
 """
@@ -19,13 +24,14 @@ Memory stays bounded whatever the client's pace:
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator, Callable, Iterator
+import logging
+from collections.abc import AsyncGenerator, AsyncIterator, Callable, Iterator
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, field_validator
-from starlette.types import Receive, Scope, Send
+from starlette.types import Message, Receive, Scope, Send
 
 from app.dependencies import SeedPath, get_service, get_settings
 from app.errors import PROBLEM_RESPONSE, problem_of
@@ -33,12 +39,15 @@ from app.routing import StrictQueryRoute
 from app.settings import Settings
 from app.urls import WORLD_PREFIX
 from app.world_ref import WorldRef, resolve, versioned_world
-from worldgen.errors import Overloaded, WorldgenError
+from worldgen.errors import WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
 from worldgen.formats.chunk import FORMATS, check_faces_option, get_format
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
+from worldgen.service.work import Slots
 from worldgen.service.worlds import WORLD_ID
 from worldgen.terrain.lod import FACES, MAX_LOD
+
+log = logging.getLogger("app.batch")
 
 CONCURRENCY_PER_WORKER = 2
 """Chunks of one batch in flight per generation thread: keeps every thread busy without
@@ -160,46 +169,55 @@ class BatchRoute(StrictQueryRoute):
         return bounded
 
 
-class BatchSlots:
-    """The batches this process streams at once; single-threaded (the event loop's)."""
-
-    def __init__(self, limit: int) -> None:
-        self.limit = limit
-        self.active = 0
-
-    def take(self) -> None:
-        """Count one more batch, or raise ``Overloaded`` (503, Retry-After) at the limit."""
-        if self.active >= self.limit:
-            raise Overloaded(
-                f"{self.active} batches are being streamed (limit {self.limit}); retry shortly",
-                retry_after=BATCH_RETRY_SECONDS,
-            )
-        self.active += 1
-
-    def give_back(self) -> None:
-        """The batch ended (sent, failed or abandoned by its client)."""
-        self.active -= 1
-
-
-async def get_batch_slots(request: Request) -> BatchSlots:
+async def get_batch_slots(request: Request) -> Slots:
     """The process's batch slots (made by ``create_app``)."""
-    slots: BatchSlots = request.app.state.batch_slots
+    slots: Slots = request.app.state.batch_slots
     return slots
 
 
-class _SlotStream(StreamingResponse):
-    """A streaming response that gives its batch slot back however it ends."""
+def batch_slots(limit: int) -> Slots:
+    """The slots of ``limit`` batch streams at once."""
+    return Slots("batches being streamed", limit, BATCH_RETRY_SECONDS)
 
-    def __init__(self, content: AsyncIterator[bytes], slots: BatchSlots) -> None:
+
+class _SlotStream(StreamingResponse):
+    """A streaming response that gives its batch slot back however it ends, and ends when a
+    frame cannot be sent within ``send_timeout`` seconds (a client that stopped reading)."""
+
+    def __init__(self, content: AsyncIterator[bytes], slots: Slots, send_timeout: float) -> None:
         # Frames go out as chunks complete: ask proxies (nginx) not to buffer them.
         super().__init__(content, media_type=MEDIA_TYPE, headers={"X-Accel-Buffering": "no"})
         self._slots = slots
+        self._send_timeout = send_timeout
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        async def bounded_send(message: Message) -> None:
+            try:
+                await asyncio.wait_for(send(message), self._send_timeout)
+            except TimeoutError:
+                raise _StalledReader from None
+
         try:
-            await super().__call__(scope, receive, send)
+            await super().__call__(scope, receive, bounded_send)
+        except* _StalledReader:
+            log.warning(
+                "batch stream to %s ended: a frame waited %g s for the client to read",
+                _client(scope),
+                self._send_timeout,
+            )
         finally:
             self._slots.give_back()
+            if isinstance(self.body_iterator, AsyncGenerator):
+                await self.body_iterator.aclose()  # its chunks in flight are let go now
+
+
+class _StalledReader(Exception):
+    """A frame of a batch stream could not be sent in time."""
+
+
+def _client(scope: Scope) -> str:
+    client = scope.get("client")
+    return f"{client[0]}:{client[1]}" if client else "a client"
 
 
 router = APIRouter(tags=["chunks"], route_class=BatchRoute)
@@ -247,7 +265,7 @@ async def _frame(
             faces=None if batch.faces is None else tuple(batch.faces),
             instancing=batch.instancing,
         )
-        result: ChunkResult = await service.get(request)
+        result: ChunkResult = await service.get(request, bulk=True)
     except WorldgenError as error:
         problem = problem_of(error)
         return False, encode_frame({**header, "status": problem["status"], "problem": problem})
@@ -305,7 +323,7 @@ async def _stream(
     world: WorldRef,
     service: ChunkService,
     settings: Settings,
-    slots: BatchSlots,
+    slots: Slots,
 ) -> StreamingResponse:
     if len(batch.chunks) > settings.batch_max_chunks:
         raise HTTPException(
@@ -318,7 +336,9 @@ async def _stream(
         faces = check_faces_option(batch.format, batch.lod, ordered)
         batch = batch.model_copy(update={"faces": list(faces)})
     slots.take()
-    return _SlotStream(_frames(service, seed, batch, world), slots)
+    return _SlotStream(
+        _frames(service, seed, batch, world), slots, settings.batch_send_timeout_seconds
+    )
 
 
 @router.post(
@@ -334,7 +354,7 @@ async def post_batch(
     batch: ChunkList,
     service: Annotated[ChunkService, Depends(get_service)],
     settings: Annotated[Settings, Depends(get_settings)],
-    slots: Annotated[BatchSlots, Depends(get_batch_slots)],
+    slots: Annotated[Slots, Depends(get_batch_slots)],
 ) -> StreamingResponse:
     return await _stream(seed, batch, world, service, settings, slots)
 
@@ -354,7 +374,7 @@ async def post_legacy_batch(
     batch: BatchRequest,
     service: Annotated[ChunkService, Depends(get_service)],
     settings: Annotated[Settings, Depends(get_settings)],
-    slots: Annotated[BatchSlots, Depends(get_batch_slots)],
+    slots: Annotated[Slots, Depends(get_batch_slots)],
 ) -> StreamingResponse:
     world = await resolve(request, batch.preset, batch.world)
     chunks = ChunkList.model_validate(batch.model_dump(exclude={"preset", "world"}))

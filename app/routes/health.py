@@ -30,9 +30,13 @@ add_get_and_head(
 
 async def readyz(request: Request) -> JSONResponse:
     """200 once warm-up is done and the local tiers answered a probe; the body lists each
-    tier's breaker state. A Redis outage shows here but keeps 200: taking every replica out of
-    the load balancer at once would turn a cache outage into a full outage."""
+    tier's breaker state and the local tiers' latest probe (``app.main.Readiness``: probed
+    again in the background every few seconds; this answers at once with the latest). A
+    Redis outage, or a local disk failing after start-up, shows here but keeps 200: taking
+    replicas out of the load balancer for a cache that fails would turn a cache outage into
+    a full outage."""
     state = request.app.state.readiness
+    state.refresh()
     service = request.app.state.service
     tiers: dict[str, Any] = {
         name: service.store.breaker_state(name).value for name in service.store.tier_names

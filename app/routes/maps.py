@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, Request, Response
 
 from app import urls
 from app.dependencies import MapQuery, SeedPath, get_service, map_query
+from app.disconnect import while_connected
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_redirect, head_or_get
@@ -69,7 +70,7 @@ async def get_map(
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
-    result = await service.fetch_map(prepared)
+    result = await while_connected(request, service.fetch_map(prepared))
     headers["X-Cache"] = result.cache
     return head_or_get(request.method, result.data, "image/png", headers)
 

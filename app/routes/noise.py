@@ -11,6 +11,7 @@ from fastapi import APIRouter, Depends, Path, Query, Request, Response
 
 from app import urls
 from app.dependencies import get_service
+from app.disconnect import while_connected
 from app.errors import PROBLEM_RESPONSE
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_redirect, head_or_get
@@ -163,7 +164,7 @@ async def get_noise_texture(
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
-    result = await fetch_texture(service.store, prepared)
+    result = await while_connected(request, fetch_texture(service, prepared))
     headers["X-Cache"] = result.cache
     return head_or_get(request.method, result.data, result.content_type, headers)
 

@@ -20,6 +20,7 @@ from fastapi.responses import JSONResponse
 
 from app import urls
 from app.dependencies import SeedPath, get_service, get_settings
+from app.disconnect import while_connected
 from app.errors import PROBLEM_RESPONSE, redirect_problem
 from app.negotiation import none_match
 from app.responses import IMMUTABLE, canonical_path, canonical_redirect, head_or_get
@@ -130,7 +131,7 @@ async def get_tile(
     headers = {"ETag": prepared.etag, "Cache-Control": IMMUTABLE}
     if none_match(request.headers.get("if-none-match"), prepared.etag):
         return Response(status_code=304, headers=headers)
-    result = await service.fetch_tile(prepared)
+    result = await while_connected(request, service.fetch_tile(prepared))
     headers["X-Cache"] = result.cache
     return head_or_get(request.method, result.data, PNG, headers)
 

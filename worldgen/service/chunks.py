@@ -5,44 +5,51 @@ Both the HTTP service and the CLI's pre-generation call this; it knows nothing o
 The path of a request::
 
     prepare(request)   validate (library errors), key and ETag: no I/O, microseconds
-    fetch(prepared)    store lookup: memory -> disk -> Redis (a hit says which tier)
-                       miss: single flight -> fleet lock (optional) -> worker pool
-                       -> generate, mesh, encode, compress -> store put
+    fetch(prepared)    single flight -> store lookup: memory -> disk -> Redis (a hit says
+                       which tier) -> miss: admitted to the chunk lane -> fleet lock
+                       (optional) -> generate, mesh, encode, compress -> store put
 
-Single flight: concurrent requests for one key in this process share one generation; the
-others await its result. A request joins a generation in flight before it asks the store and
-again after the store missed, and the store asks its fastest tier once more after a miss in
-the slower ones, so a generation that finished during a slow (Redis) lookup is found, not
-repeated: a generation is in the in-flight table until its value is in the fastest tier.
-Generation runs as a task of its own, so a caller that goes away (a client disconnecting)
-does not cancel it: the result is still stored for the next one. A generation that fails with
-an unexpected exception (not a library error) after its last caller left is logged once; its
-callers, while there are any, get the exception instead.
+Every piece of work (chunks, maps, tiles here; textures, column indexes, regions, height tiles
+and column batches in their modules) is shared and admitted by one primitive, the service's
+:class:`worldgen.service.work.WorkBoard` (``board``): concurrent
+requests for one key in this process share one computation; a request joins it before it asks
+the store and again after the store missed, and the store asks its fastest tier once more
+after a miss in the slower ones, so a computation that finished during a slow (Redis) lookup is
+found, not repeated. A computation runs as a task of its own: a caller that goes away does not
+cancel it while others wait; the last one to go cancels it if it has not started (nobody waits
+for it). One that fails with an unexpected exception after its last caller left is logged once.
 
-Bounded work: at most ``queue_limit`` generations are queued or running; beyond that
-``fetch`` raises ``Overloaded`` at once (the HTTP service answers 503 with Retry-After)
-instead of queueing without bound. Generation runs in a thread pool of ``workers`` threads:
-the numba kernels release the GIL, so the threads use every core.
+Bounded work, two lanes (``chunk_lane``, ``background_lane``), each with ``workers`` threads:
+at most ``queue_limit`` pieces of work and a budget of their estimated CPU milliseconds are
+admitted in each. Chunks, column indexes and height tiles go to the chunk lane, which refuses
+what does not fit with ``Overloaded`` at once (the HTTP service answers 503 with Retry-After;
+a player asks again for what is in view then). Maps, tiles, textures, regions and the work of
+batches (tens to thousands of chunks' worth each) go to the background lane, whose threads
+yield the cores to the chunk lane's, and which keeps a line bounded by its estimated
+milliseconds: a screenful of tiles waits its turn, a flood of costly requests is refused. The
+numba kernels release the GIL, so the threads use every core.
 
 Fleet lock (optional): before generating, a replica takes a Redis lock on the key. If another
 replica holds it, this one polls the store for that replica's result for at most
 ``lock_wait_seconds``, then generates locally (the holder may have died). A Redis outage
-skips the lock: it saves work and is never needed for correctness. The lock is held until
-the shared tier has the value (released in the background once the write-behind to Redis is
-done), so a replica that takes the lock next finds the chunk instead of generating it again.
+skips the lock: it saves work and is never needed for correctness; while the store's Redis
+reads fail (its read breaker open) the lock is not even tried, so a miss does not wait for a
+second timeout. The lock is held until the shared tier has the value (released in the
+background once the write-behind to Redis is done), so a replica that takes the lock next
+finds the chunk instead of generating it again.
 """
 
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import dataclasses
 import functools
 import logging
 import time
 from collections.abc import Awaitable, Callable, Mapping
+from typing import TypeVar
 
-from worldgen.errors import Overloaded, StoreError, WorldgenError
+from worldgen.errors import StoreError
 from worldgen.formats import compression
 from worldgen.formats.chunk import encode_chunk, encode_columns
 from worldgen.service.cores import usable_cores
@@ -62,19 +69,48 @@ from worldgen.service.tiles import (
     render_tile_value,
     tile_result,
 )
+from worldgen.service.work import BACKGROUND_NICENESS, Cost, Lane, Runner, Slots, WorkBoard
 from worldgen.store.base import StoredValue
+from worldgen.store.breaker import BreakerState
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
-from worldgen.terrain import topdown
+from worldgen.terrain import tiles, topdown
 from worldgen.terrain.lod import FACES
 
 log = logging.getLogger("worldgen.service")
 
+T = TypeVar("T")
+
+CHUNK_LANE = "chunks"
+BACKGROUND_LANE = "background"
 DEFAULT_QUEUE_PER_WORKER = 32
-"""Queued generations per worker before overload: about 50 ms of work each at ~1.5 ms a chunk."""
+"""Pieces of work admitted per worker in each lane before overload."""
+CHUNK_BUDGET_MS_PER_WORKER = 1000.0
+"""Estimated CPU milliseconds of chunk work admitted per worker: a second of waiting at most.
+Chunks of the presets (1.5 to 10 ms) meet the item limit first; a world whose chunks cost
+50 ms is admitted 20 a worker at once."""
+BACKGROUND_BUDGET_MS_PER_WORKER = 2000.0
+"""Estimated CPU milliseconds of background work admitted per worker: a few coarse tiles or
+one large map each."""
+BACKGROUND_LINE_MS_PER_WORKER = 20_000.0
+"""Estimated CPU milliseconds of background work waiting in line per worker beyond what was
+admitted: a map client's screenful of tiles or a viewer's regions wait their turn instead of
+failing; a flood of costly requests past this is refused (503)."""
 OVERLOAD_RETRY_SECONDS = 1.0
-MAP_RETRY_SECONDS = 5.0
-"""A map renders in seconds: ask to come back after about one."""
+BACKGROUND_RETRY_SECONDS = 2.0
+"""Background work takes tenths of a second to seconds: ask to come back after a couple."""
+COLUMN_BATCHES = 16
+"""Column batches one process works on at once (``column_batches``), whatever its threads:
+their columns take turns in line on the background lane, so more batches would only wait
+longer; beyond that a batch is refused whole (503) before anything is computed."""
+CHUNK_PRIOR_MS = 2.0
+"""A chunk's expected milliseconds before its level was measured (``default@2`` ~1.5)."""
+TILE_PRIOR_MS = 70.0
+COARSE_TILE_PRIOR_MS = 550.0
+"""A map tile's expected milliseconds before its zoom was measured: at ``MAX_ZOOM`` and at the
+coarser zooms (which sample several blocks per pixel)."""
+MAP_PRIOR_MS_PER_PIXEL = 0.002
+"""A map's expected milliseconds per pixel before its size was measured."""
 
 
 @dataclasses.dataclass
@@ -82,25 +118,26 @@ class ServiceCounters:
     """Counters of the facade (the store keeps its own)."""
 
     generations: int = 0
-    joined: int = 0
-    overloaded: int = 0
     lock_waits: int = 0
     lock_served: int = 0
     lock_timeouts: int = 0
     lock_errors: int = 0
+    lock_skipped: int = 0
 
 
 class ChunkService:
-    """Serve chunks through ``store``, generating misses once, in a bounded worker pool.
+    """Serve chunks (and the service's other work) through ``store``, each miss computed once,
+    admitted to a lane of its own (:mod:`worldgen.service.work`).
 
     Parameters
     ----------
     store : TieredStore
         The cache tiers.
     workers : int or None
-        Generation threads; None: one per core.
+        Threads of each lane; None: one per core.
     queue_limit : int or None
-        Generations queued or running before ``Overloaded``; None: 32 per worker.
+        Pieces of work queued or running in each lane before ``Overloaded``; None: 32 per
+        worker.
     fleet_lock : FleetLock or None
         The Redis lock shared by replicas, or None for none.
     lock_wait_seconds, lock_poll_seconds : float
@@ -134,17 +171,32 @@ class ChunkService:
         self.on_generated = on_generated
         self.write_through = write_through
         self.counters = ServiceCounters()
-        self._pool = concurrent.futures.ThreadPoolExecutor(
-            max_workers=self.workers, thread_name_prefix="worldgen-generate"
+        self.board = WorkBoard()
+        self.chunk_lane = Lane(
+            CHUNK_LANE,
+            threads=self.workers,
+            max_items=self.queue_limit,
+            budget_ms=CHUNK_BUDGET_MS_PER_WORKER * self.workers,
+            retry_after=OVERLOAD_RETRY_SECONDS,
         )
-        self._inflight: dict[str, asyncio.Task[ChunkResult]] = {}
-        self._callers: dict[str, int] = {}  # callers awaiting each generation in flight
+        self.background_lane = Lane(
+            BACKGROUND_LANE,
+            threads=self.workers,
+            max_items=self.queue_limit,
+            budget_ms=BACKGROUND_BUDGET_MS_PER_WORKER * self.workers,
+            retry_after=BACKGROUND_RETRY_SECONDS,
+            line_budget_ms=BACKGROUND_LINE_MS_PER_WORKER * self.workers,
+            niceness=BACKGROUND_NICENESS,
+        )
+        self.column_batches = Slots("column batches", COLUMN_BATCHES, BACKGROUND_RETRY_SECONDS)
         self._releases: set[asyncio.Task[None]] = set()  # fleet locks held for a slow put
-        self._pending = 0
-        self._map_pool = concurrent.futures.ThreadPoolExecutor(
-            max_workers=1, thread_name_prefix="worldgen-map"
-        )
-        self._map_render: asyncio.Task[ChunkResult] | None = None
+
+    # --- shared work ----------------------------------------------------------------------
+
+    async def stored(self, key: str, answer: Callable[[StoredValue, Answer], T]) -> T | None:
+        """``answer`` of the store's value of ``key``, or None on a miss."""
+        lookup = await self.store.lookup(key)
+        return None if lookup.value is None else answer(lookup.value, lookup.answered_by)
 
     # --- requests -------------------------------------------------------------------------
 
@@ -152,74 +204,56 @@ class ChunkService:
         """:func:`worldgen.service.request.prepare_chunk`: validated, keyed, no I/O."""
         return prepare_chunk(request)
 
-    async def get(self, request: ChunkRequest) -> ChunkResult:
-        """``fetch(prepare(request))``."""
-        return await self.fetch(self.prepare(request))
+    async def get(self, request: ChunkRequest, *, bulk: bool = False) -> ChunkResult:
+        """``fetch(prepare(request), bulk=bulk)``."""
+        return await self.fetch(self.prepare(request), bulk=bulk)
 
-    async def fetch(self, prepared: PreparedRequest) -> ChunkResult:
-        """The chunk's body from the store, or generated (once) and stored."""
+    async def fetch(self, prepared: PreparedRequest, *, bulk: bool = False) -> ChunkResult:
+        """The chunk's body from the store, or generated (once) and stored.
+
+        A chunk is generated on the chunk lane, or refused (``Overloaded``) when it is full
+        (it keeps no line: a player asks again, for what is in view then); with ``bulk`` (a
+        chunk of a batch, whose caller bounds what it asks at once) it waits in line on the
+        background lane instead, so batches neither fail chunk by chunk nor take the chunk
+        lane's room from interactive requests."""
         key = prepared.key.key
-        task = self._inflight.get(key)
-        if task is None:
-            lookup = await self.store.lookup(key)
-            if lookup.value is not None:
-                return _result(prepared, lookup.value, lookup.answered_by)
-            task = self._inflight.get(key)  # started while the store was asked
-        if task is None:
-            if self._pending >= self.queue_limit:
-                self.counters.overloaded += 1
-                raise Overloaded(
-                    f"{self._pending} chunks are queued for generation (limit "
-                    f"{self.queue_limit}); retry in a moment",
-                    retry_after=OVERLOAD_RETRY_SECONDS,
-                )
-            self._pending += 1
-            task = asyncio.create_task(self._produce(prepared))
-            self._inflight[key] = task
-            task.add_done_callback(functools.partial(self._finished, key))
-        else:
-            self.counters.joined += 1
-        return await self._await_shared(key, task)
-
-    async def _await_shared(self, key: str, task: asyncio.Task[ChunkResult]) -> ChunkResult:
-        """Await ``task`` without cancelling it if this caller goes away; count the callers."""
-        self._callers[key] = self._callers.get(key, 0) + 1
-        try:
-            return await asyncio.shield(task)
-        finally:
-            self._callers[key] -= 1
-            if not self._callers[key]:
-                del self._callers[key]
+        return await self.board.share(
+            key,
+            functools.partial(self._produce, prepared),
+            lookup=functools.partial(self.stored, key, functools.partial(_result, prepared)),
+            lane=self.background_lane if bulk else self.chunk_lane,
+            cost=self.chunk_cost(prepared),
+            what=f"chunk {prepared.coords}",
+        )
 
     def prepare_map(self, request: MapRequest) -> PreparedMap:
         """:func:`worldgen.service.request.prepare_map`."""
         return prepare_map(request)
 
     async def fetch_map(self, prepared: PreparedMap) -> ChunkResult:
-        """The map's PNG from the store, or rendered (one map at a time per process) and stored.
-
-        A map takes seconds of CPU, so it renders on a thread of its own (chunk generation goes
-        on beside it), and while one renders other maps are refused with ``Overloaded`` rather
-        than queued. A caller that goes away does not stop the render: its result is stored.
-        """
-        lookup = await self.store.lookup(prepared.key.key)
-        if lookup.value is not None:
-            return _map_result(prepared, lookup.value, lookup.answered_by)
-        if self._map_render is not None and not self._map_render.done():
-            self.counters.overloaded += 1
-            raise Overloaded(
-                "a map is being rendered; retry shortly", retry_after=MAP_RETRY_SECONDS
-            )
+        """The map's PNG from the store, or rendered (once, on the background lane: chunk
+        generation goes on beside it) and stored."""
         key = prepared.key.key
-        self._map_render = asyncio.create_task(self._render_map(prepared))
-        self._map_render.add_done_callback(functools.partial(self._report_lost_failure, key))
-        return await self._await_shared(key, self._map_render)
+        request = prepared.request
+        return await self.board.share(
+            key,
+            functools.partial(self._render_map, prepared),
+            lookup=functools.partial(self.stored, key, functools.partial(_map_result, prepared)),
+            lane=self.background_lane,
+            cost=Cost(
+                "map",
+                f"{request.size}/{request.scale}",
+                request.size * request.size * MAP_PRIOR_MS_PER_PIXEL,
+                prepared.world.digest,
+            ),
+            what=f"map {request.size} px",
+        )
 
-    async def _render_map(self, prepared: PreparedMap) -> ChunkResult:
+    async def _render_map(self, prepared: PreparedMap, runner: Runner | None) -> ChunkResult:
+        assert runner is not None  # work of a lane
         request = prepared.request
         started = time.perf_counter()
-        data = await asyncio.get_running_loop().run_in_executor(
-            self._map_pool,
+        data = await runner.run(
             topdown.render_map,
             prepared.world,
             request.x,
@@ -237,31 +271,34 @@ class ChunkService:
         return prepare_tile(request)
 
     async def fetch_tile(self, prepared: PreparedTile) -> ChunkResult:
-        """A map tile's PNG from the store, or rendered once (single flight, in the worker pool
-        and within its queue limit, like a chunk) and stored."""
+        """A map tile's PNG from the store, or rendered once (on the background lane) and
+        stored."""
         key = prepared.key.key
-        lookup = await self.store.lookup(key)
-        if lookup.value is not None:
-            return tile_result(prepared, lookup.value, lookup.answered_by)
-        task = self._inflight.get(key)
-        if task is None:
-            if self._pending >= self.queue_limit:
-                self.counters.overloaded += 1
-                raise Overloaded(
-                    f"{self._pending} renders are queued (limit {self.queue_limit}); retry",
-                    retry_after=OVERLOAD_RETRY_SECONDS,
-                )
-            self._pending += 1
-            task = asyncio.create_task(self._render_tile(prepared))
-            self._inflight[key] = task
-            task.add_done_callback(functools.partial(self._finished, key))
-        else:
-            self.counters.joined += 1
-        return await asyncio.shield(task)
+        request = prepared.request
+        return await self.board.share(
+            key,
+            functools.partial(self._render_tile, prepared),
+            lookup=functools.partial(self.stored, key, functools.partial(tile_result, prepared)),
+            lane=self.background_lane,
+            cost=self.tile_cost(prepared),
+            what=f"tile {request.z}/{request.x}/{request.y}",
+        )
 
-    async def _render_tile(self, prepared: PreparedTile) -> ChunkResult:
-        loop = asyncio.get_running_loop()
-        value = await loop.run_in_executor(self._pool, render_tile_value, prepared)
+    @staticmethod
+    def chunk_cost(prepared: PreparedRequest) -> Cost:
+        """The cost class of a chunk: its level, in its world."""
+        return Cost("chunk", f"lod{prepared.request.lod}", CHUNK_PRIOR_MS, prepared.world.digest)
+
+    @staticmethod
+    def tile_cost(prepared: PreparedTile) -> Cost:
+        """The cost class of a tile: its zoom and mode, in its world."""
+        request = prepared.request
+        prior = TILE_PRIOR_MS if request.z == tiles.MAX_ZOOM else COARSE_TILE_PRIOR_MS
+        return Cost("tile", f"z{request.z}:{request.mode}", prior, prepared.world.digest)
+
+    async def _render_tile(self, prepared: PreparedTile, runner: Runner | None) -> ChunkResult:
+        assert runner is not None  # work of a lane
+        value = await runner.run(render_tile_value, prepared)
         await self.store.put(prepared.key.key, value, behind=True)
         return tile_result(prepared, value, "miss")
 
@@ -270,29 +307,22 @@ class ChunkService:
         read; a corrupt entry is found and replaced when the chunk is next requested."""
         return await self.store.contains(prepared.key.key)
 
-    def _finished(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
-        """Done callback of a generation; runs before its callers wake, so ``_callers`` still
-        counts every caller that will see the outcome."""
-        self._pending -= 1
-        del self._inflight[key]
-        self._report_lost_failure(key, task)
-
-    def _report_lost_failure(self, key: str, task: asyncio.Task[ChunkResult]) -> None:
-        """Log, once, an unexpected exception of a generation or render that no caller awaits
-        any more (a done callback: the callers still waiting have not woken yet)."""
-        if task.cancelled():
-            return
-        error = task.exception()
-        if error is None or isinstance(error, WorldgenError) or self._callers.get(key):
-            return  # a library error is an answer; a caller still waiting re-raises it
-        log.error("generating %s failed with no caller left", key, exc_info=error)
-
     # --- generation -----------------------------------------------------------------------
 
-    async def _produce(self, prepared: PreparedRequest) -> ChunkResult:
+    def _shared_tier_failing(self) -> bool:
+        """Whether the store's Redis tier is failing reads now (its read breaker is open): the
+        fleet lock, on the same Redis, would only add its timeout to every miss."""
+        if "redis" not in self.store.tier_names:
+            return False
+        return self.store.breaker("redis").state is BreakerState.OPEN
+
+    async def _produce(self, prepared: PreparedRequest, runner: Runner | None) -> ChunkResult:
+        assert runner is not None  # work of a lane
         key = prepared.key.key
         token = None
-        if self.fleet_lock is not None:
+        if self.fleet_lock is not None and self._shared_tier_failing():
+            self.counters.lock_skipped += 1
+        elif self.fleet_lock is not None:
             try:
                 token = await self.fleet_lock.acquire(key)
             except StoreError as error:
@@ -305,8 +335,7 @@ class ChunkService:
                         return waited
         release_now = token is not None
         try:
-            loop = asyncio.get_running_loop()
-            value, timings = await loop.run_in_executor(self._pool, _generate, prepared)
+            value, timings = await runner.run(_generate, prepared)
             self.counters.generations += 1
             if self.on_generated is not None:
                 self.on_generated(timings)  # once per generation, however many requests wait
@@ -368,34 +397,45 @@ class ChunkService:
 
     @property
     def queue_depth(self) -> int:
-        """Generations queued or running now."""
-        return self._pending
+        """Pieces of work admitted (queued or running) in every lane now."""
+        return sum(lane.items for lane in self.lanes)
+
+    @property
+    def overloaded(self) -> int:
+        """Requests refused with ``Overloaded`` since start: by a full lane, or past the column
+        batches' slots (each refusal counted once, where it was refused)."""
+        return sum(lane.counters.refused for lane in self.lanes) + self.column_batches.refused
+
+    @property
+    def lanes(self) -> tuple[Lane, ...]:
+        """The chunk lane and the background lane."""
+        return self.chunk_lane, self.background_lane
 
     def stats(self) -> dict[str, object]:
-        """Facade counters, queue depth and the store's per-tier stats."""
+        """Facade counters, queue depth, the lanes' and the store's per-tier stats."""
         return {
             **dataclasses.asdict(self.counters),
-            "queue_depth": self._pending,
+            **dataclasses.asdict(self.board.counters),
+            "overloaded": self.overloaded,
+            "queue_depth": self.queue_depth,
             "queue_limit": self.queue_limit,
             "workers": self.workers,
+            "lanes": {lane.name: lane.stats() for lane in self.lanes},
             "store": self.store.stats(),
         }
 
     async def drain(self) -> None:
-        """Wait until the generations, map renders and fleet-lock releases in flight now (and
-        any they start) have finished; their outcomes go to their callers, not here."""
-        while pending := [
-            *self._inflight.values(),
-            *self._releases,
-            *([self._map_render] if self._map_render and not self._map_render.done() else []),
-        ]:
-            await asyncio.gather(*pending, return_exceptions=True)
+        """Wait until the work and fleet-lock releases in flight now (and any they start)
+        have finished; their outcomes go to their callers, not here."""
+        while len(self.board) or self._releases:
+            await self.board.drain()
+            await asyncio.gather(*self._releases, return_exceptions=True)
 
     async def close(self) -> None:
-        """Let running generations finish, then close the pools, the lock and the store."""
+        """Let running work finish, then close the lanes, the lock and the store."""
         await self.drain()
-        for pool in (self._pool, self._map_pool):
-            await asyncio.to_thread(pool.shutdown, wait=True)
+        for lane in self.lanes:
+            await asyncio.to_thread(lane.shutdown)
         if self.fleet_lock is not None:
             await self.fleet_lock.close()
         await self.store.close()

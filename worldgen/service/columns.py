@@ -2,8 +2,9 @@
 
 ``prepare_columns`` checks a :class:`ColumnRequest` (seed, preset, level, coordinates and
 format, each naming its bound) and computes its key and strong ETag, so revalidation (304)
-costs nothing; ``fetch_columns`` answers it from the service's store or computes it (in a
-worker thread) and stores it. Key layout::
+costs nothing; ``fetch_columns`` answers it from the service's store or computes it (once, on
+one of the service's lanes) and stores it; :func:`fetch_column_batch` answers many column
+indexes in one document. Key layout::
 
     wg:v<GENERATOR_VERSION>:<config digest>:<seed>:columns:<kind>:<lod>:<x>,<z>:<format>:<encoding>
 
@@ -32,15 +33,15 @@ import dataclasses
 import functools
 import json
 import time
-import weakref
 
-from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, Overloaded, UnknownFormat
+from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
 from worldgen.formats import compression
 from worldgen.formats.heights import MEDIA_TYPES, encode_heights
 from worldgen.noise import check_seed
-from worldgen.service.chunks import OVERLOAD_RETRY_SECONDS, ChunkService
+from worldgen.service.chunks import ChunkService
 from worldgen.service.keys import KEY_NAMESPACE, ChunkKey, etag_of
 from worldgen.service.request import ChunkResult, world_of
+from worldgen.service.work import Cost, Runner
 from worldgen.store.base import StoredValue
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, columns
@@ -204,59 +205,46 @@ def _result(prepared: PreparedColumns, value: StoredValue, answered_by: Answer) 
     )
 
 
-@dataclasses.dataclass
-class _Work:
-    """A service's column computations in flight (single flight: one task per key)."""
-
-    inflight: dict[str, asyncio.Task[ChunkResult]] = dataclasses.field(default_factory=dict)
-
-
-_WORK: weakref.WeakKeyDictionary[ChunkService, _Work] = weakref.WeakKeyDictionary()
-"""Per service, what is being computed; dropped with the service."""
-
-
-async def fetch_columns(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
-    """The body from ``service``'s store, or computed once (single flight) and stored.
-
-    The computation runs in a thread (an index costs milliseconds, a region up to about a
-    second, a height tile tens of ms); at most ``service.queue_limit`` are in flight, beyond
-    that ``Overloaded`` is raised at once (HTTP 503 with Retry-After). A caller that goes
-    away does not cancel a computation: its result is still stored.
-    """
-    key = prepared.key.key
-    work = _WORK.setdefault(service, _Work())
-    task = work.inflight.get(key)
-    if task is None:
-        lookup = await service.store.lookup(key)
-        if lookup.value is not None:
-            return _result(prepared, lookup.value, lookup.answered_by)
-        task = work.inflight.get(key)  # started while the store was asked
-    if task is None:
-        if len(work.inflight) >= service.queue_limit:
-            raise Overloaded(
-                f"{len(work.inflight)} column computations are in flight (limit "
-                f"{service.queue_limit}); retry in a moment",
-                retry_after=OVERLOAD_RETRY_SECONDS,
-            )
-        task = asyncio.create_task(_compute(service, prepared))
-        work.inflight[key] = task
-        task.add_done_callback(lambda _: work.inflight.pop(key, None))
-    return await asyncio.shield(task)
-
-
-async def _compute(service: ChunkService, prepared: PreparedColumns) -> ChunkResult:
-    value = await asyncio.to_thread(render_columns_value, prepared)
-    await service.store.put(prepared.key.key, value, behind=True)
-    return _result(prepared, value, "miss")
-
-
+PRIOR_MS = {"column": 3.0, "heights": 30.0, "region": 1000.0}
+"""Expected milliseconds of each kind before it was measured at a level (LOD 3-6 columns
+2-3 ms, a height tile tens of ms, a region up to about a second)."""
 COLUMN_BATCH_MAX = 1024
 """The most chunk columns one :func:`fetch_column_batch` may ask for: a view of 4,096 blocks
 needs 304; a cold batch of this many costs at most about 2.5 s of CPU (2-3 ms a column at
 LOD 3-6), so one request cannot hold the workers for long."""
 COLUMN_BATCH_CONCURRENCY = 8
-"""Columns of one batch looked up or computed at once: enough to keep every core busy, far
-below any queue limit."""
+"""Columns of one batch looked up or computed at once: enough to keep every core busy; a
+batch's columns wait in line on the background lane, so batches share it in turn."""
+
+
+async def fetch_columns(
+    service: ChunkService, prepared: PreparedColumns, *, in_batch: bool = False
+) -> ChunkResult:
+    """The body from ``service``'s store, or computed once (single flight) and stored.
+
+    A column index or a height tile is computed on the chunk lane (milliseconds, what a
+    viewer needs next; a full lane raises ``Overloaded``, HTTP 503 with Retry-After), a region
+    or, with ``in_batch``, a column of a batch on the background lane, waiting in line there
+    when it is full.
+    """
+    key = prepared.key.key
+    request = prepared.request
+    background = in_batch or request.kind == "region"
+
+    async def compute(runner: Runner | None) -> ChunkResult:
+        assert runner is not None  # work of a lane
+        value = await runner.run(render_columns_value, prepared)
+        await service.store.put(key, value, behind=True)
+        return _result(prepared, value, "miss")
+
+    return await service.board.share(
+        key,
+        compute,
+        lookup=functools.partial(service.stored, key, functools.partial(_result, prepared)),
+        lane=service.background_lane if background else service.chunk_lane,
+        cost=Cost(request.kind, f"lod{request.lod}", PRIOR_MS[request.kind], prepared.world.digest),
+        what=f"{request.kind} {request.x},{request.z} at level {request.lod}",
+    )
 
 
 async def fetch_column_batch(service: ChunkService, items: list[PreparedColumns]) -> bytes:
@@ -264,10 +252,12 @@ async def fetch_column_batch(service: ChunkService, items: list[PreparedColumns]
     (prepared ``kind="column"``, ``fmt="json"``, ``encoding="identity"`` requests), in their
     order, each the bytes its ``GET .../columns/{cx}/{cz}.json`` has.
 
-    Each column is answered as :func:`fetch_columns` answers it (the store, or computed once
-    and stored), at most ``COLUMN_BATCH_CONCURRENCY`` at a time, so a batch never fills the
-    queue that would make it ``Overloaded``. At level >= 1 a computed column leaves its
-    column fields in the process's column cache, where its chunks find them.
+    Each column is answered as :func:`fetch_columns` answers a batch's (the store, or computed
+    once on the background lane and stored), at most ``COLUMN_BATCH_CONCURRENCY`` at a time.
+    Past ``service.column_batches`` ``Overloaded`` is raised (counted once) before anything is
+    done; a batch that fails or is cancelled cancels its columns that nobody else waits for.
+    At level >= 1 a computed column leaves its column fields in the process's column cache,
+    where its chunks find them.
     """
     for prepared in items:
         request = prepared.request
@@ -277,11 +267,20 @@ async def fetch_column_batch(service: ChunkService, items: list[PreparedColumns]
                 f"{request.kind} {request.fmt} {prepared.encoding}",
                 parameter="columns",
             )
+    service.column_batches.take()
+    try:
+        return await _documents(service, items)
+    finally:
+        service.column_batches.give_back()
+
+
+async def _documents(service: ChunkService, items: list[PreparedColumns]) -> bytes:
     gate = asyncio.Semaphore(COLUMN_BATCH_CONCURRENCY)
 
     async def one(prepared: PreparedColumns) -> bytes:
         async with gate:
-            return (await fetch_columns(service, prepared)).data
+            return (await fetch_columns(service, prepared, in_batch=True)).data
 
-    documents = await asyncio.gather(*(one(prepared) for prepared in items))
-    return b'{"columns":[' + b",".join(documents) + b"]}"
+    async with asyncio.TaskGroup() as group:  # one failure cancels the rest
+        tasks = [group.create_task(one(prepared)) for prepared in items]
+    return b'{"columns":[' + b",".join(task.result() for task in tasks) + b"]}"

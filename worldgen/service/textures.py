@@ -3,7 +3,7 @@
 What ``GET /v1/noise/{family}.png`` calls. :func:`prepare_texture` checks a request
 (:func:`worldgen.noise.texture.check_texture`, plus the service's smaller size bound) and names
 its bytes before they exist; :func:`fetch_texture` answers from the store's tiers or renders the
-PNG on a thread and stores it. The key is readable, like a chunk's::
+PNG once, on the service's background lane, and stores it. The key is readable, like a chunk's::
 
     wg:v<GENERATOR_VERSION>:noise:<family>:<seed>:<size>:<frequency>:<octaves>:<period>
 
@@ -16,15 +16,19 @@ The ETag is the key's hash (:func:`worldgen.service.keys.etag_of`).
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
+import functools
+import time
 
 from worldgen.errors import InvalidArgumentValue
 from worldgen.formats.compression import IDENTITY
 from worldgen.noise import texture
+from worldgen.service.chunks import ChunkService
 from worldgen.service.keys import KEY_NAMESPACE, NO_OPTIONS, ChunkKey, etag_of
 from worldgen.service.request import ChunkResult
-from worldgen.store import StoredValue, TieredStore
+from worldgen.service.work import Cost, Runner
+from worldgen.store import StoredValue
+from worldgen.store.tiered import Answer
 from worldgen.version import GENERATOR_VERSION
 
 MAX_SIZE = 1024
@@ -84,21 +88,38 @@ def prepare_texture(request: TextureRequest) -> PreparedTexture:
     return PreparedTexture(spec=spec, key=texture_key(spec))
 
 
-async def fetch_texture(store: TieredStore, prepared: PreparedTexture) -> ChunkResult:
-    """The texture's PNG from ``store``, or rendered on a thread (the loop stays free), stored
-    behind the response and returned with ``cache="miss"``."""
-    lookup = await store.lookup(prepared.key.key)
-    if lookup.value is not None:
-        value = lookup.value
+TEXTURE_PRIOR_MS_PER_SAMPLE = 4e-5
+"""A texture's expected milliseconds per sample and octave before its size was measured."""
+
+
+async def fetch_texture(service: ChunkService, prepared: PreparedTexture) -> ChunkResult:
+    """The texture's PNG from ``service``'s store, or rendered once (single flight, on the
+    background lane: chunk work goes first), stored behind the response and returned with
+    ``cache="miss"``; ``Overloaded`` when the lane is full."""
+    spec = prepared.spec
+    key = prepared.key.key
+
+    def answer(value: StoredValue, answered_by: Answer) -> ChunkResult:
         return ChunkResult(
-            value.data, CONTENT_TYPE, prepared.etag, IDENTITY, lookup.answered_by,
-            value.generation_ms,
-        )  # fmt: skip
-    loop = asyncio.get_running_loop()
-    started = loop.time()
-    data = await asyncio.to_thread(texture.texture_png, prepared.spec)
-    elapsed_ms = (loop.time() - started) * 1000.0
-    await store.put(
-        prepared.key.key, StoredValue(data, CONTENT_TYPE, prepared.etag, elapsed_ms), behind=True
+            value.data, CONTENT_TYPE, prepared.etag, IDENTITY, answered_by, value.generation_ms
+        )
+
+    async def render(runner: Runner | None) -> ChunkResult:
+        assert runner is not None  # work of a lane
+        started = time.perf_counter()
+        data = await runner.run(texture.texture_png, spec)
+        value = StoredValue(
+            data, CONTENT_TYPE, prepared.etag, (time.perf_counter() - started) * 1e3
+        )
+        await service.store.put(key, value, behind=True)
+        return answer(value, "miss")
+
+    samples = spec.size * spec.size * max(1, spec.octaves)
+    return await service.board.share(
+        key,
+        render,
+        lookup=functools.partial(service.stored, key, answer),
+        lane=service.background_lane,
+        cost=Cost("texture", f"{spec.size}:{spec.octaves}", samples * TEXTURE_PRIOR_MS_PER_SAMPLE),
+        what=f"{spec.family} texture",
     )
-    return ChunkResult(data, CONTENT_TYPE, prepared.etag, IDENTITY, "miss", elapsed_ms)
