@@ -49,6 +49,10 @@ STATUS_BY_ERROR: dict[type[errors.WorldgenError], int] = {
     errors.WorldgenError: 500,
 }
 """Library error class -> HTTP status; looked up along the exception's MRO."""
+STORE_UNAVAILABLE = "a storage tier of the service is unavailable: try again shortly"
+"""The detail of every ``StoreError`` a client sees: the error's own message names the tier
+and its address (redacted: ``world index redis://:***@10.0.0.5:6379/0``), which is for the
+operator's log, not for anonymous clients."""
 
 
 class Problem(BaseModel):
@@ -118,6 +122,15 @@ def status_of(error: errors.WorldgenError) -> int:
     return 500
 
 
+def public_detail(error: errors.WorldgenError) -> str:
+    """What a client is told of ``error``: its message, but for a store's failure, which is
+    logged (as a warning) and answered with :data:`STORE_UNAVAILABLE`."""
+    if isinstance(error, errors.StoreError):
+        log.warning("store failure answered with %s: %s", status_of(error), error)
+        return STORE_UNAVAILABLE
+    return str(error)
+
+
 def problem_of(error: errors.WorldgenError) -> dict[str, Any]:
     """The problem document of a library error (for batch frames, which have no request)."""
     status = status_of(error)
@@ -125,7 +138,7 @@ def problem_of(error: errors.WorldgenError) -> dict[str, Any]:
         "type": f"urn:worldgen:problem:{_slug(type(error).__name__)}",
         "title": _title(type(error).__name__),
         "status": status,
-        "detail": str(error),
+        "detail": public_detail(error),
     }
     parameter = getattr(error, "parameter", None)
     if parameter is not None:
@@ -150,7 +163,7 @@ def library_error_response(error: errors.WorldgenError, instance: str) -> JSONRe
     return problem_response(
         status,
         type(error).__name__,
-        str(error),
+        public_detail(error),
         instance=instance,
         parameter=getattr(error, "parameter", None),
         extra=extra,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
+import importlib.util
 import os
 import sys
 import tempfile
@@ -52,6 +53,27 @@ def logging_config(uvicorn_config: dict[str, Any]) -> dict[str, Any]:
     return config
 
 
+def http_options() -> dict[str, Any]:
+    """uvicorn's HTTP protocol, with the request head bounded (``app.limits.MAX_HEAD_BYTES``):
+    httptools (llhttp) bounds nothing itself, so its protocol is
+    :class:`app.http_head.BoundedHttpToolsProtocol`; h11, used where httptools is missing,
+    has its own bound on an incomplete head."""
+    from app.limits import MAX_HEAD_BYTES
+
+    options: dict[str, Any] = {"h11_max_incomplete_event_size": MAX_HEAD_BYTES}
+    if importlib.util.find_spec("httptools") is None:
+        return {**options, "http": "h11"}
+    from app.http_head import BoundedHttpToolsProtocol
+
+    return {**options, "http": BoundedHttpToolsProtocol}
+
+
+def proxy_options(trusted_proxies: list[str]) -> dict[str, Any]:
+    """uvicorn's handling of X-Forwarded-For and -Proto: only from ``trusted_proxies``
+    (uvicorn's own default trusts loopback, where any local client can spell the header)."""
+    return {"proxy_headers": bool(trusted_proxies), "forwarded_allow_ips": list(trusted_proxies)}
+
+
 def serve_command(args: argparse.Namespace) -> int:
     """Run the server until SIGINT or SIGTERM; returns the exit status."""
     try:
@@ -91,6 +113,8 @@ def serve_command(args: argparse.Namespace) -> int:
             log_level=settings.log_level,
             log_config=logging_config(uvicorn.config.LOGGING_CONFIG),
             timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_SECONDS,
+            **proxy_options(settings.trusted_proxies),
+            **http_options(),
         )
         server = uvicorn.Server(config)
         if config.workers > 1:

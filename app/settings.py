@@ -6,6 +6,7 @@ through a dependency, never from a module global.
 
 from __future__ import annotations
 
+import ipaddress
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -77,7 +78,9 @@ class Settings(WorldSettings, BaseSettings):
         None,
         ge=1,
         le=100_000,
-        description="Queued generations before 503 (default: 32 per thread).",
+        description="Pieces of work each lane (chunks; tiles, maps, textures and batches) "
+        "admits at once before 503 (default: 32 per thread); each lane also bounds the "
+        "measured milliseconds of what it admits.",
     )
     batch_max_chunks: int = Field(256, ge=1, le=4096, description="Most chunks in one batch.")
     batch_max_concurrent: int = Field(
@@ -87,8 +90,25 @@ class Settings(WorldSettings, BaseSettings):
         description="Batches one process streams at once (503 beyond). Each keeps two chunks "
         "per generation thread in flight, so 8 use at most half of the default queue.",
     )
+    batch_send_timeout_seconds: float = Field(
+        10.0,
+        gt=0,
+        le=3600,
+        description="Seconds a batch frame may wait for the client to read it; past that the "
+        "stream ends and frees its batch slot (a client that stopped reading).",
+    )
     cors_origins: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="Origins allowed by CORS, comma-separated (empty: off)."
+    )
+    trusted_proxies: Annotated[list[str], NoDecode] = Field(
+        default_factory=list,
+        description="Addresses or networks (comma-separated, e.g. `172.30.0.10` or "
+        "`10.0.0.0/8`) of the proxies in front of the server whose X-Forwarded-For and "
+        "X-Forwarded-Proto headers are believed: a request from one of them counts as from "
+        "the address it forwards (the rightmost not itself a trusted proxy), for the rate "
+        "limit. Empty (the default): no proxy is trusted and the peer address counts, so no "
+        "client can spell its own. `worldgen serve` hands this to uvicorn; another server "
+        "must be configured so itself.",
     )
     log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
         "info", description="Log level."
@@ -108,6 +128,25 @@ class Settings(WorldSettings, BaseSettings):
         pattern=r"^https?://[A-Za-z0-9.-]+(:[0-9]{1,5})?(/[A-Za-z0-9._~%-]+)*$",
         max_length=512,
     )
+
+    @field_validator("trusted_proxies", mode="before")
+    @classmethod
+    def _split_proxies(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [proxy.strip() for proxy in value.split(",") if proxy.strip()]
+        return value
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _check_proxies(cls, proxies: list[str]) -> list[str]:
+        for proxy in proxies:
+            try:
+                ipaddress.ip_network(proxy, strict=False)
+            except ValueError:
+                raise ValueError(
+                    f"{proxy[:60]!r} is neither an IP address nor a network (CIDR)"
+                ) from None
+        return proxies
 
     @field_validator("cors_origins", mode="before")
     @classmethod

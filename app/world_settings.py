@@ -33,8 +33,9 @@ class WorldSettings(BaseSettings):
         10.0,
         gt=0,
         le=60_000,
-        description="POST /v1/worlds per client (API key, else address) and minute, per "
-        "process, on average; 429 with Retry-After beyond.",
+        description="POST /v1/worlds per client (API key, else address) and minute, on "
+        "average, fleet-wide through Redis when there is one (else per process); 429 with "
+        "Retry-After beyond. Wrong API keys count, refused bodies (413, 415, 422) do not.",
     )
     worlds_post_burst: int = Field(
         10, ge=1, le=10_000, description="POST /v1/worlds a client may make at once."

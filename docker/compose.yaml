@@ -14,6 +14,9 @@ x-replica: &replica
     WORLDGEN_POSTGRES_URL: postgresql://worldgen:${WORLDGEN_POSTGRES_PASSWORD:-worldgen}@postgres:5432/worldgen
     WORLDGEN_WORKERS: "2"
     WORLDGEN_LOG_LEVEL: info
+    # Only nginx's X-Forwarded-For is believed: the rate limit of POST /v1/worlds counts the
+    # client nginx saw, not nginx (which every client would share) nor what a client spells.
+    WORLDGEN_TRUSTED_PROXIES: 172.30.0.10
   depends_on:
     redis:
       condition: service_healthy
@@ -61,6 +64,9 @@ services:
     image: nginx:1.27.3-alpine
     ports:
       - "8080:80"
+    networks:
+      default:
+        ipv4_address: 172.30.0.10  # the replicas' WORLDGEN_TRUSTED_PROXIES
     volumes:
       - ./nginx.conf:/etc/nginx/nginx.conf:ro
       - edge-cache:/var/cache/nginx  # the edge cache (proxy_cache_path) survives restarts
@@ -69,6 +75,13 @@ services:
       - worldgen-2
       - worldgen-3
     restart: unless-stopped
+
+networks:
+  default:
+    ipam:
+      config:
+        - subnet: 172.30.0.0/24  # fixed, so nginx has the address the replicas trust
+          ip_range: 172.30.0.128/25  # the other containers' addresses: never nginx's
 
 volumes:
   edge-cache:

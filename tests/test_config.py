@@ -239,3 +239,41 @@ def test_a_deep_river_bed_lowers_the_surface_bound() -> None:
     )
     # default's lowest surface is -48 - 10 (hills): a bed at -60 is 2 blocks lower.
     assert deep.surface_bounds()[0] == config.surface_bounds()[0] - 2.0
+
+
+@pytest.mark.parametrize(
+    ("path", "field"),
+    [
+        ((), "height"),
+        (("height",), "height.continentalness"),
+        (("height", "continentalness"), "height.continentalness.frequency"),
+        (("caves",), "caves.enabled"),
+    ],
+)
+def test_a_missing_field_is_named_by_its_path(path: tuple[str, ...], field: str) -> None:
+    data = presets.get("default@2").to_json()
+    node = data
+    for part in path:
+        node = node[part]
+    del node[field.rsplit(".", 1)[-1]]
+    with pytest.raises(InvalidConfig) as missing:
+        WorldConfig.from_json(data)
+    assert missing.value.parameter == field
+    assert "missing" in str(missing.value)
+    assert "__init__" not in str(missing.value)
+
+
+@pytest.mark.parametrize(
+    "character", ["\x00", "\u202e", "\u200f", "\x1b", "\u2028", "\ufeff", "\U000e0001"]
+)
+def test_names_hold_printable_characters_only(character: str) -> None:
+    data = {**presets.get("default@2").to_json(), "name": f"evil{character}name"}
+    with pytest.raises(InvalidConfig) as refused:
+        WorldConfig.from_json(data)
+    assert refused.value.parameter == "name"
+    assert f"U+{ord(character):04X}" in str(refused.value)
+
+
+def test_names_may_be_any_printable_text() -> None:
+    data = {**presets.get("default@2").to_json(), "name": "Île d'été 山 ✓"}
+    assert WorldConfig.from_json(data).name == "Île d'été 山 ✓"

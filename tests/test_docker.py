@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import re
 import shutil
@@ -101,6 +102,29 @@ def test_nginx_balances_every_replica() -> None:
     for directive in ("proxy_next_upstream error timeout", "keepalive ", "gzip off;"):
         assert directive in config
     assert config.count("{") == config.count("}")
+
+
+FORWARDED_FOR = "proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;"
+
+
+def test_replicas_trust_nginx_alone_and_nginx_forwards_the_client() -> None:
+    yaml = pytest.importorskip("yaml")
+    compose = yaml.safe_load((DOCKER / "compose.yaml").read_text())
+    nginx = compose["services"]["nginx"]["networks"]["default"]["ipv4_address"]
+    (subnet,) = compose["networks"]["default"]["ipam"]["config"]
+    assert ipaddress.ip_address(nginx) in ipaddress.ip_network(subnet["subnet"])
+    assert ipaddress.ip_address(nginx) not in ipaddress.ip_network(subnet["ip_range"])
+    replicas = [s for s in compose["services"].values() if "build" in s]
+    assert {r["environment"]["WORLDGEN_TRUSTED_PROXIES"] for r in replicas} == {nginx}
+    # nginx appends the client's address; a location with proxy_set_header lines of its own
+    # inherits none of the server's, so each such location must set it again.
+    config = (DOCKER / "nginx.conf").read_text()
+    locations = re.findall(r"\blocation [^{]*\{([^{}]*)\}", config)
+    assert locations
+    server_level = re.sub(r"\blocation [^{]*\{[^{}]*\}", "", config)
+    for block in [server_level, *locations]:
+        if "proxy_set_header" in block:
+            assert FORWARDED_FOR in block, block
 
 
 SHUTDOWN_FLUSH_SECONDS = 10

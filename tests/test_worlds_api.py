@@ -21,15 +21,13 @@ from app.routes.worlds import MAX_CONFIG_BYTES
 from app.settings import Settings
 from worldgen.errors import ConfigTooCostly, InvalidArgumentValue, InvalidConfig
 from worldgen.formats.batchstream import read_frames
+from worldgen.service.cost import CostLimits, check_cost, lattice_octaves
 from worldgen.service.request import world_of
 from worldgen.service.worlds import (
-    CostLimits,
     MemoryWorldIndex,
     RedisWorldIndex,
     WorldRegistry,
-    check_cost,
     config_schema,
-    lattice_octaves,
     read_config,
     world_key,
 )
@@ -40,6 +38,7 @@ from worldgen.tools import cli
 from worldgen.tools.servers import AppThread
 
 PROBLEM = "application/problem+json"
+JSON = "application/json"
 CLIENT_TIMEOUT_SECONDS = 120  # a cold numba cache compiles the map kernels for a minute
 
 
@@ -106,6 +105,9 @@ def test_create_then_read_a_world(serve: Any) -> None:
         (("caves", "cheese", "frequency", "fast"), "caves.cheese.frequency"),
         (("surface", "colour", "red"), "surface.colour"),
         (("chunk_size", 48), "chunk_size"),
+        (("name", "nul\x00name"), "name"),
+        (("name", "right\u202eto left"), "name"),
+        (("name", "isolate\u2066d"), "name"),
     ],
 )
 def test_an_invalid_config_names_its_field(
@@ -122,6 +124,14 @@ def test_an_invalid_config_names_its_field(
     assert answer.status_code == 422
     assert answer.headers["content-type"] == PROBLEM
     assert answer.json()["parameter"] == parameter
+
+
+def test_a_missing_field_is_named_by_its_path(serve: Any) -> None:
+    body = custom()
+    del body["height"]["erosion"]["frequency"]
+    answer = serve().post("/v1/worlds", json=body)
+    assert (answer.status_code, answer.json()["parameter"]) == (422, "height.erosion.frequency")
+    assert "missing" in answer.json()["detail"]
 
 
 def test_whole_floats_are_ints(serve: Any) -> None:
@@ -141,7 +151,7 @@ def test_whole_floats_are_ints(serve: Any) -> None:
     ids=["syntax", "not-utf8", "too-deep", "long-int", "not-an-object"],
 )
 def test_a_body_that_is_not_a_config_object_is_a_problem(serve: Any, body: bytes) -> None:
-    answer = serve().post("/v1/worlds", content=body, headers={"content-type": "x"})
+    answer = serve().post("/v1/worlds", content=body, headers={"content-type": JSON})
     assert (answer.status_code, answer.json()["parameter"]) == (422, "config")
 
 
@@ -195,11 +205,11 @@ def test_bodies_over_the_limit_get_413(serve: Any) -> None:
         for start in range(0, len(big), 4096):
             yield big[start : start + 4096]
 
-    streamed = http.post("/v1/worlds", content=chunked())
+    streamed = http.post("/v1/worlds", content=chunked(), headers={"content-type": JSON})
     assert streamed.status_code == 413
     fits = json.dumps(custom()).encode() + b" " * (MAX_CONFIG_BYTES - len(json.dumps(custom())))
     assert len(fits) == MAX_CONFIG_BYTES
-    assert http.post("/v1/worlds", content=fits).status_code == 201
+    assert http.post("/v1/worlds", content=fits, headers={"content-type": JSON}).status_code == 201
 
 
 @pytest.mark.parametrize("world_id", ["0" * 64, "nope", "A" * 64])
@@ -567,7 +577,7 @@ def test_the_cli_takes_a_config_or_a_preset(
         ["chunk", "1", "0", "0", "0", "--format", "rle", "--config", str(config_file)]
     )
     assert status == 2
-    assert "missing or malformed fields" in capsys.readouterr().err
+    assert "name: is required and missing" in capsys.readouterr().err
 
 
 def test_pregen_with_a_config_fills_the_worlds_cache(serve: Any, config_file: Path) -> None:
@@ -588,5 +598,5 @@ def test_a_creation_the_fleet_cannot_record_is_a_503(serve: Any) -> None:
     http = serve(redis_url="redis://127.0.0.1:1/0")
     refused = http.post("/v1/worlds", json=custom())
     assert (refused.status_code, refused.headers["content-type"]) == (503, PROBLEM)
-    assert "127.0.0.1:1" in refused.json()["detail"]
+    assert "127.0.0.1:1" not in refused.text  # the operator's log names the tier, not this
     assert http.get("/v1/worlds/" + "0" * 64).status_code == 404

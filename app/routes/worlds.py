@@ -4,14 +4,22 @@
 Creating a world is the one write a client can make, so a POST passes, in order:
 
 1. **The API key** (``WORLDGEN_API_KEYS``): when keys are set, ``Authorization: Bearer <key>``
-   must carry one of them, compared in constant time; else 401. Reads stay open.
-2. **The rate limit**: per client (its API key, else its address) and process, a token bucket
-   (``worlds_posts_per_minute``, ``worlds_post_burst``); else 429 with ``Retry-After``.
+   must carry one of them, compared in constant time; else 401, after a token of the client's
+   address is spent (429 once they are gone), so guessing keys is rate limited too. Reads stay
+   open.
+2. **The media type**: ``application/json`` (or ``application/*+json``), with any parameters;
+   else 415. A browser sends a cross-origin POST without asking CORS first only as
+   ``text/plain``, form data or multipart, so no page a visitor opens can create worlds.
 3. **The body size**: at most :data:`MAX_CONFIG_BYTES`; a larger ``Content-Length`` is refused
    before anything is read, and a body without one is read only up to the bound; else 413.
 4. **Validation and cost**: the config as ``WorldConfig.from_json`` validates it, then the cost
-   limits (``worldgen.service.worlds.COST_LIMITS``); else 422 naming the field's path.
-5. **The cap** on stored configs (``worlds_max``): the least recently posted are evicted.
+   limits (``worldgen.service.cost.COST_LIMITS``); else 422 naming the field's path.
+5. **The rate limit**: per client (its API key, else its address: the peer's, or the one a
+   trusted proxy forwards, ``WORLDGEN_TRUSTED_PROXIES``), a token bucket
+   (``worlds_posts_per_minute``, ``worlds_post_burst``), fleet-wide through Redis when there is
+   one (:class:`app.ratelimit.SharedRateLimiter`); else 429 with ``Retry-After``. Refusals of
+   steps 2 to 4 spend no token: a client's mistakes do not use up its budget.
+6. **The cap** on stored configs (``worlds_max``): the least recently posted are evicted.
 
 A new world answers 201, a config already stored 200 (the same body: the id is its digest,
 so posting it again is harmless and refreshes its place against eviction); both carry the
@@ -35,16 +43,16 @@ from app import urls
 from app.dependencies import get_settings
 from app.errors import PROBLEM_RESPONSE, problem_response
 from app.negotiation import none_match
-from app.ratelimit import RateLimiter
+from app.ratelimit import SharedRateLimiter
 from app.responses import IMMUTABLE, head_or_get
 from app.routing import StrictQueryRoute, add_get_and_head
 from app.settings import Settings
 from app.world_ref import PresetQuery, WorldQuery, resolve
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, InvalidConfig
 from worldgen.noise import check_seed
+from worldgen.service.cost import COST_LIMITS
 from worldgen.service.worlds import (
     CONFIG_MEDIA_TYPE,
-    COST_LIMITS,
     WORLD_ID,
     MemoryWorldIndex,
     RedisWorldIndex,
@@ -67,6 +75,10 @@ section a few KB; 64 KiB leaves room for long spline tables and nothing more."""
 WORLDS_PATH = "/v1/worlds"
 WORLD_PATH = "/v1/worlds/{world_id}"
 SECURITY_SCHEME = "apiKey"
+LIMITER_KEY_PREFIX = "wg:ratelimit:worlds:"
+"""Prefix of the limiter's Redis buckets (after ``WORLDGEN_REDIS_KEY_PREFIX``)."""
+_JSON_MEDIA_TYPE = re.compile(r"application/(?:json|[a-z0-9!#$&^_.-]+\+json)", re.ASCII)
+"""The media types a config may be posted as (parameters such as ``charset`` aside)."""
 
 
 async def get_registry(request: Request) -> WorldRegistry:
@@ -75,9 +87,9 @@ async def get_registry(request: Request) -> WorldRegistry:
     return registry
 
 
-async def get_limiter(request: Request) -> RateLimiter:
-    """The POST rate limiter of this process."""
-    limiter: RateLimiter = request.app.state.world_limiter
+async def get_limiter(request: Request) -> SharedRateLimiter:
+    """The POST rate limiter (made at start-up, :func:`build_limiter`)."""
+    limiter: SharedRateLimiter = request.app.state.world_limiter
     return limiter
 
 
@@ -93,6 +105,16 @@ def build_registry(settings: Settings, store: TieredStore) -> WorldRegistry:
             settings.redis_url.get_secret_value(), key_prefix=settings.redis_key_prefix
         )
     return WorldRegistry(store, index, max_worlds=settings.worlds_max)
+
+
+def build_limiter(settings: Settings) -> SharedRateLimiter:
+    """The POST rate limiter: its buckets in Redis when there is one (fleet-wide)."""
+    return SharedRateLimiter(
+        settings.worlds_posts_per_minute / 60.0,
+        settings.worlds_post_burst,
+        redis_url=settings.redis_url.get_secret_value() if settings.redis_url else None,
+        key_prefix=f"{settings.redis_key_prefix}{LIMITER_KEY_PREFIX}",
+    )
 
 
 def _presented_key(request: Request) -> str | None:
@@ -111,6 +133,12 @@ def _key_matches(presented: str, settings: Settings) -> bool:
         for key in settings.api_keys
     ]
     return any(matches)
+
+
+def _is_json(content_type: str | None) -> bool:
+    """Whether a Content-Type header names JSON (``application/json``, ``application/*+json``)."""
+    media_type = (content_type or "").partition(";")[0].strip().lower()
+    return _JSON_MEDIA_TYPE.fullmatch(media_type) is not None
 
 
 def _client(request: Request, key: str | None) -> str:
@@ -164,9 +192,16 @@ _CREATED_HEADERS = {
 }
 _COST = (
     f"at most {COST_LIMITS.noise_layers} noise layers switched on, "
-    f"{COST_LIMITS.total_octaves} octaves over all layers, and "
+    f"{COST_LIMITS.total_octaves} octaves over all layers, "
     f"{COST_LIMITS.lattice_octaves:g} 3D octaves per 4x4x4 blocks (overhangs, caves and "
-    "ores, spaghetti and ores twice, times the lattice points per 4x4x4 cell)"
+    "ores, spaghetti and ores twice, times the lattice points per 4x4x4 cell), and at most "
+    f"{COST_LIMITS.ratio:g} times default@2's work per chunk, per map tile pixel, per map "
+    "pixel and per height tile, counted in units of one 3D noise octave at one point: the "
+    "lattice points a chunk evaluates times its 3D octaves, its voxels, the cells its surface "
+    "crosses (overhang amplitude and frequency, cave frequencies), its tree candidates; the "
+    "lattice levels a top-surface scan walks down (overhang amplitude / cell_height) "
+    "times the 3D octaves (the units are in `/v1/info` `limits.worlds.cost`; "
+    "the 422 names the field whose reduction helps most)"
 )
 
 
@@ -180,8 +215,10 @@ _COST = (
         "`/v1/presets/{name}` shows them, at most "
         f"{MAX_CONFIG_BYTES} bytes (413 beyond). Cost limits (422 beyond): {_COST}. "
         "201 for a new world, 200 for a config already stored (same body). When the server "
-        "has API keys, `Authorization: Bearer <key>` is required (401). Per client, POSTs are "
-        "rate limited (429 with Retry-After). At most `worlds_max` configs are "
+        "has API keys, `Authorization: Bearer <key>` is required (401). The body must be sent "
+        "as `application/json` (415 otherwise). Per client (its key, else its address), POSTs "
+        "are rate limited (429 with Retry-After); refused bodies (413, 415, 422) are not "
+        "counted, wrong keys are. At most `worlds_max` configs are "
         "kept; beyond, the least recently posted are evicted (their URLs answer 404 until "
         "posted again, which gives the same id)."
     ),
@@ -196,8 +233,23 @@ _COST = (
             "headers": _CREATED_HEADERS,
             "content": {"application/json": {"schema": CREATED_SCHEMA}},
         },
-        401: {"description": "API keys are set and none was given.", **PROBLEM_RESPONSE},
+        401: {
+            "description": "API keys are set and none of them was given (counted against "
+            "the rate limit of the client's address).",
+            "headers": {"WWW-Authenticate": {"schema": {"type": "string"}}},
+            **PROBLEM_RESPONSE,
+        },
         413: {"description": f"Body over {MAX_CONFIG_BYTES} bytes.", **PROBLEM_RESPONSE},
+        415: {
+            "description": "The body is not sent as `application/json` (or `application/*+json`).",
+            "headers": {
+                "Accept-Post": {
+                    "description": "The media type to send.",
+                    "schema": {"type": "string"},
+                }
+            },
+            **PROBLEM_RESPONSE,
+        },
         422: {
             "description": "Not a valid config (the problem's `parameter` is the field path), "
             "or one that costs more than the limits.",
@@ -226,27 +278,29 @@ async def create_world(
     request: Request,
     settings: Annotated[Settings, Depends(get_settings)],
     registry: Annotated[WorldRegistry, Depends(get_registry)],
-    limiter: Annotated[RateLimiter, Depends(get_limiter)],
+    limiter: Annotated[SharedRateLimiter, Depends(get_limiter)],
 ) -> Response:
     """Create (or find) the world of the posted config."""
     key = _presented_key(request)
     if settings.api_keys and (key is None or not _key_matches(key, settings)):
-        return problem_response(
+        # Counted against the address, so keys cannot be guessed faster than worlds made.
+        limited = await _rate_limited(request, settings, limiter, _client(request, None))
+        return limited or problem_response(
             401,
             "Unauthorized",
             "creating worlds needs an API key: Authorization: Bearer <key>",
             request=request,
             headers={"WWW-Authenticate": "Bearer"},
         )
-    wait = limiter.take(_client(request, key if settings.api_keys else None))
-    if wait > 0:
+    content_type = request.headers.get("content-type")
+    if not _is_json(content_type):
         return problem_response(
-            429,
-            "TooManyRequests",
-            f"at most {settings.worlds_post_burst} worlds at once and "
-            f"{settings.worlds_posts_per_minute:g} a minute per client",
+            415,
+            "UnsupportedMediaType",
+            "a world config is posted as Content-Type: application/json, "
+            f"got {(content_type or 'none')[:80]!r}",
             request=request,
-            headers={"Retry-After": str(max(1, math.ceil(wait)))},
+            headers={"Accept-Post": "application/json"},
         )
     body = await _read_body(request)
     if body is None:
@@ -260,12 +314,35 @@ async def create_world(
         data = json.loads(body)
     except (ValueError, RecursionError) as error:  # also too deep, or a 5,000-digit int
         raise InvalidConfig(f"config: not JSON ({error})", parameter="config") from None
-    created = await registry.create(parse_config(data))
+    config = parse_config(data)
+    limited = await _rate_limited(
+        request, settings, limiter, _client(request, key if settings.api_keys else None)
+    )
+    if limited is not None:
+        return limited
+    created = await registry.create(config)
     world = created.world
     return JSONResponse(
         _world_document(world),
         status_code=201 if created.new else 200,
         headers={"Location": f"{WORLDS_PATH}/{world.world_id}", "ETag": world.etag},
+    )
+
+
+async def _rate_limited(
+    request: Request, settings: Settings, limiter: SharedRateLimiter, client: str
+) -> Response | None:
+    """Spend one of ``client``'s tokens: None, or the 429 saying when to retry."""
+    wait = await limiter.take(client)
+    if wait <= 0:
+        return None
+    return problem_response(
+        429,
+        "TooManyRequests",
+        f"at most {settings.worlds_post_burst} worlds at once and "
+        f"{settings.worlds_posts_per_minute:g} a minute per client",
+        request=request,
+        headers={"Retry-After": str(max(1, math.ceil(wait)))},
     )
 
 
@@ -409,12 +486,9 @@ def limits(settings: Settings) -> dict[str, Any]:
 
 
 def install(app: FastAPI, settings: Settings) -> None:
-    """Add the routes, the rate limiter, and the config schemas and the API key scheme to the
-    OpenAPI document (call after ``app.contract.install``; the registry is made at start-up,
-    :func:`build_registry`, as it needs the service's store)."""
-    app.state.world_limiter = RateLimiter(
-        settings.worlds_posts_per_minute / 60.0, settings.worlds_post_burst
-    )
+    """Add the routes, and the config schemas and the API key scheme to the OpenAPI document
+    (call after ``app.contract.install``; the registry and the rate limiter are made at
+    start-up, :func:`build_registry` and :func:`build_limiter`, as they hold connections)."""
     app.include_router(router)
     generate = app.openapi
 

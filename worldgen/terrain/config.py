@@ -18,6 +18,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import unicodedata
 from dataclasses import dataclass, field
 from typing import Any, Self, cast
 
@@ -47,6 +48,26 @@ DEFAULT_NOISE_FAMILY = NOISE_FAMILIES[0]
 
 MAX_DIRT_DEPTH = 8
 """The surface rules look this far above a voxel at most; it bounds the chunk's halo."""
+
+
+_UNPRINTABLE = ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")
+"""Unicode categories a name may not hold: controls (NUL, ESC), formats (the bidi overrides
+such as U+202E, zero-width joiners), surrogates, private use, unassigned, line and paragraph
+separators. A name is shown in pages, logs and file names, where these hide or reorder text."""
+
+
+def _check_name(path: str, value: object) -> None:
+    """Raise ``InvalidConfig`` unless ``value`` is 1 to 64 printable characters."""
+    if not isinstance(value, str) or not 1 <= len(value) <= 64:
+        raise _fail(path, "must be a string of 1 to 64 characters")
+    for index, character in enumerate(value):
+        category = unicodedata.category(character)
+        if category in _UNPRINTABLE:
+            raise _fail(
+                path,
+                f"must hold printable characters only, got U+{ord(character):04X} "
+                f"({unicodedata.name(character, 'unnamed')}, category {category}) at {index}",
+            )
 
 
 def _fail(path: str, message: str) -> InvalidConfig:
@@ -466,8 +487,7 @@ class WorldConfig:
 
     def validate(self) -> None:
         """Raise ``InvalidConfig`` naming the first field outside its allowed range."""
-        if not isinstance(self.name, str) or not 1 <= len(self.name) <= 64:
-            raise _fail("name", "must be a string of 1 to 64 characters")
+        _check_name("name", self.name)
         if not isinstance(self.description, str) or len(self.description) > 1000:
             raise _fail("description", "must be a string of at most 1000 characters")
         for name, allowed in (
@@ -565,6 +585,16 @@ def _from_plain(cls: type, data: object, path: str) -> object:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise _fail(f"{path}.{unknown[0]}".lstrip("."), "is not a field of this config")
+    missing = [
+        name
+        for name, f in fields.items()
+        if name not in data
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+    ]
+    if missing:
+        required = f"{path}.{missing[0]}".lstrip(".")
+        raise _fail(required, "is required and missing")
     values: dict[str, object] = {}
     for name, item in data.items():
         item_path = f"{path}.{name}".lstrip(".")

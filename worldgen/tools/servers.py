@@ -312,6 +312,7 @@ class AppThread:
             self._make_app(self.port),
             log_level="warning",
             timeout_graceful_shutdown=self._graceful_seconds,
+            proxy_headers=False,  # as `worldgen serve` by default: no X-Forwarded-For believed
         )
         server = uvicorn.Server(config)
         self._server = server
