@@ -1,8 +1,10 @@
 """Copy the pages' browser libraries from ``web/node_modules`` into ``app/static/vendor``.
 
-The service's pages (``/viewer``, ``/map``) load three.js and Leaflet from the service itself,
-never from the network. The libraries come from npm, pinned by ``web/package-lock.json``;
-this script copies the files the pages import (ES modules, as published: no bundler) into
+The service's pages load their libraries from the service itself, never from the network:
+three.js (``/viewer``), Leaflet (``/map``), Swagger UI (``/docs``) and ReDoc (``/redoc``). The
+libraries come from npm, pinned by ``web/package-lock.json``; this script copies the files the
+pages load, as published (ES modules, and the browser bundles of Swagger UI and ReDoc: no
+bundler of ours) but for the one URL ``OFFLINE`` replaces, with their licences into
 ``app/static/vendor``, which is committed and shipped as package data, so running the service
 needs no Node.js. Run it after changing ``web/package.json``::
 
@@ -16,7 +18,6 @@ the versions the lock file pins and exactly the files listed here.
 from __future__ import annotations
 
 import argparse
-import filecmp
 import shutil
 import sys
 from pathlib import Path
@@ -47,17 +48,51 @@ FILES = {
     "leaflet/dist/images/marker-icon-2x.png": "leaflet/images/marker-icon-2x.png",
     "leaflet/dist/images/marker-shadow.png": "leaflet/images/marker-shadow.png",
     "leaflet/LICENSE": "leaflet/LICENSE",
+    # Swagger UI: the browser bundle (its base layout: /docs needs no standalone preset) and
+    # its stylesheet; the bundle names the licences of what it contains in its LICENSE.txt.
+    "swagger-ui-dist/swagger-ui-bundle.js": "swagger-ui/swagger-ui-bundle.js",
+    "swagger-ui-dist/swagger-ui-bundle.js.LICENSE.txt": (
+        "swagger-ui/swagger-ui-bundle.js.LICENSE.txt"
+    ),
+    "swagger-ui-dist/swagger-ui.css": "swagger-ui/swagger-ui.css",
+    "swagger-ui-dist/LICENSE": "swagger-ui/LICENSE",
+    "swagger-ui-dist/NOTICE": "swagger-ui/NOTICE",
+    # ReDoc: the standalone bundle (React and its other dependencies inside), likewise.
+    "redoc/bundles/redoc.standalone.js": "redoc/redoc.standalone.js",
+    "redoc/bundles/redoc.standalone.js.LICENSE.txt": "redoc/redoc.standalone.js.LICENSE.txt",
+    "redoc/LICENSE": "redoc/LICENSE",
 }
 """Source under ``web/node_modules`` -> destination under ``app/static/vendor``."""
 
+OFFLINE = {
+    # ReDoc's menu always shows Redocly's logo from their CDN (no option turns it off): an
+    # empty inline image in its place, and /redoc asks nobody but the service for anything.
+    "redoc/redoc.standalone.js": (
+        b'src:"https://cdn.redoc.ly/redoc/logo-mini.svg"',
+        b"src:\"data:image/svg+xml,<svg xmlns='http://www.w3.org/2000/svg'/>\"",
+    ),
+}
+"""Destination -> (bytes of the published file, what the vendored file has in their place)."""
+
+
+def vendored(source: str, target: str) -> bytes:
+    """What ``app/static/vendor/<target>`` must hold: the published file, made offline."""
+    content = (MODULES / source).read_bytes()
+    if target in OFFLINE:
+        published, offline = OFFLINE[target]
+        if content.count(published) != 1:
+            raise SystemExit(f"{source} no longer holds {published.decode()}: update OFFLINE")
+        content = content.replace(published, offline)
+    return content
+
 
 def differences() -> list[str]:
-    """Destinations missing or unlike their source."""
+    """Destinations missing or unlike what they must hold."""
     return [
         target
         for source, target in FILES.items()
         if not (VENDOR / target).exists()
-        or not filecmp.cmp(MODULES / source, VENDOR / target, shallow=False)
+        or (VENDOR / target).read_bytes() != vendored(source, target)
     ]
 
 
@@ -78,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(VENDOR)
     for source, target in FILES.items():
         (VENDOR / target).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(MODULES / source, VENDOR / target)
+        (VENDOR / target).write_bytes(vendored(source, target))
     print(f"copied {len(FILES)} files into {VENDOR.relative_to(ROOT)}")
     return 0
 

@@ -390,6 +390,10 @@ def test_vendored_libraries_are_the_locked_versions() -> None:
     assert f"REVISION = '{versions['node_modules/three'].split('.')[1]}'" in three
     leaflet = (vendor / "leaflet" / "leaflet.js").read_text()[:200]
     assert f"Leaflet {versions['node_modules/leaflet']}," in leaflet
+    swagger_ui = (vendor / "swagger-ui" / "swagger-ui-bundle.js").read_text()
+    assert f'PACKAGE_VERSION:"{versions["node_modules/swagger-ui-dist"]}"' in swagger_ui
+    redoc = (vendor / "redoc" / "redoc.standalone.js").read_text()
+    assert f'" ReDoc Version: ","{versions["node_modules/redoc"]}"' in redoc
     builder = load_script("build_assets")
     assert sorted(builder.FILES.values()) == sorted(
         str(path.relative_to(vendor)) for path in vendor.rglob("*") if path.is_file()
