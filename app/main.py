@@ -245,6 +245,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "redirected (308) to the versioned URL. Errors are RFC 9457 problem documents."
         ),
         lifespan=lifespan,
+        docs_url=None,  # app.routes.pages serves /docs and /redoc from vendored files
+        redoc_url=None,
         redirect_slashes=False,  # app.trailing_slash answers those, naming no host
         # Prometheus is this service's telemetry; FastAPI's OpenTelemetry hooks cost about a
         # tenth of a cache hit and export nothing here.

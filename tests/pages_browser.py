@@ -40,8 +40,11 @@ CHROMIUM_ARGS = [
     "--enable-unsafe-swiftshader",
 ]
 SERVER_START_SECONDS = 60.0
-PAGE_FILES = re.compile(r"/(viewer|map)|/static/.+|/openapi\.json")
+PAGE_FILES = re.compile(r"/|/(viewer|map|docs|redoc)|/static/.+|/openapi\.json")
 """Requests that are the pages themselves, their files, and the contract they read."""
+INLINE_SCHEMES = {"data", "blob"}
+"""URLs a page may load that are no request to anyone: inline data (the pages' empty icon), and
+objects the page made itself (ReDoc runs its search in a worker made from a blob)."""
 
 
 def unavailable(reason: str) -> None:
@@ -113,8 +116,8 @@ def undocumented(requests: list[tuple[str, str]], origin: str) -> list[str]:
     strays = []
     for method, url in requests:
         parts = urllib.parse.urlsplit(url)
-        if parts.scheme == "data":
-            continue  # inline (the pages' empty icon): no request leaves the browser
+        if parts.scheme in INLINE_SCHEMES:
+            continue  # no request leaves the browser
         if f"{parts.scheme}://{parts.netloc}" != origin:
             strays.append(f"{method} {url}")
         elif method == "GET" and PAGE_FILES.fullmatch(parts.path):

@@ -19,6 +19,7 @@ import diskcache
 import numpy as np
 import pytest
 import zstandard
+from fastapi.routing import iter_route_contexts
 from fastapi.testclient import TestClient
 from urls import world_url
 
@@ -97,13 +98,15 @@ def test_head_sends_the_headers_without_the_body(client: TestClient) -> None:
 
 
 def test_every_get_route_answers_head() -> None:
-    routes = create_app(Settings(warmup=False)).routes
+    # Through the included routers too: app.routes holds one entry per include_router, not
+    # the routes inside it.
+    routes = iter_route_contexts(create_app(Settings(warmup=False)).routes)
     methods: dict[str, set[str]] = {}
     for route in routes:
-        methods.setdefault(getattr(route, "path", ""), set()).update(
-            getattr(route, "methods", None) or set()
-        )
-    assert sorted(path for path, known in methods.items() if "GET" in known) != []
+        methods.setdefault(route.path or "", set()).update(route.methods or set())
+    assert {"/", "/v1/info", "/viewer", "/docs"} <= {
+        path for path, known in methods.items() if "GET" in known
+    }
     assert (
         sorted(path for path, known in methods.items() if known & {"GET", "HEAD"} == {"GET"}) == []
     )
