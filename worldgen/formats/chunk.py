@@ -34,8 +34,9 @@ The CLI also writes ``obj``, ``ply`` and ``stl`` meshes (:mod:`worldgen.formats.
 Fields of ``json`` that a first-wave world would not have are left out of its document, so
 those bytes (and their ETags) stay the first wave's, as ``WorldConfig.to_json`` leaves out
 its new sections: ``version`` (the preset's version; absent means 1, e.g. ``default@1``; a
-``default@2`` chunk says ``"preset": "default", "version": 2``), ``biomes`` (columns per
-biome name) and ``biome_ids`` (N lists, rows of z, of N biome ids, x: the ``.biomes`` bytes).
+``default@2`` chunk says ``"preset": "default@2", "version": 2``: the pinned name, never
+an alias), ``biomes`` (columns per biome name) and ``biome_ids`` (N lists, rows of z, of N
+biome ids, x: the ``.biomes`` bytes).
 
 Every body is a pure function of the chunk, ``json`` included: the measured generation time
 travels in the ``Server-Timing`` header, not in the body, so every format has a strong ETag.
