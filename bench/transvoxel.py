@@ -85,7 +85,7 @@ def generation_ms(world: World, chunk: Any) -> tuple[float, float]:
 
 def main() -> None:
     worldgen.warmup()
-    world = World(SEED, "default@1")  # the README's cost table: the first-wave terrain
+    world = World(SEED, "default@1")  # docs/far-terrain.md's cost table: the first-wave terrain
     print(
         "level  chunks  chunk ms  faces ms  body ms  lod_mesh ms  ratio  body tris  transition tris"
     )

@@ -1,4 +1,4 @@
-"""Screenshots of the service's pages for the README, and the viewer's measured figures.
+"""Screenshots of the service's pages for the README and docs/, and the viewer's measured figures.
 
     python scripts/screenshots.py viewer   # docs/viewer.png; first frame, complete view, MB
     python scripts/screenshots.py horizon  # docs/horizon.png: the same at 4,096 blocks, LOD rings

@@ -380,7 +380,7 @@ def test_it_starts_ready_as_non_root_and_serves_the_library_bytes(container: Con
         assert response.content == encode_chunk(world, chunk, FORMATS[name]).data
 
 
-def test_it_compresses_with_every_coding_the_readme_names(container: Container) -> None:
+def test_it_compresses_with_every_coding_the_api_page_names(container: Container) -> None:
     container.wait_ready()
     info = httpx.get(f"{container.url}/v1/info", timeout=60.0).json()
     assert {"gzip", "br", "zstd"} <= set(info["encodings"]), info["encodings"]

@@ -25,7 +25,7 @@ from bench import entrypoints
 HOST = "127.0.0.1"
 """Loopback: the servers and the load generator share the machine."""
 SEED = 42
-"""The world of every request (the README's examples use it too)."""
+"""The world of every request (the documentation's examples use it too)."""
 PRESET = "default"
 HIT_CHUNKS = tuple((cx, 0, cz) for cz in range(8) for cx in range(8))
 """64 surface chunks: meshes of typical size, all held by the memory tier at once."""
