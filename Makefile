@@ -29,7 +29,7 @@ $(NODE_STAMP): tests/package.json tests/package-lock.json
 	cd tests && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
-# system packages the tests drive (Docker, debootstrap, nginx, chromium): installed where missing
+# system packages the tests drive (Docker, debootstrap, nginx, chromium, curl): installed where missing
 system-deps:
 	bash scripts/install-test-deps.sh
 

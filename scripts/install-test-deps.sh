@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The system packages that tests run for real: docker.io (the image is built and run),
-# debootstrap (the hermetic build's base image), nginx (the edge cache in front of a fleet) and
+# debootstrap (the hermetic build's base image), nginx (the edge cache in front of a fleet),
 # chromium (the page tests: Playwright launches Debian's build; its own browser download is not
-# used). Installs only what is missing; without root or apt it says what is missing and leaves
+# used) and curl (the documentation's examples, tests/test_docs.py). Installs only what is missing; without root or apt it says what is missing and leaves
 # it to the tests (which skip, or fail under CI=true).
 set -euo pipefail
 
-packages=(docker.io debootstrap nginx chromium)
+packages=(docker.io debootstrap nginx chromium curl)
 missing=()
 for package in "${packages[@]}"; do
     if ! dpkg-query --show --showformat='${Status}' "$package" 2>/dev/null \
