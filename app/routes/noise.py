@@ -40,7 +40,7 @@ _HEADERS = {
     "ETag": {"description": "Strong ETag of the texture", "schema": {"type": "string"}},
     "Cache-Control": {"description": IMMUTABLE, "schema": {"type": "string"}},
     "X-Cache": {
-        "description": "Which tier answered: memory, disk, redis or miss (rendered).",
+        "description": "Which tier answered: memory, disk, redis, postgres or miss (rendered).",
         "schema": {"type": "string", "enum": ["memory", "disk", "redis", "miss"]},
     },
 }
