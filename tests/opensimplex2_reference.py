@@ -16,8 +16,11 @@ reference builds at class load and which ``opensimplex2_gradients.json.gz`` hold
 bits read from the running Java (:func:`gradient_table`).
 
 Data (``tests/data/``): ``opensimplex2_reference.csv`` holds points within 50 of the origin,
-``opensimplex2_far.csv.gz`` points far from it (see ``tests/data/README.md``); both have the
-columns ``family,variant,seed,x,y,z,w,value``.
+``opensimplex2_far.csv.gz`` points far from it, up to the ends of the int range, and
+``opensimplex2_beyond.csv.gz`` points beyond that range, with the values of the reference whose
+``fastFloor`` and ``fastRound`` were widened to return a Java ``long`` (the port's documented
+extension; see ``tests/data/README.md``). All have the columns
+``family,variant,seed,x,y,z,w,value``.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from numpy.typing import NDArray
 DATA = Path(__file__).parent / "data"
 NEAR_CSV = DATA / "opensimplex2_reference.csv"
 FAR_CSV = DATA / "opensimplex2_far.csv.gz"
+BEYOND_CSV = DATA / "opensimplex2_beyond.csv.gz"
 GRADIENTS_JSON = DATA / "opensimplex2_gradients.json.gz"
 
 FAMILIES = ("opensimplex2f", "opensimplex2s")
@@ -238,14 +242,12 @@ def _rows(path: Path) -> tuple[dict[str, str], ...]:
 
 
 def vectors(
-    family: str, variant: str, *, far: bool
+    family: str, variant: str, *, far: bool, beyond: bool = False
 ) -> tuple[NDArray[np.int64], list[Floats], NDArray[np.float32]]:
-    """Seeds, coordinate columns and float32 values of one evaluator's rows (near or far set)."""
-    rows = [
-        row
-        for row in _rows(FAR_CSV if far else NEAR_CSV)
-        if row["family"] == family and row["variant"] == variant
-    ]
+    """Seeds, coordinate columns and float32 values of one evaluator's rows: the near set, the
+    far set (``far``) or the set beyond the int range (``beyond``, widened reference)."""
+    path = BEYOND_CSV if beyond else FAR_CSV if far else NEAR_CSV
+    rows = [row for row in _rows(path) if row["family"] == family and row["variant"] == variant]
     seeds = np.array([int(row["seed"]) for row in rows], dtype=np.int64)
     axes = "xyzw"[: dimensions_of(variant)]
     # Inputs are Java's Double.toString, which float() reads back exactly.
@@ -253,3 +255,19 @@ def vectors(
     # Java's Float.toString identifies the float32: the nearest float32 to it is the value.
     values = np.array([np.float32(row["value"]) for row in rows], dtype=np.float32)
     return seeds, coordinates, values
+
+
+# The ladder of the far set (scripts/reference_vectors.py): magnitudes every evaluator's range
+# holds, each with a point on the integer lattice of the inputs and one on their half-integers.
+LADDER_MAGNITUDES = (1e3, 1e5, 1e6, 2.0**24 - 1, 2.0**24, 2.0**24 + 1, -1e7, 1e8)
+
+
+def ladder_missing(columns: list[Floats]) -> list[str]:
+    """The ladder points that ``columns`` (one evaluator's far set) lacks, as descriptions."""
+    points = np.stack(columns, axis=1)
+    missing = []
+    for m in LADDER_MAGNITUDES:
+        for offset in (0.0, 0.5):
+            if not np.any(np.all(points == m + offset, axis=1)):
+                missing.append(f"every coordinate {m + offset!r}")
+    return missing

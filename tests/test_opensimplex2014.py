@@ -120,6 +120,12 @@ def test_java_far_vectors_cover_seeds_and_lie_where_the_java_is_exact(dimensions
     # Far indeed: a lattice coordinate at the int range's end, every point beyond 500.
     assert np.abs(coordinates).max() > 0.999 * 2**31
     assert np.all(np.abs(coordinates).max(axis=0) >= 500)
+    # The ladder: 1e3 to -1e9 across float32's 2**24, each on lattice points and half-integers;
+    # and the edge, some point whose int arithmetic is within one unit of the int range's end.
+    for m in (1e3, 1e5, 1e6, 2.0**24 - 1, 2.0**24, 2.0**24 + 1, -1e7, 1e8, -1e9):
+        for offset in (0.0, 0.5):
+            assert np.any(np.all(coordinates == m + offset, axis=0)), m + offset
+    assert java_int_margin(*coordinates).min() <= 1.0
 
 
 @pytest.mark.parametrize("dimensions", [2, 3, 4])

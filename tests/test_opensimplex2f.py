@@ -1,10 +1,12 @@
 """Values of OpenSimplex2 "fast" against KdotJPG's Java reference, near and far from the origin.
 
-Two sets of Java values (:mod:`opensimplex2_reference`): points within 50 of the origin, and
-points far from it, up to the ends of the int range the reference floors or rounds into. Beyond
-that range the reference is undefined and this port deliberately continues with int64 lattice
-bases; there the values are checked against a transcription of the reference written here with
-exact (Python int) lattice bases, itself checked against the Java values first.
+Three sets of Java values (:mod:`opensimplex2_reference`): points within 50 of the origin
+("near"), points far from it up to the ends of the int range the reference floors or rounds
+into ("far"), and points beyond that range ("beyond"). Beyond it the reference is undefined and
+this port deliberately continues with int64 lattice bases: there the Java values are those of
+the reference with its ``fastFloor`` and ``fastRound`` widened to return a ``long``, and a
+transcription of the reference written here with exact (Python int) lattice bases checks the
+same, itself checked against all three sets first.
 
 Argument checking, broadcasting and dtypes are tested for all families in a shared test file;
 this one is about the values.
@@ -43,9 +45,13 @@ NEAR_SEEDS = {-1, 0, 1, 42, 2**63 - 1}
 FAR_SEEDS = {0, -1, 42, 2**63 - 1, -(2**63), -0x61C8864680B583EB}
 
 
-def _reference_rows(variant: str, far: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Seeds (int64), coordinates (n, dims float64) and values (float32) of one variant."""
-    seeds, columns, values = reference.vectors(FAMILY, variant, far=far)
+def _reference_rows(
+    variant: str, dataset: str = "near"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seeds (int64), coordinates (n, dims float64) and values (float32) of one variant in one
+    set ("near", "far" or "beyond")."""
+    far, beyond = dataset != "near", dataset == "beyond"
+    seeds, columns, values = reference.vectors(FAMILY, variant, far=far, beyond=beyond)
     return seeds, np.stack(columns, axis=1), values
 
 
@@ -54,9 +60,9 @@ def variant(request: pytest.FixtureRequest) -> str:
     return str(request.param)
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["near", "far"])
-def far(request: pytest.FixtureRequest) -> bool:
-    return bool(request.param)
+@pytest.fixture(scope="module", params=["near", "far", "beyond"])
+def dataset(request: pytest.FixtureRequest) -> str:
+    return str(request.param)
 
 
 def test_reference_csv_covers_every_variant_and_seed() -> None:
@@ -69,7 +75,7 @@ def test_reference_csv_covers_every_variant_and_seed() -> None:
 def test_far_vectors_reach_the_ends_of_the_reference_int_range(variant: str) -> None:
     """The far set: every seed, all inside the range where the reference's int casts are exact,
     some lattice coordinate within 3% of each end of it, no point within 500 of the origin."""
-    seeds, coordinates, _ = _reference_rows(variant, far=True)
+    seeds, coordinates, _ = _reference_rows(variant, "far")
     assert set(seeds.tolist()) == FAR_SEEDS
     assert len(seeds) >= 250
     columns = list(coordinates.T)
@@ -78,12 +84,31 @@ def test_far_vectors_reach_the_ends_of_the_reference_int_range(variant: str) -> 
     assert lattice.max() > 0.97 * 2**31
     assert lattice.min() < -0.97 * 2**31
     assert np.all(np.abs(coordinates).max(axis=1) >= 500)
+    # The ladder: 1e3 to 1e8 across float32's 2**24, each on lattice points and half-integers.
+    assert reference.ladder_missing(columns) == []
+    # And the edge: some int cast within one lattice unit of the int range's end.
+    assert reference.defined_margin(FAMILY, variant, *columns).min() <= 1.0
 
 
-def test_array_path_equals_reference_bits(variant: str, far: bool) -> None:
+def test_beyond_vectors_lie_beyond_the_reference_int_range(variant: str) -> None:
+    """The beyond set: every seed, every point with an int cast the reference saturates, from
+    just past the int range (the nearest point's largest cast within 5 times 2**31) to beyond
+    2**48, below 2**52 (where float64 still holds fractions)."""
+    seeds, coordinates, values = _reference_rows(variant, "beyond")
+    assert set(seeds.tolist()) == FAR_SEEDS
+    assert len(seeds) >= 200
+    columns = list(coordinates.T)
+    assert np.all(reference.defined_margin(FAMILY, variant, *columns) < 0)
+    casts = np.abs(reference.int_casts(FAMILY, variant, *columns)).max(axis=0)
+    assert casts.min() < 5 * 2**31
+    assert 2**48 < casts.max() < 2**52
+    assert np.abs(values).max() > 0.5
+
+
+def test_array_path_equals_reference_bits(variant: str, dataset: str) -> None:
     """Every reference value, bit for bit (the contract allows 1e-6; we match exactly)."""
     function, _ = VARIANTS[variant]
-    seeds, coordinates, expected = _reference_rows(variant, far)
+    seeds, coordinates, expected = _reference_rows(variant, dataset)
     actual = np.empty_like(expected)
     for seed in np.unique(seeds):
         rows = seeds == seed
@@ -94,9 +119,9 @@ def test_array_path_equals_reference_bits(variant: str, far: bool) -> None:
     )
 
 
-def test_scalar_path_equals_array_path_bits(variant: str, far: bool) -> None:
+def test_scalar_path_equals_array_path_bits(variant: str, dataset: str) -> None:
     function, _ = VARIANTS[variant]
-    seeds, coordinates, _ = _reference_rows(variant, far)
+    seeds, coordinates, _ = _reference_rows(variant, dataset)
     for seed, point in zip(seeds.tolist(), coordinates, strict=True):
         scalar = function(seed, *point.tolist())
         array = function(seed, *(np.array([c]) for c in point))
@@ -276,9 +301,10 @@ def transcribed(variant: str, seed: int, *point: float, base_bits: int = 64) -> 
     return _transcribed_base4(seed, *lattice, base_bits=base_bits)
 
 
-def test_transcription_equals_the_reference(variant: str, far: bool) -> None:
-    """The transcription reproduces the Java values it is checked against (every 3rd row)."""
-    seeds, coordinates, expected = _reference_rows(variant, far)
+def test_transcription_equals_the_reference(variant: str, dataset: str) -> None:
+    """The transcription reproduces the Java values it is checked against (every 3rd row),
+    beyond the int range the widened reference's."""
+    seeds, coordinates, expected = _reference_rows(variant, dataset)
     for i in range(0, len(seeds), 3):
         got = transcribed(variant, int(seeds[i]), *coordinates[i].tolist())
         assert got.view(np.uint32) == expected[i].view(np.uint32), (seeds[i], coordinates[i])
@@ -399,10 +425,10 @@ def test_grid_path_equals_array_path_bit_for_bit(origin: float, dims: tuple[int,
             assert float(got.ravel()[i]) == evaluate(seed, *(float(a[i]) for a in flat))
 
 
-def test_grid_path_matches_reference_csv_points_on_a_grid() -> None:
+def test_grid_path_matches_reference_csv_points_on_a_grid(dataset: str) -> None:
     """A grid whose first sample is a CSV point gives the Java reference's bits there."""
-    seeds, coordinates, expected = _reference_rows("noise3_ImproveXZ")
-    for row in range(0, len(seeds), 10):
+    seeds, coordinates, expected = _reference_rows("noise3_ImproveXZ", dataset)
+    for row in range(0, len(seeds), 10 if dataset == "near" else 1):
         axes = [np.array([c, c + 0.5]) for c in coordinates[row]]
         got = NOISE3_IMPROVE_XZ(int(seeds[row]), *_as_separable(axes, (2, 0, 1)))
         assert got.ravel()[0].view(np.uint32) == expected[row].view(np.uint32), row

@@ -1,9 +1,12 @@
 """Values of OpenSimplex2S against KdotJPG's Java reference and an independent brute force.
 
-Two sets of Java values (:mod:`opensimplex2_reference`): points within 50 of the origin and
-points far from it, up to the ends of the int range the reference floors into. Beyond it the
-reference is undefined and this port deliberately continues with int64 lattice bases; there the
-brute force (every lattice vertex in range, summed in float64) checks every evaluator.
+Three sets of Java values (:mod:`opensimplex2_reference`): points within 50 of the origin
+("near"), points far from it up to the ends of the int range the reference floors into ("far"),
+and points beyond that range ("beyond"). Beyond it the reference is undefined and this port
+deliberately continues with int64 lattice bases: there the Java values are those of the
+reference with its ``fastFloor`` widened to return a ``long``, and the brute force (every
+lattice vertex in range, summed in float64, written from the algorithm rather than the Java)
+checks every evaluator too.
 """
 
 from __future__ import annotations
@@ -56,15 +59,17 @@ def dimensions_of(variant: str) -> int:
 
 
 def reference_arrays(
-    variant: str, far: bool = False
+    variant: str, dataset: str = "near"
 ) -> tuple[NDArray[np.int64], list[NDArray[np.float64]], NDArray[np.float32]]:
-    """Seeds, coordinate columns and expected float32 values of one variant's rows."""
-    return reference.vectors(FAMILY, variant, far=far)
+    """Seeds, coordinate columns and expected float32 values of one variant's rows in one set
+    ("near", "far" or "beyond")."""
+    far, beyond = dataset != "near", dataset == "beyond"
+    return reference.vectors(FAMILY, variant, far=far, beyond=beyond)
 
 
-@pytest.fixture(params=[False, True], ids=["near", "far"])
-def far(request: pytest.FixtureRequest) -> bool:
-    return bool(request.param)
+@pytest.fixture(params=["near", "far", "beyond"])
+def dataset(request: pytest.FixtureRequest) -> str:
+    return str(request.param)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -72,7 +77,7 @@ def test_far_vectors_reach_the_ends_of_the_reference_int_range(variant: str) -> 
     """The far set: every seed, all inside the range where the reference's int casts are exact
     (for 4D that includes 4 times each lattice coordinate), some cast within 3% of each end of
     it, no point within 500 of the origin."""
-    seeds, coordinates, _ = reference_arrays(variant, far=True)
+    seeds, coordinates, _ = reference_arrays(variant, "far")
     assert set(seeds.tolist()) == FAR_SEEDS
     assert len(seeds) >= 250
     assert np.all(reference.defined_margin(FAMILY, variant, *coordinates) > 0)
@@ -80,12 +85,31 @@ def test_far_vectors_reach_the_ends_of_the_reference_int_range(variant: str) -> 
     assert casts.max() > 0.97 * 2**31
     assert casts.min() < -0.97 * 2**31
     assert np.all(np.abs(coordinates).max(axis=0) >= 500)
+    # The ladder: 1e3 to 1e8 across float32's 2**24, each on lattice points and half-integers.
+    assert reference.ladder_missing(coordinates) == []
+    # And the edge: some int cast within one lattice unit of the int range's end.
+    assert reference.defined_margin(FAMILY, variant, *coordinates).min() <= 1.0
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_array_path_equals_reference_bit_for_bit(variant: str, far: bool) -> None:
-    seeds, coordinates, expected = reference_arrays(variant, far)
-    if not far:
+def test_beyond_vectors_lie_beyond_the_reference_int_range(variant: str) -> None:
+    """The beyond set: every seed, every point with an int cast the reference saturates, from
+    just past the int range (the nearest point's largest cast within 5 times 2**31) to beyond
+    2**48, below 2**52 (where float64 still holds fractions)."""
+    seeds, coordinates, values = reference_arrays(variant, "beyond")
+    assert set(seeds.tolist()) == FAR_SEEDS
+    assert len(seeds) >= 200
+    assert np.all(reference.defined_margin(FAMILY, variant, *coordinates) < 0)
+    casts = np.abs(reference.int_casts(FAMILY, variant, *coordinates)).max(axis=0)
+    assert casts.min() < 5 * 2**31
+    assert 2**48 < casts.max() < 2**52
+    assert np.abs(values).max() > 0.5
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_array_path_equals_reference_bit_for_bit(variant: str, dataset: str) -> None:
+    seeds, coordinates, expected = reference_arrays(variant, dataset)
+    if dataset == "near":
         assert len(expected) == 500
         assert {-1, 2**63 - 1} <= set(seeds.tolist())
     evaluate = VARIANTS[variant]
@@ -97,10 +121,10 @@ def test_array_path_equals_reference_bit_for_bit(variant: str, far: bool) -> Non
 
 
 def array_path(
-    variant: str, far: bool = False
+    variant: str, dataset: str = "near"
 ) -> tuple[NDArray[np.int64], list[NDArray[np.float64]], Any]:
     """The rows' seeds and coordinates, and the array path's values for them."""
-    seeds, coordinates, _ = reference_arrays(variant, far)
+    seeds, coordinates, _ = reference_arrays(variant, dataset)
     values = np.empty(len(seeds), dtype=np.float32)
     for seed in np.unique(seeds):
         rows = seeds == seed
@@ -109,8 +133,8 @@ def array_path(
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_scalar_path_equals_array_path_bit_for_bit(variant: str, far: bool) -> None:
-    seeds, coordinates, array_values = array_path(variant, far)
+def test_scalar_path_equals_array_path_bit_for_bit(variant: str, dataset: str) -> None:
+    seeds, coordinates, array_values = array_path(variant, dataset)
     evaluate = VARIANTS[variant]
     scalar_values = [
         evaluate(int(seed), *(float(c[i]) for c in coordinates))
@@ -274,6 +298,20 @@ def test_far_coordinates_use_a_64_bit_lattice_base(variant: str, far: float) -> 
     )
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_brute_force_agrees_with_the_widened_reference_beyond_the_int_range(variant: str) -> None:
+    # Two oracles of the documented extension, one from the algorithm, one from the Java: they
+    # agree as the reference and the brute force do near the origin.
+    seeds, coordinates, expected = reference_arrays(variant, "beyond")
+    for seed in np.unique(seeds):
+        rows = seeds == seed
+        assert_agrees_with_brute_force(
+            expected[rows],
+            brute_force(variant, int(seed), *(c[rows] for c in coordinates)),
+            brute_force_tolerance(variant),
+        )
+
+
 @pytest.mark.parametrize("far", [2.0**33, 2.0**40])
 def test_far_comparison_rejects_a_32_bit_lattice_base(far: float) -> None:
     # The far test above can fail: a 32-bit lattice base gives values far outside its tolerance.
@@ -390,15 +428,15 @@ def test_grid_path_equals_array_path_bit_for_bit(name: str, origin: float) -> No
 
 
 @pytest.mark.parametrize("name", GRID_EVALUATORS)
-def test_grid_path_matches_reference_csv_points_on_a_grid(name: str) -> None:
+def test_grid_path_matches_reference_csv_points_on_a_grid(name: str, dataset: str) -> None:
     # A grid whose axes are one CSV point's coordinates plus a neighbour: its first sample is
     # that point, so the grid path reproduces the Java reference bits.
     seeds, coordinates, expected = reference_arrays(
-        {"noise2": "noise2", "noise3_improve_xz": "noise3_ImproveXZ"}[name]
+        {"noise2": "noise2", "noise3_improve_xz": "noise3_ImproveXZ"}[name], dataset
     )
     evaluate = GRID_EVALUATORS[name]
     dims = tuple(range(len(coordinates)))
-    for row in range(0, len(seeds), 25):
+    for row in range(0, len(seeds), 25 if dataset == "near" else 1):
         axes = [np.array([c[row], c[row] + 0.5]) for c in coordinates]
         got = evaluate(int(seeds[row]), *as_separable(axes, dims))
         assert got.ravel()[0] == expected[row]

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import csv
+import functools
+import gzip
 import importlib
 import itertools
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -364,6 +368,77 @@ def test_periodic_grid_and_scalar_paths_agree() -> None:
     assert np.array_equal(grid[:, 0], noise2(4, 6.0, ys, period=(6, 4)))
     for j, i in [(0, 0), (5, 23), (15, 7)]:
         assert grid[j, i] == np.float32(noise2(4, xs[i], ys[j], period=(6, 4)))
+
+
+# --- Far from the origin: the Java reference's own values ---------------------------------------
+# ``perlin_far.csv.gz`` (tests/data/README.md): Ken Perlin's ImprovedNoise run as Java, up to the
+# ends of the int range its (int)Math.floor is exact in, for 6 seeds: seed 0 with the class's own
+# table, the others with the documented shuffle's table written into its p[] (the shuffle itself
+# is checked above). 2D rows are its noise(x, y, 0).
+JAVA_FAR = Path(__file__).parent / "data" / "perlin_far.csv.gz"
+JAVA_FAR_SEEDS = {0, -1, 42, 2**63 - 1, -(2**63), -0x61C8864680B583EB}
+JAVA_INT_MIN, JAVA_INT_MAX = -(2**31), 2**31 - 1
+
+
+@functools.cache
+def java_far_vectors(dims: int) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[Any]]:
+    """Seeds, coordinates (dims, n) and the Java doubles of the far CSV's ``dims`` rows."""
+    with gzip.open(JAVA_FAR, "rt", newline="") as file:
+        rows = [row for row in csv.DictReader(file) if int(row["dimensions"]) == dims]
+    seeds = np.array([int(row["seed"]) for row in rows], dtype=np.int64)
+    points = np.array([[float(row[axis]) for row in rows] for axis in "xyz"[:dims]])
+    return seeds, points, np.array([float(row["value"]) for row in rows])
+
+
+def java_evaluate(dims: int) -> tuple[NDArray[np.float64], NDArray[np.float32]]:
+    """The Java doubles of the ``dims`` rows and ours for the same seeds and points."""
+    seeds, points, expected = java_far_vectors(dims)
+    got = np.empty(len(seeds), dtype=np.float32)
+    for seed in np.unique(seeds):
+        rows = seeds == seed
+        got[rows] = (noise2 if dims == 2 else noise3)(int(seed), *points[:, rows])
+    return expected, got
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_java_far_vectors_reach_the_ends_of_the_int_range(dims: int) -> None:
+    seeds, points, values = java_far_vectors(dims)
+    assert set(seeds.tolist()) == JAVA_FAR_SEEDS
+    assert len(seeds) >= 500
+    floors = np.floor(points)
+    assert floors.min() == JAVA_INT_MIN
+    assert floors.max() == JAVA_INT_MAX
+    assert points.max() == math.nextafter(2.0**31, 0.0)  # the last double whose floor fits
+    assert np.all(np.abs(points).max(axis=0) >= 500)
+    # Across float32's 2**24, on lattice points and half-integers, and fractions elsewhere.
+    for m in (2.0**24 - 1, 2.0**24, 2.0**24 + 1, -1e7):
+        for offset in (0.0, 0.5):
+            assert np.any(np.all(points == m + offset, axis=0)), m + offset
+    assert np.count_nonzero(values) > 0.7 * len(values)
+
+
+def test_noise3_equals_the_java_reference_far_from_the_origin_bit_for_bit() -> None:
+    expected, got = java_evaluate(3)
+    differ = bits(got) != bits(expected)
+    assert not differ.any(), java_far_vectors(3)[1][:, differ].T[:5]
+
+
+def test_noise2_equals_the_java_reference_on_z_0_far_from_the_origin() -> None:
+    """Bit for bit, but for the sign of zero (see the transcription's test below): the Java's
+    zeros are +0.0, ours are sometimes -0.0."""
+    expected, got = java_evaluate(2)
+    zero = expected == 0
+    assert np.array_equal(bits(got[~zero]), bits(expected[~zero]))
+    assert np.all(got[zero] == 0)
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_transcription_equals_the_java_reference_far_from_the_origin(dims: int) -> None:
+    # The oracle of the tests below (which go on past the Java's int range), checked first.
+    seeds, points, expected = java_far_vectors(dims)
+    for i in range(0, len(seeds), 2):
+        point = [*points[:, i].tolist(), 0.0][:3]
+        assert ref_noise(*point, table=seed_table(int(seeds[i]))) == expected[i], (seeds[i], point)
 
 
 # --- Far from the origin, bit for bit ---------------------------------------------------------

@@ -95,13 +95,31 @@ def ref_value3(table: list[int], x: float, y: float, z: float) -> float:
 # below 2**40, a quarter of the points on lattice vertices.
 FAR_MAGNITUDES = (1e3, 1e6, 1e9, 2.0**31 - 1, 2.0**40, 2.0**52, 2.0**60, 1e300)
 FAR_SEEDS = (0, 1, -1, 42, 2**63 - 1, -(2**63))
+# Value noise has no outside reference (docs/noise.md): these points are the Perlin ladder of
+# tests/data/perlin_far.csv.gz, checked against the documented blend instead. Across float32's
+# 2**24, to the ends of Java's int range (where Perlin's reference stops) and past them.
+LADDER_MAGNITUDES: tuple[float, ...] = (1e3, 1e5, 1e6, 2.0**24 - 1, 2.0**24, 2.0**24 + 1, -1e7)
+LADDER_MAGNITUDES += (1e8, -1e9)
+LADDER_MAGNITUDES += (2.0**31 - 1, -(2.0**31), 2.0**31, -(2.0**31) - 1)
+
+
+def ladder_points(dims: int) -> np.ndarray:
+    """(dims, n): every axis on the integer M, on M + 1/2, mixed signs and halves, fractions."""
+    signs = np.array([(-1.0) ** k for k in range(dims)])
+    fractions = np.array([0.1875, -0.7109375, 0.4140625])[:dims]
+    columns = []
+    for m in LADDER_MAGNITUDES:
+        columns += [np.full(dims, m), np.full(dims, m + 0.5)]
+        columns += [signs * m + 0.5 * (np.arange(dims) % 2), m + fractions]
+    columns.append(np.full(dims, math.nextafter(2.0**31, 0.0)))
+    return np.array(columns).T
 
 
 @pytest.mark.parametrize("dims", [2, 3])
 @pytest.mark.parametrize("seed", FAR_SEEDS)
 def test_near_and_far_values_equal_the_documented_blend_bit_for_bit(seed: int, dims: int) -> None:
     rng = np.random.default_rng(abs(seed) % 2**32 + dims)
-    columns = [rng.uniform(-300, 300, size=(dims, 40))]
+    columns = [rng.uniform(-300, 300, size=(dims, 40)), ladder_points(dims)]
     for magnitude in FAR_MAGNITUDES:
         points = rng.uniform(-1, 1, size=(dims, 12)) * magnitude
         if magnitude < 2.0**40:
