@@ -99,13 +99,15 @@ class ChunkOptions:
     compression: str | None = None
     instancing: str | None = None
     faces: str | None = None
+    mesh: str | None = None
 
     def checked(self, fmt: str, lod: int) -> CheckedOptions:
         """The options of a chunk of format ``fmt`` at level ``lod``: ``InvalidArgumentValue``
-        for one that does not apply (a GLB option on another format, ``faces`` at level 0,
-        ``instancing`` above it: the chunk has no trees)."""
+        for one that does not apply (a GLB option on another format, ``faces`` at level 0 or
+        on a block mesh, ``instancing`` above level 0, where the chunk has no trees, or on a
+        block mesh, whose trees are blocks)."""
         glb = fmt == "glb"
-        for name in ("quantize", "compression", "instancing"):
+        for name in ("quantize", "compression", "instancing", "mesh"):
             if getattr(self, name) is not None and not glb:
                 raise InvalidArgumentValue(
                     f"{name} is an option of glb chunks, not of {fmt}", parameter=name
@@ -114,15 +116,22 @@ class ChunkOptions:
             raise InvalidArgumentValue(
                 "instancing draws a chunk's trees, which only level 0 has", parameter="instancing"
             )
+        mesh = self.mesh or "smooth"
+        if self.instancing is not None and mesh == "blocks":
+            raise InvalidArgumentValue(
+                "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
+                parameter="instancing",
+            )
         faces = None
         if self.faces is not None:
-            faces = check_faces_option(fmt, lod, parse_faces(self.faces))
+            faces = check_faces_option(fmt, lod, parse_faces(self.faces), mesh)
         compression = self.compression or "none"
         return CheckedOptions(
             quantize=self.quantize == "true" or compression == "meshopt",
             compression=compression,
             instancing=self.instancing or "nodes",
             faces=faces,
+            mesh=mesh,
         )
 
 
@@ -134,6 +143,7 @@ class CheckedOptions:
     compression: str = "none"
     instancing: str = "nodes"
     faces: tuple[str, ...] | None = None
+    mesh: str = "smooth"
 
     def query(self) -> str:
         """The canonical query string (no ``?``): defaults left out, ``quantize`` too under
@@ -144,9 +154,12 @@ class CheckedOptions:
             "compression": "meshopt" if meshopt else None,
             "faces": None if faces is None else faces_spelling(faces),
             "instancing": "gpu" if self.instancing == "gpu" else None,
+            "mesh": "blocks" if self.mesh == "blocks" else None,
             "quantize": "true" if self.quantize and not meshopt else None,
         }
-        return urls.expand("{?compression,faces,instancing,quantize}", values).removeprefix("?")
+        return urls.expand("{?compression,faces,instancing,mesh,quantize}", values).removeprefix(
+            "?"
+        )
 
 
 QuantizeQuery = Annotated[
@@ -175,6 +188,19 @@ InstancingQuery = Annotated[
         "loads."
     ),
 ]
+MeshQuery = Annotated[
+    Literal["blocks"] | None,
+    Query(
+        description="glb only: `blocks` meshes the chunk's voxels as cubes for block games: "
+        "exposed faces only (culled against the neighbours' voxels, so chunks join without "
+        "hidden or missing faces), greedily merged per material, with per-vertex ambient "
+        "occlusion in `COLOR_0` (grey levels 0.4, 0.6, 0.8, 1.0), `TEXCOORD_0` in blocks (a "
+        "texture repeats once a block: wrap REPEAT), the palette id in `_MATERIAL`, one "
+        "primitive per material and water last, transparent. Trees are blocks, so no "
+        "`instancing`; at lod >= 1 cubes of 2^lod blocks, no transition parts, so no `faces`. "
+        "Left out (`smooth`): the marching-cubes surface."
+    ),
+]
 FacesQuery = Annotated[
     str | None,
     Query(
@@ -195,10 +221,11 @@ async def chunk_options(
     compression: CompressionQuery = None,
     instancing: InstancingQuery = None,
     faces: FacesQuery = None,
+    mesh: MeshQuery = None,
 ) -> ChunkOptions:
     """The chunk endpoints' query parameters, grouped (checked against the format and level
     by ``ChunkOptions.checked``)."""
-    return ChunkOptions(quantize, compression, instancing, faces)
+    return ChunkOptions(quantize, compression, instancing, faces, mesh)
 
 
 MAP_DEFAULTS = {"scale": 1, "size": 256, "x": 0, "z": 0}

@@ -56,6 +56,7 @@ _OPTIONS = {
     "quantize": ("true",),
     "compression": ("meshopt",),
     "instancing": ("gpu",),
+    "mesh": ("blocks",),
 }
 """The option values a canonical query spells (defaults are left out of it)."""
 
@@ -172,5 +173,6 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str] | None:
         lod=lod,
         faces=checked.faces,
         instancing=checked.instancing,
+        mesh=checked.mesh,
     )
     return request, CHUNK_PATH if match[3] is None else LOD_CHUNK_PATH

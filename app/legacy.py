@@ -41,7 +41,7 @@ _NOISE = re.compile(r"/v1/noise/([^/]+\.png)")
 _INTEGER = re.compile(r"\s*[+-]?[0-9]{1,20}\s*", re.ASCII)
 _TRUE = ("1", "true", "yes", "on")
 _FALSE = ("0", "false", "no", "off")
-_CHUNK_OPTIONS = ("compression", "faces", "instancing", "quantize")
+_CHUNK_OPTIONS = ("compression", "faces", "instancing", "mesh", "quantize")
 _OPTIONS = {
     "chunks": _CHUNK_OPTIONS,
     "lod": _CHUNK_OPTIONS,
@@ -152,6 +152,8 @@ def _chunk_options(values: dict[str, str], rest: str) -> dict[str, str]:
         del values["compression"]
     if values.get("instancing") == "nodes":
         del values["instancing"]
+    if values.get("mesh") == "smooth":
+        del values["mesh"]
     if quantize in _TRUE and values.get("compression") != "meshopt":
         values["quantize"] = "true"
     return {name: values[name] for name in _CHUNK_OPTIONS if name in values}

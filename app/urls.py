@@ -62,9 +62,9 @@ WORLD_TEMPLATE = GENERATOR_PREFIX + "/worlds/{+world}/{seed}"
 _WORLD_ID = re.compile(r"[0-9a-f]{64}")
 
 RESOURCES: dict[str, str] = {
-    "chunk": "/chunks/{cx}/{cy}/{cz}.{format}{?compression,instancing,quantize}",
+    "chunk": "/chunks/{cx}/{cy}/{cz}.{format}{?compression,instancing,mesh,quantize}",
     "lod_chunk": (
-        "/lod/{lod}/chunks/{cx}/{cy}/{cz}.{format}{?compression,faces,instancing,quantize}"
+        "/lod/{lod}/chunks/{cx}/{cy}/{cz}.{format}{?compression,faces,instancing,mesh,quantize}"
     ),
     "column": "/lod/{lod}/columns/{cx}/{cz}.json",
     "column_region": "/lod/{lod}/columns/regions/{rx}/{rz}.json",

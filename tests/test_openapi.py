@@ -276,16 +276,20 @@ def _column_outside_its_level(case: Any) -> bool:
 
 def _faces_off_a_lod_glb(case: Any) -> bool:
     """Whether ``case`` asks for ``faces`` (a LOD chunk URL's query or a batch body's) of a
-    level-0 chunk or a format other than glb: each valid, the pair refused (422, naming
-    ``faces``), and a schema cannot tie a query parameter to a path parameter or two fields
-    to each other."""
+    level-0 chunk, a format other than glb or a block mesh: each valid, the pair refused
+    (422, naming ``faces``), and a schema cannot tie a query parameter to a path parameter or
+    two fields to each other."""
     body = case.body if isinstance(case.body, dict) else {}
     if (case.query or {}).get("faces") is not None:
         parameters = case.path_parameters or {}
         # The plain chunk URL (no lod) declares faces too, to refuse it as level 0 does.
         return str(parameters.get("lod", "0")) == "0" or str(parameters.get("fmt")) != "glb"
     if body.get("faces") is not None:
-        return _json_integer(body.get("lod", 0)) == 0 or body.get("format", "glb") != "glb"
+        return (
+            _json_integer(body.get("lod", 0)) == 0
+            or body.get("format", "glb") != "glb"
+            or body.get("mesh") == "blocks"
+        )
     return False
 
 
@@ -341,12 +345,16 @@ def _world_and_preset(case: Any) -> bool:
 
 def _option_off_its_format(case: Any) -> bool:
     """Whether ``case`` gives a chunk a GLB option (``quantize``, ``compression``,
-    ``instancing``) of another format, or ``instancing`` above level 0: each valid, the pair
-    refused (422, naming the option)."""
+    ``instancing``, ``mesh``) of another format, ``instancing`` above level 0 or on a block
+    mesh, or ``faces`` on a block mesh: each valid, the pair refused (422, naming the
+    option)."""
     query = case.query or {}
     parameters = case.path_parameters or {}
-    glb_options = {"quantize", "compression", "instancing"} & set(query)
+    glb_options = {"quantize", "compression", "instancing", "mesh"} & set(query)
     if glb_options and str(parameters.get("fmt")) != "glb":
+        return True
+    blocks = query.get("mesh") == "blocks"
+    if blocks and (query.get("instancing") is not None or query.get("faces") is not None):
         return True
     return query.get("instancing") is not None and str(parameters.get("lod", "0")) != "0"
 

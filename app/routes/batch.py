@@ -91,6 +91,11 @@ class ChunkList(BaseModel):
         description="glb of level 0 only: trees as a node each (plain glTF) or with "
         "EXT_mesh_gpu_instancing (`gpu`).",
     )
+    mesh: Literal["smooth", "blocks"] = Field(
+        "smooth",
+        description="glb only: the marching-cubes surface, or the voxels as cubes (`blocks`: "
+        "greedy quads with ambient occlusion, as the chunk URL's `mesh=blocks`).",
+    )
     lod: int = Field(
         0,
         ge=0,
@@ -264,6 +269,7 @@ async def _frame(
             config=world.config,
             faces=None if batch.faces is None else tuple(batch.faces),
             instancing=batch.instancing,
+            mesh=batch.mesh,
         )
         result: ChunkResult = await service.get(request, bulk=True)
     except WorldgenError as error:
@@ -333,7 +339,7 @@ async def _stream(
     get_format(batch.format)  # unknown format: the whole batch is a 404
     if batch.faces is not None:  # any order, each face once: one spelling, one key
         ordered = tuple(face for face in FACES if face in batch.faces)
-        faces = check_faces_option(batch.format, batch.lod, ordered)
+        faces = check_faces_option(batch.format, batch.lod, ordered, batch.mesh)
         batch = batch.model_copy(update={"faces": list(faces)})
     slots.take()
     return _SlotStream(

@@ -211,6 +211,7 @@ def chunk_request(
         config=world.config,
         faces=checked.faces,
         instancing=checked.instancing,
+        mesh=checked.mesh,
     )
 
 

@@ -10,7 +10,10 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
                                       (KHR_mesh_quantization), ``compression`` (``none`` or
                                       ``meshopt``: EXT_meshopt_compression, implies quantize)
                                       and ``instancing`` (trees as a node each, ``nodes``, or
-                                      EXT_mesh_gpu_instancing, ``gpu``)
+                                      EXT_mesh_gpu_instancing, ``gpu``); ``mesh="blocks"``:
+                                      the chunk's voxels as cubes instead
+                                      (:mod:`worldgen.formats.block_glb`: greedy quads with
+                                      ambient occlusion, trees as blocks, no transition parts)
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
@@ -52,10 +55,13 @@ from typing import Any
 import numpy as np
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownFormat
-from worldgen.formats import biomes, chunk_mesh, gltf, instancing, voxels
+from worldgen.formats import biomes, block_glb, chunk_mesh, gltf, instancing, voxels
 from worldgen.terrain import Chunk, World, materials
 from worldgen.terrain.lod import FACES, check_faces
 from worldgen.version import GENERATOR_VERSION
+
+MESHES = ("smooth", "blocks")
+"""Values of a GLB's ``mesh``: the marching-cubes surface, or the voxels as cubes."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +83,7 @@ FORMATS: dict[str, Format] = {
         Format(
             "glb",
             "model/gltf-binary",
-            options=("quantize", "compression", "instancing"),
+            options=("quantize", "compression", "instancing", "mesh"),
             needs_mesh=True,
         ),
         Format("voxels", "application/octet-stream"),
@@ -109,15 +115,21 @@ def get_format(name: object) -> Format:
 
 
 def check_options(
-    fmt: Format, quantize: object, compression: object = "none", instancing: object = "nodes"
+    fmt: Format,
+    quantize: object,
+    compression: object = "none",
+    instancing: object = "nodes",
+    mesh: object = "smooth",
 ) -> dict[str, bool | str]:
     """The format's options as a canonical mapping (part of the cache key).
 
-    ``quantize`` must be a bool, ``compression`` one of ``gltf.COMPRESSIONS`` and
-    ``instancing`` one of ``gltf.INSTANCINGS``; all are options of ``glb`` only and are ignored
-    (left out of the mapping) for the other formats, which have no variants.
-    ``compression="meshopt"`` implies quantization, so its mapping has ``quantize`` true
-    whatever was asked: the two spellings are one body and one key.
+    ``quantize`` must be a bool, ``compression`` one of ``gltf.COMPRESSIONS``, ``instancing``
+    one of ``gltf.INSTANCINGS`` and ``mesh`` one of :data:`MESHES`; all are options of ``glb``
+    only and are ignored (left out of the mapping) for the other formats, which have no
+    variants. ``compression="meshopt"`` implies quantization, so its mapping has ``quantize``
+    true whatever was asked: the two spellings are one body and one key. ``mesh`` is in the
+    mapping only when it is ``blocks`` (the smooth GLBs' keys stay what they were); a block
+    mesh draws trees as blocks, so it takes no ``instancing="gpu"``.
     """
     if not isinstance(quantize, bool):
         raise InvalidArgumentType(
@@ -133,24 +145,43 @@ def check_options(
             f"instancing must be one of {', '.join(gltf.INSTANCINGS)}, got {instancing!r}",
             parameter="instancing",
         )
+    if not isinstance(mesh, str) or mesh not in MESHES:
+        raise InvalidArgumentValue(
+            f"mesh must be one of {', '.join(MESHES)}, got {mesh!r}", parameter="mesh"
+        )
+    if mesh == "blocks" and instancing != "nodes":
+        raise InvalidArgumentValue(
+            "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
+            parameter="instancing",
+        )
     if "quantize" not in fmt.options:
         return {}
-    return {
+    options: dict[str, bool | str] = {
         "quantize": quantize or compression == "meshopt",
         "compression": compression,
         "instancing": instancing,
     }
+    if mesh == "blocks":
+        options["mesh"] = mesh
+    return options
 
 
-def check_faces_option(fmt: str, lod: int, faces: object) -> tuple[str, ...]:
+def check_faces_option(fmt: str, lod: int, faces: object, mesh: str = "smooth") -> tuple[str, ...]:
     """``faces`` checked (``worldgen.terrain.lod.check_faces``) as the option of a chunk of
-    format ``fmt`` at level ``lod``: it chooses the transition parts of a level-of-detail GLB,
-    so it needs ``lod >= 1`` and ``glb`` (``InvalidArgumentValue`` naming ``faces``)."""
+    format ``fmt`` at level ``lod``: it chooses the transition parts of a smooth
+    level-of-detail GLB, so it needs ``lod >= 1``, ``glb`` and ``mesh="smooth"``
+    (``InvalidArgumentValue`` naming ``faces``)."""
     checked = check_faces(faces)
     if lod == 0 or fmt != "glb":
         raise InvalidArgumentValue(
             "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
             f"and format glb, got lod {lod} and format {fmt}",
+            parameter="faces",
+        )
+    if mesh != "smooth":
+        raise InvalidArgumentValue(
+            "faces chooses the transition parts of a smooth level-of-detail GLB; a block "
+            "mesh has none",
             parameter="faces",
         )
     return checked
@@ -165,6 +196,7 @@ def encode_chunk(
     compression: str = "none",
     faces: tuple[str, ...] = FACES,
     trees: str = "nodes",
+    mesh: str = "smooth",
 ) -> EncodedChunk:
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
@@ -173,14 +205,26 @@ def encode_chunk(
     GLB has them as named nodes and the body's morph targets of those faces
     (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
     LOD 0, samples ``chunk.spacing`` blocks apart. ``trees`` is how a GLB draws the chunk's
-    trees (``gltf.INSTANCINGS``: a node per tree, or GPU instancing).
+    trees (``gltf.INSTANCINGS``: a node per tree, or GPU instancing). ``mesh="blocks"`` makes
+    the GLB the chunk's block mesh (:mod:`worldgen.formats.block_glb`) at every level, its
+    trees among its blocks (``trees`` and ``faces`` then do not apply).
     """
     started = time.perf_counter()
-    lod = fmt.needs_mesh and chunk.lod > 0
+    as_blocks = fmt.name == "glb" and mesh == "blocks"
+    blocks = block_glb.chunk_block_mesh(chunk) if as_blocks else None
+    lod = fmt.needs_mesh and chunk.lod > 0 and not as_blocks
     surface = chunk_mesh.lod_surface(chunk, faces) if lod else None
-    mesh = chunk.mesh() if fmt.needs_mesh and not lod else None
+    smooth = chunk.mesh() if fmt.needs_mesh and not lod and not as_blocks else None
     meshed = time.perf_counter()
-    if surface is not None:
+    if blocks is not None:
+        data = gltf.encode_glb(
+            block_glb.block_groups(blocks),
+            chunk.origin,
+            quantize=quantize,
+            compression=compression,
+            step=gltf.position_step(chunk.size),
+        )
+    elif surface is not None:
         data = gltf.encode_lod_glb(
             chunk_mesh.lod_groups(chunk, surface, faces, sea_level=world.config.sea_level),
             chunk.origin,
@@ -191,8 +235,8 @@ def encode_chunk(
             step=gltf.position_step(chunk.size),
         )
     elif fmt.name == "glb":
-        assert mesh is not None
-        groups = chunk_mesh.chunk_groups(chunk, mesh)
+        assert smooth is not None
+        groups = chunk_mesh.chunk_groups(chunk, smooth)
         data = gltf.encode_glb(
             groups,
             chunk.origin,

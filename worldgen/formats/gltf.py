@@ -20,6 +20,8 @@ POSITION    float32 x, y, z (min and max)   uint16 x, y, z in steps of    12 / 8
 NORMAL      float32 x, y, z                 normalised int8 x, y, z       12 / 4 (3 + 1 pad)
 COLOR_0     normalised uint8 RGBA           the same                      4 (if the mesh has
                                                                           colours)
+TEXCOORD_0  float32 s, t                    the same                      8 (if the mesh has
+                                                                          UVs)
 _MATERIAL   uint8 material id               the same                      4 (1 + 3 pad)
 indices     uint16 (group < 65,536          the same                      2 / 4, no stride
             vertices) or uint32
@@ -608,6 +610,8 @@ def _write_attributes(
         }
     if mesh.colors is not None:
         attributes["COLOR_0"] = writer.vertices(mesh.colors, UNSIGNED_BYTE, "VEC4", normalized=True)
+    if mesh.uvs is not None:
+        attributes["TEXCOORD_0"] = writer.vertices(mesh.uvs, FLOAT, "VEC2")
     if mesh.materials is not None:
         attributes["_MATERIAL"] = writer.vertices(mesh.materials[:, None], UNSIGNED_BYTE, "SCALAR")
     return attributes

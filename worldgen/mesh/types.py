@@ -28,6 +28,9 @@ class Mesh:
         Material id of the solid sample each vertex belongs to, when the caller asked for it.
     colors : (V, 4) uint8 or None
         RGBA colour of each vertex (0..255, read as normalised), when the caller adds it.
+    uvs : (V, 2) float32 or None
+        Texture coordinates (glTF ``TEXCOORD_0``: s right, t down the image), when the mesh
+        is textured.
     """
 
     positions: npt.NDArray[np.float32]
@@ -35,6 +38,7 @@ class Mesh:
     indices: npt.NDArray[np.uint32]
     materials: npt.NDArray[np.uint8] | None = None
     colors: npt.NDArray[np.uint8] | None = None
+    uvs: npt.NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         vertices = len(self.positions)
@@ -45,6 +49,8 @@ class Mesh:
             _check(self.materials, "materials", np.uint8, (vertices,))
         if self.colors is not None:
             _check(self.colors, "colors", np.uint8, (vertices, RGBA))
+        if self.uvs is not None:
+            _check(self.uvs, "uvs", np.float32, (vertices, 2))
 
     @classmethod
     def empty(cls) -> Mesh:

@@ -467,6 +467,7 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
             compression=request.compression,
             faces=FACES if request.faces is None else request.faces,
             trees=request.instancing,
+            mesh=request.mesh,
         )
     else:  # the chunk's columns alone (biomes): no chunk to generate
         generation_ms = 0.0

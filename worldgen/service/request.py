@@ -43,7 +43,8 @@ class ChunkRequest:
     only) are the faces whose transition parts and morph targets the GLB carries, names of
     ``worldgen.terrain.lod.FACES`` in that order; None (or all six) for every face.
     ``instancing`` (a GLB with trees) is how they are drawn: ``nodes`` or ``gpu``
-    (``worldgen.formats.gltf.INSTANCINGS``).
+    (``worldgen.formats.gltf.INSTANCINGS``). ``mesh`` (a GLB) is ``smooth`` (marching cubes)
+    or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``).
     """
 
     seed: int
@@ -59,6 +60,7 @@ class ChunkRequest:
     config: WorldConfig | None = None
     faces: tuple[str, ...] | None = None
     instancing: str = "nodes"
+    mesh: str = "smooth"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,6 +173,7 @@ def _check_field_types(request: ChunkRequest) -> None:
         ("quantize", bool),
         ("compression", str),
         ("instancing", str),
+        ("mesh", str),
     ):
         if not isinstance(getattr(request, name), kind):
             parameter = "format" if name == "fmt" else name
@@ -191,7 +194,7 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
     world = world_of(request.seed, request.preset, request.config)
     coords = world.check_chunk(request.cx, request.cy, request.cz, lod=request.lod)
     options: dict[str, OptionValue] = dict(
-        check_options(fmt, request.quantize, request.compression, request.instancing)
+        check_options(fmt, request.quantize, request.compression, request.instancing, request.mesh)
     )
     faces = _check_faces(request, fmt)
     if faces is not None:
@@ -218,7 +221,7 @@ def _check_faces(request: ChunkRequest, fmt: Format) -> tuple[str, ...] | None:
     """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for all six."""
     if request.faces is None:
         return None
-    faces = check_faces_option(fmt.name, request.lod, request.faces)
+    faces = check_faces_option(fmt.name, request.lod, request.faces, request.mesh)
     return None if faces == FACES else faces
 
 

@@ -49,6 +49,7 @@ COMMAND_GROUP = "worldgen.commands"
 
 
 def _chunk(args: argparse.Namespace) -> int:
+    from worldgen.formats.block_glb import chunk_block_mesh
     from worldgen.formats.chunk import check_faces_option, encode_chunk, get_format
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
     from worldgen.terrain.lod import FACES, parse_faces
@@ -56,14 +57,21 @@ def _chunk(args: argparse.Namespace) -> int:
     world = _world(args)
     faces: tuple[str, ...] = FACES
     if args.faces is not None:
-        faces = check_faces_option(args.format, args.lod, parse_faces(args.faces))
+        faces = check_faces_option(args.format, args.lod, parse_faces(args.faces), args.mesh)
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
-        data = export_meshes([(chunk.mesh(), chunk.origin)], args.format)
+        mesh = chunk_block_mesh(chunk).mesh if args.mesh == "blocks" else chunk.mesh()
+        data = export_meshes([(mesh, chunk.origin)], args.format)
     else:
         fmt = get_format(args.format)
         data = encode_chunk(
-            world, chunk, fmt, quantize=args.quantize, compression=args.compression, faces=faces
+            world,
+            chunk,
+            fmt,
+            quantize=args.quantize,
+            compression=args.compression,
+            faces=faces,
+            mesh=args.mesh,
         ).data
     _write(data, args.output)
     return 0
@@ -297,6 +305,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("none", "meshopt"),
         default="none",
         help="EXT_meshopt_compression over KHR_mesh_quantization (glb)",
+    )
+    chunk.add_argument(
+        "--mesh",
+        choices=("smooth", "blocks"),
+        default="smooth",
+        help="the marching-cubes surface, or the voxels as cubes: greedy quads with ambient "
+        "occlusion (glb and the mesh exports)",
     )
     chunk.add_argument(
         "--faces",
