@@ -41,14 +41,16 @@ run: $(RUN_STAMP)
 fleet: $(STAMP)
 	$(PY) scripts/fleet.py
 
-## test: install everything and run lint, types and the whole test suite (what CI runs)
+## test: install everything and run lint, types and the whole test suite (what CI runs); a
+## skipped test fails the run (tests/conftest.py), so its summary line ends "0 skipped"
 test: system-deps $(STAMP) $(NODE_STAMP) lint
 	$(PY) -m pytest
 
 ## test-fast: the same without the tests marked slow (real servers, a fresh venv) and without
-## installing system packages (`make system-deps` does, as `make test` does): the edit loop
+## installing system packages (`make system-deps` does, as `make test` does): the edit loop,
+## where a test whose system package is missing may skip (WORLDGEN_TEST_ALLOW_SKIPS=1)
 test-fast: $(STAMP) $(NODE_STAMP) lint
-	$(PY) -m pytest -m "not slow"
+	WORLDGEN_TEST_ALLOW_SKIPS=1 $(PY) -m pytest -m "not slow"
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

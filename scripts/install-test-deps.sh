@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The system packages that tests run for real: docker.io (the image is built and run),
-# debootstrap (the hermetic build's base image), nginx (the edge cache in front of a fleet) and
+# debootstrap (the hermetic build's base image), nginx (the edge cache in front of a fleet),
 # chromium (the page tests: Playwright launches Debian's build; its own browser download is not
-# used). Installs only what is missing; without root or apt it says what is missing and leaves
-# it to the tests (which skip, or fail under CI=true).
+# used), redis-server (the tests' private Redis servers) and postgresql (initdb for the tests'
+# private PostgreSQL clusters). Installs only what is missing; without root or apt it says what
+# is missing and leaves it to the tests, where a missing component fails the test that needs it.
 set -euo pipefail
 
-packages=(docker.io debootstrap nginx chromium)
+packages=(docker.io debootstrap nginx chromium redis-server postgresql)
 missing=()
 for package in "${packages[@]}"; do
     if ! dpkg-query --show --showformat='${Status}' "$package" 2>/dev/null \

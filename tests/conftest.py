@@ -3,8 +3,14 @@
 The Redis tests run against a real ``redis-server``: a private one on a free loopback port (no
 persistence, its own temporary directory) when the binary exists, which the tests may kill,
 pause and restart; or the server at ``WORLDGEN_TEST_REDIS_URL`` for tests that only need a
-Redis. The machine's shared Redis is never used. Under ``CI=true`` a Redis test that cannot
-run fails instead of being skipped.
+Redis. The machine's shared Redis is never used.
+
+No test skips unseen: a skip (``pytest.skip``, a ``skip``/``skipif`` mark, ``importorskip``, a
+component that cannot be found) fails the run, naming what was missing and the command that
+installs it, and the summary line says ``0 skipped``. ``make test`` installs everything the tests
+drive first (``make system-deps``, the dev extra, ``tests/node_modules``), so it runs every test.
+Only ``WORLDGEN_TEST_ALLOW_SKIPS=1`` lets a test skip (``make test-fast``, the edit loop on a
+machine without the system packages), and never under ``CI=true``.
 
 The load and fleet tests run ``worldgen serve`` as a real process (:func:`worldgen_server`).
 Both kinds of server are started and stopped by :mod:`worldgen.tools.servers`, as in the
@@ -22,7 +28,7 @@ import subprocess
 import sys
 import types
 import uuid
-from collections.abc import Iterator, Mapping
+from collections.abc import Generator, Iterator, Mapping
 from pathlib import Path
 
 import pytest
@@ -40,10 +46,23 @@ REDIS_START_TIMEOUT_SECONDS = 10.0  # a cold start takes ~10 ms; a loaded CI box
 WARMUP_TIMEOUT_SECONDS = 1800.0  # a cold compile of every kernel: ~2-4 min on 2 loaded cores
 
 
+ALLOW_SKIPS = "WORLDGEN_TEST_ALLOW_SKIPS"
+"""``1``: a test whose component is missing may skip (``make test-fast``); otherwise it fails."""
+INSTALL_HINT = (
+    "`make test` installs every component the tests drive (`make system-deps`: "
+    "scripts/install-test-deps.sh; the dev extra; `cd tests && npm ci`)"
+)
+
+
+def skips_allowed() -> bool:
+    """Whether a skip stays a skip: only with ``WORLDGEN_TEST_ALLOW_SKIPS=1``, never under
+    ``CI=true``."""
+    return os.environ.get(ALLOW_SKIPS) == "1" and os.environ.get("CI") != "true"
+
+
 def unavailable(reason: str) -> None:
-    """Skip the calling test, or fail it under CI=true where every Redis test must run."""
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{reason} (CI=true: Redis tests may not be skipped)")
+    """Skip the calling test for a missing component ``reason`` (which names the command that
+    installs it): a failure unless skips are allowed (:func:`skips_allowed`)."""
     pytest.skip(reason)
 
 
@@ -79,7 +98,10 @@ class RedisServer:
 def redis_server(tmp_path: Path) -> Iterator[RedisServer]:
     """A private, running redis-server; killed at the end of the test."""
     if shutil.which(REDIS_BINARY) is None:
-        unavailable(f"no redis-server binary at {REDIS_BINARY}")
+        unavailable(
+            f"no redis-server binary at {REDIS_BINARY} "
+            "(apt-get install redis-server; `make system-deps` installs it)"
+        )
     server = RedisServer(REDIS_BINARY, tmp_path)
     server.start()
     yield server
@@ -169,6 +191,66 @@ def pytest_collection_finish(session: pytest.Session) -> None:
         check=True,
         timeout=WARMUP_TIMEOUT_SECONDS,
     )
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    if skips_allowed():
+        return f"skips: allowed ({ALLOW_SKIPS}=1)"
+    return f"skips: none allowed, a skip fails the run ({ALLOW_SKIPS}=1 allows them)"
+
+
+def _skip_reason(report: pytest.TestReport | pytest.CollectReport) -> str:
+    longrepr = report.longrepr
+    if isinstance(longrepr, tuple) and len(longrepr) == 3:
+        return str(longrepr[2]).removeprefix("Skipped: ")
+    return str(longrepr)
+
+
+def _fail_skip(report: pytest.TestReport | pytest.CollectReport) -> None:
+    """Turn a skip ``report`` into a failure that says what was skipped and how to install it."""
+    if not report.skipped or hasattr(report, "wasxfail") or skips_allowed():
+        return
+    report.outcome = "failed"
+    report.longrepr = (
+        f"skipped, and no test may skip: {_skip_reason(report)}\n"
+        f"{INSTALL_HINT}; {ALLOW_SKIPS}=1 lets a test skip outside CI (`make test-fast`)"
+    )
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(
+    item: pytest.Item, call: pytest.CallInfo[None]
+) -> Generator[None, pytest.TestReport, pytest.TestReport]:
+    report: pytest.TestReport = yield
+    _fail_skip(report)
+    return report
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_make_collect_report(
+    collector: pytest.Collector,
+) -> Generator[None, pytest.CollectReport, pytest.CollectReport]:
+    report: pytest.CollectReport = yield
+    _fail_skip(report)
+    return report
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_configure(config: pytest.Config) -> None:
+    """Say ``0 skipped`` in the summary line when no test skipped (pytest leaves zero counts
+    out), so a run shows it skipped nothing."""
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is None or not hasattr(reporter, "build_summary_stats_line"):
+        return
+    build = reporter.build_summary_stats_line
+
+    def with_skips() -> tuple[list[tuple[str, dict[str, bool]]], str]:
+        parts, color = build()
+        if not config.option.collectonly and not reporter.stats.get("skipped"):
+            parts.append(("0 skipped", {"green": color == "green", "bold": color == "green"}))
+        return parts, color
+
+    reporter.build_summary_stats_line = with_skips
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:

@@ -1,16 +1,19 @@
-"""Run the Khronos glTF-Validator and three.js's GLTFLoader (npm, in ``tests/node_modules``).
+"""Run the Khronos glTF-Validator and three.js's GLTFLoader (npm packages of ``tests/``).
 
 ``validate(files)`` returns one report per file (errors, warnings, infos and messages);
 ``decode_with_three(files)`` what three.js's GLTFLoader with MeshoptDecoder decodes from each
-file (``decode_gltf.mjs`` documents the shape). Without Node or ``tests/node_modules`` (run
-``cd tests && npm ci``) the calling test is skipped locally and fails under ``CI=true``, so CI
-can never pass without validating.
+file (``decode_gltf.mjs`` documents the shape).
+
+The packages are found as the scripts' own ``import`` finds them: Node resolves each from
+``tests/`` (``tests/node_modules``, where ``make test`` runs ``npm ci``, or a ``node_modules``
+of any directory above). A test that needs Node or a package that cannot be found fails,
+naming the command that installs it: it is never skipped, so no run passes without validating.
 """
 
 from __future__ import annotations
 
+import functools
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -24,23 +27,40 @@ PACKAGE = TESTS / "node_modules" / "gltf-validator"
 THREE_SCRIPT = TESTS / "decode_gltf.mjs"
 THREE_PACKAGE = TESTS / "node_modules" / "three"
 TIMEOUT_SECONDS = 60  # generous for Node's start plus a few small files
+INSTALL = "run `make test` (it installs the npm packages with `cd tests && npm ci`)"
+
+_RESOLVE = "process.stdout.write(import.meta.resolve(process.argv[1]))"
+"""Node's ESM resolution of a package name from the current directory, as ``import`` does."""
 
 
 def require_node(package: Path = PACKAGE, what: str = "glTF-Validator") -> str:
-    """Path of ``node`` with the npm ``package`` installed; skips the test (fails it under
-    ``CI=true``) when ``what`` cannot run."""
-    node = shutil.which("node")
-    problem = None
-    if node is None:
-        problem = "node is not installed"
-    elif not package.is_dir():
-        problem = f"tests/node_modules/{package.name} is missing; run `cd tests && npm ci`"
+    """Path of ``node``, once the npm package named ``package.name`` resolves from ``tests/``;
+    fails the calling test, naming the install command, when ``what`` cannot run."""
+    problem = _missing(package.name)
     if problem is not None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{what} unavailable under CI: {problem}")
-        pytest.skip(f"{what} unavailable: {problem}")
+        pytest.fail(f"{what} cannot run: {problem}")
+    node = shutil.which("node")
     assert node is not None
     return node
+
+
+@functools.cache
+def _missing(name: str) -> str | None:
+    """Why the npm package ``name`` cannot be used from ``tests/``, or None."""
+    node = shutil.which("node")
+    if node is None:
+        return "node is not installed (apt-get install nodejs npm), then " + INSTALL
+    found = subprocess.run(
+        [node, "--input-type=module", "--eval", _RESOLVE, name],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_SECONDS,
+        cwd=TESTS,
+        check=False,
+    )
+    if found.returncode != 0 or not found.stdout.startswith("file:"):
+        return f"the npm package {name} is not found from tests/: {INSTALL}"
+    return None
 
 
 def validate(files: list[Path]) -> list[dict[str, Any]]:
