@@ -48,7 +48,10 @@ def _face_vertices(
     }
 
 
-SEAM_CHUNKS = [(0, 0, 0), (6, 0, 3), (2, -1, 4), (-1, -3, -1)]
+SEAM_CHUNKS = [(0, -1, 0), (6, 0, 3), (2, -1, 4), (-1, -4, -1)]
+"""Chunks whose three upper faces (+x, +y, +z) the surface crosses, each at 10 or more vertices:
+near the origin, on a slope, a coast and deep underground (caves)."""
+FACE_VERTICES = 10
 
 
 @pytest.mark.parametrize("coords", SEAM_CHUNKS)
@@ -61,9 +64,8 @@ def test_vertices_on_a_shared_face_coincide_bit_for_bit(
     neighbour = (coords[0] + step[0], coords[1] + step[1], coords[2] + step[2])
     mine = _face_vertices(world, coords, axis, float(N))
     theirs = _face_vertices(world, neighbour, axis, 0.0)
+    assert len(mine) >= FACE_VERTICES  # the surface really crosses this face
     assert mine == theirs  # positions, normals and materials alike
-    if coords == (0, 0, 0) and axis != 1:
-        assert len(mine) > 10  # the surface really crosses this face
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
@@ -84,6 +86,7 @@ def test_eight_chunks_meeting_at_a_corner_agree_on_its_edges(world: World, axis:
                 chunk_face[p] = a
         halves[offset[axis]].append(chunk_face)
     for half in halves.values():
+        assert half[0]  # the surface crosses the line in this half: there is something to compare
         assert all(vertices == half[0] for vertices in half)
 
 
@@ -128,23 +131,50 @@ def test_sky_and_rock_chunks_have_empty_meshes(preset: str, coords: tuple[int, i
     assert mesh.materials.shape == (0,)
 
 
-def test_terrain_glbs_pass_the_validator_and_load_in_trimesh(world: World, tmp_path) -> None:
-    paths = []
-    for index, coords in enumerate([(0, 0, 0), (6, 0, 3), (0, 8, 0)]):
+TERRAIN_GLB_CHUNKS = [(0, 0, 0), (6, 0, 3), (0, 8, 0)]
+"""Dry land, a slope and the sky (an empty mesh)."""
+
+
+@pytest.fixture(scope="module")
+def terrain_glbs(
+    world: World, tmp_path_factory: pytest.TempPathFactory
+) -> dict[tuple[tuple[int, int, int], bool], Any]:
+    """The terrain mesh of each of ``TERRAIN_GLB_CHUNKS`` as a plain and a quantized GLB."""
+    folder = tmp_path_factory.mktemp("terrain-glbs")
+    paths = {}
+    for index, coords in enumerate(TERRAIN_GLB_CHUNKS):
         chunk = world.chunk(*coords)
-        mesh = chunk.mesh()
         for quantize in (False, True):
-            path = tmp_path / f"chunk{index}{'q' if quantize else ''}.glb"
-            path.write_bytes(encode_glb(mesh, chunk.origin, quantize=quantize))
-            paths.append(path)
-        if not mesh.is_empty:
-            scene: Any = trimesh.load(paths[-2], file_type="glb")
-            loaded = next(iter(scene.geometry.values()))
-            assert len(loaded.faces) == mesh.triangle_count
-            node_transform = scene.graph.get(scene.graph.nodes_geometry[0])[0]
-            assert np.allclose(node_transform[:3, 3], chunk.origin)
-    for report in validate(paths):
+            path = folder / f"chunk{index}{'q' if quantize else ''}.glb"
+            path.write_bytes(encode_glb(chunk.mesh(), chunk.origin, quantize=quantize))
+            paths[coords, quantize] = path
+    return paths
+
+
+def test_terrain_glbs_pass_the_validator(
+    terrain_glbs: dict[tuple[tuple[int, int, int], bool], Any],
+) -> None:
+    reports = validate(list(terrain_glbs.values()))
+    assert len(reports) == len(terrain_glbs)
+    for report in reports:
         assert (report["errors"], report["warnings"]) == (0, 0), report
+
+
+@pytest.mark.parametrize("coords", [c for c in TERRAIN_GLB_CHUNKS if c != (0, 8, 0)])
+def test_terrain_glbs_load_in_trimesh(
+    world: World,
+    terrain_glbs: dict[tuple[tuple[int, int, int], bool], Any],
+    coords: tuple[int, int, int],
+) -> None:
+    # Apart from the validator: these checks need no Node, trimesh reads the GLB in Python.
+    chunk = world.chunk(*coords)
+    mesh = chunk.mesh()
+    assert not mesh.is_empty
+    scene: Any = trimesh.load(terrain_glbs[coords, False], file_type="glb")
+    loaded = next(iter(scene.geometry.values()))
+    assert len(loaded.faces) == mesh.triangle_count
+    node_transform = scene.graph.get(scene.graph.nodes_geometry[0])[0]
+    assert np.allclose(node_transform[:3, 3], chunk.origin)
 
 
 def _world_block(
