@@ -7,7 +7,11 @@ Each case lays out a cgroup file system in a temporary directory as the kernel s
 
 from __future__ import annotations
 
+import json
+import math
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +20,7 @@ from app.settings import MAX_WORKERS, Settings
 from worldgen.service.cores import cgroup_cpu_quota, usable_cores
 
 AFFINITY = len(os.sched_getaffinity(0))
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _write(root: Path, files: dict[str, str]) -> None:
@@ -100,8 +105,68 @@ def test_a_small_quota_on_a_big_host_gets_few_cores(tmp_path: Path) -> None:
     assert usable_cores(tmp_path, proc) == 1
 
 
-def test_this_process(tmp_path: Path) -> None:
-    assert 1 <= usable_cores() <= AFFINITY
+_AFFINITY_SCRIPT = """
+import json, os, sys
+from worldgen.service.cores import usable_cores
+os.sched_setaffinity(0, json.loads(sys.argv[1]))
+print(json.dumps([sorted(os.sched_getaffinity(0)), usable_cores()]))
+"""
+
+
+def _quota_of_this_process() -> float | None:
+    """The CPU quota of this process's groups and their ancestors, read here from the kernel's
+    files (the mount of each hierarchy is that of ``/proc/self/mountinfo``), smallest first."""
+    mounts = {}
+    for line in Path("/proc/self/mountinfo").read_text().splitlines():
+        fields = line.split()
+        fstype = fields[fields.index("-") + 1]
+        options = set(fields[-1].split(","))
+        if fstype == "cgroup2":
+            mounts[""] = Path(fields[4])
+        elif fstype == "cgroup" and "cpu" in options:
+            mounts["cpu"] = Path(fields[4])
+    quotas = []
+    for line in Path("/proc/self/cgroup").read_text().splitlines():
+        _, controllers, group = line.split(":", 2)
+        key = "" if controllers == "" else "cpu" if "cpu" in controllers.split(",") else None
+        if key is None or key not in mounts:
+            continue
+        level = mounts[key] / group.lstrip("/")
+        while True:
+            if key == "" and (level / "cpu.max").exists():
+                quota, period = (level / "cpu.max").read_text().split()
+                if quota != "max":
+                    quotas.append(int(quota) / int(period))
+            elif key == "cpu" and (level / "cpu.cfs_quota_us").exists():
+                quota = (level / "cpu.cfs_quota_us").read_text().strip()
+                period = (level / "cpu.cfs_period_us").read_text().strip()
+                if int(quota) > 0:
+                    quotas.append(int(quota) / int(period))
+            if level == mounts[key]:
+                break
+            level = level.parent
+    return min(quotas) if quotas else None
+
+
+def test_this_process_counts_its_real_affinity_and_quota() -> None:
+    # Processes whose affinity the kernel really restricted (os.sched_setaffinity): one core,
+    # two, every core of this one; the cgroup quota, if any, lowers each.
+    cpus = sorted(os.sched_getaffinity(0))
+    quota = _quota_of_this_process()
+    for chosen in sorted({1, min(2, len(cpus)), len(cpus)}):
+        allowed = cpus[:chosen]
+        result = subprocess.run(
+            [sys.executable, "-c", _AFFINITY_SCRIPT, json.dumps(allowed)],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=60,
+            cwd=ROOT,
+        )
+        seen, cores = json.loads(result.stdout)
+        assert seen == allowed
+        expected = chosen if quota is None else min(chosen, max(1, math.floor(quota)))
+        assert cores == expected, (allowed, quota)
 
 
 def test_a_host_with_more_cores_than_workers_allowed_still_starts(
