@@ -9,6 +9,7 @@ from typing import Any
 
 import httpx
 import pytest
+from prometheus_client.parser import text_string_to_metric_families
 from urls import world_url
 
 from app.main import create_app
@@ -35,12 +36,35 @@ def server(tmp_path: Path) -> Iterator[AppThread]:
         running.stop()
 
 
+CHUNK_ROUTE = "/v1/g/{generator}/worlds/{world}/{seed}/chunks/{cx}/{cy}/{cz}.{fmt}"
+
+
+def chunk_answers(server: AppThread) -> dict[str, float]:
+    """The server's count of chunk GETs by status, and of chunks generated (``/metrics``)."""
+    text = httpx.get(f"{server.url}/metrics").text
+    counts: dict[str, float] = {}
+    for family in text_string_to_metric_families(text):
+        for sample in family.samples:
+            if sample.name == "worldgen_generations_total":
+                counts["generated"] = sample.value
+            elif (
+                sample.name == "worldgen_http_requests_total"
+                and sample.labels["route"] == CHUNK_ROUTE
+                and sample.labels["method"] == "GET"
+            ):
+                counts[sample.labels["status"]] = sample.value
+    return counts
+
+
 def test_client_round_trip_with_revalidation(server: AppThread) -> None:
     with WorldgenClient(server.url) as client:
         ids = client.voxels(42, 0, 0, 0)
         assert ids.shape == (32, 32, 32)
+        before = chunk_answers(server)
         first = client.chunk(42, 0, 0, 0, "glb")
+        assert chunk_answers(server) == {**before, "200": 2.0, "generated": 2.0}
         second = client.chunk(42, 0, 0, 0, "glb")  # a 304 under the hood
+        assert chunk_answers(server) == {**before, "200": 2.0, "304": 1.0, "generated": 2.0}
         assert first == second
         assert first[:4] == b"glTF"
         assert client.info()["chunk_size"] == 32
