@@ -11,6 +11,7 @@ import httpx
 import numpy as np
 import pytest
 from fastapi import FastAPI
+from fresh_process import in_fresh_process, sha256
 from PIL import Image
 from urls import world_url
 
@@ -143,11 +144,19 @@ def test_png_is_16_bit_height_plus_offset() -> None:
     )
 
 
-@pytest.mark.parametrize("fmt", ["bin", "npy", "png"])
-def test_bytes_are_deterministic(fmt: str) -> None:
-    one = encode_heights(height_tile(World(9, "islands"), 2, 1, -1), fmt)
-    two = encode_heights(height_tile(World(9, "islands"), 2, 1, -1), fmt)
-    assert one == two
+def test_bytes_are_the_same_in_a_fresh_process() -> None:
+    formats = ["bin", "npy", "png"]
+    tile = height_tile(World(9, "islands"), 2, 1, -1)
+    child = in_fresh_process(
+        "import sys\n"
+        "from worldgen import World\n"
+        "from worldgen.formats.heights import encode_heights\n"
+        "from worldgen.terrain.columns import height_tile\n"
+        'tile = height_tile(World(9, "islands"), 2, 1, -1)\n'
+        "print(*(sha256(encode_heights(tile, fmt)) for fmt in sys.argv[1:]))\n",
+        *formats,
+    )
+    assert child.split() == [sha256(encode_heights(tile, fmt)) for fmt in formats]
 
 
 def test_unknown_format() -> None:

@@ -6,6 +6,7 @@ import io
 
 import numpy as np
 import pytest
+from fresh_process import in_fresh_process, sha256
 from PIL import Image
 
 from worldgen import World
@@ -106,9 +107,14 @@ def test_map_png_shows_land_and_water() -> None:
     assert blue.reshape(256, 256)[~water].mean() < 0.1
 
 
-def test_map_bytes_are_deterministic() -> None:
-    world = World(9, "islands")
-    assert render_map(world, 100, -40, 64, 2) == render_map(World(9, "islands"), 100, -40, 64, 2)
+def test_map_bytes_are_the_same_in_a_fresh_process() -> None:
+    png = render_map(World(9, "islands"), 100, -40, 64, 2)
+    child = in_fresh_process(
+        "from worldgen import World\n"
+        "from worldgen.terrain.topdown import render_map\n"
+        'print(sha256(render_map(World(9, "islands"), 100, -40, 64, 2)))\n'
+    )
+    assert child == sha256(png)
 
 
 def test_sample_blocks_centre_the_map() -> None:

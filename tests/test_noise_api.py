@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from fresh_process import in_fresh_process, sha256
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.noise import fractal, opensimplex, opensimplex2f, opensimplex2s, perlin, value
@@ -147,19 +148,73 @@ FRACTALS_2D: list[Callable[..., Any]] = [fractal.fbm2, fractal.ridged2, fractal.
 FRACTALS_3D: list[Callable[..., Any]] = [fractal.fbm3, fractal.ridged3, fractal.billow3]
 
 
+def _fractal_points(dims: int, count: int = 20_000) -> Any:
+    return np.random.default_rng(1).uniform(-500, 500, size=(dims, count))
+
+
 @pytest.mark.parametrize("function", FRACTALS_2D + FRACTALS_3D, ids=lambda f: f.__name__)
-def test_fractals_are_bounded_and_deterministic(function: Callable[..., Any]) -> None:
-    rng = np.random.default_rng(1)
+def test_fractals_are_bounded(function: Callable[..., Any]) -> None:
     dims = 2 if function in FRACTALS_2D else 3
     noise = opensimplex2s.noise2 if dims == 2 else opensimplex2s.noise3_improve_xz
-    points = rng.uniform(-500, 500, size=(dims, 20_000))
-    values = function(noise, 42, *points, octaves=5, lacunarity=2.0, gain=0.5)
-    again = function(noise, 42, *points, octaves=5, lacunarity=2.0, gain=0.5)
-    assert values.tobytes() == again.tobytes()
+    values = function(noise, 42, *_fractal_points(dims), octaves=5, lacunarity=2.0, gain=0.5)
     low = 0.0 if function.__name__.startswith("ridged") else -1.0
     assert values.min() >= low
     assert values.max() <= 1.0
     assert values.std() > 0.05
+
+
+SHAPES: dict[str, Callable[[Any], Any]] = {
+    "fbm": lambda n: n,
+    "ridged": lambda n: 1.0 - np.abs(n),
+    "billow": lambda n: 2.0 * np.abs(n) - 1.0,
+}
+"""What each fractal sums per octave, from the module's documentation: the noise itself, a
+ridge ``1 - |n|`` (crests where the noise crosses zero) and a billow ``2 |n| - 1``."""
+
+
+@pytest.mark.parametrize("function", FRACTALS_2D + FRACTALS_3D, ids=lambda f: f.__name__)
+def test_fractals_are_the_documented_octave_sums_of_the_base_noise(
+    function: Callable[..., Any],
+) -> None:
+    # Computed here from the evaluator alone: octave i at seed + i, frequency and amplitude by
+    # repeated products (a lacunarity that is no power of two, a gain other than a half).
+    dims = 2 if function in FRACTALS_2D else 3
+    noise = opensimplex2s.noise2 if dims == 2 else opensimplex2s.noise3_improve_xz
+    shape = SHAPES[function.__name__[:-1]]
+    points = _fractal_points(dims, 2_000)
+    octaves, lacunarity, gain, seed = 5, 1.9, 0.55, -7
+    total = np.zeros(points.shape[1])
+    norm, frequency, amplitude = 0.0, 1.0, 1.0
+    for octave in range(octaves):
+        base = np.asarray(noise(seed + octave, *(points * frequency)), dtype=np.float64)
+        total += amplitude * shape(base)
+        norm += amplitude
+        frequency *= lacunarity
+        amplitude *= gain
+    values = function(noise, seed, *points, octaves=octaves, lacunarity=lacunarity, gain=gain)
+    np.testing.assert_allclose(values, total / norm, rtol=0, atol=1e-12)
+
+
+def test_fractals_are_the_same_in_a_fresh_process() -> None:
+    names = [f.__name__ for f in FRACTALS_2D + FRACTALS_3D]
+    child = in_fresh_process(
+        "import sys\n"
+        "import numpy as np\n"
+        "from worldgen.noise import fractal, opensimplex2s\n"
+        "for name in sys.argv[1:]:\n"
+        "    dims = int(name[-1])\n"
+        "    noise = opensimplex2s.noise2 if dims == 2 else opensimplex2s.noise3_improve_xz\n"
+        "    points = np.random.default_rng(1).uniform(-500, 500, size=(dims, 20_000))\n"
+        "    values = getattr(fractal, name)(noise, 42, *points, octaves=5)\n"
+        "    print(sha256(values.tobytes()))\n",
+        *names,
+    )
+    expected = []
+    for function in FRACTALS_2D + FRACTALS_3D:
+        dims = 2 if function in FRACTALS_2D else 3
+        noise = opensimplex2s.noise2 if dims == 2 else opensimplex2s.noise3_improve_xz
+        expected.append(sha256(function(noise, 42, *_fractal_points(dims), octaves=5).tobytes()))
+    assert child.split() == expected
 
 
 def test_fbm_is_the_documented_octave_sum() -> None:
