@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import dataclasses
 import gzip
 import json
 import logging
@@ -21,6 +22,7 @@ import pytest
 import zstandard
 from fastapi.routing import iter_route_contexts
 from fastapi.testclient import TestClient
+from prometheus_client.parser import text_string_to_metric_families
 from urls import world_url
 
 from app.main import READINESS_PROBE_SECONDS, create_app
@@ -30,6 +32,7 @@ from worldgen import World
 from worldgen.formats import voxels
 from worldgen.formats.batchstream import MEDIA_TYPE, read_frames
 from worldgen.formats.chunk import FORMATS
+from worldgen.service import ChunkRequest
 from worldgen.terrain import materials, presets
 
 CHUNK = world_url(42) + "/chunks/3/0/-7"
@@ -234,12 +237,59 @@ def test_compression_negotiation(
         assert len(body) < len(plain) / 4
 
 
-def test_compressed_hits_pay_no_compression(client: TestClient) -> None:
-    first = client.get(f"{CHUNK}.voxels", headers={"Accept-Encoding": "gzip"})
-    second = client.get(f"{CHUNK}.voxels", headers={"Accept-Encoding": "gzip"})
-    assert (first.headers["x-cache"], second.headers["x-cache"]) == ("miss", "memory")
-    assert first.headers["etag"] == second.headers["etag"]
-    assert first.headers["etag"] != client.get(f"{CHUNK}.voxels").headers["etag"]
+def _raw_get(client: TestClient, path: str, accept: str) -> tuple[Any, bytes]:
+    """The response and the bytes sent (httpx would decode a content coding itself)."""
+    with client.stream("GET", path, headers={"Accept-Encoding": accept}) as response:
+        return response, b"".join(response.iter_raw())
+
+
+def _compressions(client: TestClient) -> float:
+    """Bodies compressed since the start (the compress stage of each generation, /metrics)."""
+    text = client.get("/metrics").text
+    for family in text_string_to_metric_families(text):
+        for sample in family.samples:
+            if (
+                sample.name.endswith("_stage_seconds_count")
+                and sample.labels["stage"] == "compress"
+            ):
+                return sample.value
+    return 0.0
+
+
+@pytest.mark.parametrize("tier", ["memory", "disk"])
+def test_compressed_hits_are_the_stored_bytes_never_compressed_again(
+    client: TestClient, tier: str
+) -> None:
+    path = f"{CHUNK}.voxels"
+    first, sent = _raw_get(client, path, "gzip")
+    assert (first.headers["x-cache"], first.headers["content-encoding"]) == ("miss", "gzip")
+    plain = client.get(path, headers={"Accept-Encoding": "identity"}).content
+    service = client.app.state.service  # type: ignore[attr-defined]
+    prepared = service.prepare(
+        ChunkRequest(42, 3, 0, -7, "voxels", preset="default@2", encoding="gzip")
+    )
+    assert prepared.etag == first.headers["etag"]
+    key = prepared.key.key
+    portal = client.portal
+    assert portal is not None
+    portal.call(service.store.flush)  # the write-behind to disk
+    # What the store holds under the gzip body's own key is the body as it was sent: compressed.
+    stored = portal.call(service.store.tier(tier).get, key)
+    assert stored.data == sent
+    assert gzip.decompress(stored.data) == plain
+    # Put another valid gzip stream of the same body there (level 1, a timestamp): a hit must
+    # send exactly it, where compressing the body again would send the service's own bytes.
+    other = gzip.compress(plain, compresslevel=1, mtime=1_234_567_890)
+    assert other != sent
+    portal.call(service.store.tier(tier).put, key, dataclasses.replace(stored, data=other))
+    if tier == "disk":
+        assert portal.call(service.store.tier("memory").delete, key)
+    compressed = _compressions(client)
+    hit, body = _raw_get(client, path, "gzip")
+    assert (hit.headers["x-cache"], hit.headers["content-encoding"]) == (tier, "gzip")
+    assert hit.headers["etag"] == first.headers["etag"]
+    assert body == other
+    assert _compressions(client) == compressed
 
 
 # --- errors -----------------------------------------------------------------------------------
@@ -761,31 +811,59 @@ identity and caching)."""
 
 
 @pytest.mark.parametrize(
-    ("path", "by"),
+    ("path", "by", "status", "problem"),
     [
-        (f"{world_url(42)}/chunks/0/99/0.glb", "route"),  # prepare refuses: the route's problem
-        (f"{world_url(42)}/chunks/0/0/0.gif", "route"),
-        (f"{world_url(42, 'mars')}/chunks/0/0/0.glb", "route"),
-        (f"{world_url(9223372036854775808)}/chunks/0/0/0.glb", "route"),
-        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=yes", "route"),  # its 422
-        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=false", "route"),  # its 422
-        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=true&quantize=true", "route"),  # its 422
-        (f"{world_url(42)}/chunks/3/0/-7.glb?compression=meshopt&quantize=true", "route"),  # 308
-        (f"{world_url(42, 'default')}/chunks/3/0/-7.glb", "route"),  # an alias: its 308
-        ("/v1/g/3/worlds/default@2/42/chunks/3/0/-7.glb", "route"),  # another generator
-        (f"{world_url(42)}/chunks/3/0/-7.glb", "fast"),
-        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=true", "fast"),
-        (f"{world_url(42)}/chunks/3/0/-7.glb?compression=meshopt", "fast"),
-        (f"{world_url(42)}/chunks/3/0/-7.glb?instancing=gpu", "fast"),
-        (f"{world_url(42)}/lod/2/chunks/0/0/0.glb?compression=meshopt&faces=-x%2C%2Bz", "fast"),
-        (f"{world_url(42)}/lod/2/chunks/0/0/0.glb?compression=meshopt&faces=-x,%2Bz", "route"),
-        (f"{world_url(42)}/chunks/3/0/-7.glb?compression=zip", "route"),  # its 422
+        # prepare refuses: the route's problem
+        (f"{world_url(42)}/chunks/0/99/0.glb", "route", 422, "chunk-out-of-bounds"),
+        (f"{world_url(42)}/chunks/0/0/0.gif", "route", 404, "unknown-format"),
+        (f"{world_url(42, 'mars')}/chunks/0/0/0.glb", "route", 404, "unknown-preset"),
+        (f"{world_url(9223372036854775808)}/chunks/0/0/0.glb", "route", 422, "invalid-parameter"),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=yes", "route", 422, "invalid-parameter"),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=false", "route", 422, "invalid-parameter"),
+        (
+            f"{world_url(42)}/chunks/3/0/-7.glb?quantize=true&quantize=true",
+            "route",
+            422,
+            "invalid-argument-value",
+        ),
+        (
+            f"{world_url(42)}/chunks/3/0/-7.glb?compression=meshopt&quantize=true",
+            "route",
+            308,  # to the canonical query: meshopt implies quantize
+            "redirect",
+        ),
+        (f"{world_url(42, 'default')}/chunks/3/0/-7.glb", "route", 308, "redirect"),  # an alias
+        ("/v1/g/3/worlds/default@2/42/chunks/3/0/-7.glb", "route", 404, "unknown-generator"),
+        (f"{world_url(42)}/chunks/3/0/-7.glb", "fast", 200, None),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?quantize=true", "fast", 200, None),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?compression=meshopt", "fast", 200, None),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?instancing=gpu", "fast", 200, None),
+        (
+            f"{world_url(42)}/lod/2/chunks/0/0/0.glb?compression=meshopt&faces=-x%2C%2Bz",
+            "fast",
+            200,
+            None,
+        ),
+        (
+            f"{world_url(42)}/lod/2/chunks/0/0/0.glb?compression=meshopt&faces=-x,%2Bz",
+            "route",
+            308,  # to the comma spelt %2C
+            "redirect",
+        ),
+        (f"{world_url(42)}/chunks/3/0/-7.glb?compression=zip", "route", 422, "invalid-parameter"),
     ],
 )
-def test_which_path_answers(client: TestClient, path: str, by: str) -> None:
+def test_which_path_answers(
+    client: TestClient, path: str, by: str, status: int, problem: str | None
+) -> None:
     response, answered = _answered_by(client, "GET", path)
     assert answered == by
-    assert response.status_code in (200, 308, 404, 422)
+    assert response.status_code == status
+    if problem is None:
+        assert response.content[:4] == b"glTF"
+    else:
+        assert response.headers["content-type"] == "application/problem+json"
+        assert response.json()["type"] == f"urn:worldgen:problem:{problem}"
 
 
 @pytest.mark.parametrize(
