@@ -42,6 +42,7 @@ TERRAIN_DISTANCE = 24  # a pixel this far (Euclidean RGB) from the sky is terrai
 STREAM_TIMEOUT_MS = 180_000  # a cold view on a busy two-core machine
 HASH_DELAY_MS = 1_500  # the page writes the hash at most twice a second
 MOVE_BLOCKS = 320  # farther than the view distance plus the hysteresis: nothing stays loaded
+HOLD_TICKS_MS = 1_000  # ten stream ticks of the page (STREAM_INTERVAL_MS 100)
 
 
 @pytest.fixture(scope="module")
@@ -72,9 +73,39 @@ def surface_y(x: int, z: int) -> int:
     return int(surface.height[0, 0])
 
 
-def open_viewer(context: Any, server: AppThread, hash_: str) -> tuple[Any, PageLog]:
+MAX_IN_FLIGHT = 6
+"""The most chunk requests the viewer keeps running at once (Chromium's connections per host)."""
+
+
+class ChunkRequests:
+    """The chunk requests a page has running, from the browser's own network events: each
+    from its ``request`` event to its ``requestfinished`` or ``requestfailed``; ``most`` is the
+    largest number seen at once."""
+
+    def __init__(self, page: Any) -> None:
+        self.running: set[Any] = set()
+        self.started = 0
+        self.most = 0
+        page.on("request", self._start)
+        page.on("requestfinished", self.running.discard)
+        page.on("requestfailed", self.running.discard)
+
+    def _start(self, request: Any) -> None:
+        if CHUNK_ROUTES.fullmatch(request.url):
+            self.running.add(request)
+            self.started += 1
+            self.most = max(self.most, len(self.running))
+
+
+def open_viewer(
+    context: Any, server: AppThread, hash_: str, chunks: list[ChunkRequests] | None = None
+) -> tuple[Any, PageLog]:
+    """A new page on the viewer at ``hash_``; its chunk requests are counted into a
+    :class:`ChunkRequests` appended to ``chunks`` when given."""
     page = context.new_page()
     log = watch(page)
+    if chunks is not None:
+        chunks.append(ChunkRequests(page))
     page.goto(f"{server.url}/viewer#{hash_}")
     page.wait_for_function("window.worldgenViewer && window.worldgenViewer.state !== undefined")
     return page, log
@@ -109,8 +140,9 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
 ) -> None:
     x, z = 400, -200
     y = surface_y(x, z) + 40
+    tracked: list[ChunkRequests] = []
     page, log = open_viewer(
-        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-25&d={DISTANCE}"
+        context, server, f"seed={SEED}&x={x}&y={y}&z={z}&pitch=-25&d={DISTANCE}", tracked
     )
     first = wait_complete(page)
     counters = first["counters"]
@@ -161,6 +193,12 @@ def test_viewer_draws_terrain_and_streams_around_the_camera(
     assert chunk_requests
     assert all(url.endswith(f".glb?{COMPACT_GLB_QUERY}") for url in chunk_requests)
     assert first["counters"]["meshopt"] > 0  # GLBs that required EXT_meshopt_compression
+    # A cold view of over a hundred chunks, streamed, flown away and streamed again: never more
+    # than six chunk requests running at once, as the browser saw them.
+    (requests,) = tracked
+    assert requests.started == len(chunk_requests) > 100
+    assert 1 < requests.most <= MAX_IN_FLIGHT
+    assert not requests.running
 
 
 def test_requests_out_of_range_are_cancelled(context: Any, server: AppThread) -> None:
@@ -172,7 +210,14 @@ def test_requests_out_of_range_are_cancelled(context: Any, server: AppThread) ->
     context.route(CHUNK_ROUTES, hold)
     try:
         page, log = open_viewer(context, server, f"seed={SEED}&x=-3000&y=60&z=3000&d={DISTANCE}")
-        page.wait_for_function("window.worldgenViewer.state().counters.inFlight >= 4")
+        page.wait_for_function(
+            f"window.worldgenViewer.state().counters.inFlight >= {MAX_IN_FLIGHT}"
+        )
+        # Nothing is answered, so every chunk request asked for is still running: the page
+        # keeps six, however many stream ticks pass while more chunks are missing.
+        page.wait_for_timeout(HOLD_TICKS_MS)
+        assert len(held) == MAX_IN_FLIGHT
+        assert page.evaluate("window.worldgenViewer.state().counters.missing") > 0
         # In one task: no response can arrive between reading the count and the jump.
         in_flight = page.evaluate(
             """() => {
