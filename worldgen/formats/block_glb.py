@@ -21,6 +21,9 @@ Block corners are whole blocks, so quantized positions (and meshopt) are exact.
 
 from __future__ import annotations
 
+import dataclasses
+
+from worldgen.formats import meshopt_codec
 from worldgen.formats.chunk_mesh import MATERIALS
 from worldgen.formats.gltf import Group, Part
 from worldgen.mesh.blocks import AO_LEVELS, BlockMesh, block_mesh
@@ -36,7 +39,9 @@ def chunk_block_mesh(chunk: Chunk) -> BlockMesh:
 
 def block_groups(blocks: BlockMesh) -> list[Group]:
     """The GLB content of a block mesh: one group, a part per run of material (the mesher's
-    quads are sorted by kind, water last, then material)."""
+    quads are sorted by kind, water last, then material), each part's triangles in
+    meshoptimizer's cache order and the vertices in order of first use (measured: a tenth
+    fewer meshopt bytes than the mesher's scan order)."""
     if blocks.quad_count == 0:
         return []
     parts = []
@@ -46,4 +51,20 @@ def block_groups(blocks: BlockMesh) -> list[Group]:
         if quad == blocks.quad_count or materials[quad] != materials[run_start]:
             parts.append(Part(MATERIALS[int(materials[run_start])], 2 * (quad - run_start)))
             run_start = quad
-    return [Group(blocks.mesh, tuple(parts))]
+    mesh = blocks.mesh
+    indices, order = meshopt_codec.reorder(
+        mesh.indices, mesh.vertex_count, [part.triangles for part in parts]
+    )
+    assert mesh.materials is not None  # a block mesh has every attribute
+    assert mesh.colors is not None
+    assert mesh.uvs is not None
+    reordered = dataclasses.replace(
+        mesh,
+        positions=mesh.positions[order],
+        normals=mesh.normals[order],
+        indices=indices,
+        materials=mesh.materials[order],
+        colors=mesh.colors[order],
+        uvs=mesh.uvs[order],
+    )
+    return [Group(reordered, tuple(parts))]

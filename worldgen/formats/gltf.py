@@ -20,8 +20,8 @@ POSITION    float32 x, y, z (min and max)   uint16 x, y, z in steps of    12 / 8
 NORMAL      float32 x, y, z                 normalised int8 x, y, z       12 / 4 (3 + 1 pad)
 COLOR_0     normalised uint8 RGBA           the same                      4 (if the mesh has
                                                                           colours)
-TEXCOORD_0  float32 s, t                    the same                      8 (if the mesh has
-                                                                          UVs)
+TEXCOORD_0  float32 s, t                    int16 s, t when all are whole 8 / 4 (if the mesh
+                                            numbers (else float32)        has UVs)
 _MATERIAL   uint8 material id               the same                      4 (1 + 3 pad)
 indices     uint16 (group < 65,536          the same                      2 / 4, no stride
             vertices) or uint32
@@ -611,7 +611,12 @@ def _write_attributes(
     if mesh.colors is not None:
         attributes["COLOR_0"] = writer.vertices(mesh.colors, UNSIGNED_BYTE, "VEC4", normalized=True)
     if mesh.uvs is not None:
-        attributes["TEXCOORD_0"] = writer.vertices(mesh.uvs, FLOAT, "VEC2")
+        uvs = _whole_uvs(mesh.uvs) if quantized is not None else None
+        attributes["TEXCOORD_0"] = (
+            writer.vertices(mesh.uvs, FLOAT, "VEC2")
+            if uvs is None
+            else writer.vertices(uvs, SHORT, "VEC2")
+        )
     if mesh.materials is not None:
         attributes["_MATERIAL"] = writer.vertices(mesh.materials[:, None], UNSIGNED_BYTE, "SCALAR")
     return attributes
@@ -802,6 +807,20 @@ def _quantized_positions(
             parameter="mesh",
         )
     return steps.astype(np.uint16)
+
+
+def _whole_uvs(uvs: npt.NDArray[np.float32]) -> npt.NDArray[np.int16] | None:
+    """(V, 2) int16 of texture coordinates that are all whole numbers in int16's range (block
+    meshes' are: whole blocks), else None. KHR_mesh_quantization lets TEXCOORD_0 be
+    non-normalised shorts: the same values, in half the bytes."""
+    limits = np.iinfo(np.int16)
+    if not (
+        np.all(uvs == np.round(uvs))
+        and uvs.min(initial=0) >= limits.min
+        and uvs.max(initial=0) <= limits.max
+    ):
+        return None
+    return uvs.astype(np.int16)
 
 
 def _quantized_normals(normals: npt.NDArray[np.float32]) -> npt.NDArray[np.int8]:
