@@ -29,8 +29,13 @@ COLD_START_SECONDS = 900.0
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(2 * COLD_START_SECONDS)]
 
 WORKERS = 4
-SECOND_START_SECONDS = 15.0
-"""The bound for a start on a warm cache: every worker loads and is ready."""
+SECOND_START_SECONDS = 60.0
+"""A bound on a start on a warm cache that only a defect breaks: compiling the kernels takes two
+to four minutes, loading them a few seconds a worker (10 s from ``make run`` to ready with two
+workers on a quiet machine, 19 s for four with the machine's cores busy with other work). The
+speed itself is for the operations page's measured first starts, not this test: what a defect
+would change, and the test checks, is that every worker loads, none waits for another's lock
+(a sealed cache is read without one) and none dies."""
 SETTLE_SECONDS = 3.0
 """After the last warm-up, how long the log is watched for a late death (the reported crash
 hit workers as they loaded kernels)."""
@@ -109,6 +114,7 @@ def test_a_second_start_loads_in_seconds(warm_home: Path) -> None:
     try:
         seconds = wait_for_every_worker(server, COLD_START_SECONDS)
         assert warm_ups(server) == ["loaded"] * WORKERS
+        assert "waiting for another process" not in server.log_text(), server.log_tail()
         assert seconds <= SECOND_START_SECONDS
         assert_healthy(server)
     finally:
