@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import json
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -12,6 +15,7 @@ from conftest import worldgen_server
 
 from app.urls import templates_of
 from worldgen.errors import InvalidArgumentValue
+from worldgen.tools import loadtest
 from worldgen.tools.loadtest import LoadTest, Player, Results
 from worldgen.tools.servers import ServerProcess
 
@@ -26,10 +30,16 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
         yield process
 
 
+def _reported(report: str, label: str) -> int:
+    """The count after ``label`` in a load test's report; 0 for a line it leaves out."""
+    return int(report.split(label)[1].split()[0]) if label in report else 0
+
+
 @pytest.mark.slow
 def test_loadtest_command_has_no_errors(server: ServerProcess) -> None:
+    players = 3
     result = subprocess.run(
-        [*LOADTEST, server.url, "--players", "3", "--duration", "3", "--radius", "1"],
+        [*LOADTEST, server.url, "--players", str(players), "--duration", "3", "--radius", "1"],
         capture_output=True,
         timeout=120,
         check=False,
@@ -37,8 +47,55 @@ def test_loadtest_command_has_no_errors(server: ServerProcess) -> None:
     report = result.stdout.decode()
     assert result.returncode == 0, report + result.stderr.decode()
     assert "errors: 0" in report
-    requests = int(report.split("requests: ")[1].split()[0])
-    assert requests >= 3 * 9 * 3  # each player fetched at least its first view
+    answered = _reported(report, "requests: ")
+    unfinished = _reported(report, "unfinished at the end of the run: ")
+    # Each player asks its whole first view at once; what the run's 3 s did not see answered
+    # (a loaded machine answers fewer) is reported as unfinished: every request is accounted
+    # for, and none failed.
+    test = LoadTest(server.url, players=players, duration_seconds=3, radius=1)
+    first_views = sum(len(Player(test, i, CHUNKS).view()) for i in range(players))
+    assert answered + unfinished >= first_views, report
+    assert answered > 0, report
+
+
+def test_requests_unanswered_at_the_end_are_counted_unfinished() -> None:
+    # A server that answers the entry points and never a chunk: every request of the
+    # player's first view is still in flight (or waiting for one of its slots) at the end.
+    connections: list[asyncio.Task[None]] = []
+
+    async def handle(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        connections.append(asyncio.current_task())  # type: ignore[arg-type]
+        with contextlib.suppress(asyncio.IncompleteReadError):
+            while True:  # requests on this keep-alive connection, until a chunk's
+                path = (await reader.readuntil(b"\r\n\r\n")).split()[1].decode()
+                if path == "/v1/info":
+                    body = {"templates": {"descriptor": "/descriptor/{seed}/{preset}"}}
+                elif path.startswith("/descriptor/"):
+                    body = {"templates": {"chunk": CHUNKS}}
+                else:
+                    break  # a chunk: never answered
+                data = json.dumps(body).encode()
+                writer.write(
+                    b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n"
+                    b"Content-Length: %d\r\n\r\n%s" % (len(data), data)
+                )
+        await reader.read()  # until the load test hangs up
+        writer.close()
+        await writer.wait_closed()
+
+    async def run() -> tuple[Results, int]:
+        server = await asyncio.start_server(handle, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        test = LoadTest(f"http://127.0.0.1:{port}", players=1, duration_seconds=0.5, radius=0)
+        async with server:
+            results = await loadtest.run(test)
+            await asyncio.gather(*connections)
+        return results, len(Player(test, 0, CHUNKS).view())
+
+    results, asked = asyncio.run(run())
+    assert (results.requests, results.errors) == (0, 0)
+    assert results.unfinished == asked
+    assert f"unfinished at the end of the run: {asked}" in results.report()
 
 
 def test_loadtest_fails_on_errors() -> None:

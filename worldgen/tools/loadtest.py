@@ -207,14 +207,18 @@ async def _request(client: httpx.AsyncClient, player: Player, path: str, results
     headers = {}
     if path in player.etags:
         headers["If-None-Match"] = player.etags[path]
-    async with player.slots:
-        started = time.perf_counter()
-        try:
-            response = await client.get(path, headers=headers)
-        except httpx.HTTPError as error:
-            results.failures[type(error).__name__] += 1
-            return
-        results.latencies_ms.append((time.perf_counter() - started) * 1000.0)
+    try:
+        async with player.slots:
+            started = time.perf_counter()
+            try:
+                response = await client.get(path, headers=headers)
+            except httpx.HTTPError as error:
+                results.failures[type(error).__name__] += 1
+                return
+            results.latencies_ms.append((time.perf_counter() - started) * 1000.0)
+    except asyncio.CancelledError:  # the run's end: asked (or waiting for a slot), no answer
+        results.unfinished += 1
+        raise
     results.statuses[response.status_code] += 1
     if response.status_code >= 400 and response.status_code not in results.problems:
         results.problems[response.status_code] = _detail(response)
@@ -247,13 +251,9 @@ async def _play(client: httpx.AsyncClient, player: Player, results: Results) -> 
             requests = [
                 asyncio.ensure_future(_request(client, player, p, results)) for p in entering
             ]
-            try:
-                await asyncio.gather(*requests)
-            except asyncio.CancelledError:  # the run's end: what is still in flight is dropped
-                results.unfinished += sum(not request.done() for request in requests)
-                for request in requests:
-                    request.cancel()
-                raise
+            # At the run's end the gather cancels what is still in flight; each request
+            # counts itself unfinished (once the gather raises, every one of them is done).
+            await asyncio.gather(*requests)
         await asyncio.sleep(STEP_SECONDS)
         player.step()
 
