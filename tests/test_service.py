@@ -194,18 +194,54 @@ async def test_cached_preparation_still_rejects_look_alike_types(service: ChunkS
 # --- fleet lock --------------------------------------------------------------------------
 
 
-def _replica(tmp_path: Path, name: str, url: str, **kwargs: float) -> ChunkService:
+PATIENT_TIMEOUT_SECONDS = 5.0
+"""Redis call timeouts of the replicas in the tests that are not about timeouts. A loopback
+reply takes well under a millisecond, but a loaded machine or a GC pause can hold it past the
+0.1 s defaults, and a lock call that times out takes another path than the one under test
+(generating without the lock, counted in ``lock_errors``)."""
+HANG_SECONDS = 60.0
+"""What a test waits for a request at most before it fails it as hanging: far beyond any
+bound of the service (the lock wait, the Redis timeouts), so only a request that ignores its
+bounds reaches it."""
+NEVER_SECONDS = 3600.0
+"""A breaker cool-down or a lock expiry that no test outlasts: what they would otherwise do
+part-way through a slow run (a probe, an expired lock) is not what the test is about."""
+
+
+def _replica(
+    tmp_path: Path,
+    name: str,
+    url: str,
+    *,
+    timeout: float | None = PATIENT_TIMEOUT_SECONDS,
+    cooldown_seconds: float = NEVER_SECONDS,
+    **kwargs: float,
+) -> ChunkService:
+    """A replica on the Redis at ``url``; ``timeout=None`` keeps the store's and the lock's
+    default timeouts (as the server runs them)."""
+    if timeout is None:
+        redis_tier, lock = RedisStore(url), FleetLock(url)
+    else:
+        redis_tier = RedisStore(
+            url, socket_timeout=timeout, connect_timeout=timeout, pool_timeout=timeout
+        )
+        lock = FleetLock(url, timeout_seconds=timeout)
     store = TieredStore(
-        memory=MemoryStore(), disk=DiskStore(tmp_path / name), redis=RedisStore(url)
+        memory=MemoryStore(),
+        disk=DiskStore(tmp_path / name),
+        redis=redis_tier,
+        cooldown_seconds=cooldown_seconds,
     )
-    return ChunkService(store, workers=1, fleet_lock=FleetLock(url), **kwargs)  # type: ignore[arg-type]
+    return ChunkService(store, workers=1, fleet_lock=lock, **kwargs)  # type: ignore[arg-type]
 
 
 async def test_two_replicas_generate_a_chunk_once(
     tmp_path: Path, redis_server: RedisServer
 ) -> None:
-    a = _replica(tmp_path, "a", redis_server.url)
-    b = _replica(tmp_path, "b", redis_server.url)
+    # The waiter's patience is not what this is about (the next test's): the holder's first
+    # generation loads the kernels, seconds on a loaded machine, past the default 2 s wait.
+    a = _replica(tmp_path, "a", redis_server.url, lock_wait_seconds=HANG_SECONDS)
+    b = _replica(tmp_path, "b", redis_server.url, lock_wait_seconds=HANG_SECONDS)
     request = ChunkRequest(seed=11, cx=3, cy=0, cz=-1, fmt="glb")
     first, second = await asyncio.gather(a.get(request), b.get(request))
     assert first.data == second.data
@@ -218,18 +254,30 @@ async def test_two_replicas_generate_a_chunk_once(
 async def test_a_dead_lock_holder_is_waited_for_boundedly(
     tmp_path: Path, redis_server: RedisServer
 ) -> None:
-    service = _replica(tmp_path, "a", redis_server.url, lock_wait_seconds=0.3)
+    wait = 0.3
+    service = _replica(tmp_path, "a", redis_server.url, lock_wait_seconds=wait)
     request = ChunkRequest(seed=12, cx=0, cy=0, cz=0, fmt="voxels")
-    holder = FleetLock(redis_server.url)
-    assert await holder.acquire(service.prepare(request).key.key) is not None  # then "dies"
-    started = asyncio.get_running_loop().time()
-    result = await service.get(request)
-    assert 0.3 <= asyncio.get_running_loop().time() - started < 2.0
-    assert result.cache == "miss"
-    assert service.counters.lock_timeouts == 1
-    assert service.store.stats()["answered"]["miss"] == 1  # the polls are not counted
-    await holder.close()
-    await service.close()
+    key = service.prepare(request).key.key
+    # The holder "dies" holding the lock, which outlives the test: a waiter that is still
+    # waiting when it returns waited for its own bound, not for the lock to expire.
+    holder = FleetLock(redis_server.url, ttl_seconds=NEVER_SECONDS)
+    raw = redis.asyncio.Redis.from_url(redis_server.url)
+    try:
+        assert await holder.acquire(key) is not None
+        started = asyncio.get_running_loop().time()
+        async with asyncio.timeout(HANG_SECONDS):  # waiting for the holder would hang
+            result = await service.get(request)
+        # A lower bound only: it waited for the holder at least its bound (load lengthens it).
+        assert asyncio.get_running_loop().time() - started >= wait
+        assert result.cache == "miss"
+        assert (service.counters.lock_waits, service.counters.lock_timeouts) == (1, 1)
+        assert (service.counters.lock_served, service.counters.generations) == (0, 1)
+        assert await raw.exists(holder.prefix + key) == 1  # given up on, not expired
+        assert service.store.stats()["answered"]["miss"] == 1  # the polls are not counted
+    finally:
+        await raw.aclose()
+        await holder.close()
+        await service.close()
 
 
 async def test_generation_goes_on_when_redis_is_down(
@@ -247,22 +295,41 @@ async def test_generation_goes_on_when_redis_is_down(
 async def test_a_stalled_redis_is_not_asked_for_the_fleet_lock_once_its_reads_fail(
     tmp_path: Path, redis_server: RedisServer
 ) -> None:
-    service = _replica(tmp_path, "a", redis_server.url)
+    # The default timeouts, as the server runs them; no probe during the test, however slow.
+    service = _replica(tmp_path, "a", redis_server.url, timeout=None)
+    assert service.fleet_lock is not None
+    reads, lock = service.store.breaker("redis"), service.fleet_lock.breaker
+
+    def tally() -> dict[str, int]:
+        """Redis calls that failed (each waited for its timeout), and calls not made."""
+        return {
+            "lookup failed": int(reads.stats()["breaker_failures"]),
+            "lock failed": int(lock.stats()["breaker_failures"]),
+            "lookup refused": int(reads.stats()["breaker_rejections"]),
+            "lock skipped": service.counters.lock_skipped,
+        }
+
     redis_server.pause()
     try:
-        loop = asyncio.get_running_loop()
-        durations = []
+        misses = []  # per miss: what its calls to the stalled Redis did
         for i in range(8):
-            started = loop.time()
-            result = await service.get(ChunkRequest(seed=14, cx=i, cy=0, cz=0, fmt="voxels"))
-            durations.append(loop.time() - started)
+            before = tally()
+            async with asyncio.timeout(HANG_SECONDS):
+                result = await service.get(ChunkRequest(seed=14, cx=i, cy=0, cz=0, fmt="voxels"))
             assert result.cache == "miss"
-        # The store's read breaker opens after three failed lookups: from then on a miss
-        # does not wait for the lock's timeout on the same Redis either.
-        assert service.store.breaker("redis").state.value == "open"
-        assert service.counters.lock_errors <= 2
-        assert service.counters.lock_skipped == 8 - service.counters.lock_errors
-        assert max(durations[-3:]) < 0.2
+            misses.append({name: n - before[name] for name, n in tally().items()})
+        # The store's read breaker opens on the third failed lookup: from then on a miss
+        # waits for no Redis timeout, neither its lookup's (refused by the breaker) nor the
+        # fleet lock's on the same Redis (not tried). Only the first two wait for both.
+        assert reads.state.value == "open"
+        column = {name: [miss[name] for miss in misses] for name in misses[0]}
+        assert column == {
+            "lookup failed": [1, 1, 1, 0, 0, 0, 0, 0],
+            "lock failed": [1, 1, 0, 0, 0, 0, 0, 0],
+            "lookup refused": [0, 0, 0, 1, 1, 1, 1, 1],
+            "lock skipped": [0, 0, 1, 1, 1, 1, 1, 1],
+        }, misses
+        assert service.counters.lock_errors == 2
     finally:
         redis_server.resume()
         await service.close()
@@ -341,8 +408,20 @@ async def test_a_generation_that_ends_during_a_slow_lookup_is_not_repeated(
 async def test_the_fleet_lock_is_held_until_the_shared_tier_has_the_chunk(
     redis_url: str, key_prefix: str
 ) -> None:
-    remote = SlowLink(RedisStore(redis_url, key_prefix=key_prefix))
-    lock = FleetLock(redis_url, prefix=key_prefix + "lock:")
+    # Patient timeouts: a lock call or write that timed out (a GC pause, a loaded machine)
+    # would leave no lock to see, or a lock to expire instead of being released.
+    remote = SlowLink(
+        RedisStore(
+            redis_url,
+            key_prefix=key_prefix,
+            socket_timeout=PATIENT_TIMEOUT_SECONDS,
+            connect_timeout=PATIENT_TIMEOUT_SECONDS,
+            pool_timeout=PATIENT_TIMEOUT_SECONDS,
+        )
+    )
+    lock = FleetLock(
+        redis_url, prefix=key_prefix + "lock:", timeout_seconds=PATIENT_TIMEOUT_SECONDS
+    )
     service = ChunkService(
         TieredStore(memory=MemoryStore(), redis=remote), workers=1, fleet_lock=lock
     )
