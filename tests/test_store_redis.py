@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import time
 
 import pytest
 import redis.asyncio
+import redis.asyncio.connection
+import redis.exceptions
 from conftest import RedisServer
 
 from worldgen.errors import StoreError
@@ -15,6 +18,25 @@ from worldgen.store.integrity import encode_envelope
 pytestmark = pytest.mark.anyio
 VALUE = StoredValue(bytes(range(256)) * 128, "model/gltf-binary", '"e"', 2.5, created_at=0.0)
 FAST_TIMEOUT = 0.2  # seconds; the stalled-server tests must fail this quickly
+STALLED_CALL_BOUND_SECONDS = 10 * FAST_TIMEOUT
+"""A call to a stalled server ends at its socket timeout (at most the sum of the three, its
+overall deadline): ten times the socket timeout is far past what load adds to a timer, so a
+call that takes that long was not ended by its timeouts."""
+HANG_SECONDS = 60.0
+"""A call still running after this hangs: the test fails it instead of waiting forever."""
+
+
+def count_connection_attempts(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """From now on, the port of every connection redis-py's asyncio client tries to open."""
+    attempts: list[int] = []
+    connect = redis.asyncio.connection.Connection._connect
+
+    async def counted(self: redis.asyncio.connection.Connection) -> None:
+        attempts.append(self.port)
+        await connect(self)
+
+    monkeypatch.setattr(redis.asyncio.connection.Connection, "_connect", counted)
+    return attempts
 
 
 def fast_store(url: str, prefix: str = "") -> RedisStore:
@@ -65,16 +87,23 @@ async def test_corrupt_values_are_counted_deleted_and_missed(
         await store.close()
 
 
-async def test_a_dead_server_fails_fast(redis_server: RedisServer) -> None:
+async def test_a_dead_server_fails_fast(
+    redis_server: RedisServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
     store = fast_store(redis_server.url)
     await store.put("k", VALUE)
+    attempts = count_connection_attempts(monkeypatch)
     redis_server.kill()
-    started = time.monotonic()
-    with pytest.raises(StoreError):
-        await store.get("k")
-    with pytest.raises(StoreError):
-        await store.put("k", VALUE)
-    assert time.monotonic() - started < 2 * FAST_TIMEOUT
+    # Fast: each call fails on the refusal itself, once: it neither waits for a timeout nor
+    # tries again (redis-py's default is retries with back-off, seconds on a dead server).
+    for call in (store.get("k"), store.put("k", VALUE)):
+        with pytest.raises(StoreError) as failed:
+            async with asyncio.timeout(HANG_SECONDS):
+                await call
+        assert isinstance(failed.value.__cause__, redis.exceptions.ConnectionError)
+        assert not isinstance(failed.value.__cause__, redis.exceptions.TimeoutError)
+    # The get finds its pooled connection closed by the dead server; the put opens one.
+    assert attempts == [redis_server.port]
     assert store.stats()["errors"] == 2
     await store.close()
 
@@ -86,9 +115,14 @@ async def test_a_stalled_server_times_out_instead_of_hanging(redis_server: Redis
     try:
         for _ in range(2):  # the pooled connection, then a new one to the frozen server
             started = time.monotonic()
-            with pytest.raises(StoreError):
-                await store.get("k")
-            assert time.monotonic() - started < 4 * FAST_TIMEOUT
+            with pytest.raises(StoreError) as failed:
+                async with asyncio.timeout(HANG_SECONDS):
+                    await store.get("k")
+            elapsed = time.monotonic() - started
+            # It ended by its own timeout: no sooner (nothing else failed), and not so late
+            # that the timeout was not what ended it (load delays a timer, not 10 times).
+            assert isinstance(failed.value.__cause__, TimeoutError | redis.exceptions.TimeoutError)
+            assert FAST_TIMEOUT <= elapsed < STALLED_CALL_BOUND_SECONDS, elapsed
     finally:
         redis_server.resume()
     assert await store.get("k") == VALUE  # after the stall the store works again

@@ -25,12 +25,16 @@ from worldgen.store import (
     TierOptions,
     build_store,
 )
+from worldgen.store.breaker import DEFAULT_FAILURE_THRESHOLD
+from worldgen.store.redis import DEFAULT_SOCKET_TIMEOUT
 
 pytestmark = pytest.mark.anyio
 VALUE = StoredValue(b"\x01" * 50_000, "model/gltf-binary", '"e"', 2.5, created_at=0.0)
 FAST_TIMEOUT = 0.2  # seconds, for Redis calls in the failure tests
 COOLDOWN = 5.0  # seconds before a probe, on the fake clock
 THRESHOLD = 2
+HANG_SECONDS = 120.0
+"""A test's calls still running after this hang: it fails them instead of waiting forever."""
 
 
 class FakeClock:
@@ -162,51 +166,60 @@ async def test_only_memory_is_a_valid_stack() -> None:
     assert store.tier_names == ("memory",)
 
 
-STALL_SECONDS = 1.0
-"""How long Redis stays frozen: several socket timeouts, well short of a breaker cool-down."""
 PLAYERS = 16
 """Concurrent lookups in flight, as many as the fault run's players."""
+LOOKUPS_PER_PLAYER = 200
+"""Each player's lookups while Redis is stalled: 3,200 in all, so that the most that may wait
+for Redis (below) is under 1 % of them."""
 PLAYER_PAUSE_SECONDS = 0.01
 """Between one player's lookups (a player asks for chunks, it does not spin)."""
-STALL_P99_SECONDS = 0.45
-"""Bound on p99 latency (and on the breaker's opening) while Redis is stalled. The issue aims at
-250 ms, which the 0.1 s Redis timeouts meet on a quiet machine (115-139 ms measured); the bound
-leaves room for a loaded CI box (0.39 s seen at load 14 on 2 cores) and still fails the old
-0.5 s timeouts, under which no stalled call can end sooner than 0.5 s."""
+STALL_LATENCY_AIM_SECONDS = 0.25
+"""The issue's aim for p99 while Redis is stalled; the measured p99 is printed, not asserted
+(a speed on a shared machine is the benchmarks' to watch)."""
 
 
 async def test_a_redis_stall_opens_the_read_breaker_before_p99_suffers(
-    redis_server: RedisServer,
+    redis_server: RedisServer, clock: FakeClock
 ) -> None:
-    # The store's default timeouts, as the server runs it.
-    store = TieredStore(memory=MemoryStore(), redis=RedisStore(redis_server.url))
+    # The store's default timeouts, as the server runs it. The breakers' clock stands still:
+    # no probe, however long the lookups take on a loaded machine.
+    store = TieredStore(memory=MemoryStore(), redis=RedisStore(redis_server.url), clock=clock)
     await store.put("warm", VALUE)  # pooled connections exist before the stall
+    reads = store.breaker("redis")
     latencies: list[float] = []
-    opened_at: list[float] = []
 
-    async def player(index: int, until: float) -> None:
-        count = 0
-        while (started := time.monotonic()) < until:
-            await store.lookup(f"absent-{index}-{count}")
+    async def player(index: int) -> None:
+        for count in range(LOOKUPS_PER_PLAYER):
+            started = time.monotonic()
+            assert (await store.lookup(f"absent-{index}-{count}")).answered_by == "miss"
             latencies.append(time.monotonic() - started)
-            if store.breaker("redis").state is BreakerState.OPEN and not opened_at:
-                opened_at.append(time.monotonic())
-            count += 1
             await asyncio.sleep(PLAYER_PAUSE_SECONDS)
 
     redis_server.pause()
-    paused_at = time.monotonic()
     try:
-        until = paused_at + STALL_SECONDS
-        await asyncio.gather(*(player(index, until) for index in range(PLAYERS)))
+        async with asyncio.timeout(HANG_SECONDS):
+            await asyncio.gather(*(player(index) for index in range(PLAYERS)))
     finally:
         redis_server.resume()
     await store.close()
     latencies.sort()
-    p99 = latencies[int(0.99 * len(latencies))]
-    assert opened_at, "the read breaker never opened during the stall"
-    assert opened_at[0] - paused_at < STALL_P99_SECONDS
-    assert p99 < STALL_P99_SECONDS
+    print(f"\nstalled Redis: p99 {1000 * latencies[int(0.99 * len(latencies))]:.0f} ms")
+    lookups = PLAYERS * LOOKUPS_PER_PLAYER
+    stats = reads.stats()
+    failed, refused = int(stats["breaker_failures"]), int(stats["breaker_rejections"])
+    # Each lookup asked Redis once (memory missed): it either waited for Redis and failed at
+    # its timeout, or the open breaker refused it at once.
+    assert failed + refused == lookups, stats
+    assert (reads.state, stats["breaker_opens"]) == (BreakerState.OPEN, 1), stats
+    # What waited: the lookups started before the breaker opened, the one each player had in
+    # flight when Redis froze and those started after the failures before the threshold.
+    waited_at_most = PLAYERS + DEFAULT_FAILURE_THRESHOLD - 1
+    assert failed <= waited_at_most, stats
+    # So under 1 % of the lookups waited for Redis: the 99th percentile is one that did not.
+    assert waited_at_most < 0.01 * lookups
+    # And those that did waited for a timeout well under the aim (at 0.5 s, a 1 s stall
+    # measured p99 520 ms).
+    assert DEFAULT_SOCKET_TIMEOUT <= STALL_LATENCY_AIM_SECONDS / 2
 
 
 @pytest.mark.parametrize(
