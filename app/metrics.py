@@ -48,6 +48,23 @@ class _ServiceCollector(Collector):
         generations = CounterMetricFamily("worldgen_generations", "Chunks generated.")
         generations.add_metric([], float(self._service.counters.generations))
         yield generations
+        counters = self._service.counters
+        fleet_lock = CounterMetricFamily(
+            "worldgen_fleet_lock",
+            "Misses by what they did about the fleet lock: waited for another replica "
+            "(then served from the store or timed out), failed to reach it, or skipped it "
+            "while the store's Redis reads fail.",
+            labels=["outcome"],
+        )
+        for outcome, count in (
+            ("waited", counters.lock_waits),
+            ("served", counters.lock_served),
+            ("timed_out", counters.lock_timeouts),
+            ("failed", counters.lock_errors),
+            ("skipped", counters.lock_skipped),
+        ):
+            fleet_lock.add_metric([outcome], float(count))
+        yield fleet_lock
         yield from _lane_metrics(self._service)
         yield from _board_metrics(self._service)
         store = stats["store"]
