@@ -36,8 +36,11 @@ PRESET = "caves@1"
 RSS_GROWTH_BOUND_MIB = 64.0
 """What eight unread batches may add to the server: tens of MB (a window of frames each, the
 socket buffers, allocator slack), not the ~200 MB of frames and cached chunks of 2,048."""
-QUIET_SECONDS = 1.5
-"""The server counts as done generating once its generation count held still this long."""
+QUIET_SAMPLES = 3
+"""The server counts as done generating once this many answers of ``/metrics`` in a row show
+no work admitted in any lane and the same generation count. A paused or slow server cannot
+fake it (nothing it has admitted leaves its lanes while it stands still), as it could a
+generation count that held still for a while on the test's clock."""
 QUIET_TIMEOUT_SECONDS = 120.0
 POLL_SECONDS = 0.1
 SEND_TIMEOUT_SECONDS = 2.0
@@ -79,23 +82,25 @@ def _rss_mib(pid: int) -> float:
     return int(found.group(1)) / 1024
 
 
-def _generations(url: str) -> float:
-    text = httpx.get(f"{url}/metrics", timeout=REQUEST_TIMEOUT_SECONDS).text
-    found = re.search(r"^worldgen_generations_total (\S+)$", text, flags=re.MULTILINE)
-    assert found is not None
+def _metric(text: str, name: str) -> float:
+    found = re.search(rf"^{name} (\S+)$", text, flags=re.MULTILINE)
+    assert found is not None, name
     return float(found.group(1))
 
 
 def _wait_until_quiet(url: str) -> float:
-    """The generation count once it has held still for ``QUIET_SECONDS``."""
+    """The generation count once the server has stopped generating: ``QUIET_SAMPLES`` answers
+    in a row with nothing queued or running and no new generation."""
     deadline = time.monotonic() + QUIET_TIMEOUT_SECONDS
-    last, since = _generations(url), time.monotonic()
-    while time.monotonic() - since < QUIET_SECONDS:
+    last, quiet = -1.0, 0
+    while quiet < QUIET_SAMPLES:
         assert time.monotonic() < deadline, "the server kept generating"
+        text = httpx.get(f"{url}/metrics", timeout=REQUEST_TIMEOUT_SECONDS).text
+        now = _metric(text, "worldgen_generations_total")
+        idle = _metric(text, "worldgen_queue_depth") == 0
+        quiet = quiet + 1 if idle and now == last else 0
+        last = now
         time.sleep(POLL_SECONDS)
-        now = _generations(url)
-        if now != last:
-            last, since = now, time.monotonic()
     return last
 
 
