@@ -14,23 +14,26 @@ from worldgen import (
 )
 
 # Importing a module registers its kernels' warm-up tasks (nothing is compiled here): these
-# noise modules and the top-down map are the ones the terrain does not import already.
+# noise modules, the noise textures, the top-down map and the trees are the ones the terrain
+# does not import already (or not at first).
 from worldgen.noise import (  # noqa: F401
     fractal,
     opensimplex,
     opensimplex2f,
     opensimplex2s,
     perlin,
+    texture,
     tileable,
     value,
 )
-from worldgen.terrain import Chunk, World, WorldConfig, topdown  # noqa: F401
+from worldgen.terrain import Chunk, World, WorldConfig, topdown, trees  # noqa: F401
 from worldgen.version import GENERATOR_VERSION, __version__
 
 
 def warmup() -> _kernel_cache.Outcome:
     """Compile (or load from numba's cache) every kernel the library registers: the noise
-    families, fractals, marching cubes, chunk generation and the top-down map.
+    families and their textures, fractals, marching cubes, chunk generation, trees and the
+    top-down map.
 
     Any number of processes may call it at once on one cache: one compiles and writes, the
     others wait and load; a damaged cache is repaired first (see ``worldgen._kernel_cache``).

@@ -635,7 +635,11 @@ class KernelCache:
         name = str(cache)
         if name not in self._dropped:
             self._dropped.add(name)
-            log.info("kernel %s compiled outside the warm-up: kept in memory only", name)
+            log.warning(
+                "kernel %s compiled outside the warm-up: kept in memory only, so every worker "
+                "compiles it again where it is first used (register it with worldgen._warmup)",
+                name,
+            )
 
     def after_fork_in_child(self) -> None:
         """A forked child shares the parent's lock descriptor: it gets its own, and decides

@@ -21,6 +21,7 @@ Everything is deterministic; PNG bytes come from Pillow's encoder.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import math
 from collections.abc import Callable
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from worldgen import _warmup
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue, UnknownNoiseFamily
 from worldgen.noise import opensimplex2f, opensimplex2s, perlin, tileable, value
 from worldgen.noise.fractal import MAX_OCTAVES
@@ -235,3 +237,15 @@ def texture_png(spec: TextureSpec) -> bytes:
             loop=0,
         )
     return buffer.getvalue()
+
+
+@functools.cache
+def _warm_textures() -> None:
+    """Compile what a texture request runs for every family: a still, a tileable and an
+    animated texture (frames evaluate the loop's torus one scalar at a time)."""
+    for family in FAMILIES:
+        for period, frames in ((None, None), (2, None), (None, 2)):
+            render(check_texture(family, 0, 2, 0.5, 2, period, frames), frame=1)
+
+
+_warmup.register(_warm_textures)

@@ -70,6 +70,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from worldgen import _warmup
 from worldgen.terrain import World, biomes, materials
 from worldgen.terrain.biomes import (
     BADLANDS,
@@ -638,3 +639,14 @@ def plant(
     local = rows[:, [_X, _TOP, _Z]] - np.array(origin, dtype=np.int64)
     owned = np.flatnonzero(((local >= 0) & (local < size)).all(axis=1))
     return planted, tuple(_tree(rows[r]) for r in owned)
+
+
+@functools.cache
+def _warm_trees() -> None:
+    """Compile the stamping kernel with the types :func:`plant` gives it: the world's warm-up
+    chunk grows no tree, and a kernel first compiled at a request costs that request (and the
+    cost model's estimate of its class) a second of CPU in every worker."""
+    stamp([], np.zeros((1, 1, 1), dtype=np.uint8), (0, 0, 0))
+
+
+_warmup.register(_warm_trees)
