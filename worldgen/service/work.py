@@ -201,8 +201,9 @@ class Lane:
         self._take(cost_ms)
         return True
 
-    def refuse(self, what: str) -> Overloaded:
-        """Count a refusal and return the error that says so."""
+    def refuse(self, what: str, cost_ms: float) -> Overloaded:
+        """Count a refusal of work estimated at ``cost_ms`` and return the error that says
+        so."""
         self.counters.refused += 1
         line = ""
         if self.line_budget_ms:
@@ -211,8 +212,8 @@ class Lane:
                 f"(limit {self.line_budget_ms:.0f} ms)"
             )
         return Overloaded(
-            f"{what}: the {self.name} lane is full ({self.items} admitted, about "
-            f"{self.cost_ms:.0f} ms of work; limits {self.max_items} and "
+            f"{what} (about {cost_ms:.0f} ms): the {self.name} lane is full ({self.items} "
+            f"admitted, about {self.cost_ms:.0f} ms of work; limits {self.max_items} and "
             f"{self.budget_ms:.0f} ms{line}); retry in a moment",
             retry_after=self.retry_after,
         )
@@ -430,7 +431,7 @@ class WorkBoard:
             cost_ms = self.model.estimate(cost)
             if not lane.try_take(cost_ms):
                 if not lane.can_wait(cost_ms):
-                    raise lane.refuse(what)
+                    raise lane.refuse(what, cost_ms)
                 turn = lane.enter_line(cost_ms)  # work in flight that others may join
             runner = Runner(lane)
         flight: _Flight[T] = _Flight(runner, turn is None)
