@@ -21,9 +21,12 @@ problem document of each status, and the share of each ``X-Cache`` answer.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import math
 import random
+import resource
+import ssl
 import time
 from collections import Counter
 from typing import TYPE_CHECKING
@@ -56,8 +59,8 @@ REQUESTS_IN_FLIGHT_PER_PLAYER = 4
 """Concurrent requests of one client, as a game's chunk loader limits them (browsers use 6)."""
 REQUEST_TIMEOUT_SECONDS = 30.0
 """Generous: a cold server compiles nothing (warm-up) but may queue many generations."""
-MAX_CONNECTIONS = 256
-"""Connections the shared client keeps open at most."""
+SPARE_FILE_DESCRIPTORS = 64
+"""Open files the run needs besides its players' connections (the interpreter, its modules)."""
 
 
 @dataclasses.dataclass
@@ -297,20 +300,54 @@ async def _chunk_template(client: httpx.AsyncClient, test: LoadTest) -> str:
     return template
 
 
+def _allow_open_files(needed: int) -> None:
+    """Raise this process's soft limit on open files to ``needed`` if it is lower (up to the
+    hard limit); ``InvalidArgumentValue`` naming ``players`` if the hard limit is lower."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= needed:
+        return
+    if hard != resource.RLIM_INFINITY and hard < needed:
+        raise InvalidArgumentValue(
+            f"the players need {needed} open files (a connection per request in flight), "
+            f"more than this process's hard limit of {hard} (ulimit -Hn): run fewer players "
+            "per load-test process",
+            parameter="players",
+        )
+    resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
+
+
 async def run(test: LoadTest) -> Results:
-    """Run ``test`` for its duration; requests in flight at its end are cancelled."""
+    """Run ``test`` for its duration; requests in flight at its end are cancelled.
+
+    Each player has a client of its own with a connection per request it keeps in flight,
+    as a game client has. One client shared by every player made the measurement measure
+    itself: httpx's pool scans all its connections for every request, and with 16 players
+    the load test's own process spent about 85 % of a core on that scan, so the latency it
+    reported grew with any other work on the machine.
+    """
     import httpx  # only the load test needs an HTTP client
 
     test.check()
+    _allow_open_files(test.players * REQUESTS_IN_FLIGHT_PER_PLAYER + SPARE_FILE_DESCRIPTORS)
     results = Results()
-    limits = httpx.Limits(max_connections=MAX_CONNECTIONS, max_keepalive_connections=64)
-    async with httpx.AsyncClient(
-        base_url=test.url, timeout=REQUEST_TIMEOUT_SECONDS, limits=limits
-    ) as client:
-        template = await chunk_template(client, test)
-        players = [Player(test, i, template) for i in range(test.players)]
+    limits = httpx.Limits(
+        max_connections=REQUESTS_IN_FLIGHT_PER_PLAYER,
+        max_keepalive_connections=REQUESTS_IN_FLIGHT_PER_PLAYER,
+    )
+    tls = ssl.create_default_context()  # one for all: making one takes ~20 ms
+    async with contextlib.AsyncExitStack() as stack:
+        clients = [
+            await stack.enter_async_context(
+                httpx.AsyncClient(
+                    base_url=test.url, timeout=REQUEST_TIMEOUT_SECONDS, limits=limits, verify=tls
+                )
+            )
+            for _ in range(test.players)
+        ]
+        template = await chunk_template(clients[0], test)
+        players = [(c, Player(test, i, template)) for i, c in enumerate(clients)]
         started = time.monotonic()
-        playing = [asyncio.ensure_future(_play(client, p, results)) for p in players]
+        playing = [asyncio.ensure_future(_play(c, p, results)) for c, p in players]
         await asyncio.wait(playing, timeout=test.duration_seconds)
         for task in playing:
             task.cancel()
