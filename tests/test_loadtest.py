@@ -170,3 +170,24 @@ def test_report_percentiles() -> None:
     assert "(50.0/s)" in report
     assert "memory 75.0%" in report
     assert results.errors == 0
+
+
+def test_players_beyond_the_open_file_limit_are_refused_naming_players() -> None:
+    # Each player keeps a connection per request in flight: 300 players need 1,264 open
+    # files, more than a hard limit of 512 allows; the run says so before it starts.
+    code = (
+        "import asyncio, resource\n"
+        "resource.setrlimit(resource.RLIMIT_NOFILE, (256, 512))\n"
+        "from worldgen.errors import InvalidArgumentValue\n"
+        "from worldgen.tools import loadtest\n"
+        "try:\n"
+        "    asyncio.run(loadtest.run(loadtest.LoadTest('http://127.0.0.1:9', 300, 1.0)))\n"
+        "except InvalidArgumentValue as error:\n"
+        "    print(error.parameter, error)\n"
+    )
+    child = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert child.stdout.startswith("players "), child.stdout + child.stderr
+    assert "1264 open files" in child.stdout
+    assert "hard limit of 512" in child.stdout
