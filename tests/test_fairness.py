@@ -7,7 +7,11 @@ Two phases of ``PLAYERS`` load-test players (each in a fresh world, so both star
 - ``attacked``: the same, while an attacker sends, at once, tiles at zoom 0 and 3 of the
   costliest custom world the validation accepts, distinct 1,024 px 16-octave noise textures,
   nine 256-column LOD-3 column batches, batch streams that never read, and wrong-key world
-  POSTs.
+  POSTs. The players start once the server is working on the attack (its background lane
+  holds work) and the attack must outlast them: a phase the attack did not overlap would
+  measure nothing (an earlier version of this test built the attacker's 300 POST bodies one
+  by one at nice 10 before sending any, and the attack began some 100 s after the players
+  had finished).
 
 What must hold: the players' p99 under attack is at most ``P99_FACTOR`` times their quiet p99,
 no player gets an error, the chunks they get are the library's bytes, every refusal of the
@@ -27,6 +31,7 @@ import os
 import random
 import socket
 import threading
+import time
 from collections.abc import Iterator
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -35,6 +40,7 @@ from typing import Any
 import httpx
 import pytest
 from conftest import REDIS_BINARY, RedisServer, unavailable, worldgen_server
+from prometheus_client.parser import text_string_to_metric_families
 from server_support import Reference, first_views, open_slow_batch, rss_mib, worker_pids
 from urls import noise, world_url
 
@@ -79,6 +85,9 @@ ATTACKER_PATIENCE_SECONDS = 45.0
 in the background lane's line that long (its 20 s of CPU per thread, on cores the players
 come first on); hanging up takes what has not started out of the line."""
 ATTACK_TIMEOUT_SECONDS = 300.0
+ATTACK_START_SECONDS = 120.0
+"""How long the attack may take to reach the server's background lane (the attacker's process
+starts, imports and sends at nice 10)."""
 ATTACKER_NICENESS = 10
 """The attacker's client process runs at a lower priority: an attacker's client would run on
 its own machine, and here the CPU it spends reading megabytes of answers would be taken from
@@ -109,6 +118,8 @@ class Attack:
     unread_statuses: list[int] = dataclasses.field(default_factory=list)
     abandoned: collections.Counter[str] = dataclasses.field(default_factory=collections.Counter)
     """Requests the attacker hung up on after ``ATTACKER_PATIENCE_SECONDS``, by kind."""
+    ended: float = 0.0
+    """``time.monotonic()`` (system-wide on Linux) when its last request had its answer."""
 
     def count(self, kind: str, response: httpx.Response, allowed: tuple[int, ...]) -> None:
         """Record ``response``; ``allowed``: its statuses other than a hinted 429 or 503."""
@@ -125,6 +136,8 @@ class Attack:
 class Scenario:
     phases: dict[str, Results]
     attack: Attack
+    attacked_ended: float
+    """``time.monotonic()`` when the attacked phase's players stopped."""
     wrong: list[str]
     checked: int
     rss_max_mib: float
@@ -148,7 +161,12 @@ class Scenario:
             attacker += "; hung up on: " + ", ".join(
                 f"{kind} x{n}" for kind, n in sorted(self.attack.abandoned.items())
             )
-        return "\n".join([*rows, f"attacker: {attacker}", f"worker RSS max {self.rss_max_mib:.0f}"])
+        outlasted = (
+            f"the attack outlasted the players by {self.attack.ended - self.attacked_ended:.1f} s"
+        )
+        return "\n".join(
+            [*rows, f"attacker: {attacker}", outlasted, f"worker RSS max {self.rss_max_mib:.0f}"]
+        )
 
 
 async def create_world(client: httpx.AsyncClient) -> str:
@@ -190,6 +208,7 @@ async def attack(url: str, port: int, world_id: str, record: Attack) -> list[soc
                 record.unexpected.append(f"{kind} {path}: {error!r}")
 
         wrong = {"Authorization": "Bearer not-the-key"}
+        world = costliest_world()  # the cost model's search takes ~0.3 s: once, not per POST
         columns = [
             {"lod": 3, "cx": x, "cz": z} for x in range(16) for z in range(COLUMNS_PER_BATCH // 16)
         ]
@@ -214,12 +233,13 @@ async def attack(url: str, port: int, world_id: str, record: Attack) -> list[soc
                 for i in range(COLUMN_BATCHES)
             ),
             *(
-                post("wrong key", "/v1/worlds", costliest_world(), (401,), headers=wrong)
+                post("wrong key", "/v1/worlds", world, (401,), headers=wrong)
                 for _ in range(WRONG_KEY_POSTS)
             ),
         ]
         opening = asyncio.ensure_future(asyncio.gather(*unread))
         await asyncio.gather(*requests)
+        record.ended = time.monotonic()
         opened = await opening
     record.unread_statuses = [status for _, status in opened]
     return [connection for connection, _ in opened]
@@ -270,6 +290,26 @@ class Attacker:
             self._process.kill()
 
 
+async def background_work(client: httpx.AsyncClient) -> float:
+    """Work in the background lane of the worker that answers ``/metrics``."""
+    text = (await client.get("/metrics")).text
+    for family in text_string_to_metric_families(text):
+        for sample in family.samples:
+            if sample.name == "worldgen_lane_items" and sample.labels["lane"] == "background":
+                return sample.value
+    raise AssertionError("/metrics has no worldgen_lane_items of the background lane")
+
+
+async def attack_reaches_the_server(url: str) -> None:
+    """Wait until a worker works on the attack (its background lane holds work)."""
+    deadline = time.monotonic() + ATTACK_START_SECONDS
+    async with httpx.AsyncClient(base_url=url, timeout=REQUEST_TIMEOUT_SECONDS) as client:
+        while not await background_work(client):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"the attack reached no worker in {ATTACK_START_SECONDS} s")
+            await asyncio.sleep(0.1)
+
+
 def watch_rss(master: int, stop: threading.Event, seen: list[float]) -> None:
     """Sample every worker's RSS until ``stop``."""
     while not stop.wait(0.2):
@@ -292,7 +332,9 @@ async def play(server: ServerProcess) -> Scenario:
     )
     with Attacker(server.url, server.port, world_id) as attacker:
         try:
+            await attack_reaches_the_server(server.url)
             phases["attacked"] = await loadtest.run(attacked)
+            attacked_ended = time.monotonic()
             record = await asyncio.to_thread(attacker.record)
         finally:
             stop.set()
@@ -305,7 +347,7 @@ async def play(server: ServerProcess) -> Scenario:
             response = await client.get(path, headers={"Accept-Encoding": "identity"})
             if response.status_code != 200 or response.content != reference.of(path):
                 wrong.append(f"{path}: {response.status_code}")
-    return Scenario(phases, record, wrong, len(paths), max(rss, default=0.0))
+    return Scenario(phases, record, attacked_ended, wrong, len(paths), max(rss, default=0.0))
 
 
 @pytest.fixture(scope="module")
@@ -338,12 +380,13 @@ def test_report(scenario: Scenario, capsys: pytest.CaptureFixture[str]) -> None:
     assert scenario.phases["attacked"].requests > 0
 
 
-@pytest.mark.xfail(
-    reason="issue 24, open: under an attack that really overlaps the players, their p99 "
-    "measured 0.9x to 4.8x their quiet p99 (2,871 against 593 ms in a full run); CPU priority "
-    "does not set it (nice 1 and nice 10 alike), GIL or event-loop contention is suspected",
-    strict=False,
-)
+def test_the_attack_outlasts_the_players(scenario: Scenario) -> None:
+    assert scenario.attack.ended > scenario.attacked_ended, (
+        f"the attack ended {scenario.attacked_ended - scenario.attack.ended:.1f} s before the "
+        "players: it did not overlap their whole phase"
+    )
+
+
 def test_players_keep_their_latency(scenario: Scenario) -> None:
     quiet = scenario.phases["quiet"].percentile(99)
     attacked = scenario.phases["attacked"].percentile(99)
