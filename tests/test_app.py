@@ -208,6 +208,34 @@ def test_a_stale_etag_gets_the_body(client: TestClient) -> None:
 
 
 @pytest.mark.parametrize(
+    "path",
+    [
+        "/v1/info",
+        "/v1/worlds/42",
+        "/v1/worlds/42?preset=islands",
+        "/v1/worlds/42/tiles.json",
+    ],
+)
+def test_entry_points_are_short_lived(client: TestClient, path: str) -> None:
+    # The entry points hand out the templates of the current generator: an upgrade changes
+    # them, so a client or an edge may keep them a minute, never a year.
+    response = client.get(path)
+    assert response.status_code == 200
+    assert response.headers["cache-control"] == "public, max-age=60"
+
+
+def test_an_unknown_generator_is_a_404_nobody_stores(client: TestClient) -> None:
+    # Another replica behind the same edge (an old or a new one) may serve that generator, so
+    # the refusal must not be kept in place of its answer; it names what this replica serves.
+    response = client.get(f"/v1/g/{int(GENERATOR) + 1}/worlds/default@2/42/chunks/3/0/-7.glb")
+    assert response.status_code == 404
+    assert response.headers["cache-control"] == "no-store"
+    problem = response.json()
+    assert problem["type"] == "urn:worldgen:problem:unknown-generator"
+    assert problem["generators"] == [int(GENERATOR)]
+
+
+@pytest.mark.parametrize(
     ("accept", "encoding", "decode"),
     [
         ("gzip", "gzip", gzip.decompress),
