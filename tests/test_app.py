@@ -494,6 +494,39 @@ def test_batch_streams_frames_with_per_chunk_errors(client: TestClient) -> None:
     assert good.header["etag"] == single.headers["etag"]
 
 
+def test_the_batch_stream_has_the_documented_layout(client: TestClient) -> None:
+    # Read as docs/formats.md spells it, without the module's reader (which a change of the
+    # layout would change alike): b"WGB1", then per chunk uint32 big-endian header length,
+    # JSON header, payload of the header's length; then the end frame, and nothing after it.
+    stream = _batch(client, {"format": "rle", "chunks": [[-1, 0, 2], [0, 99, 0]]}).content
+    assert stream[:4] == b"WGB1"
+    at, headers, payloads = 4, [], []
+    while at < len(stream):
+        size = int.from_bytes(stream[at : at + 4], "big")
+        header = json.loads(stream[at + 4 : at + 4 + size])
+        at += 4 + size
+        length = header.get("length", 0)
+        headers.append(header)
+        payloads.append(stream[at : at + length])
+        at += length
+    assert at == len(stream)
+    assert headers[-1] == {"end": True, "chunks": 2, "errors": 1, "length": 0}
+    by_chunk = {tuple(h["chunk"]): (h, p) for h, p in zip(headers[:-1], payloads[:-1], strict=True)}
+    single = client.get(
+        f"{world_url(42)}/chunks/-1/0/2.rle", headers={"Accept-Encoding": "identity"}
+    )
+    good, payload = by_chunk[(-1, 0, 2)]
+    assert (good["status"], good["etag"], good["content_type"]) == (
+        200,
+        single.headers["etag"],
+        single.headers["content-type"],
+    )
+    assert (good["length"], payload) == (len(single.content), single.content)
+    bad, nothing = by_chunk[(0, 99, 0)]
+    assert (bad["status"], bad["length"], bad["problem"]["parameter"]) == (422, 0, "cy")
+    assert nothing == b""
+
+
 def test_batch_of_meshopt_glbs_is_the_single_chunk_bodies(client: TestClient) -> None:
     body = {"format": "glb", "compression": "meshopt", "chunks": [[3, 0, -7]]}
     frame = next(iter(read_frames([_batch(client, body).content])))

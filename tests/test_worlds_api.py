@@ -196,6 +196,7 @@ def test_cost_limits_count_layers_and_octaves() -> None:
 
 
 def test_bodies_over_the_limit_get_413(serve: Any) -> None:
+    assert MAX_CONFIG_BYTES == 64 * 1024  # the limit docs/worlds.md states
     http = serve()
     big = json.dumps(custom(description="x" * 10)).encode() + b" " * MAX_CONFIG_BYTES
     declared = http.post("/v1/worlds", content=big, headers={"content-type": "application/json"})
