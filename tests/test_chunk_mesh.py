@@ -15,7 +15,6 @@ from worldgen import World
 from worldgen.formats.chunk import encode_chunk, get_format
 from worldgen.formats.chunk_mesh import MATERIALS, chunk_groups, water_mesh
 from worldgen.formats.gltf import POSITION_STEP, encode_glb
-from worldgen.mesh import SURFACE_HEIGHT
 from worldgen.terrain import materials
 
 N = 32
@@ -346,7 +345,8 @@ def test_water_surface_is_flat_at_sea_level_and_seamless(world: World) -> None:
         water = water_mesh(chunk)
         assert not water.is_empty
         placed = water.positions.astype(np.float64) + np.array(chunk.origin)
-        assert np.all(placed[:, 1] == sea - 1 + SURFACE_HEIGHT)
+        # docs/formats.md: through the top water voxels' sample points, the top at y = sea - 1
+        assert np.all(placed[:, 1] == sea - 1)
         assert np.all(water.normals == np.array([0, 1, 0], np.float32))
         pieces[dx] = {
             p.tobytes() for p in placed if p[0] == chunk.origin[0] + (N if dx == 0 else 0)
