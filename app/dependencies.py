@@ -100,14 +100,15 @@ class ChunkOptions:
     instancing: str | None = None
     faces: str | None = None
     mesh: str | None = None
+    textures: str | None = None
 
     def checked(self, fmt: str, lod: int) -> CheckedOptions:
         """The options of a chunk of format ``fmt`` at level ``lod``: ``InvalidArgumentValue``
         for one that does not apply (a GLB option on another format, ``faces`` at level 0 or
         on a block mesh, ``instancing`` above level 0, where the chunk has no trees, or on a
-        block mesh, whose trees are blocks)."""
+        block mesh, whose trees are blocks, ``textures`` on a smooth mesh)."""
         glb = fmt == "glb"
-        for name in ("quantize", "compression", "instancing", "mesh"):
+        for name in ("quantize", "compression", "instancing", "mesh", "textures"):
             if getattr(self, name) is not None and not glb:
                 raise InvalidArgumentValue(
                     f"{name} is an option of glb chunks, not of {fmt}", parameter=name
@@ -122,6 +123,11 @@ class ChunkOptions:
                 "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
                 parameter="instancing",
             )
+        if self.textures is not None and mesh != "blocks":
+            raise InvalidArgumentValue(
+                "textures chooses how a block mesh carries its textures: it needs mesh=blocks",
+                parameter="textures",
+            )
         faces = None
         if self.faces is not None:
             faces = check_faces_option(fmt, lod, parse_faces(self.faces), mesh)
@@ -132,6 +138,7 @@ class ChunkOptions:
             instancing=self.instancing or "nodes",
             faces=faces,
             mesh=mesh,
+            textures=self.textures or "referenced",
         )
 
 
@@ -144,6 +151,7 @@ class CheckedOptions:
     instancing: str = "nodes"
     faces: tuple[str, ...] | None = None
     mesh: str = "smooth"
+    textures: str = "referenced"
 
     def query(self) -> str:
         """The canonical query string (no ``?``): defaults left out, ``quantize`` too under
@@ -156,10 +164,11 @@ class CheckedOptions:
             "instancing": "gpu" if self.instancing == "gpu" else None,
             "mesh": "blocks" if self.mesh == "blocks" else None,
             "quantize": "true" if self.quantize and not meshopt else None,
+            "textures": "embedded" if self.textures == "embedded" else None,
         }
-        return urls.expand("{?compression,faces,instancing,mesh,quantize}", values).removeprefix(
-            "?"
-        )
+        return urls.expand(
+            "{?compression,faces,instancing,mesh,quantize,textures}", values
+        ).removeprefix("?")
 
 
 QuantizeQuery = Annotated[
@@ -201,6 +210,18 @@ MeshQuery = Annotated[
         "Left out (`smooth`): the marching-cubes surface."
     ),
 ]
+TexturesQuery = Annotated[
+    Literal["embedded"] | None,
+    Query(
+        description="glb with `mesh=blocks` only: `embedded` puts each material's texture PNG "
+        "into the GLB's binary chunk, a file that needs nothing else. Left out (`referenced`): "
+        "each glTF image is a URI relative to the chunk's URL, `../` up to `/v1/g/{generator}/` "
+        "and then `textures/{name}.png` (the texture route), so a loader given the chunk's URL "
+        "fetches them (cached once for every chunk). glTF material names are the palette's "
+        "(`stone`), or `<material>_top`, `_side`, `_bottom` where a material's faces differ "
+        "(grass): a client with its own textures picks them by that name."
+    ),
+]
 FacesQuery = Annotated[
     str | None,
     Query(
@@ -222,10 +243,11 @@ async def chunk_options(
     instancing: InstancingQuery = None,
     faces: FacesQuery = None,
     mesh: MeshQuery = None,
+    textures: TexturesQuery = None,
 ) -> ChunkOptions:
     """The chunk endpoints' query parameters, grouped (checked against the format and level
     by ``ChunkOptions.checked``)."""
-    return ChunkOptions(quantize, compression, instancing, faces, mesh)
+    return ChunkOptions(quantize, compression, instancing, faces, mesh, textures)
 
 
 MAP_DEFAULTS = {"scale": 1, "size": 256, "x": 0, "z": 0}

@@ -43,6 +43,7 @@ STATUS_BY_ERROR: dict[type[errors.WorldgenError], int] = {
     errors.UnknownFormat: 404,
     errors.UnknownGenerator: 404,
     errors.UnknownNoiseFamily: 404,
+    errors.UnknownTexture: 404,
     errors.InvalidRequest: 422,
     errors.Overloaded: 503,
     errors.StoreError: 503,

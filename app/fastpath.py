@@ -57,6 +57,7 @@ _OPTIONS = {
     "compression": ("meshopt",),
     "instancing": ("gpu",),
     "mesh": ("blocks",),
+    "textures": ("embedded",),
 }
 """The option values a canonical query spells (defaults are left out of it)."""
 
@@ -174,5 +175,6 @@ def _parse(scope: Scope) -> tuple[ChunkRequest, str] | None:
         faces=checked.faces,
         instancing=checked.instancing,
         mesh=checked.mesh,
+        textures=checked.textures,
     )
     return request, CHUNK_PATH if match[3] is None else LOD_CHUNK_PATH

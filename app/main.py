@@ -29,7 +29,19 @@ from app.fastpath import ChunkFastPath
 from app.legacy import LegacyRedirects
 from app.limits import BodySizeLimit, HeaderLimits
 from app.metrics import Metrics, RequestMetrics
-from app.routes import batch, chunks, columns, health, maps, meta, noise, pages, tiles, worlds
+from app.routes import (
+    batch,
+    chunks,
+    columns,
+    health,
+    maps,
+    meta,
+    noise,
+    pages,
+    textures,
+    tiles,
+    worlds,
+)
 from app.settings import Settings
 from app.trailing_slash import TrailingSlashRedirect
 from worldgen.service import ChunkService, usable_cores
@@ -268,6 +280,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         meta.router,
         health.router,
         noise.router,
+        textures.router,
     ):
         app.include_router(router)
     worlds.install(app, settings)

@@ -62,9 +62,10 @@ WORLD_TEMPLATE = GENERATOR_PREFIX + "/worlds/{+world}/{seed}"
 _WORLD_ID = re.compile(r"[0-9a-f]{64}")
 
 RESOURCES: dict[str, str] = {
-    "chunk": "/chunks/{cx}/{cy}/{cz}.{format}{?compression,instancing,mesh,quantize}",
+    "chunk": "/chunks/{cx}/{cy}/{cz}.{format}{?compression,instancing,mesh,quantize,textures}",
     "lod_chunk": (
-        "/lod/{lod}/chunks/{cx}/{cy}/{cz}.{format}{?compression,faces,instancing,mesh,quantize}"
+        "/lod/{lod}/chunks/{cx}/{cy}/{cz}.{format}"
+        "{?compression,faces,instancing,mesh,quantize,textures}"
     ),
     "column": "/lod/{lod}/columns/{cx}/{cz}.json",
     "column_region": "/lod/{lod}/columns/regions/{rx}/{rz}.json",
@@ -77,6 +78,9 @@ RESOURCES: dict[str, str] = {
 """Each resource of a world: its path after :data:`WORLD_PREFIX`, and its options in order."""
 NOISE = GENERATOR_PREFIX + "/noise/{family}.png"
 """Noise textures depend on the generator only (their query: ``/v1/info``'s ``noise_query``)."""
+TEXTURE = GENERATOR_PREFIX + "/textures/{name}.png"
+"""Block textures (the default set of block GLBs) depend on the generator only; a block GLB
+references them relative to its own URL (``worldgen.formats.block_glb.texture_uri``)."""
 DESCRIPTOR = "/v1/worlds/{seed}{?preset,world}"
 """The world descriptor's template (an entry point): one world's templates, its alias
 resolved."""

@@ -63,9 +63,11 @@ def _missing(name: str) -> str | None:
     return None
 
 
-def validate(files: list[Path]) -> list[dict[str, Any]]:
-    """Validate each GLB file; return the reports in the same order."""
-    return _run(SCRIPT, PACKAGE, files)
+def validate(files: list[Path], external: bool = False) -> list[dict[str, Any]]:
+    """Validate each GLB file; return the reports in the same order. ``external``: read the
+    resources a file references by URI from disk, relative to the file (else each is an
+    error)."""
+    return _run(SCRIPT, PACKAGE, files, ["--external"] if external else [])
 
 
 def decode_with_three(files: list[Path]) -> list[dict[str, Any]]:
@@ -73,10 +75,12 @@ def decode_with_three(files: list[Path]) -> list[dict[str, Any]]:
     return _run(THREE_SCRIPT, THREE_PACKAGE, files)
 
 
-def _run(script: Path, package: Path, files: list[Path]) -> list[dict[str, Any]]:
+def _run(
+    script: Path, package: Path, files: list[Path], flags: list[str] | None = None
+) -> list[dict[str, Any]]:
     node = require_node(package)
     result = subprocess.run(
-        [node, str(script), *map(str, files)],
+        [node, str(script), *(flags or []), *map(str, files)],
         capture_output=True,
         text=True,
         check=True,

@@ -279,12 +279,14 @@ def glb_json(glb: bytes) -> dict:
 
 @pytest.mark.parametrize("compression", ["none", "quantized", "meshopt"])
 def test_block_glb_passes_the_khronos_validator(tmp_path: Path, compression: str) -> None:
+    # Textures embedded here (the validator reads them from the BIN chunk); referenced ones
+    # are validated against the texture route in test_block_mesh_http.
     world = World(42, preset="default")
     files = []
     for coords in [(3, 0, -7), (0, 0, 0)]:
         chunk = world.chunk(*coords)
         glb = encode_glb(
-            block_groups(chunk_block_mesh(chunk)),
+            block_groups(chunk_block_mesh(chunk), "embedded"),
             chunk.origin,
             quantize=compression == "quantized",
             compression="meshopt" if compression == "meshopt" else "none",
@@ -295,12 +297,22 @@ def test_block_glb_passes_the_khronos_validator(tmp_path: Path, compression: str
         names = [document["materials"][p["material"]]["name"] for p in primitives]
         assert len(names) == len(set(names)), "one primitive per material"
         assert {"COLOR_0", "TEXCOORD_0", "_MATERIAL"} <= set(primitives[0]["attributes"])
+        assert len(document["images"]) == len(document["textures"]) <= len(names)
+        assert all(image["mimeType"] == "image/png" for image in document["images"])
         path = tmp_path / f"{coords}.glb"
         path.write_bytes(glb)
         files.append(path)
-    for report in validate(files):
+    for file, report in zip(files, validate(files), strict=True):
         problems = [m for m in report["messages"] if m["severity"] in ("error", "warning")]
         assert (report["errors"], report["warnings"], problems) == (0, 0, [])
+        images = [r for r in report["info"]["resources"] if r["pointer"].startswith("/images/")]
+        assert len(images) == len(glb_json(file.read_bytes())["images"])
+        for image in images:  # the validator decoded every embedded image
+            assert (image["storage"], image["image"]["width"], image["image"]["height"]) == (
+                "buffer-view",
+                16,
+                16,
+            )
 
 
 def test_ao_levels_are_what_color_0_holds() -> None:

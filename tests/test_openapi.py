@@ -345,16 +345,21 @@ def _world_and_preset(case: Any) -> bool:
 
 def _option_off_its_format(case: Any) -> bool:
     """Whether ``case`` gives a chunk a GLB option (``quantize``, ``compression``,
-    ``instancing``, ``mesh``) of another format, ``instancing`` above level 0 or on a block
-    mesh, or ``faces`` on a block mesh: each valid, the pair refused (422, naming the
-    option)."""
+    ``instancing``, ``mesh``, ``textures``) of another format, ``instancing`` above level 0 or
+    on a block mesh, ``faces`` on a block mesh, or ``textures`` on a smooth one (a query's or
+    a batch body's): each valid, the pair refused (422, naming the option)."""
     query = case.query or {}
     parameters = case.path_parameters or {}
-    glb_options = {"quantize", "compression", "instancing", "mesh"} & set(query)
+    glb_options = {"quantize", "compression", "instancing", "mesh", "textures"} & set(query)
     if glb_options and str(parameters.get("fmt")) != "glb":
         return True
     blocks = query.get("mesh") == "blocks"
     if blocks and (query.get("instancing") is not None or query.get("faces") is not None):
+        return True
+    if query.get("textures") is not None and not blocks:
+        return True
+    body = case.body if isinstance(case.body, dict) else {}
+    if body.get("textures", "referenced") != "referenced" and body.get("mesh") != "blocks":
         return True
     return query.get("instancing") is not None and str(parameters.get("lod", "0")) != "0"
 

@@ -15,7 +15,8 @@ class to a status in one table (``app/errors.py``), so no input becomes a 500::
     │   ├── UnknownWorld               (also a LookupError) no stored world of that id
     │   ├── UnknownFormat              (also a LookupError) no output format of that name
     │   ├── UnknownGenerator           (also a LookupError) a generator version not served here
-    │   └── UnknownNoiseFamily         (also a LookupError) no noise texture family of that name
+    │   ├── UnknownNoiseFamily         (also a LookupError) no noise texture family of that name
+    │   └── UnknownTexture             (also a LookupError) no block texture of that name
     ├── Overloaded                     the generation queue is full; retry later
     └── StoreError                     a cache tier failed (the service degrades past it)
         ├── CorruptEntry               a stored value failed its checksum
@@ -86,6 +87,10 @@ class UnknownGenerator(InvalidRequest, LookupError):
 
 class UnknownNoiseFamily(InvalidRequest, LookupError):
     """No noise texture family of that name exists."""
+
+
+class UnknownTexture(InvalidRequest, LookupError):
+    """No texture of the block meshes' default set has that name."""
 
 
 class Overloaded(WorldgenError):

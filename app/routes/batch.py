@@ -41,7 +41,12 @@ from app.urls import WORLD_PREFIX
 from app.world_ref import WorldRef, resolve, versioned_world
 from worldgen.errors import WorldgenError
 from worldgen.formats.batchstream import MAGIC, MEDIA_TYPE, encode_frame
-from worldgen.formats.chunk import FORMATS, check_faces_option, get_format
+from worldgen.formats.chunk import (
+    FORMATS,
+    check_faces_option,
+    check_textures_option,
+    get_format,
+)
 from worldgen.service import ChunkRequest, ChunkResult, ChunkService
 from worldgen.service.work import Slots
 from worldgen.service.worlds import WORLD_ID
@@ -95,6 +100,11 @@ class ChunkList(BaseModel):
         "smooth",
         description="glb only: the marching-cubes surface, or the voxels as cubes (`blocks`: "
         "greedy quads with ambient occlusion, as the chunk URL's `mesh=blocks`).",
+    )
+    textures: Literal["referenced", "embedded"] = Field(
+        "referenced",
+        description="glb with mesh `blocks` only: texture images as URIs relative to each "
+        "chunk's URL (`referenced`) or in the GLB (`embedded`), as the chunk URL's `textures`.",
     )
     lod: int = Field(
         0,
@@ -270,6 +280,7 @@ async def _frame(
             faces=None if batch.faces is None else tuple(batch.faces),
             instancing=batch.instancing,
             mesh=batch.mesh,
+            textures=batch.textures,
         )
         result: ChunkResult = await service.get(request, bulk=True)
     except WorldgenError as error:
@@ -337,6 +348,7 @@ async def _stream(
             f"a batch holds at most {settings.batch_max_chunks} chunks, got {len(batch.chunks)}",
         )
     get_format(batch.format)  # unknown format: the whole batch is a 404
+    check_textures_option(batch.mesh, batch.textures)  # textures of a smooth mesh: a 422
     if batch.faces is not None:  # any order, each face once: one spelling, one key
         ordered = tuple(face for face in FACES if face in batch.faces)
         faces = check_faces_option(batch.format, batch.lod, ordered, batch.mesh)

@@ -212,6 +212,7 @@ def chunk_request(
         faces=checked.faces,
         instancing=checked.instancing,
         mesh=checked.mesh,
+        textures=checked.textures,
     )
 
 

@@ -21,7 +21,7 @@ from app.routing import StrictQueryRoute, add_get_and_head
 from app.settings import Settings
 from app.world_ref import MAX_PRESET_LENGTH, Redirect
 from worldgen import GENERATOR_VERSION, __version__
-from worldgen.formats import compression
+from worldgen.formats import block_textures, compression
 from worldgen.formats.chunk import FORMATS
 from worldgen.service import ChunkService
 from worldgen.terrain import biomes, materials, presets
@@ -158,6 +158,7 @@ async def info(
             **urls.world_templates(),
             "noise": urls.NOISE.replace("{generator}", str(urls.GENERATOR))
             + "{?frequency,octaves,period,seed,size}",
+            "texture": urls.TEXTURE.replace("{generator}", str(urls.GENERATOR)),
             "descriptor": urls.DESCRIPTOR,
             "tilejson": urls.TILEJSON,
         },
@@ -167,6 +168,7 @@ async def info(
         "axes": "Y up, right-handed; arrays [y][z][x], x fastest",
         "max_lod": MAX_LOD,
         "lod_faces": list(FACES),
+        "textures": list(block_textures.texture_names()),
         "bounds": {
             "x": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],
             "z": [-WORLD_XZ_LIMIT, WORLD_XZ_LIMIT],

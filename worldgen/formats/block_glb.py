@@ -13,8 +13,22 @@ Attributes an engine reads (see :mod:`worldgen.formats.gltf` for the layouts):
 - ``TEXCOORD_0``: texture coordinates in blocks from each quad's first corner, so a merged
   quad of w x h faces repeats a material's texture w x h times (wrap REPEAT); on side faces
   t runs down the world's y axis, so an image's top is up;
-- ``_MATERIAL``: the palette id of each vertex's face (a client with its own textures picks
-  them by id or by the primitive's material name, the palette's).
+- ``_MATERIAL``: the palette id of each vertex's face.
+
+**Materials and textures.** A primitive's glTF material is named after its palette material
+(``stone``), or, for a material whose faces differ (:data:`block_textures.SPLIT_FACES`),
+after the material and the faces' kind: ``grass_top`` (normal +y), ``grass_side``,
+``grass_bottom`` (normal -y), one primitive each, in that order. A client with its own
+textures picks them by that name. Each material's ``baseColorTexture`` is its texture of the
+default set (:mod:`worldgen.formats.block_textures`), sampled with nearest filtering and
+REPEAT; its ``baseColorFactor`` is white (water's alpha :data:`chunk_mesh.WATER_ALPHA`), so
+what is seen is the texture times the AO of ``COLOR_0``. The image is either
+(:data:`TEXTURES`):
+
+- ``referenced``: a relative URI, ``../`` up to the generator's prefix of the chunk's URL
+  and then ``textures/<name>.png`` (:func:`texture_uri`), the service's texture route; a
+  client resolves it against the chunk's URL (three.js's GLTFLoader does, given that URL);
+- ``embedded``: the PNG in the BIN chunk, a file that needs nothing else.
 
 Block corners are whole blocks, so quantized positions (and meshopt) are exact.
 """
@@ -22,14 +36,36 @@ Block corners are whole blocks, so quantized positions (and meshopt) are exact.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
-from worldgen.formats import meshopt_codec
-from worldgen.formats.chunk_mesh import MATERIALS
-from worldgen.formats.gltf import Group, Part
+import numpy as np
+import numpy.typing as npt
+
+from worldgen.errors import InvalidArgumentValue
+from worldgen.formats import block_textures, meshopt_codec
+from worldgen.formats.chunk_mesh import GROUND_ROUGHNESS, WATER_ALPHA, WATER_ROUGHNESS
+from worldgen.formats.gltf import Group, Material, Part, Texture
 from worldgen.mesh.blocks import AO_LEVELS, BlockMesh, block_mesh
-from worldgen.terrain import Chunk
+from worldgen.terrain import Chunk, materials
 
-__all__ = ["AO_LEVELS", "block_groups", "chunk_block_mesh"]
+__all__ = [
+    "AO_LEVELS",
+    "TEXTURES",
+    "block_groups",
+    "chunk_block_mesh",
+    "material_textures",
+    "texture_uri",
+]
+
+TEXTURES = ("referenced", "embedded")
+"""How a block GLB carries its textures: URIs of the service's texture route, or the PNGs."""
+URL_DEPTH = {False: 6, True: 8}
+"""Directories between a chunk URL's own and the generator's prefix ``/v1/g/<generator>/``:
+``worlds/<world>/<seed>/chunks/<cx>/<cy>/`` (six), at a level of detail
+``worlds/<world>/<seed>/lod/<k>/chunks/<cx>/<cy>/`` (eight); see ``app.urls``."""
+_TOP, _SIDE, _BOTTOM = range(3)  # a quad's face kind, the order of block_textures.FACE_KINDS
+_SAMPLER = tuple(sorted(block_textures.SAMPLER.items()))
+_WHITE = (1.0, 1.0, 1.0)
 
 
 def chunk_block_mesh(chunk: Chunk) -> BlockMesh:
@@ -37,34 +73,105 @@ def chunk_block_mesh(chunk: Chunk) -> BlockMesh:
     return block_mesh(chunk.materials_halo, chunk.spacing)
 
 
-def block_groups(blocks: BlockMesh) -> list[Group]:
-    """The GLB content of a block mesh: one group, a part per run of material (the mesher's
-    quads are sorted by kind, water last, then material), each part's triangles in
-    meshoptimizer's cache order and the vertices in order of first use (measured: a tenth
-    fewer meshopt bytes than the mesher's scan order)."""
+def texture_uri(name: str, lod: int) -> str:
+    """The URI a block GLB of level ``lod`` references texture ``name`` by, relative to the
+    chunk's URL: ``../../../../../../textures/grass_top.png`` at level 0."""
+    return "../" * URL_DEPTH[lod > 0] + f"textures/{name}.png"
+
+
+def material_textures() -> dict[str, str]:
+    """Every glTF material name a block GLB may have, and the texture it samples:
+    ``{"stone": "stone", ..., "grass_top": "grass_top", "grass_bottom": "dirt", ...}``."""
+    names = {}
+    for entry in materials.PALETTE:
+        if entry.id == materials.AIR:
+            continue
+        faces = block_textures.face_textures(entry.id)
+        if entry.id not in block_textures.SPLIT_FACES:
+            names[entry.name] = faces[0]
+            continue
+        for kind, texture in zip(block_textures.FACE_KINDS, faces, strict=True):
+            names[f"{entry.name}_{kind}"] = texture
+    return names
+
+
+def check_textures(textures: object) -> str:
+    """``textures`` if it is one of :data:`TEXTURES`, else ``InvalidArgumentValue``."""
+    if not isinstance(textures, str) or textures not in TEXTURES:
+        raise InvalidArgumentValue(
+            f"textures must be one of {', '.join(TEXTURES)}, got {textures!r}",
+            parameter="textures",
+        )
+    return textures
+
+
+def block_groups(blocks: BlockMesh, textures: str = "referenced", lod: int = 0) -> list[Group]:
+    """The GLB content of a block mesh: one group, a part per material (and per face kind of
+    a split material), water last, each part's triangles in meshoptimizer's cache order and
+    the vertices in order of first use (measured: a tenth fewer meshopt bytes than the
+    mesher's scan order). ``textures`` (:data:`TEXTURES`) and ``lod`` choose the images."""
+    check_textures(textures)
     if blocks.quad_count == 0:
         return []
+    mesh = blocks.mesh
+    faces = _quad_faces(blocks)
+    order = np.lexsort((faces, blocks.quad_materials, blocks.quad_kinds))
+    quad_materials, faces = blocks.quad_materials[order], faces[order]
+    triangles = mesh.indices.reshape(-1, 2, 3)[order].reshape(-1, 3)
     parts = []
     run_start = 0
-    materials = blocks.quad_materials
     for quad in range(1, blocks.quad_count + 1):
-        if quad == blocks.quad_count or materials[quad] != materials[run_start]:
-            parts.append(Part(MATERIALS[int(materials[run_start])], 2 * (quad - run_start)))
+        if (
+            quad == blocks.quad_count
+            or quad_materials[quad] != quad_materials[run_start]
+            or faces[quad] != faces[run_start]
+        ):
+            material = _material(
+                int(quad_materials[run_start]), int(faces[run_start]), textures, lod
+            )
+            parts.append(Part(material, 2 * (quad - run_start)))
             run_start = quad
-    mesh = blocks.mesh
-    indices, order = meshopt_codec.reorder(
-        mesh.indices, mesh.vertex_count, [part.triangles for part in parts]
+    indices, vertex_order = meshopt_codec.reorder(
+        triangles, mesh.vertex_count, [part.triangles for part in parts]
     )
     assert mesh.materials is not None  # a block mesh has every attribute
     assert mesh.colors is not None
     assert mesh.uvs is not None
     reordered = dataclasses.replace(
         mesh,
-        positions=mesh.positions[order],
-        normals=mesh.normals[order],
+        positions=mesh.positions[vertex_order],
+        normals=mesh.normals[vertex_order],
         indices=indices,
-        materials=mesh.materials[order],
-        colors=mesh.colors[order],
-        uvs=mesh.uvs[order],
+        materials=mesh.materials[vertex_order],
+        colors=mesh.colors[vertex_order],
+        uvs=mesh.uvs[vertex_order],
     )
     return [Group(reordered, tuple(parts))]
+
+
+def _quad_faces(blocks: BlockMesh) -> npt.NDArray[np.int64]:
+    """(Q,) each quad's face kind, top, side or bottom, for the materials whose faces differ;
+    top (one part) for the others."""
+    mesh = blocks.mesh
+    up = mesh.normals[mesh.indices[0::2, 0], 1]  # the y of the normal of the quad's corner
+    kinds = np.where(up > 0, _TOP, np.where(up < 0, _BOTTOM, _SIDE))
+    split = np.isin(blocks.quad_materials, list(block_textures.SPLIT_FACES))
+    return np.where(split, kinds, _TOP).astype(np.int64)
+
+
+@functools.cache
+def _material(material_id: int, face: int, textures: str, lod: int) -> Material:
+    """The glTF material of a palette material's faces of kind ``face``."""
+    entry = materials.PALETTE[material_id]
+    name = entry.name
+    if material_id in block_textures.SPLIT_FACES:
+        name = f"{name}_{block_textures.FACE_KINDS[face]}"
+    image = block_textures.face_textures(material_id)[face]
+    texture = (
+        Texture(png=block_textures.texture_png(image), sampler=_SAMPLER)
+        if textures == "embedded"
+        else Texture(uri=texture_uri(image, lod), sampler=_SAMPLER)
+    )
+    if material_id == materials.WATER:
+        return Material(name, (*_WHITE, WATER_ALPHA), WATER_ROUGHNESS, True, texture)
+    return Material(name, (*_WHITE, 1.0), GROUND_ROUGHNESS, texture=texture)

@@ -13,7 +13,9 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
                                       EXT_mesh_gpu_instancing, ``gpu``); ``mesh="blocks"``:
                                       the chunk's voxels as cubes instead
                                       (:mod:`worldgen.formats.block_glb`: greedy quads with
-                                      ambient occlusion, trees as blocks, no transition parts)
+                                      ambient occlusion, trees as blocks, no transition parts),
+                                      its textures referenced or, ``textures="embedded"``,
+                                      in the file
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
@@ -83,7 +85,7 @@ FORMATS: dict[str, Format] = {
         Format(
             "glb",
             "model/gltf-binary",
-            options=("quantize", "compression", "instancing", "mesh"),
+            options=("quantize", "compression", "instancing", "mesh", "textures"),
             needs_mesh=True,
         ),
         Format("voxels", "application/octet-stream"),
@@ -120,6 +122,7 @@ def check_options(
     compression: object = "none",
     instancing: object = "nodes",
     mesh: object = "smooth",
+    textures: object = "referenced",
 ) -> dict[str, bool | str]:
     """The format's options as a canonical mapping (part of the cache key).
 
@@ -129,7 +132,9 @@ def check_options(
     variants. ``compression="meshopt"`` implies quantization, so its mapping has ``quantize``
     true whatever was asked: the two spellings are one body and one key. ``mesh`` is in the
     mapping only when it is ``blocks`` (the smooth GLBs' keys stay what they were); a block
-    mesh draws trees as blocks, so it takes no ``instancing="gpu"``.
+    mesh draws trees as blocks, so it takes no ``instancing="gpu"``. ``textures`` (one of
+    ``block_glb.TEXTURES``) applies to block meshes only; it is in the mapping when
+    ``embedded``.
     """
     if not isinstance(quantize, bool):
         raise InvalidArgumentType(
@@ -154,6 +159,7 @@ def check_options(
             "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
             parameter="instancing",
         )
+    check_textures_option(mesh, textures)
     if "quantize" not in fmt.options:
         return {}
     options: dict[str, bool | str] = {
@@ -163,7 +169,23 @@ def check_options(
     }
     if mesh == "blocks":
         options["mesh"] = mesh
+    if textures == "embedded":
+        options["textures"] = textures
     return options
+
+
+def check_textures_option(mesh: str, textures: object) -> str:
+    """``textures`` (one of ``block_glb.TEXTURES``) checked as the option of a GLB of
+    ``mesh``: anything but the default needs ``mesh="blocks"`` (``InvalidArgumentValue``
+    naming ``textures``)."""
+    block_glb.check_textures(textures)
+    if textures != "referenced" and mesh != "blocks":
+        raise InvalidArgumentValue(
+            "textures chooses how a block mesh carries its textures: it needs mesh blocks",
+            parameter="textures",
+        )
+    assert isinstance(textures, str)
+    return textures
 
 
 def check_faces_option(fmt: str, lod: int, faces: object, mesh: str = "smooth") -> tuple[str, ...]:
@@ -197,6 +219,7 @@ def encode_chunk(
     faces: tuple[str, ...] = FACES,
     trees: str = "nodes",
     mesh: str = "smooth",
+    textures: str = "referenced",
 ) -> EncodedChunk:
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
@@ -207,7 +230,8 @@ def encode_chunk(
     LOD 0, samples ``chunk.spacing`` blocks apart. ``trees`` is how a GLB draws the chunk's
     trees (``gltf.INSTANCINGS``: a node per tree, or GPU instancing). ``mesh="blocks"`` makes
     the GLB the chunk's block mesh (:mod:`worldgen.formats.block_glb`) at every level, its
-    trees among its blocks (``trees`` and ``faces`` then do not apply).
+    trees among its blocks (``trees`` and ``faces`` then do not apply), its textures as
+    ``textures`` says (``block_glb.TEXTURES``).
     """
     started = time.perf_counter()
     as_blocks = fmt.name == "glb" and mesh == "blocks"
@@ -218,7 +242,7 @@ def encode_chunk(
     meshed = time.perf_counter()
     if blocks is not None:
         data = gltf.encode_glb(
-            block_glb.block_groups(blocks),
+            block_glb.block_groups(blocks, textures, chunk.lod),
             chunk.origin,
             quantize=quantize,
             compression=compression,

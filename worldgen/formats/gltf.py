@@ -157,21 +157,45 @@ TRIANGLES = 4
 
 
 @dataclasses.dataclass(frozen=True)
+class Texture:
+    """A PNG image that a material's ``baseColorTexture`` samples through ``sampler``.
+
+    Exactly one of ``uri`` (an external image: a URI reference, relative to the GLB's own
+    URL) and ``png`` (the image's bytes, embedded in the BIN chunk as a buffer view of
+    buffer 0, never meshopt-compressed). Images are written once per distinct ``uri`` or
+    ``png``, samplers once per distinct ``sampler`` (glTF sampler fields: filters, wraps).
+    """
+
+    uri: str | None = None
+    png: bytes | None = None
+    sampler: tuple[tuple[str, int], ...] = ()
+
+    def __post_init__(self) -> None:
+        if (self.uri is None) == (self.png is None):
+            raise InvalidArgumentValue(
+                "a texture has a uri or embedded png bytes, not both or neither",
+                parameter="texture",
+            )
+
+
+@dataclasses.dataclass(frozen=True)
 class Material:
     """A glTF metallic-roughness material.
 
     base_color : linear RGBA factors in 0..1 (glTF's ``baseColorFactor``, not sRGB).
     roughness : ``roughnessFactor``; metals are never written (``metallicFactor`` 0).
     transparent : ``alphaMode`` BLEND and double-sided (a water surface seen from below too).
+    texture : the ``baseColorTexture`` (TEXCOORD_0), multiplied with ``base_color``.
     """
 
     name: str
     base_color: tuple[float, float, float, float]
     roughness: float
     transparent: bool = False
+    texture: Texture | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        """The glTF ``materials`` entry."""
+    def to_json(self, texture_index: int | None = None) -> dict[str, Any]:
+        """The glTF ``materials`` entry (``texture_index``: its texture's, when it has one)."""
         entry: dict[str, Any] = {
             "name": self.name,
             "pbrMetallicRoughness": {
@@ -180,6 +204,8 @@ class Material:
                 "roughnessFactor": self.roughness,
             },
         }
+        if texture_index is not None:
+            entry["pbrMetallicRoughness"]["baseColorTexture"] = {"index": texture_index}
         if self.transparent:
             entry.update(alphaMode="BLEND", doubleSided=True)
         return entry
@@ -474,7 +500,7 @@ def _encode(
     for instanced in instances:
         _write_instances(document, writer, instanced, translation, materials, instancing)
     if materials:
-        document["materials"] = [m.to_json() for m in materials]
+        document["materials"] = _materials_json(document, writer, materials)
     document["accessors"] = writer.accessors
     document["bufferViews"] = writer.buffer_views
     binary = b"".join(writer.blobs)
@@ -484,6 +510,43 @@ def _encode(
             {"byteLength": writer.offset, "extensions": {MESHOPT_EXTENSION: {"fallback": True}}}
         )
     return _glb(document, binary)
+
+
+def _materials_json(
+    document: dict[str, Any], writer: _BufferWriter, materials: list[Material]
+) -> list[dict[str, Any]]:
+    """The ``materials`` entries; their textures' ``images``, ``samplers`` and ``textures``
+    go into ``document`` (each distinct one once, in order of first use), embedded images
+    into the BIN chunk."""
+    images: list[str | bytes] = []
+    samplers: list[tuple[tuple[str, int], ...]] = []
+    textures: list[tuple[int, int]] = []
+    entries = []
+    for material in materials:
+        texture = material.texture
+        if texture is None:
+            entries.append(material.to_json())
+            continue
+        source = texture.uri if texture.uri is not None else texture.png
+        assert source is not None
+        if source not in images:
+            images.append(source)
+        if texture.sampler not in samplers:
+            samplers.append(texture.sampler)
+        pair = (images.index(source), samplers.index(texture.sampler))
+        if pair not in textures:
+            textures.append(pair)
+        entries.append(material.to_json(textures.index(pair)))
+    if images:
+        document["images"] = [
+            {"uri": source}
+            if isinstance(source, str)
+            else {"bufferView": writer.image(source), "mimeType": "image/png"}
+            for source in images
+        ]
+        document["samplers"] = [dict(sampler) for sampler in samplers]
+        document["textures"] = [{"sampler": s, "source": i} for i, s in textures]
+    return entries
 
 
 def _write_instances(
@@ -766,6 +829,19 @@ class _BufferWriter:
         padding = -len(encoded) % ALIGNMENT
         self.blobs.append(encoded + b"\0" * padding)
         self.compressed_offset += len(encoded) + padding
+
+    def image(self, data: bytes) -> int:
+        """Add an embedded image as a buffer view of buffer 0 (under meshopt too: images are
+        not meshopt data); return the view's index."""
+        if not self.meshopt:
+            return self._view(data, {})
+        padding = -len(data) % ALIGNMENT
+        self.buffer_views.append(
+            {"buffer": 0, "byteOffset": self.compressed_offset, "byteLength": len(data)}
+        )
+        self.blobs.append(data + b"\0" * padding)
+        self.compressed_offset += len(data) + padding
+        return len(self.buffer_views) - 1
 
     def _view(self, data: bytes, view: dict[str, Any]) -> int:
         """Append ``data`` as a new buffer view (padded to 4 bytes); return its index.

@@ -468,6 +468,7 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
             faces=FACES if request.faces is None else request.faces,
             trees=request.instancing,
             mesh=request.mesh,
+            textures=request.textures,
         )
     else:  # the chunk's columns alone (biomes): no chunk to generate
         generation_ms = 0.0

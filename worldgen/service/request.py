@@ -44,7 +44,8 @@ class ChunkRequest:
     ``worldgen.terrain.lod.FACES`` in that order; None (or all six) for every face.
     ``instancing`` (a GLB with trees) is how they are drawn: ``nodes`` or ``gpu``
     (``worldgen.formats.gltf.INSTANCINGS``). ``mesh`` (a GLB) is ``smooth`` (marching cubes)
-    or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``).
+    or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``); ``textures`` (a
+    block GLB) ``referenced`` or ``embedded`` (``worldgen.formats.block_glb.TEXTURES``).
     """
 
     seed: int
@@ -61,6 +62,7 @@ class ChunkRequest:
     faces: tuple[str, ...] | None = None
     instancing: str = "nodes"
     mesh: str = "smooth"
+    textures: str = "referenced"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,6 +176,7 @@ def _check_field_types(request: ChunkRequest) -> None:
         ("compression", str),
         ("instancing", str),
         ("mesh", str),
+        ("textures", str),
     ):
         if not isinstance(getattr(request, name), kind):
             parameter = "format" if name == "fmt" else name
@@ -194,7 +197,14 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
     world = world_of(request.seed, request.preset, request.config)
     coords = world.check_chunk(request.cx, request.cy, request.cz, lod=request.lod)
     options: dict[str, OptionValue] = dict(
-        check_options(fmt, request.quantize, request.compression, request.instancing, request.mesh)
+        check_options(
+            fmt,
+            request.quantize,
+            request.compression,
+            request.instancing,
+            request.mesh,
+            request.textures,
+        )
     )
     faces = _check_faces(request, fmt)
     if faces is not None:
