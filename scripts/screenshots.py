@@ -2,6 +2,7 @@
 
     python scripts/screenshots.py viewer   # docs/viewer.png; first frame, complete view, MB
     python scripts/screenshots.py horizon  # docs/horizon.png: the same at 4,096 blocks, LOD rings
+    python scripts/screenshots.py blocks   # docs/viewer-blocks.png: the blocks mode, textured
     python scripts/screenshots.py map      # docs/mappage.png
 
 Starts the service (uvicorn, a fresh disk cache in a temporary directory) and drives the
@@ -46,6 +47,15 @@ VIEW = "seed=42&x=430&y=75&z=840&yaw=25&pitch=-12&d=512"
 """On the south coast of the map in docs/map.png, looking north-north-east to its peaks."""
 HORIZON_VIEW = "seed=42&x=430&y=160&z=840&yaw=25&pitch=-8&d=4096"
 """The same place from higher up, seeing 4,096 blocks with LOD rings."""
+BLOCKS_VIEW = "seed=42&x=40&y=38&z=12&yaw=-20&pitch=-24&d=128&mesh=blocks"
+"""Block meshes with their default textures: grassland, trees and a shore south of the origin,
+looking north."""
+VIEWS = {
+    "viewer": (VIEW, "viewer.png"),
+    "horizon": (HORIZON_VIEW, "horizon.png"),
+    "blocks": (BLOCKS_VIEW, "viewer-blocks.png"),
+}
+"""Each viewer screenshot: its view (the page's hash) and its file in docs/."""
 MAP_VIEW = "seed=42&x=600&z=300&zoom=4"
 MEASURE_VIEWPORT: ViewportSize = {"width": 640, "height": 360}
 COMPLETE_TIMEOUT_S = 3600  # a cold 512-block view on a busy two-core machine
@@ -78,7 +88,7 @@ def measure_viewer(
         if time.monotonic() > deadline:
             raise TimeoutError(f"no complete view after {COMPLETE_TIMEOUT_S} s: {counters}")
         print(
-            f"  {counters['loaded']} loaded, {counters['missing']} to load, "
+            f"  {counters['loaded']} loaded, {counters.get('missing', '?')} to load, "
             f"{state['wireBytes'] / 1e6:.1f} MB",
             file=sys.stderr,
             flush=True,
@@ -105,7 +115,7 @@ def measure_viewer(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("page", choices=["viewer", "horizon", "map"])
+    parser.add_argument("page", choices=[*VIEWS, "map"])
     args = parser.parse_args(argv)
     with (
         tempfile.TemporaryDirectory() as cache,
@@ -114,9 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     ):
         url = running.url
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        if args.page in ("viewer", "horizon"):
-            view = VIEW if args.page == "viewer" else HORIZON_VIEW
-            picture = ROOT / "docs" / ("viewer.png" if args.page == "viewer" else "horizon.png")
+        if args.page in VIEWS:
+            view, name = VIEWS[args.page]
+            picture = ROOT / "docs" / name
             cold = measure_viewer(browser, url, view, picture)
             print(json.dumps({"view": view, "cold": cold}), flush=True)
             warm = measure_viewer(browser, url, view, None)

@@ -56,6 +56,7 @@ export async function discover() {
     columnRegions: 'column_region' in templates,
     columnBatch: 'columns' in templates,
     tiles: 'tile' in templates,
+    blocks: templates.chunk.includes('mesh'),
   };
 }
 
@@ -66,13 +67,16 @@ export function describe(features, seed, preset) {
 }
 
 /** The GLB URL of chunk (cx, cy, cz) of level ``lod`` of the described world: meshopt-compressed
- * (quantized as well) where the service has it, else quantized; at level >= 1 with the
- * transition parts of ``faces`` only (a list of face names, or undefined for all six). */
+ * (quantized as well) where the service has it, else quantized; the block mesh when
+ * ``world.mesh`` is ``blocks`` (its textures referenced relative to the URL); at level >= 1
+ * with the transition parts of ``faces`` only (a list of face names, or undefined for all six;
+ * smooth meshes only). */
 export function chunkUrl(features, world, lod, cx, cy, cz, faces) {
   const values = { cx, cy, cz, lod, format: 'glb' };
   if (features.meshopt) values.compression = 'meshopt';
   else if (features.quantize) values.quantize = 'true';
-  if (lod > 0 && faces !== undefined) values.faces = faces.length ? faces.join(',') : 'none';
+  if (world.mesh === 'blocks') values.mesh = 'blocks';
+  else if (lod > 0 && faces !== undefined) values.faces = faces.length ? faces.join(',') : 'none';
   return expand(lod === 0 ? world.templates.chunk : world.templates.lod_chunk, values);
 }
 

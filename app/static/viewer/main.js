@@ -1,8 +1,11 @@
 // The 3D viewer page: a world's chunks streamed around a flying camera, with an overlay of what
-// the streaming costs. Deep link: #seed=42&preset=default&x=0&y=80&z=0&yaw=0&pitch=-20&d=256.
+// the streaming costs. Deep link: #seed=42&preset=default&x=0&y=80&z=0&yaw=0&pitch=-20&d=256,
+// and &mesh=blocks for the block meshes (textured cubes, ``?mesh=blocks``) instead of the smooth
+// surface.
 //
 // For tests and tools the page exposes ``window.worldgenViewer``: ``ready`` (a promise), ``state()``
-// (counters, bytes, camera, frame time), ``setPose(pose)``, ``streamNow()``, ``loadedKeys()``,
+// (counters, bytes, camera, frame time, block textures in use), ``setPose(pose)``,
+// ``streamNow()``, ``loadedKeys()``,
 // ``transitions()`` (the faces shown per loaded LOD chunk) and ``layout(x, z, radius)`` (the
 // ring layout of horizon.js, for comparison with the Python rule).
 
@@ -115,17 +118,18 @@ async function start() {
 
   let index = null;
   let settingWorld = Promise.resolve();
-  function setWorld(seed, preset, wantedDistance) {
+  function setWorld(seed, preset, wantedDistance, mesh) {
     // One world at a time: a later choice waits for the descriptor of the one before.
-    settingWorld = settingWorld.then(() => loadWorld(seed, preset, wantedDistance)).catch((error) => {
+    settingWorld = settingWorld.then(() => loadWorld(seed, preset, wantedDistance, mesh)).catch((error) => {
       $('message').textContent = String(error.message ?? error);
     });
     return settingWorld;
   }
-  async function loadWorld(seed, preset, wantedDistance) {
+  async function loadWorld(seed, preset, wantedDistance, wantedMesh) {
     const described = await describe(features, seed, preset);
     const distance = features.lod ? wantedDistance : Math.min(wantedDistance, LOD0_MAX_DISTANCE);
-    world = { seed, preset, distance, pinned: described.world, templates: described.templates };
+    const mesh = features.blocks && wantedMesh === 'blocks' ? 'blocks' : 'smooth';
+    world = { seed, preset, distance, mesh, pinned: described.world, templates: described.templates };
     if (streamer !== null) streamer.clear();
     let mode = null;
     if (features.columnBatch) mode = 'batch';
@@ -142,6 +146,7 @@ async function start() {
       bandAbove: BAND_ABOVE,
       lod: features.lod,
       index,
+      blocks: mesh === 'blocks',
     });
     scene.fog.near = distance * FOG_START;
     scene.fog.far = distance;
@@ -150,6 +155,7 @@ async function start() {
     $('seed').value = seed;
     presetSelect.value = preset;
     $('distance').value = String(distance);
+    $('mesh').value = mesh;
     $('message').textContent = '';
   }
 
@@ -162,8 +168,10 @@ async function start() {
       return;
     }
     const distance = numberOr(hash.d, DEFAULT_DISTANCE);
-    if (world === null || seed !== world.seed || preset !== world.preset || distance !== world.distance) {
-      setWorld(seed, preset, distance);
+    const mesh = hash.mesh === 'blocks' ? 'blocks' : 'smooth';
+    if (world === null || seed !== world.seed || preset !== world.preset ||
+        distance !== world.distance || mesh !== world.mesh) {
+      setWorld(seed, preset, distance, mesh);
     }
     controls.setPose({
       x: numberOr(hash.x, DEFAULT_POSE.x), y: numberOr(hash.y, DEFAULT_POSE.y),
@@ -179,6 +187,7 @@ async function start() {
       seed: world.seed, preset: world.preset,
       x: pose.x.toFixed(1), y: pose.y.toFixed(1), z: pose.z.toFixed(1),
       yaw: pose.yaw.toFixed(1), pitch: pose.pitch.toFixed(1), d: world.distance,
+      ...(world.mesh === 'blocks' ? { mesh: 'blocks' } : {}),
     });
     $('map-link').href = `/map#seed=${world.seed}&preset=${world.preset}` +
       `&x=${Math.round(pose.x)}&z=${Math.round(pose.z)}`;
@@ -191,7 +200,7 @@ async function start() {
       $('message').textContent = 'seed must be an integer in [-2^63, 2^63 - 1]';
       return;
     }
-    setWorld(seed, presetSelect.value, Number($('distance').value));
+    setWorld(seed, presetSelect.value, Number($('distance').value), $('mesh').value);
     toHash();
   });
   window.addEventListener('hashchange', fromHash);
@@ -234,7 +243,8 @@ async function start() {
     const pose = controls.pose();
     $('overlay').textContent = [
       `seed ${world.seed} · ${world.pinned} · view ${world.distance} blocks`,
-      `GLB ${features.meshopt ? 'meshopt' : features.quantize ? 'quantized' : 'plain'}` +
+      `GLB ${world.mesh === 'blocks' ? `blocks (${streamer.blockMaterials.size} textured ` +
+        'materials), ' : ''}${features.meshopt ? 'meshopt' : features.quantize ? 'quantized' : 'plain'}` +
         ` · LOD ${streamer.rings ? `rings (${lodMix(c.lodLoaded)}), ` +
           `${c.transitionsShown} transitions shown` : '0 only'}` +
         ` · column index ${index === null ? 'none' : `${index.requests} requests`}`,
@@ -334,11 +344,12 @@ async function start() {
         sceneGeometries: sceneGeometries(),
         pose: controls.pose(),
         world: world === null ? null : { seed: world.seed, preset: world.preset,
-          pinned: world.pinned, distance: world.distance },
+          pinned: world.pinned, distance: world.distance, mesh: world.mesh },
+        blockTextures: streamer?.textureReport() ?? {},
         features: {
           quantize: features.quantize, meshopt: features.meshopt, lod: features.lod,
           columns: features.columns, columnRegions: features.columnRegions,
-          columnBatch: features.columnBatch,
+          columnBatch: features.columnBatch, blocks: features.blocks,
         },
         indexMode: index?.mode ?? null,
         rings: streamer?.rings ?? false,

@@ -17,6 +17,12 @@
 // faces hidden with weight 0; a chunk whose column left the layout, or changed level, unloads.
 // With the column index (``index``), a column's chunks are those its ``surface`` range lists
 // (no walk); without it, the walk below at the column's level.
+//
+// Block meshes (``blocks``): each GLB is parsed with its URL as the base, so the relative URIs
+// of its textures resolve to the service's texture route (the browser's cache answers them
+// after the first chunk: they are immutable). Materials are shared by name, as a game shares
+// its block materials: the first chunk's material called ``grass_top`` (and its texture) serves
+// every later chunk's, whose own copies are disposed.
 
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
@@ -80,11 +86,14 @@ export class ChunkStreamer {
    * scene: THREE.Scene to add chunks to; material: shared material for GLBs without one;
    * urlOf(lod, cx, cy, cz): the chunk's URL; bounds: {chunkSize, minY, maxY} (blocks);
    * viewDistance, bandBelow, bandAbove: blocks; lod: whether the LOD chunk routes exist;
-   * index: a ColumnIndex (column_index.js) or null.
+   * index: a ColumnIndex (column_index.js) or null; blocks: whether the GLBs are block meshes.
    */
   constructor({
     scene, material, urlOf, bounds, viewDistance, bandBelow, bandAbove, lod = false, index = null,
+    blocks = false,
   }) {
+    this.blocks = blocks;
+    this.blockMaterials = new Map(); // glTF material name -> the material every chunk shares
     this.scene = scene;
     this.material = material;
     this.urlOf = urlOf;
@@ -116,6 +125,11 @@ export class ChunkStreamer {
   /** Drop everything (a new world): abort requests, unload chunks, reset the counters' view. */
   clear() {
     for (const [key, entry] of this.entries) this.drop(key, entry);
+    for (const shared of this.blockMaterials.values()) {
+      shared.map?.dispose();
+      shared.dispose();
+    }
+    this.blockMaterials.clear();
     this.tops.clear();
     this.counters.complete = false;
     this.counters.completeAt = null;
@@ -357,7 +371,7 @@ export class ChunkStreamer {
         this.counters.triangles -= entry.triangles;
         this.scene.remove(entry.object);
         this.sceneVersion += 1;
-        dispose(entry.object, this.material);
+        dispose(entry.object, this.material, this.blockMaterials);
       }
     }
   }
@@ -369,9 +383,8 @@ export class ChunkStreamer {
     this.counters.requested += 1;
     const current = () => this.entries.get(chunk.key) === entry;
     try {
-      const response = await fetch(this.urlOf(chunk.lod, chunk.cx, chunk.cy, chunk.cz), {
-        signal: entry.controller.signal,
-      });
+      const url = new URL(this.urlOf(chunk.lod, chunk.cx, chunk.cy, chunk.cz), window.location.href);
+      const response = await fetch(url, { signal: entry.controller.signal });
       if (response.status === 503) {
         const seconds = Number(response.headers.get('Retry-After'));
         await response.arrayBuffer();
@@ -389,9 +402,9 @@ export class ChunkStreamer {
       this.counters.received += 1;
       this.counters.bytesDecoded += buffer.byteLength;
       this.counters.xcache[cache] = (this.counters.xcache[cache] || 0) + 1;
-      const gltf = await this.parse(buffer);
+      const gltf = await this.parse(buffer, url);
       if (!current()) { // it fell out of range after its body had arrived: too late to abort
-        dispose(gltf.scene, this.material);
+        dispose(gltf.scene, this.material, this.blockMaterials);
         this.counters.discarded += 1;
         return;
       }
@@ -409,7 +422,8 @@ export class ChunkStreamer {
     }
   }
 
-  async parse(buffer) {
+  /** The glTF of ``buffer``, fetched from ``url`` (the base of its relative URIs). */
+  async parse(buffer, url) {
     const meshopt = glbRequires(buffer, MESHOPT_EXTENSION);
     if (meshopt) this.counters.meshopt += 1;
     if (this.meshoptReady === null && meshopt) {
@@ -422,7 +436,30 @@ export class ChunkStreamer {
       );
     }
     if (this.meshoptReady !== null) await this.meshoptReady;
-    return this.loader.parseAsync(buffer, '');
+    return this.loader.parseAsync(buffer, new URL('.', url).href);
+  }
+
+  /** Per shared block material: whether its texture's image has loaded, and its size. */
+  textureReport() {
+    const report = {};
+    for (const [name, material] of this.blockMaterials) {
+      const image = material.map?.image;
+      report[name] = image ? { width: image.width, height: image.height } : null;
+    }
+    return report;
+  }
+
+  /** Replace ``node``'s material by the shared one of its name (the first chunk's). */
+  shareBlockMaterial(node) {
+    const own = node.material;
+    const shared = this.blockMaterials.get(own.name);
+    if (shared === undefined) {
+      this.blockMaterials.set(own.name, own);
+      return;
+    }
+    if (shared === own) return;
+    node.material = shared; // own (and its texture) was never drawn: nothing is on the GPU
+    own.dispose();
   }
 
   show(entry, gltf) {
@@ -439,6 +476,7 @@ export class ChunkStreamer {
       if (!node.isMesh) return;
       meshes.push(node);
       if (!hasMaterials) node.material = this.material;
+      else if (this.blocks) this.shareBlockMaterial(node);
       const index = node.geometry.index;
       triangles += (index ? index.count : node.geometry.attributes.position.count) / 3;
     });
@@ -475,11 +513,14 @@ function sameMap(a, b) {
   return true;
 }
 
-/** Dispose the geometries (and own materials) under ``root``; ``shared`` stays. */
-function dispose(root, shared) {
+/** Dispose the geometries (and own materials) under ``root``; ``shared`` and the shared block
+ * materials stay (with their textures, until ``clear``). */
+function dispose(root, shared, blockMaterials = new Map()) {
   root.traverse((node) => {
     if (!node.isMesh) return;
     node.geometry.dispose();
-    if (node.material !== shared) node.material.dispose();
+    if (node.material !== shared && blockMaterials.get(node.material.name) !== node.material) {
+      node.material.dispose();
+    }
   });
 }
