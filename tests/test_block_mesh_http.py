@@ -110,6 +110,9 @@ def test_the_batch_stream_carries_block_glbs(client: TestClient) -> None:
     assert frames[0].payload == library_glb((3, 0, -7))
 
 
+PINNED = ("--preset", "default@2")
+
+
 def test_the_cli_writes_block_glbs_and_meshes(tmp_path: Path) -> None:
     output = tmp_path / "chunk.glb"
     command = [sys.executable, "-m", "worldgen.tools.cli", "chunk", "42", "3", "0", "-7"]
@@ -119,6 +122,14 @@ def test_the_cli_writes_block_glbs_and_meshes(tmp_path: Path) -> None:
         timeout=300,
     )
     assert output.read_bytes() == library_glb((3, 0, -7))
+    embedded = tmp_path / "embedded.glb"
+    embedding = ["--format", "glb", "--mesh", "blocks", "--textures", "embedded", *PINNED]
+    subprocess.run(
+        [*command, *embedding, "-o", embedded],
+        check=True,
+        timeout=300,
+    )
+    assert embedded.read_bytes() == library_glb((3, 0, -7), textures="embedded")
     obj = tmp_path / "chunk.obj"
     subprocess.run(
         [*command, "--format", "obj", "--mesh", "blocks", "--preset", "default@2", "-o", obj],

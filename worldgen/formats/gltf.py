@@ -27,6 +27,11 @@ indices     uint16 (group < 65,536          the same                      2 / 4,
             vertices) or uint32
 ==========  ==============================  ============================  ==================
 
+A :class:`Material` may carry a :class:`Texture` (its ``baseColorTexture``, read through
+TEXCOORD_0): ``images`` (by ``uri``, or embedded PNG bytes as a buffer view of buffer 0 after
+the attributes and indices, uncompressed under meshopt too), ``samplers`` and ``textures``,
+each distinct one written once in order of first use.
+
 Every element starts on a 4-byte boundary as the specification requires (so a one-byte
 material takes four). A part's indices accessor starts at the part's first triangle within the
 group's index view. A mesh with no triangles gives a node with no mesh and no BIN chunk, which

@@ -50,11 +50,17 @@ COMMAND_GROUP = "worldgen.commands"
 
 def _chunk(args: argparse.Namespace) -> int:
     from worldgen.formats.block_glb import chunk_block_mesh
-    from worldgen.formats.chunk import check_faces_option, encode_chunk, get_format
+    from worldgen.formats.chunk import (
+        check_faces_option,
+        check_textures_option,
+        encode_chunk,
+        get_format,
+    )
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
     from worldgen.terrain.lod import FACES, parse_faces
 
     world = _world(args)
+    check_textures_option(args.mesh, args.textures)
     faces: tuple[str, ...] = FACES
     if args.faces is not None:
         faces = check_faces_option(args.format, args.lod, parse_faces(args.faces), args.mesh)
@@ -72,6 +78,7 @@ def _chunk(args: argparse.Namespace) -> int:
             compression=args.compression,
             faces=faces,
             mesh=args.mesh,
+            textures=args.textures,
         ).data
     _write(data, args.output)
     return 0
@@ -312,6 +319,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="smooth",
         help="the marching-cubes surface, or the voxels as cubes: greedy quads with ambient "
         "occlusion (glb and the mesh exports)",
+    )
+    chunk.add_argument(
+        "--textures",
+        choices=("referenced", "embedded"),
+        default="referenced",
+        help="glb with --mesh blocks: texture images as URIs relative to the chunk's URL on the "
+        "service (its bytes), or embedded: a GLB that needs no other file",
     )
     chunk.add_argument(
         "--faces",
