@@ -1,4 +1,4 @@
-"""A chunk's block mesh as GLB content: one primitive per material, water last.
+"""A chunk's block mesh as GLB content: a textured primitive per material and face kind.
 
 The mesh is :func:`worldgen.mesh.blocks.block_mesh` of the chunk's voxels and apron: cubes'
 faces, greedily merged, with per-vertex ambient occlusion. One vertex set for all parts, as
