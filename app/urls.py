@@ -3,7 +3,7 @@
 Every response marked ``immutable`` has a URL of the form::
 
     /v1/g/{generator}/worlds/{world}/{seed}/<resource>[?<options>]
-    /v1/g/5/worlds/default@2/42/lod/2/chunks/3/0/-7.glb?compression=meshopt&faces=-x
+    /v1/g/6/worlds/default@2/42/lod/2/chunks/3/0/-7.glb?compression=meshopt&faces=-x
 
 - ``generator``: the generator version (``worldgen.GENERATOR_VERSION``). A server answers only
   its own; any other is a ``404 unknown-generator`` problem naming the versions it serves, not

@@ -7,7 +7,7 @@ variables are then filled per request (RFC 6570, ``uritemplate``)::
 
     info, world = describe(client, 42, "default")
     uritemplate.expand(world["templates"]["chunk"], cx=3, cy=0, cz=-7, format="glb")
-    # '/v1/g/5/worlds/default@2/42/chunks/3/0/-7.glb'
+    # '/v1/g/6/worlds/default@2/42/chunks/3/0/-7.glb'
 
 A server whose ``/v1/info`` lists no templates predates the versioned URLs: the benchmarks
 refuse it rather than guess its URLs.

@@ -540,8 +540,8 @@ def test_presets_materials_and_info(client: TestClient) -> None:
     assert palette == [m.to_json() for m in materials.PALETTE]
     info = client.get("/v1/info").json()
     assert info["chunk_size"] == 32
-    assert info["generator_version"] == "5"
-    assert info["generators"] == [5]
+    assert info["generator_version"] == "6"
+    assert info["generators"] == [6]
     assert set(info["formats"]) == set(FORMATS)
     assert info["limits"]["batch_max_chunks"] == 256
     assert info["bounds"]["y"]["flat"] == [-64, 64]

@@ -20,7 +20,7 @@ from worldgen.formats.gltf import Part
 from worldgen.terrain import materials
 from worldgen.version import GENERATOR_VERSION
 
-TEXTURES_DIGEST = ("5", "9d15748c1375924471aba13901bfbd15d7ac466872134b59c2942e82519ee65f")
+TEXTURES_DIGEST = ("6", "9d15748c1375924471aba13901bfbd15d7ac466872134b59c2942e82519ee65f")
 """(generator version, SHA-256 of every texture's PNG in name order): a change of the pixels
 or of the PNG writer must bump GENERATOR_VERSION (the URLs name the bytes) and this."""
 GRAIN_FLOOR = 3.0

@@ -95,7 +95,7 @@ def test_blocks_mode_draws_textured_cubes(context: Any, server: AppThread) -> No
     for url, status, content_type in images:
         assert (status, content_type) == (200, "image/png"), url
         name = url.rsplit("/", 1)[1].removesuffix(".png")
-        assert url.endswith(f"/v1/g/5/textures/{name}.png")
+        assert url.endswith(f"/v1/g/6/textures/{name}.png")
         assert name in block_textures.texture_names()
     loaded = state["blockTextures"]
     requested = {url.rsplit("/", 1)[1].removesuffix(".png") for url, _, _ in images}

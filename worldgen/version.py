@@ -9,4 +9,4 @@ bumping it fails the tests.
 
 __version__ = "0.1.0"
 
-GENERATOR_VERSION = "5"
+GENERATOR_VERSION = "6"

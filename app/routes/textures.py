@@ -68,7 +68,7 @@ _DESCRIPTION = (
 
 
 def texture_key(name: str) -> str:
-    """The key a texture's ETag hashes: ``wg:v5:texture:grass_top``."""
+    """The key a texture's ETag hashes: ``wg:v6:texture:grass_top``."""
     return f"{KEY_NAMESPACE}:v{GENERATOR_VERSION}:texture:{name}"
 
 
