@@ -10,7 +10,7 @@ from fastapi import Path, Query, Request
 from app import urls
 from app.settings import Settings
 from worldgen.errors import InvalidArgumentValue
-from worldgen.formats.chunk import check_faces_option
+from worldgen.formats.chunk import check_faces_option, default_faces
 from worldgen.mesh.faces import FACES_PATTERN, faces_spelling, parse_faces
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
@@ -104,8 +104,8 @@ class ChunkOptions:
 
     def checked(self, fmt: str, lod: int) -> CheckedOptions:
         """The options of a chunk of format ``fmt`` at level ``lod``: ``InvalidArgumentValue``
-        for one that does not apply (a GLB option on another format, ``faces`` at level 0 or
-        on a block mesh, ``instancing`` above level 0, where the chunk has no trees, or on a
+        for one that does not apply (a GLB option on another format, ``faces`` on a smooth
+        mesh at level 0, ``instancing`` above level 0, where the chunk has no trees, or on a
         block mesh, whose trees are blocks, ``textures`` on a smooth mesh)."""
         glb = fmt == "glb"
         for name in ("quantize", "compression", "instancing", "mesh", "textures"):
@@ -157,7 +157,7 @@ class CheckedOptions:
         """The canonical query string (no ``?``): defaults left out, ``quantize`` too under
         meshopt (which implies it), in the templates' order (``app.urls``)."""
         meshopt = self.compression == "meshopt"
-        faces = None if self.faces is None or self.faces == FACES else self.faces
+        faces = None if self.faces in (None, default_faces(self.mesh)) else self.faces
         values = {
             "compression": "meshopt" if meshopt else None,
             "faces": None if faces is None else faces_spelling(faces),
@@ -206,7 +206,8 @@ MeshQuery = Annotated[
         "occlusion in `COLOR_0` (grey levels 0.4, 0.6, 0.8, 1.0), `TEXCOORD_0` in blocks (a "
         "texture repeats once a block: wrap REPEAT), the palette id in `_MATERIAL`, one "
         "primitive per material and water last, transparent. Trees are blocks, so no "
-        "`instancing`; at lod >= 1 cubes of 2^lod blocks, no transition parts, so no `faces`. "
+        "`instancing`; at lod >= 1 cubes of 2^lod blocks, no transition parts: `faces` names "
+        "the faces that get skirts. "
         "Left out (`smooth`): the marching-cubes surface."
     ),
 ]
@@ -225,11 +226,14 @@ TexturesQuery = Annotated[
 FacesQuery = Annotated[
     str | None,
     Query(
-        description="glb only, lod >= 1: the faces whose transition parts and morph targets "
-        f"the GLB carries, comma-separated in the order `{','.join(FACES)}`, or `{NO_FACES}`; "
-        "left out, all six. A client that knows its rings asks for the faces whose neighbour is "
-        "one level finer (`none` for most chunks: about a third of the bytes, and less work); "
-        "each list is a body and an ETag of its own. `+` is `%2B` in a query.",
+        description="glb only: faces of the chunk, comma-separated in the order "
+        f"`{','.join(FACES)}`, or `{NO_FACES}`. A smooth GLB (lod >= 1) carries their "
+        "transition parts and morph targets, left out all six: a client that knows its rings "
+        "asks for the faces whose neighbour is one level finer (`none` for most chunks: about "
+        "a third of the bytes, and less work). A block GLB (`mesh=blocks`, any lod) closes "
+        "them with skirts, left out none: a client asks for the faces whose neighbour is of "
+        "another level, finer or coarser, so no gap shows between rings. Each list is a body "
+        "and an ETag of its own. `+` is `%2B` in a query.",
         examples=["-x,%2Bz"],
         max_length=len(",".join(FACES)),
         json_schema_extra={"pattern": FACES_PATTERN},

@@ -62,7 +62,9 @@ WORLD_TEMPLATE = GENERATOR_PREFIX + "/worlds/{+world}/{seed}"
 _WORLD_ID = re.compile(r"[0-9a-f]{64}")
 
 RESOURCES: dict[str, str] = {
-    "chunk": "/chunks/{cx}/{cy}/{cz}.{format}{?compression,instancing,mesh,quantize,textures}",
+    "chunk": (
+        "/chunks/{cx}/{cy}/{cz}.{format}{?compression,faces,instancing,mesh,quantize,textures}"
+    ),
     "lod_chunk": (
         "/lod/{lod}/chunks/{cx}/{cy}/{cz}.{format}"
         "{?compression,faces,instancing,mesh,quantize,textures}"

@@ -70,6 +70,8 @@ def test_block_glbs_compress_and_come_at_every_level(client: TestClient) -> None
     [
         ("mesh=blocks&compression=meshopt", "?compression=meshopt&mesh=blocks"),
         ("quantize=true&mesh=blocks", "?mesh=blocks&quantize=true"),
+        ("mesh=blocks&faces=none", "?mesh=blocks"),  # no skirts: a block GLB's default
+        ("mesh=blocks&faces=%2Bx", "?faces=%2Bx&mesh=blocks"),
     ],
 )
 def test_other_spellings_redirect_to_the_canonical_url(
@@ -87,7 +89,9 @@ def test_other_spellings_redirect_to_the_canonical_url(
         (f"{CHUNK}.glb?mesh=smooth", "mesh"),  # a default is left out, as every option's
         (f"{CHUNK}.voxels?mesh=blocks", "mesh"),
         (f"{CHUNK}.glb?instancing=gpu&mesh=blocks", "instancing"),
-        (f"{LOD_CHUNK}.glb?faces=-x&mesh=blocks", "faces"),
+        (f"{CHUNK}.glb?faces=-x", "faces"),  # a smooth LOD-0 chunk has no transitions
+        (f"{CHUNK}.voxels?faces=-x", "faces"),
+        (f"{LOD_CHUNK}.glb?faces=x&mesh=blocks", "faces"),
     ],
 )
 def test_options_that_do_not_apply_are_422_naming_them(
@@ -97,6 +101,23 @@ def test_options_that_do_not_apply_are_422_naming_them(
     assert response.status_code == 422, response.text
     assert response.headers["content-type"] == "application/problem+json"
     assert parameter in response.text
+
+
+@pytest.mark.parametrize(
+    ("base", "coords", "lod"), [(CHUNK, (3, 0, -7), 0), (LOD_CHUNK, (0, 0, 0), 2)]
+)
+def test_skirted_block_glbs_are_the_librarys_bytes(
+    client: TestClient, base: str, coords: tuple[int, int, int], lod: int
+) -> None:
+    plain = client.get(f"{base}.glb?mesh=blocks")
+    skirted = client.get(f"{base}.glb?faces=-x%2C%2Bz&mesh=blocks")
+    assert skirted.status_code == 200, skirted.text
+    assert skirted.content == library_glb(coords, lod=lod, faces=("-x", "+z"))
+    assert skirted.content != plain.content
+    assert skirted.headers["etag"] != plain.headers["etag"]
+    everywhere = client.get(f"{base}.glb?faces=-x%2C%2Bx%2C-y%2C%2By%2C-z%2C%2Bz&mesh=blocks")
+    assert everywhere.status_code == 200, everywhere.text  # all six: not the default here
+    assert everywhere.headers["etag"] not in (plain.headers["etag"], skirted.headers["etag"])
 
 
 def test_the_batch_stream_carries_block_glbs(client: TestClient) -> None:

@@ -115,9 +115,10 @@ class ChunkList(BaseModel):
     )
     faces: list[Literal[FACES]] | None = Field(  # type: ignore[valid-type]
         None,
-        description="glb only, lod >= 1: the faces whose transition parts and morph targets "
-        "every chunk's GLB carries (as the `faces` query of a LOD chunk URL; here in any order, "
-        "each counted once); left out, all six. A client groups its chunks by level and faces.",
+        description="glb only: the faces whose transition parts and morph targets every "
+        "chunk's smooth LOD GLB carries (left out, all six), or whose skirts every block GLB "
+        "has (left out, none), as the `faces` query of a chunk URL; here in any order, each "
+        "counted once. A client groups its chunks by level and faces.",
         max_length=len(FACES),
     )
     chunks: list[tuple[StrictInt, StrictInt, StrictInt]] = Field(

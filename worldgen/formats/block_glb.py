@@ -68,9 +68,11 @@ _SAMPLER = tuple(sorted(block_textures.SAMPLER.items()))
 _WHITE = (1.0, 1.0, 1.0)
 
 
-def chunk_block_mesh(chunk: Chunk) -> BlockMesh:
-    """The block mesh of ``chunk`` (positions in blocks, chunk-local)."""
-    return block_mesh(chunk.materials_halo, chunk.spacing)
+def chunk_block_mesh(chunk: Chunk, skirts: tuple[str, ...] = ()) -> BlockMesh:
+    """The block mesh of ``chunk`` (positions in blocks, chunk-local), with skirts on the
+    faces ``skirts`` names (those whose neighbour is of another level; see
+    :func:`worldgen.mesh.blocks.block_mesh`)."""
+    return block_mesh(chunk.materials_halo, chunk.spacing, skirts)
 
 
 def texture_uri(name: str, lod: int) -> str:

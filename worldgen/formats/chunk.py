@@ -13,7 +13,8 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
                                       EXT_mesh_gpu_instancing, ``gpu``); ``mesh="blocks"``:
                                       the chunk's voxels as cubes instead
                                       (:mod:`worldgen.formats.block_glb`: greedy quads with
-                                      ambient occlusion, trees as blocks, no transition parts),
+                                      ambient occlusion, trees as blocks, skirts on the faces
+                                      named, no transition parts),
                                       its textures referenced or, ``textures="embedded"``,
                                       in the file
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
@@ -190,23 +191,26 @@ def check_textures_option(mesh: str, textures: object) -> str:
 
 def check_faces_option(fmt: str, lod: int, faces: object, mesh: str = "smooth") -> tuple[str, ...]:
     """``faces`` checked (``worldgen.terrain.lod.check_faces``) as the option of a chunk of
-    format ``fmt`` at level ``lod``: it chooses the transition parts of a smooth
-    level-of-detail GLB, so it needs ``lod >= 1``, ``glb`` and ``mesh="smooth"``
-    (``InvalidArgumentValue`` naming ``faces``)."""
+    format ``fmt`` at level ``lod``: the faces whose neighbour is of another level. It
+    chooses the transition parts of a smooth level-of-detail GLB, so it needs ``glb`` and,
+    for a smooth mesh, ``lod >= 1``; a block GLB of any level takes it for its skirts
+    (``InvalidArgumentValue`` naming ``faces`` otherwise)."""
     checked = check_faces(faces)
-    if lod == 0 or fmt != "glb":
+    if fmt != "glb" or (lod == 0 and mesh == "smooth"):
         raise InvalidArgumentValue(
-            "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
-            f"and format glb, got lod {lod} and format {fmt}",
-            parameter="faces",
-        )
-    if mesh != "smooth":
-        raise InvalidArgumentValue(
-            "faces chooses the transition parts of a smooth level-of-detail GLB; a block "
-            "mesh has none",
+            "faces chooses the transition parts of a level-of-detail GLB or the skirts of a "
+            f"block GLB: it needs format glb and lod >= 1 or mesh blocks, got lod {lod}, "
+            f"format {fmt} and mesh {mesh}",
             parameter="faces",
         )
     return checked
+
+
+def default_faces(mesh: str) -> tuple[str, ...]:
+    """The faces a GLB of ``mesh`` is meshed with when none are named: a smooth LOD GLB's
+    six transition parts (a client shows those it needs), a block GLB's none (no skirts:
+    the exact mesh of the chunk)."""
+    return () if mesh == "blocks" else FACES
 
 
 def encode_chunk(
@@ -216,7 +220,7 @@ def encode_chunk(
     *,
     quantize: bool = False,
     compression: str = "none",
-    faces: tuple[str, ...] = FACES,
+    faces: tuple[str, ...] | None = None,
     trees: str = "nodes",
     mesh: str = "smooth",
     textures: str = "referenced",
@@ -224,18 +228,21 @@ def encode_chunk(
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
     A chunk of level ``chunk.lod >= 1`` is meshed with the transition parts of ``faces``
-    (names of ``FACES`` in that order; :func:`worldgen.formats.chunk_mesh.lod_surface`); its
+    (names of ``FACES`` in that order, None for :func:`default_faces`;
+    :func:`worldgen.formats.chunk_mesh.lod_surface`); its
     GLB has them as named nodes and the body's morph targets of those faces
     (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
     LOD 0, samples ``chunk.spacing`` blocks apart. ``trees`` is how a GLB draws the chunk's
     trees (``gltf.INSTANCINGS``: a node per tree, or GPU instancing). ``mesh="blocks"`` makes
     the GLB the chunk's block mesh (:mod:`worldgen.formats.block_glb`) at every level, its
-    trees among its blocks (``trees`` and ``faces`` then do not apply), its textures as
-    ``textures`` says (``block_glb.TEXTURES``).
+    trees among its blocks (``trees`` does not apply), skirts on ``faces``
+    (:func:`worldgen.mesh.blocks.block_mesh`), its textures as ``textures`` says
+    (``block_glb.TEXTURES``).
     """
     started = time.perf_counter()
+    faces = default_faces(mesh) if faces is None else faces
     as_blocks = fmt.name == "glb" and mesh == "blocks"
-    blocks = block_glb.chunk_block_mesh(chunk) if as_blocks else None
+    blocks = block_glb.chunk_block_mesh(chunk, faces) if as_blocks else None
     lod = fmt.needs_mesh and chunk.lod > 0 and not as_blocks
     surface = chunk_mesh.lod_surface(chunk, faces) if lod else None
     smooth = chunk.mesh() if fmt.needs_mesh and not lod and not as_blocks else None

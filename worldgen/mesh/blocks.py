@@ -18,6 +18,12 @@ Conventions
   into rectangles, first along the plane's second axis, then along its first. A face whose
   AO changes along an axis never merges along that axis, so a merged quad interpolates its
   corner AO exactly as its faces would, one by one.
+- **Skirts** close a chunk's side where its neighbour is of another level of detail: on a
+  face of the chunk named in ``skirts``, every solid voxel of the border layer has its face
+  on the chunk's border plane, culled against nothing (the apron describes this chunk's
+  level, not the neighbour's). Those the apron would hide take AO 3 everywhere: the apron
+  says nothing of the shade the other level's blocks cast. A skirt lies inside the neighbour's
+  blocks wherever they are solid, so it shows only where the two levels' surfaces part.
 - A quad is split into two triangles along the diagonal whose two corners have the smaller
   AO sum (ties: the corner at the quad's minimum and its opposite), which keeps a lone dark
   corner's shade symmetric instead of a bright triangle beside a dark one.
@@ -39,6 +45,7 @@ import numpy.typing as npt
 
 from worldgen import _warmup
 from worldgen.errors import InvalidArgumentValue
+from worldgen.mesh.faces import check_faces
 from worldgen.mesh.types import RGBA, Mesh
 
 AIR = 0
@@ -52,6 +59,10 @@ AO_LEVELS = (0.4, 0.6, 0.8, 1.0)
 AO_BYTES = np.array([round(level * 255) for level in AO_LEVELS], dtype=np.uint8)
 """``AO_LEVELS`` as the normalised bytes ``COLOR_0`` holds: 102, 153, 204, 255."""
 
+OPEN_AO = 0xFF
+"""Four corners of AO 3 packed as the mesher packs them: a skirt face's shade."""
+_ARRAY_DIRECTION = {"-x": 4, "+x": 5, "-y": 0, "+y": 1, "-z": 2, "+z": 3}
+"""The mesher's direction ``2 * axis + (sign > 0)`` (array axes 0 y, 1 z, 2 x) of a face."""
 _FIELDS = 10  # a quad record: axis, sign, plane, u, v, du, dv, material, kind, ao (packed)
 _FIRST_CAPACITY = 1024
 
@@ -85,7 +96,9 @@ class BlockMesh:
         return len(self.quad_materials)
 
 
-def block_mesh(materials_halo: npt.NDArray[np.uint8], spacing: int = 1) -> BlockMesh:
+def block_mesh(
+    materials_halo: npt.NDArray[np.uint8], spacing: int = 1, skirts: tuple[str, ...] = ()
+) -> BlockMesh:
     """Mesh the exposed faces of the voxels inside ``materials_halo``; see the module.
 
     Parameters
@@ -94,11 +107,16 @@ def block_mesh(materials_halo: npt.NDArray[np.uint8], spacing: int = 1) -> Block
         A chunk's voxels and their one-voxel apron.
     spacing : int
         Blocks per voxel (2^k at LOD k): positions and UVs are scaled by it.
+    skirts : tuple of str
+        Faces of the chunk (names of ``worldgen.mesh.faces.FACES``, in that order) that get
+        skirts: those whose neighbour is of another level. None by default: exact meshes.
 
     Raises
     ------
     InvalidArgumentValue
-        If ``materials_halo`` is not a uint8 cube of side at least 3, or ``spacing < 1``.
+        If ``materials_halo`` is not a uint8 cube of side at least 3, or ``spacing < 1``;
+        ``InvalidArgumentType`` or ``InvalidArgumentValue`` (naming ``faces``) if ``skirts``
+        is not a list of faces.
     """
     halo = np.asarray(materials_halo)
     if halo.dtype != np.uint8 or halo.ndim != 3 or len(set(halo.shape)) != 1 or len(halo) < 3:
@@ -111,17 +129,23 @@ def block_mesh(materials_halo: npt.NDArray[np.uint8], spacing: int = 1) -> Block
         raise InvalidArgumentValue(
             f"spacing must be an integer >= 1, got {spacing!r}", parameter="spacing"
         )
-    quads = _greedy_quads(np.ascontiguousarray(halo))
+    skirted = np.zeros(len(_ARRAY_DIRECTION), dtype=np.uint8)
+    for face in check_faces(skirts):
+        skirted[_ARRAY_DIRECTION[face]] = 1
+    quads = _greedy_quads(np.ascontiguousarray(halo), skirted)
     order = np.lexsort((quads[:, 7], quads[:, 8]))  # kind, then material; stable
     return _assemble(quads[order], spacing)
 
 
 @numba.njit(cache=True, nogil=True)
-def _greedy_quads(halo: npt.NDArray[np.uint8]) -> npt.NDArray[np.int32]:  # pragma: no cover
+def _greedy_quads(
+    halo: npt.NDArray[np.uint8], skirted: npt.NDArray[np.uint8]
+) -> npt.NDArray[np.int32]:  # pragma: no cover
     """(Q, 10) int32 quad records (see ``_FIELDS``), in scan order: axis (array axis of the
     normal: 0 y, 1 z, 2 x), sign (+1/-1), plane (array coordinate of the face plane), u and v
     (first corner along the other two array axes, in increasing axis order), du and dv (its
-    size), material, kind, AO packed two bits a corner (00, 10, 01, 11 of (u, v))."""
+    size), material, kind, AO packed two bits a corner (00, 10, 01, 11 of (u, v)).
+    ``skirted`` (6,) uint8: 1 where direction ``2 * axis + (sign > 0)`` has a skirt."""
     side = halo.shape[0]
     n = side - 2
     voxels = halo.ravel()
@@ -139,7 +163,9 @@ def _greedy_quads(halo: npt.NDArray[np.uint8]) -> npt.NDArray[np.int32]:  # prag
         stride_v = side if axis == 2 else 1
         for sign in (-1, 1):
             outward = sign * along
+            border = 0 if sign < 0 else n - 1
             for layer in range(n):
+                skirt = layer == border and skirted[2 * axis + (sign > 0)] == 1
                 # keys[u, v]: 0 no face, else 1 + (material | kind << 8 | ao << 9)
                 for u in range(n):
                     row = (layer + 1) * along + (u + 1) * stride_u + stride_v
@@ -147,7 +173,9 @@ def _greedy_quads(halo: npt.NDArray[np.uint8]) -> npt.NDArray[np.int32]:  # prag
                         here = row + v * stride_v
                         there = here + outward
                         key = 0
-                        if solid[here] == 1 and solid[there] == 0:
+                        if solid[here] == 1 and solid[there] == 1 and skirt:
+                            key = 1 + (int(voxels[here]) | OPAQUE << 8 | OPEN_AO << 9)
+                        elif solid[here] == 1 and solid[there] == 0:
                             ao = 0
                             for corner in range(4):
                                 step_u = stride_u if corner & 1 else -stride_u
@@ -318,4 +346,4 @@ def _compile() -> None:
     """Compile the kernel (or load it from numba's cache) on one stone voxel in water."""
     halo = np.full((3, 3, 3), WATER, dtype=np.uint8)
     halo[1, 1, 1] = 1
-    _vertices(_greedy_quads(halo), 1)
+    _vertices(_greedy_quads(halo, np.zeros(len(_ARRAY_DIRECTION), dtype=np.uint8)), 1)

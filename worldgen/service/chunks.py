@@ -75,7 +75,6 @@ from worldgen.store.breaker import BreakerState
 from worldgen.store.lock import FleetLock
 from worldgen.store.tiered import Answer, TieredStore
 from worldgen.terrain import tiles, topdown
-from worldgen.terrain.lod import FACES
 
 log = logging.getLogger("worldgen.service")
 
@@ -465,7 +464,7 @@ def _generate(prepared: PreparedRequest) -> tuple[StoredValue, dict[str, float]]
             prepared.format,
             quantize=request.quantize,
             compression=request.compression,
-            faces=FACES if request.faces is None else request.faces,
+            faces=request.faces,
             trees=request.instancing,
             mesh=request.mesh,
             textures=request.textures,

@@ -13,13 +13,19 @@ from collections.abc import Mapping
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.formats import compression
-from worldgen.formats.chunk import Format, check_faces_option, check_options, get_format
+from worldgen.formats.chunk import (
+    Format,
+    check_faces_option,
+    check_options,
+    default_faces,
+    get_format,
+)
 from worldgen.noise import check_seed
 from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, topdown
 from worldgen.terrain.config import WorldConfig
-from worldgen.terrain.lod import FACES, NO_FACES
+from worldgen.terrain.lod import NO_FACES
 
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
@@ -39,9 +45,11 @@ class ChunkRequest:
     and ``br``/``zstd`` when installed); bodies are stored already encoded. ``lod`` is the
     chunk's level of detail (0 to ``worldgen.terrain.MAX_LOD``): (cx, cy, cz) count chunks of
     that level, ``N * 2**lod`` blocks on a side. ``config`` is a custom world's config (``POST
-    /v1/worlds``) in place of ``preset``, which then stays ``default``. ``faces`` (a LOD GLB
-    only) are the faces whose transition parts and morph targets the GLB carries, names of
-    ``worldgen.terrain.lod.FACES`` in that order; None (or all six) for every face.
+    /v1/worlds``) in place of ``preset``, which then stays ``default``. ``faces`` (a GLB
+    only) are the faces whose neighbour is of another level, names of
+    ``worldgen.terrain.lod.FACES`` in that order: a smooth LOD GLB carries their transition
+    parts and morph targets (None, or all six: every face), a block GLB their skirts (None,
+    or none: no skirts).
     ``instancing`` (a GLB with trees) is how they are drawn: ``nodes`` or ``gpu``
     (``worldgen.formats.gltf.INSTANCINGS``). ``mesh`` (a GLB) is ``smooth`` (marching cubes)
     or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``); ``textures`` (a
@@ -228,11 +236,12 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
 
 
 def _check_faces(request: ChunkRequest, fmt: Format) -> tuple[str, ...] | None:
-    """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for all six."""
+    """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for the
+    mesh's default (``default_faces``: all six transition parts, no skirts)."""
     if request.faces is None:
         return None
     faces = check_faces_option(fmt.name, request.lod, request.faces, request.mesh)
-    return None if faces == FACES else faces
+    return None if faces == default_faces(request.mesh) else faces
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)

@@ -57,16 +57,16 @@ def _chunk(args: argparse.Namespace) -> int:
         get_format,
     )
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
-    from worldgen.terrain.lod import FACES, parse_faces
+    from worldgen.terrain.lod import parse_faces
 
     world = _world(args)
     check_textures_option(args.mesh, args.textures)
-    faces: tuple[str, ...] = FACES
+    faces: tuple[str, ...] | None = None
     if args.faces is not None:
         faces = check_faces_option(args.format, args.lod, parse_faces(args.faces), args.mesh)
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
-        mesh = chunk_block_mesh(chunk).mesh if args.mesh == "blocks" else chunk.mesh()
+        mesh = chunk_block_mesh(chunk, faces or ()).mesh if args.mesh == "blocks" else chunk.mesh()
         data = export_meshes([(mesh, chunk.origin)], args.format)
     else:
         fmt = get_format(args.format)
@@ -330,8 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     chunk.add_argument(
         "--faces",
         metavar="FACES",
-        help="glb with --lod >= 1: the faces whose transition parts and morph targets it "
-        "carries, comma-separated in the order -x,+x,-y,+y,-z,+z, or none (default: all six)",
+        help="glb: the faces whose neighbour is of another level, comma-separated in the "
+        "order -x,+x,-y,+y,-z,+z, or none: with --lod >= 1 the transition parts and morph "
+        "targets a smooth GLB carries (default: all six), with --mesh blocks at any level the "
+        "faces that get skirts (default: none)",
     )
     chunk.add_argument("-o", "--output", type=Path, help="output file (default: stdout)")
     chunk.set_defaults(handler=_chunk)
