@@ -10,7 +10,7 @@ from fastapi import Path, Query, Request
 from app import urls
 from app.settings import Settings
 from worldgen.errors import InvalidArgumentValue
-from worldgen.formats.chunk import check_faces_option
+from worldgen.formats.chunk import check_faces_option, default_faces
 from worldgen.mesh.faces import FACES_PATTERN, faces_spelling, parse_faces
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
@@ -100,14 +100,15 @@ class ChunkOptions:
     instancing: str | None = None
     faces: str | None = None
     mesh: str | None = None
+    textures: str | None = None
 
     def checked(self, fmt: str, lod: int) -> CheckedOptions:
         """The options of a chunk of format ``fmt`` at level ``lod``: ``InvalidArgumentValue``
-        for one that does not apply (a GLB option on another format, ``faces`` at level 0 or
-        on a block mesh, ``instancing`` above level 0, where the chunk has no trees, or on a
-        block mesh, whose trees are blocks)."""
+        for one that does not apply (a GLB option on another format, ``faces`` on a smooth
+        mesh at level 0, ``instancing`` above level 0, where the chunk has no trees, or on a
+        block mesh, whose trees are blocks, ``textures`` on a smooth mesh)."""
         glb = fmt == "glb"
-        for name in ("quantize", "compression", "instancing", "mesh"):
+        for name in ("quantize", "compression", "instancing", "mesh", "textures"):
             if getattr(self, name) is not None and not glb:
                 raise InvalidArgumentValue(
                     f"{name} is an option of glb chunks, not of {fmt}", parameter=name
@@ -122,6 +123,11 @@ class ChunkOptions:
                 "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
                 parameter="instancing",
             )
+        if self.textures is not None and mesh != "blocks":
+            raise InvalidArgumentValue(
+                "textures chooses how a block mesh carries its textures: it needs mesh=blocks",
+                parameter="textures",
+            )
         faces = None
         if self.faces is not None:
             faces = check_faces_option(fmt, lod, parse_faces(self.faces), mesh)
@@ -132,6 +138,7 @@ class ChunkOptions:
             instancing=self.instancing or "nodes",
             faces=faces,
             mesh=mesh,
+            textures=self.textures or "referenced",
         )
 
 
@@ -144,22 +151,24 @@ class CheckedOptions:
     instancing: str = "nodes"
     faces: tuple[str, ...] | None = None
     mesh: str = "smooth"
+    textures: str = "referenced"
 
     def query(self) -> str:
         """The canonical query string (no ``?``): defaults left out, ``quantize`` too under
         meshopt (which implies it), in the templates' order (``app.urls``)."""
         meshopt = self.compression == "meshopt"
-        faces = None if self.faces is None or self.faces == FACES else self.faces
+        faces = None if self.faces in (None, default_faces(self.mesh)) else self.faces
         values = {
             "compression": "meshopt" if meshopt else None,
             "faces": None if faces is None else faces_spelling(faces),
             "instancing": "gpu" if self.instancing == "gpu" else None,
             "mesh": "blocks" if self.mesh == "blocks" else None,
             "quantize": "true" if self.quantize and not meshopt else None,
+            "textures": "embedded" if self.textures == "embedded" else None,
         }
-        return urls.expand("{?compression,faces,instancing,mesh,quantize}", values).removeprefix(
-            "?"
-        )
+        return urls.expand(
+            "{?compression,faces,instancing,mesh,quantize,textures}", values
+        ).removeprefix("?")
 
 
 QuantizeQuery = Annotated[
@@ -197,18 +206,34 @@ MeshQuery = Annotated[
         "occlusion in `COLOR_0` (grey levels 0.4, 0.6, 0.8, 1.0), `TEXCOORD_0` in blocks (a "
         "texture repeats once a block: wrap REPEAT), the palette id in `_MATERIAL`, one "
         "primitive per material and water last, transparent. Trees are blocks, so no "
-        "`instancing`; at lod >= 1 cubes of 2^lod blocks, no transition parts, so no `faces`. "
+        "`instancing`; at lod >= 1 cubes of 2^lod blocks, no transition parts: `faces` names "
+        "the faces that get skirts. "
         "Left out (`smooth`): the marching-cubes surface."
+    ),
+]
+TexturesQuery = Annotated[
+    Literal["embedded"] | None,
+    Query(
+        description="glb with `mesh=blocks` only: `embedded` puts each material's texture PNG "
+        "into the GLB's binary chunk, a file that needs nothing else. Left out (`referenced`): "
+        "each glTF image is a URI relative to the chunk's URL, `../` up to `/v1/g/{generator}/` "
+        "and then `textures/{name}.png` (the texture route), so a loader given the chunk's URL "
+        "fetches them (cached once for every chunk). glTF material names are the palette's "
+        "(`stone`), or `<material>_top`, `_side`, `_bottom` where a material's faces differ "
+        "(grass): a client with its own textures picks them by that name."
     ),
 ]
 FacesQuery = Annotated[
     str | None,
     Query(
-        description="glb only, lod >= 1: the faces whose transition parts and morph targets "
-        f"the GLB carries, comma-separated in the order `{','.join(FACES)}`, or `{NO_FACES}`; "
-        "left out, all six. A client that knows its rings asks for the faces whose neighbour is "
-        "one level finer (`none` for most chunks: about a third of the bytes, and less work); "
-        "each list is a body and an ETag of its own. `+` is `%2B` in a query.",
+        description="glb only: faces of the chunk, comma-separated in the order "
+        f"`{','.join(FACES)}`, or `{NO_FACES}`. A smooth GLB (lod >= 1) carries their "
+        "transition parts and morph targets, left out all six: a client that knows its rings "
+        "asks for the faces whose neighbour is one level finer (`none` for most chunks: about "
+        "a third of the bytes, and less work). A block GLB (`mesh=blocks`, any lod) closes "
+        "them with skirts, left out none: a client asks for the faces whose neighbour is of "
+        "another level, finer or coarser, so no gap shows between rings. Each list is a body "
+        "and an ETag of its own. `+` is `%2B` in a query.",
         examples=["-x,%2Bz"],
         max_length=len(",".join(FACES)),
         json_schema_extra={"pattern": FACES_PATTERN},
@@ -222,10 +247,11 @@ async def chunk_options(
     instancing: InstancingQuery = None,
     faces: FacesQuery = None,
     mesh: MeshQuery = None,
+    textures: TexturesQuery = None,
 ) -> ChunkOptions:
     """The chunk endpoints' query parameters, grouped (checked against the format and level
     by ``ChunkOptions.checked``)."""
-    return ChunkOptions(quantize, compression, instancing, faces, mesh)
+    return ChunkOptions(quantize, compression, instancing, faces, mesh, textures)
 
 
 MAP_DEFAULTS = {"scale": 1, "size": 256, "x": 0, "z": 0}

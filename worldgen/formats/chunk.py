@@ -13,7 +13,10 @@ glb       model/gltf-binary           glTF 2.0 binary mesh (:mod:`worldgen.forma
                                       EXT_mesh_gpu_instancing, ``gpu``); ``mesh="blocks"``:
                                       the chunk's voxels as cubes instead
                                       (:mod:`worldgen.formats.block_glb`: greedy quads with
-                                      ambient occlusion, trees as blocks, no transition parts)
+                                      ambient occlusion, trees as blocks, skirts on the faces
+                                      named, no transition parts),
+                                      its textures referenced or, ``textures="embedded"``,
+                                      in the file
 voxels    application/octet-stream    N^3 material ids, [y][z][x] (:mod:`worldgen.formats.voxels`)
 rle       application/octet-stream    palette + run-length encoded material ids (documented there)
 npy       application/x-npy           the (N, N, N) uint8 material array as a ``.npy`` file
@@ -83,7 +86,7 @@ FORMATS: dict[str, Format] = {
         Format(
             "glb",
             "model/gltf-binary",
-            options=("quantize", "compression", "instancing", "mesh"),
+            options=("quantize", "compression", "instancing", "mesh", "textures"),
             needs_mesh=True,
         ),
         Format("voxels", "application/octet-stream"),
@@ -120,6 +123,7 @@ def check_options(
     compression: object = "none",
     instancing: object = "nodes",
     mesh: object = "smooth",
+    textures: object = "referenced",
 ) -> dict[str, bool | str]:
     """The format's options as a canonical mapping (part of the cache key).
 
@@ -129,7 +133,9 @@ def check_options(
     variants. ``compression="meshopt"`` implies quantization, so its mapping has ``quantize``
     true whatever was asked: the two spellings are one body and one key. ``mesh`` is in the
     mapping only when it is ``blocks`` (the smooth GLBs' keys stay what they were); a block
-    mesh draws trees as blocks, so it takes no ``instancing="gpu"``.
+    mesh draws trees as blocks, so it takes no ``instancing="gpu"``. ``textures`` (one of
+    ``block_glb.TEXTURES``) applies to block meshes only; it is in the mapping when
+    ``embedded``.
     """
     if not isinstance(quantize, bool):
         raise InvalidArgumentType(
@@ -154,6 +160,7 @@ def check_options(
             "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
             parameter="instancing",
         )
+    check_textures_option(mesh, textures)
     if "quantize" not in fmt.options:
         return {}
     options: dict[str, bool | str] = {
@@ -163,28 +170,47 @@ def check_options(
     }
     if mesh == "blocks":
         options["mesh"] = mesh
+    if textures == "embedded":
+        options["textures"] = textures
     return options
+
+
+def check_textures_option(mesh: str, textures: object) -> str:
+    """``textures`` (one of ``block_glb.TEXTURES``) checked as the option of a GLB of
+    ``mesh``: anything but the default needs ``mesh="blocks"`` (``InvalidArgumentValue``
+    naming ``textures``)."""
+    block_glb.check_textures(textures)
+    if textures != "referenced" and mesh != "blocks":
+        raise InvalidArgumentValue(
+            "textures chooses how a block mesh carries its textures: it needs mesh blocks",
+            parameter="textures",
+        )
+    assert isinstance(textures, str)
+    return textures
 
 
 def check_faces_option(fmt: str, lod: int, faces: object, mesh: str = "smooth") -> tuple[str, ...]:
     """``faces`` checked (``worldgen.terrain.lod.check_faces``) as the option of a chunk of
-    format ``fmt`` at level ``lod``: it chooses the transition parts of a smooth
-    level-of-detail GLB, so it needs ``lod >= 1``, ``glb`` and ``mesh="smooth"``
-    (``InvalidArgumentValue`` naming ``faces``)."""
+    format ``fmt`` at level ``lod``: the faces whose neighbour is of another level. It
+    chooses the transition parts of a smooth level-of-detail GLB, so it needs ``glb`` and,
+    for a smooth mesh, ``lod >= 1``; a block GLB of any level takes it for its skirts
+    (``InvalidArgumentValue`` naming ``faces`` otherwise)."""
     checked = check_faces(faces)
-    if lod == 0 or fmt != "glb":
+    if fmt != "glb" or (lod == 0 and mesh == "smooth"):
         raise InvalidArgumentValue(
-            "faces chooses the transition parts of a level-of-detail GLB: it needs lod >= 1 "
-            f"and format glb, got lod {lod} and format {fmt}",
-            parameter="faces",
-        )
-    if mesh != "smooth":
-        raise InvalidArgumentValue(
-            "faces chooses the transition parts of a smooth level-of-detail GLB; a block "
-            "mesh has none",
+            "faces chooses the transition parts of a level-of-detail GLB or the skirts of a "
+            f"block GLB: it needs format glb and lod >= 1 or mesh blocks, got lod {lod}, "
+            f"format {fmt} and mesh {mesh}",
             parameter="faces",
         )
     return checked
+
+
+def default_faces(mesh: str) -> tuple[str, ...]:
+    """The faces a GLB of ``mesh`` is meshed with when none are named: a smooth LOD GLB's
+    six transition parts (a client shows those it needs), a block GLB's none (no skirts:
+    the exact mesh of the chunk)."""
+    return () if mesh == "blocks" else FACES
 
 
 def encode_chunk(
@@ -194,31 +220,36 @@ def encode_chunk(
     *,
     quantize: bool = False,
     compression: str = "none",
-    faces: tuple[str, ...] = FACES,
+    faces: tuple[str, ...] | None = None,
     trees: str = "nodes",
     mesh: str = "smooth",
+    textures: str = "referenced",
 ) -> EncodedChunk:
     """Encode ``chunk`` (of ``world``) as ``fmt``, timing meshing and encoding separately.
 
     A chunk of level ``chunk.lod >= 1`` is meshed with the transition parts of ``faces``
-    (names of ``FACES`` in that order; :func:`worldgen.formats.chunk_mesh.lod_surface`); its
+    (names of ``FACES`` in that order, None for :func:`default_faces`;
+    :func:`worldgen.formats.chunk_mesh.lod_surface`); its
     GLB has them as named nodes and the body's morph targets of those faces
     (:func:`worldgen.formats.gltf.encode_lod_glb`); its voxel formats have the layouts of
     LOD 0, samples ``chunk.spacing`` blocks apart. ``trees`` is how a GLB draws the chunk's
     trees (``gltf.INSTANCINGS``: a node per tree, or GPU instancing). ``mesh="blocks"`` makes
     the GLB the chunk's block mesh (:mod:`worldgen.formats.block_glb`) at every level, its
-    trees among its blocks (``trees`` and ``faces`` then do not apply).
+    trees among its blocks (``trees`` does not apply), skirts on ``faces``
+    (:func:`worldgen.mesh.blocks.block_mesh`), its textures as ``textures`` says
+    (``block_glb.TEXTURES``).
     """
     started = time.perf_counter()
+    faces = default_faces(mesh) if faces is None else faces
     as_blocks = fmt.name == "glb" and mesh == "blocks"
-    blocks = block_glb.chunk_block_mesh(chunk) if as_blocks else None
+    blocks = block_glb.chunk_block_mesh(chunk, faces) if as_blocks else None
     lod = fmt.needs_mesh and chunk.lod > 0 and not as_blocks
     surface = chunk_mesh.lod_surface(chunk, faces) if lod else None
     smooth = chunk.mesh() if fmt.needs_mesh and not lod and not as_blocks else None
     meshed = time.perf_counter()
     if blocks is not None:
         data = gltf.encode_glb(
-            block_glb.block_groups(blocks),
+            block_glb.block_groups(blocks, textures, chunk.lod),
             chunk.origin,
             quantize=quantize,
             compression=compression,

@@ -13,13 +13,19 @@ from collections.abc import Mapping
 
 from worldgen.errors import InvalidArgumentType, InvalidArgumentValue
 from worldgen.formats import compression
-from worldgen.formats.chunk import Format, check_faces_option, check_options, get_format
+from worldgen.formats.chunk import (
+    Format,
+    check_faces_option,
+    check_options,
+    default_faces,
+    get_format,
+)
 from worldgen.noise import check_seed
 from worldgen.service.keys import ChunkKey, OptionValue, chunk_key, map_key
 from worldgen.store.tiered import Answer
 from worldgen.terrain import World, topdown
 from worldgen.terrain.config import WorldConfig
-from worldgen.terrain.lod import FACES, NO_FACES
+from worldgen.terrain.lod import NO_FACES
 
 PREPARED_CACHE_SIZE = 16384
 """Validated requests (with key and ETag) kept: the chunks a busy server's players revisit."""
@@ -39,12 +45,15 @@ class ChunkRequest:
     and ``br``/``zstd`` when installed); bodies are stored already encoded. ``lod`` is the
     chunk's level of detail (0 to ``worldgen.terrain.MAX_LOD``): (cx, cy, cz) count chunks of
     that level, ``N * 2**lod`` blocks on a side. ``config`` is a custom world's config (``POST
-    /v1/worlds``) in place of ``preset``, which then stays ``default``. ``faces`` (a LOD GLB
-    only) are the faces whose transition parts and morph targets the GLB carries, names of
-    ``worldgen.terrain.lod.FACES`` in that order; None (or all six) for every face.
+    /v1/worlds``) in place of ``preset``, which then stays ``default``. ``faces`` (a GLB
+    only) are the faces whose neighbour is of another level, names of
+    ``worldgen.terrain.lod.FACES`` in that order: a smooth LOD GLB carries their transition
+    parts and morph targets (None, or all six: every face), a block GLB their skirts (None,
+    or none: no skirts).
     ``instancing`` (a GLB with trees) is how they are drawn: ``nodes`` or ``gpu``
     (``worldgen.formats.gltf.INSTANCINGS``). ``mesh`` (a GLB) is ``smooth`` (marching cubes)
-    or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``).
+    or ``blocks`` (the voxels as cubes; ``worldgen.formats.chunk.MESHES``); ``textures`` (a
+    block GLB) ``referenced`` or ``embedded`` (``worldgen.formats.block_glb.TEXTURES``).
     """
 
     seed: int
@@ -61,6 +70,7 @@ class ChunkRequest:
     faces: tuple[str, ...] | None = None
     instancing: str = "nodes"
     mesh: str = "smooth"
+    textures: str = "referenced"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,6 +184,7 @@ def _check_field_types(request: ChunkRequest) -> None:
         ("compression", str),
         ("instancing", str),
         ("mesh", str),
+        ("textures", str),
     ):
         if not isinstance(getattr(request, name), kind):
             parameter = "format" if name == "fmt" else name
@@ -194,7 +205,14 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
     world = world_of(request.seed, request.preset, request.config)
     coords = world.check_chunk(request.cx, request.cy, request.cz, lod=request.lod)
     options: dict[str, OptionValue] = dict(
-        check_options(fmt, request.quantize, request.compression, request.instancing, request.mesh)
+        check_options(
+            fmt,
+            request.quantize,
+            request.compression,
+            request.instancing,
+            request.mesh,
+            request.textures,
+        )
     )
     faces = _check_faces(request, fmt)
     if faces is not None:
@@ -218,11 +236,12 @@ def _prepare(request: ChunkRequest) -> PreparedRequest:
 
 
 def _check_faces(request: ChunkRequest, fmt: Format) -> tuple[str, ...] | None:
-    """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for all six."""
+    """The request's faces (``worldgen.formats.chunk.check_faces_option``), None for the
+    mesh's default (``default_faces``: all six transition parts, no skirts)."""
     if request.faces is None:
         return None
     faces = check_faces_option(fmt.name, request.lod, request.faces, request.mesh)
-    return None if faces == FACES else faces
+    return None if faces == default_faces(request.mesh) else faces
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)

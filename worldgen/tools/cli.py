@@ -50,17 +50,23 @@ COMMAND_GROUP = "worldgen.commands"
 
 def _chunk(args: argparse.Namespace) -> int:
     from worldgen.formats.block_glb import chunk_block_mesh
-    from worldgen.formats.chunk import check_faces_option, encode_chunk, get_format
+    from worldgen.formats.chunk import (
+        check_faces_option,
+        check_textures_option,
+        encode_chunk,
+        get_format,
+    )
     from worldgen.formats.exports import EXPORT_FORMATS, export_meshes
-    from worldgen.terrain.lod import FACES, parse_faces
+    from worldgen.terrain.lod import parse_faces
 
     world = _world(args)
-    faces: tuple[str, ...] = FACES
+    check_textures_option(args.mesh, args.textures)
+    faces: tuple[str, ...] | None = None
     if args.faces is not None:
         faces = check_faces_option(args.format, args.lod, parse_faces(args.faces), args.mesh)
     chunk = world.chunk(args.cx, args.cy, args.cz, lod=args.lod)
     if args.format in EXPORT_FORMATS:
-        mesh = chunk_block_mesh(chunk).mesh if args.mesh == "blocks" else chunk.mesh()
+        mesh = chunk_block_mesh(chunk, faces or ()).mesh if args.mesh == "blocks" else chunk.mesh()
         data = export_meshes([(mesh, chunk.origin)], args.format)
     else:
         fmt = get_format(args.format)
@@ -72,6 +78,7 @@ def _chunk(args: argparse.Namespace) -> int:
             compression=args.compression,
             faces=faces,
             mesh=args.mesh,
+            textures=args.textures,
         ).data
     _write(data, args.output)
     return 0
@@ -314,10 +321,19 @@ def build_parser() -> argparse.ArgumentParser:
         "occlusion (glb and the mesh exports)",
     )
     chunk.add_argument(
+        "--textures",
+        choices=("referenced", "embedded"),
+        default="referenced",
+        help="glb with --mesh blocks: texture images as URIs relative to the chunk's URL on the "
+        "service (its bytes), or embedded: a GLB that needs no other file",
+    )
+    chunk.add_argument(
         "--faces",
         metavar="FACES",
-        help="glb with --lod >= 1: the faces whose transition parts and morph targets it "
-        "carries, comma-separated in the order -x,+x,-y,+y,-z,+z, or none (default: all six)",
+        help="glb: the faces whose neighbour is of another level, comma-separated in the "
+        "order -x,+x,-y,+y,-z,+z, or none: with --lod >= 1 the transition parts and morph "
+        "targets a smooth GLB carries (default: all six), with --mesh blocks at any level the "
+        "faces that get skirts (default: none)",
     )
     chunk.add_argument("-o", "--output", type=Path, help="output file (default: stdout)")
     chunk.set_defaults(handler=_chunk)
