@@ -11,7 +11,8 @@ imported). Chunks: the top chunk with faces of :data:`COLUMNS` random chunk colu
 - triangles: the block mesh's against the naive mesh's (two a face), and a lower bound for
   any merge: the connected regions of faces alike (one plane, kind, material and AO), each
   needing at least one rectangle (:func:`region_bound`);
-- bytes per triangle of the GLB: plain, quantized, meshopt (what ``?mesh=blocks`` serves).
+- bytes per triangle of the GLB (:func:`worldgen.formats.block_glb.encode`, textures
+  referenced): plain, quantized, meshopt (what ``?mesh=blocks`` serves).
 
 Targets (issue: block worlds): block mesh <= 0.5 ms a surface chunk, at least 5x fewer
 triangles than naive, meshopt <= 2.5 bytes a triangle.
@@ -24,8 +25,10 @@ import os
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported
 
 import functools
+import json
 import random
 import statistics
+import struct
 import time
 from collections.abc import Callable
 
@@ -34,8 +37,8 @@ import numpy.typing as npt
 import scipy.ndimage
 
 from worldgen import World, warmup
-from worldgen.formats.block_glb import block_groups, chunk_block_mesh
-from worldgen.formats.gltf import encode_glb, position_step
+from worldgen.formats import block_glb
+from worldgen.formats.block_glb import chunk_block_mesh
 from worldgen.mesh.blocks import BlockMesh
 from worldgen.terrain import Chunk, materials
 
@@ -122,23 +125,43 @@ def region_bound(blocks: BlockMesh, n: int) -> int:
     return regions
 
 
+def meshopt_shares(glb: bytes) -> dict[str, int]:
+    """Bytes of a meshopt GLB by what they hold: ``JSON`` (the chunk, padded), each attribute's
+    compressed buffer view, ``indices`` (every part's) and the GLB's headers."""
+    (json_length,) = struct.unpack_from("<I", glb, 12)
+    document = json.loads(glb[20 : 20 + json_length])
+    compressed = [
+        view["extensions"]["EXT_meshopt_compression"]["byteLength"]
+        for view in document["bufferViews"]
+    ]
+    primitive = document["meshes"][0]["primitives"][0]
+    shares = {"JSON": json_length}
+    for name, accessor in sorted(primitive["attributes"].items()):
+        shares[name] = compressed[document["accessors"][accessor]["bufferView"]]
+    shares["indices"] = compressed[document["accessors"][primitive["indices"]]["bufferView"]]
+    shares["headers and padding"] = len(glb) - sum(shares.values())
+    return shares
+
+
 def main() -> None:
     warmup()
     world = World(SEED, preset="default@2")
     chunks = surface_chunks(world)
     rows = []
+    shares: list[dict[str, float]] = []  # per chunk, meshopt bytes per triangle by content
     for chunk in chunks:
         blocks = chunk_block_mesh(chunk)
-        groups = block_groups(blocks)
-        step = position_step(chunk.size)
         sizes = {
-            name: len(encode_glb(groups, chunk.origin, quantize=q, compression=c, step=step))
+            name: len(block_glb.encode(blocks, chunk, quantize=q, compression=c))
             for name, q, c in (
                 ("plain", False, "none"),
                 ("quantized", True, "none"),
                 ("meshopt", True, "meshopt"),
             )
         }
+        meshopt = block_glb.encode(blocks, chunk, quantize=True, compression="meshopt")
+        count = blocks.mesh.triangle_count
+        shares.append({name: size / count for name, size in meshopt_shares(meshopt).items()})
         halo = chunk.materials_halo
         rows.append(
             {
@@ -172,6 +195,10 @@ def main() -> None:
     for name in ("plain", "quantized", "meshopt"):
         target = "<= 2.5" if name == "meshopt" else ""
         print(f"| GLB {name} bytes per triangle (median) | {median(name):.2f} | {target} |")
+    print("\n| meshopt GLB: bytes per triangle in | median |")
+    print("|---|---:|")
+    for name in shares[0]:
+        print(f"| {name} | {statistics.median(chunk[name] for chunk in shares):.2f} |")
 
 
 if __name__ == "__main__":

@@ -22,8 +22,8 @@ import pytest
 from gltf_validator import validate
 
 from worldgen import World
+from worldgen.formats import block_glb
 from worldgen.formats.block_glb import block_groups, chunk_block_mesh
-from worldgen.formats.gltf import encode_glb, position_step
 from worldgen.mesh.blocks import AO_BYTES, LIQUID, OPAQUE, BlockMesh, block_mesh
 from worldgen.terrain import materials, presets
 
@@ -199,8 +199,8 @@ def test_greedy_merge_of_a_flat_floor_is_one_quad_per_face() -> None:
     assert (blocks.ao == 3).all()
     assert blocks.mesh.uvs is not None
     assert sorted(map(tuple, blocks.mesh.uvs.tolist())) == sorted(
-        [(0.0, 0.0), (16.0, 0.0), (0.0, -16.0), (16.0, -16.0)]
-    )  # (x, -z) on a top face: whole blocks, the texture once a block
+        [(0.0, 16.0), (16.0, 16.0), (0.0, 0.0), (16.0, 0.0)]
+    )  # (x, 16 - z) on a top face: whole blocks, the texture once a block
 
 
 def test_a_wall_shades_the_floor_at_its_foot_and_the_quad_split_follows_the_shade() -> None:
@@ -285,18 +285,18 @@ def test_block_glb_passes_the_khronos_validator(tmp_path: Path, compression: str
     files = []
     for coords in [(3, 0, -7), (0, 0, 0)]:
         chunk = world.chunk(*coords)
-        glb = encode_glb(
-            block_groups(chunk_block_mesh(chunk), "embedded"),
-            chunk.origin,
+        glb = block_glb.encode(
+            chunk_block_mesh(chunk),
+            chunk,
+            "embedded",
             quantize=compression == "quantized",
             compression="meshopt" if compression == "meshopt" else "none",
-            step=position_step(chunk.size),
         )
         document = glb_json(glb)
         primitives = document["meshes"][0]["primitives"]
         names = [document["materials"][p["material"]]["name"] for p in primitives]
         assert len(names) == len(set(names)), "one primitive per material"
-        assert {"COLOR_0", "TEXCOORD_0", "_MATERIAL"} <= set(primitives[0]["attributes"])
+        assert set(primitives[0]["attributes"]) == {"POSITION", "TEXCOORD_0", "_AO"}
         assert len(document["images"]) == len(document["textures"]) <= len(names)
         assert all(image["mimeType"] == "image/png" for image in document["images"])
         path = tmp_path / f"{coords}.glb"
@@ -315,7 +315,7 @@ def test_block_glb_passes_the_khronos_validator(tmp_path: Path, compression: str
             )
 
 
-def test_ao_levels_are_what_color_0_holds() -> None:
+def test_ao_levels_are_what_colors_and_the_glbs_ao_hold() -> None:
     assert AO_BYTES.tolist() == [102, 153, 204, 255]
     halo = np.zeros((4, 4, 4), np.uint8)
     halo[1, 1, 1] = materials.STONE
@@ -324,6 +324,15 @@ def test_ao_levels_are_what_color_0_holds() -> None:
     assert blocks.mesh.colors is not None
     assert (blocks.mesh.colors[:, :3] == AO_BYTES[blocks.ao][:, None]).all()
     assert set(blocks.ao.tolist()) >= {2, 3}
+    (group,) = block_groups(blocks)
+    assert not group.normals
+    assert (group.mesh.colors, group.mesh.materials) == (None, None)
+    ((name, levels),) = group.scalars
+    assert name == block_glb.AO_ATTRIBUTE == "_AO"
+    # the same corners, in the GLB's vertex order: each position keeps its AO
+    before = {(tuple(p), int(a)) for p, a in zip(blocks.mesh.positions, blocks.ao, strict=True)}
+    after = {(tuple(p), int(a)) for p, a in zip(group.mesh.positions, levels, strict=True)}
+    assert before == after
 
 
 def test_bad_input_is_refused() -> None:

@@ -125,13 +125,36 @@ def face_kind(normal_y: float) -> str:
     return "top" if normal_y > 0 else "bottom" if normal_y < 0 else "side"
 
 
+def triangle_keys(positions: np.ndarray, triangles: np.ndarray) -> list[tuple]:
+    """Each triangle as its corners in ascending order and the sign of its normal: alike in
+    any vertex order (no two faces of a block mesh share a place and a direction)."""
+    corners = positions[triangles]
+    normals = np.sign(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+    return [
+        (*sorted(map(tuple, c.tolist())), tuple(n.tolist()))
+        for c, n in zip(corners, normals, strict=True)
+    ]
+
+
 def test_block_glb_parts_are_one_per_material_and_face_kind() -> None:
     # default@2 surface chunks with grass, dirt and trees (a log's ends are under its leaves).
     world = World(42, preset="default@2")
     seen: set[str] = set()
     for coords in [(3, 0, -7), (-2, 0, -2), (0, 0, -2), (2, 0, 0)]:
         chunk = world.chunk(*coords)
-        (group,) = block_groups(chunk_block_mesh(chunk), "embedded")
+        blocks = chunk_block_mesh(chunk)
+        (group,) = block_groups(blocks, "embedded")
+        # the palette material of each triangle, from the mesher's quads
+        quad_of = np.repeat(blocks.quad_materials, 2)
+        keys = triangle_keys(blocks.mesh.positions, blocks.mesh.indices)
+        assert len(set(keys)) == len(keys)
+        material_of = dict(
+            zip(
+                keys,
+                quad_of.tolist(),
+                strict=True,
+            )
+        )
         mesh = group.mesh
         start = 0
         names = []
@@ -140,7 +163,7 @@ def test_block_glb_parts_are_one_per_material_and_face_kind() -> None:
             assert part.material is not None
             triangles = mesh.indices[start : start + part.triangles]
             start += part.triangles
-            ids = set(mesh.materials[triangles].ravel().tolist())  # type: ignore[index]
+            ids = {material_of[key] for key in triangle_keys(mesh.positions, triangles)}
             assert len(ids) == 1
             (material_id,) = ids
             kinds = {face_kind(y) for y in mesh.normals[triangles[:, 0], 1]}

@@ -103,6 +103,10 @@ def test_blocks_mode_draws_textured_cubes(context: Any, server: AppThread) -> No
     assert {"grass_top", "grass_side"} <= set(loaded)
     for size in loaded.values():  # every shared material's image decoded
         assert size == {"width": 16, "height": 16}, loaded
+    # No NORMAL in the GLBs: flat shading; the _AO levels drawn as vertex colours.
+    shading = state["blockShading"]
+    assert set(shading) == set(loaded)
+    assert all(s == {"vertexColors": True, "flatShading": True} for s in shading.values()), shading
 
     # Terrain fills the view, and its faces show texels, not flat shades. (A still view is
     # drawn at most every ten draws' time while chunks arrive: draw the final one now.)

@@ -7,13 +7,19 @@ palette id, water (transparent) after the ground.
 
 Attributes an engine reads (see :mod:`worldgen.formats.gltf` for the layouts):
 
-- ``COLOR_0``: the corner's ambient occlusion as a grey level (:data:`AO_LEVELS`, the
-  brightness of AO 0 to 3; glTF multiplies it with the material's base colour, so a plain
-  glTF viewer shows the shading as it is);
-- ``TEXCOORD_0``: texture coordinates in blocks from each quad's first corner, so a merged
-  quad of w x h faces repeats a material's texture w x h times (wrap REPEAT); on side faces
-  t runs down the world's y axis, so an image's top is up;
-- ``_MATERIAL``: the palette id of each vertex's face.
+- ``POSITION``: block corners, chunk-local; quantized, whole voxels (:func:`encode`);
+- ``TEXCOORD_0``: the corner's chunk-local block coordinates along the face (t from the
+  chunk's far side, never negative), so a merged quad of w x h faces repeats a material's
+  texture w x h times (wrap REPEAT); on side faces t runs down the world's y axis, so an
+  image's top is up;
+- ``_AO``: the corner's ambient occlusion level, unsigned byte 0 (most occluded) to 3 (open);
+  an engine shades it as it likes (:data:`AO_LEVELS` is what the viewer multiplies the
+  texture by: 0.4, 0.6, 0.8, 1.0).
+
+No NORMAL: every face is axis-aligned and flat, so the flat normals a glTF client computes
+when NORMAL is absent (three.js: ``flatShading``) are exact. No ``COLOR_0`` (a grey RGBA
+per vertex cost five times the meshopt bytes of ``_AO``) and no ``_MATERIAL`` (a primitive's
+material names its palette material).
 
 **Materials and textures.** A primitive's glTF material is named after its palette material
 (``stone``), or, for a material whose faces differ (:data:`block_textures.SPLIT_FACES`),
@@ -21,8 +27,9 @@ after the material and the faces' kind: ``grass_top`` (normal +y), ``grass_side`
 ``grass_bottom`` (normal -y), one primitive each, in that order. A client with its own
 textures picks them by that name. Each material's ``baseColorTexture`` is its texture of the
 default set (:mod:`worldgen.formats.block_textures`), sampled with nearest filtering and
-REPEAT; its ``baseColorFactor`` is white (water's alpha :data:`chunk_mesh.WATER_ALPHA`), so
-what is seen is the texture times the AO of ``COLOR_0``. The image is either
+REPEAT; its ``baseColorFactor`` is white, glTF's default and so left out (water's alpha
+:data:`chunk_mesh.WATER_ALPHA`), so what is seen is the texture (times the AO an engine
+applies). The image is either
 (:data:`TEXTURES`):
 
 - ``referenced``: a relative URI, ``../`` up to the generator's prefix of the chunk's URL
@@ -42,20 +49,25 @@ import numpy as np
 import numpy.typing as npt
 
 from worldgen.errors import InvalidArgumentValue
-from worldgen.formats import block_textures, meshopt_codec
+from worldgen.formats import block_textures, gltf, meshopt_codec
 from worldgen.formats.chunk_mesh import GROUND_ROUGHNESS, WATER_ALPHA, WATER_ROUGHNESS
 from worldgen.formats.gltf import Group, Material, Part, Texture
 from worldgen.mesh.blocks import AO_LEVELS, BlockMesh, block_mesh
 from worldgen.terrain import Chunk, materials
 
 __all__ = [
+    "AO_ATTRIBUTE",
     "AO_LEVELS",
     "TEXTURES",
     "block_groups",
     "chunk_block_mesh",
+    "encode",
     "material_textures",
     "texture_uri",
 ]
+
+AO_ATTRIBUTE = "_AO"
+"""The glTF attribute of each vertex's AO level, 0..3 (three.js names it ``_ao``)."""
 
 TEXTURES = ("referenced", "embedded")
 """How a block GLB carries its textures: URIs of the service's texture route, or the PNGs."""
@@ -73,6 +85,26 @@ def chunk_block_mesh(chunk: Chunk, skirts: tuple[str, ...] = ()) -> BlockMesh:
     faces ``skirts`` names (those whose neighbour is of another level; see
     :func:`worldgen.mesh.blocks.block_mesh`)."""
     return block_mesh(chunk.materials_halo, chunk.spacing, skirts)
+
+
+def encode(
+    blocks: BlockMesh,
+    chunk: Chunk,
+    textures: str = "referenced",
+    quantize: bool = False,
+    compression: str = "none",
+) -> bytes:
+    """The GLB of ``chunk``'s block mesh ``blocks`` (:func:`block_groups`). Quantized, its
+    positions count whole voxels (``chunk.spacing`` blocks, the node's scale): every block
+    corner lies on that grid, and the small counts cost the vertex codec a third fewer bytes
+    than the smooth meshes' steps of 1/512."""
+    return gltf.encode_glb(
+        block_groups(blocks, textures, chunk.lod),
+        chunk.origin,
+        quantize=quantize,
+        compression=compression,
+        step=float(chunk.spacing),
+    )
 
 
 def texture_uri(name: str, lod: int) -> str:
@@ -136,19 +168,18 @@ def block_groups(blocks: BlockMesh, textures: str = "referenced", lod: int = 0) 
     indices, vertex_order = meshopt_codec.reorder(
         triangles, mesh.vertex_count, [part.triangles for part in parts]
     )
-    assert mesh.materials is not None  # a block mesh has every attribute
-    assert mesh.colors is not None
-    assert mesh.uvs is not None
+    assert mesh.uvs is not None  # a block mesh has every attribute
     reordered = dataclasses.replace(
         mesh,
         positions=mesh.positions[vertex_order],
         normals=mesh.normals[vertex_order],
         indices=indices,
-        materials=mesh.materials[vertex_order],
-        colors=mesh.colors[vertex_order],
+        materials=None,
+        colors=None,
         uvs=mesh.uvs[vertex_order],
     )
-    return [Group(reordered, tuple(parts))]
+    ao = ((AO_ATTRIBUTE, blocks.ao[vertex_order]),)
+    return [Group(reordered, tuple(parts), normals=False, scalars=ao)]
 
 
 def _quad_faces(blocks: BlockMesh) -> npt.NDArray[np.int64]:

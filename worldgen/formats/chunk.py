@@ -248,13 +248,7 @@ def encode_chunk(
     smooth = chunk.mesh() if fmt.needs_mesh and not lod and not as_blocks else None
     meshed = time.perf_counter()
     if blocks is not None:
-        data = gltf.encode_glb(
-            block_glb.block_groups(blocks, textures, chunk.lod),
-            chunk.origin,
-            quantize=quantize,
-            compression=compression,
-            step=gltf.position_step(chunk.size),
-        )
+        data = block_glb.encode(blocks, chunk, textures, quantize, compression)
     elif surface is not None:
         data = gltf.encode_lod_glb(
             chunk_mesh.lod_groups(chunk, surface, faces, sea_level=world.config.sea_level),

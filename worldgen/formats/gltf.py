@@ -17,12 +17,15 @@ attribute   plain                           quantized                     stride
 ==========  ==============================  ============================  ==================
 POSITION    float32 x, y, z (min and max)   uint16 x, y, z in steps of    12 / 8 (6 + 2 pad)
                                             POSITION_STEP (min and max)
-NORMAL      float32 x, y, z                 normalised int8 x, y, z       12 / 4 (3 + 1 pad)
+NORMAL      float32 x, y, z                 normalised int8 x, y, z       12 / 4 (3 + 1 pad;
+                                                                          unless the group
+                                                                          has none)
 COLOR_0     normalised uint8 RGBA           the same                      4 (if the mesh has
                                                                           colours)
 TEXCOORD_0  float32 s, t                    int16 s, t when all are whole 8 / 4 (if the mesh
                                             numbers (else float32)        has UVs)
 _MATERIAL   uint8 material id               the same                      4 (1 + 3 pad)
+_<name>     uint8 (the group's scalars)     the same                      4 (1 + 3 pad)
 indices     uint16 (group < 65,536          the same                      2 / 4, no stride
             vertices) or uint32
 ==========  ==============================  ============================  ==================
@@ -146,6 +149,8 @@ def position_step(chunk_size: int) -> float:
     return step
 
 
+OPAQUE_WHITE = (1.0, 1.0, 1.0, 1.0)
+"""glTF's default ``baseColorFactor``: a material with it leaves the factor out."""
 NORMAL_SCALE = 127  # normalised int8: -127..127 maps to -1..1
 
 GLB_MAGIC = 0x46546C67  # "glTF"
@@ -201,14 +206,10 @@ class Material:
 
     def to_json(self, texture_index: int | None = None) -> dict[str, Any]:
         """The glTF ``materials`` entry (``texture_index``: its texture's, when it has one)."""
-        entry: dict[str, Any] = {
-            "name": self.name,
-            "pbrMetallicRoughness": {
-                "baseColorFactor": list(self.base_color),
-                "metallicFactor": 0.0,
-                "roughnessFactor": self.roughness,
-            },
-        }
+        pbr: dict[str, Any] = {"metallicFactor": 0.0, "roughnessFactor": self.roughness}
+        if self.base_color != OPAQUE_WHITE:  # glTF's default, left out
+            pbr["baseColorFactor"] = list(self.base_color)
+        entry: dict[str, Any] = {"name": self.name, "pbrMetallicRoughness": pbr}
         if texture_index is not None:
             entry["pbrMetallicRoughness"]["baseColorTexture"] = {"index": texture_index}
         if self.transparent:
@@ -230,11 +231,17 @@ class Group:
 
     ``morph`` : (T, V, 3) float32 or None: T morph targets, each a POSITION displacement of
     every vertex (same units as the positions); every primitive of the group gets them.
+    ``normals`` : whether NORMAL is written; without it a glTF client computes flat normals,
+    exact for the axis-aligned faces of block meshes.
+    ``scalars`` : application-specific attributes after the mesh's, each a name (starting
+    with ``_``) and (V,) uint8 values, written as unsigned byte SCALAR (4-byte rows).
     """
 
     mesh: Mesh
     parts: tuple[Part, ...]
     morph: npt.NDArray[np.float32] | None = None
+    normals: bool = True
+    scalars: tuple[tuple[str, npt.NDArray[np.uint8]], ...] = ()
 
     def __post_init__(self) -> None:
         if sum(part.triangles for part in self.parts) != self.mesh.triangle_count:
@@ -484,7 +491,7 @@ def _encode(
                 if quantize
                 else None
             )
-            attributes = _write_attributes(writer, group.mesh, quantized)
+            attributes = _write_attributes(writer, group, quantized)
             planes = [plane for _, plane in targets]
             accessors = _write_targets(writer, group, grid if quantize else None, planes)
             first_accessor = writer.indices(
@@ -565,7 +572,7 @@ def _write_instances(
     """Add the mesh of ``instanced`` and a root node drawing it at every instance: through a
     child node each (``nodes``) or EXT_mesh_gpu_instancing's accessors (``gpu``)."""
     group = instanced.group
-    attributes = _write_attributes(writer, group.mesh, None)
+    attributes = _write_attributes(writer, group, None)
     first_accessor = writer.indices(group.mesh.indices, group.mesh.vertex_count, group.parts)
     mesh = len(document["meshes"])
     document["meshes"].append(
@@ -662,20 +669,21 @@ def _primitives(
 
 
 def _write_attributes(
-    writer: _BufferWriter, mesh: Mesh, quantized: npt.NDArray[np.uint16] | None
+    writer: _BufferWriter, group: Group, quantized: npt.NDArray[np.uint16] | None
 ) -> dict[str, int]:
-    """Add the vertex attributes of ``mesh`` (its positions ``quantized``, when given); return
-    the primitive's ``attributes``."""
+    """Add the vertex attributes of ``group`` (its positions ``quantized``, when given);
+    return the primitive's ``attributes``."""
+    mesh = group.mesh
     if quantized is not None:
         attributes = {
-            "POSITION": writer.vertices(quantized, UNSIGNED_SHORT, "VEC3", with_bounds=True),
-            "NORMAL": writer.normals(mesh.normals),
+            "POSITION": writer.vertices(quantized, UNSIGNED_SHORT, "VEC3", with_bounds=True)
         }
+        if group.normals:
+            attributes["NORMAL"] = writer.normals(mesh.normals)
     else:
-        attributes = {
-            "POSITION": writer.vertices(mesh.positions, FLOAT, "VEC3", with_bounds=True),
-            "NORMAL": writer.vertices(mesh.normals, FLOAT, "VEC3"),
-        }
+        attributes = {"POSITION": writer.vertices(mesh.positions, FLOAT, "VEC3", with_bounds=True)}
+        if group.normals:
+            attributes["NORMAL"] = writer.vertices(mesh.normals, FLOAT, "VEC3")
     if mesh.colors is not None:
         attributes["COLOR_0"] = writer.vertices(mesh.colors, UNSIGNED_BYTE, "VEC4", normalized=True)
     if mesh.uvs is not None:
@@ -687,6 +695,8 @@ def _write_attributes(
         )
     if mesh.materials is not None:
         attributes["_MATERIAL"] = writer.vertices(mesh.materials[:, None], UNSIGNED_BYTE, "SCALAR")
+    for name, values in group.scalars:
+        attributes[name] = writer.vertices(values[:, None], UNSIGNED_BYTE, "SCALAR")
     return attributes
 
 

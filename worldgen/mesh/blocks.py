@@ -55,9 +55,10 @@ WATER = 7
 OPAQUE, LIQUID = 0, 1
 """Kinds of face: between solid and open, between water and air."""
 AO_LEVELS = (0.4, 0.6, 0.8, 1.0)
-"""Brightness of a corner of AO 0, 1, 2, 3 (``COLOR_0``'s red, green and blue)."""
+"""Brightness of a corner of AO 0, 1, 2, 3: the mesh's grey ``colors`` (and the viewer's
+shade of a block GLB's ``_AO``)."""
 AO_BYTES = np.array([round(level * 255) for level in AO_LEVELS], dtype=np.uint8)
-"""``AO_LEVELS`` as the normalised bytes ``COLOR_0`` holds: 102, 153, 204, 255."""
+"""``AO_LEVELS`` as normalised bytes, the mesh's ``colors``: 102, 153, 204, 255."""
 
 OPEN_AO = 0xFF
 """Four corners of AO 3 packed as the mesher packs them: a skirt face's shade."""
@@ -75,8 +76,8 @@ class BlockMesh:
         Positions (V, 3) float32 in blocks, chunk-local; normals (V, 3) float32 axis-aligned;
         indices (F, 3) uint32 counter-clockwise seen from outside; materials (V,) uint8 the
         palette id of the face; colors (V, 4) uint8 the corner's AO brightness (grey, alpha
-        255); uvs (V, 2) float32 in blocks along the face (a quad of w x h faces spans
-        ``w x h`` texture repeats).
+        255); uvs (V, 2) float32 in blocks along the face, 0..N * spacing (a quad of w x h
+        faces spans ``w x h`` texture repeats).
     ao : (V,) uint8
         Each vertex's AO level, 0..3.
     quad_materials : (Q,) uint8
@@ -134,7 +135,7 @@ def block_mesh(
         skirted[_ARRAY_DIRECTION[face]] = 1
     quads = _greedy_quads(np.ascontiguousarray(halo), skirted)
     order = np.lexsort((quads[:, 7], quads[:, 8]))  # kind, then material; stable
-    return _assemble(quads[order], spacing)
+    return _assemble(quads[order], spacing, len(halo) - 2)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -248,9 +249,9 @@ x, y, z: z x x = +y, y x x = -z, y x z = +x. A quad's triangles (00, 10, 11) and
 turn that way; they are reversed where it is not the face's outward sign."""
 
 
-def _assemble(quads: npt.NDArray[np.int32], spacing: int) -> BlockMesh:
-    """The vertices, triangles and attributes of sorted quad records."""
-    positions, normals, uvs, ao, vertex_materials, indices = _vertices(quads, spacing)
+def _assemble(quads: npt.NDArray[np.int32], spacing: int, n: int) -> BlockMesh:
+    """The vertices, triangles and attributes of sorted quad records of a chunk of side n."""
+    positions, normals, uvs, ao, vertex_materials, indices = _vertices(quads, spacing, n)
     colors = np.empty((len(ao), RGBA), dtype=np.uint8)
     colors[:, :3] = AO_BYTES[ao][:, None]
     colors[:, 3] = 255
@@ -267,7 +268,7 @@ def _assemble(quads: npt.NDArray[np.int32], spacing: int) -> BlockMesh:
 
 @numba.njit(cache=True, nogil=True)
 def _vertices(
-    quads: npt.NDArray[np.int32], spacing: int
+    quads: npt.NDArray[np.int32], spacing: int, n: int
 ) -> tuple[
     npt.NDArray[np.float32],
     npt.NDArray[np.float32],
@@ -281,8 +282,9 @@ def _vertices(
     10, 01, 11 of (u, v); a corner alike in position, normal, AO and material to one already
     made is that vertex (vertices numbered in order of first use). UVs are the corner's
     chunk-local block coordinates along the plane: s along its second axis, t against its
-    first (on side faces the first axis is y, so an image's top is up); whole numbers, so a
-    texture repeats once a block on every quad."""
+    first, from the chunk's far side (on side faces the first axis is y, so an image's top is
+    up, and t counts blocks down from the chunk's top); whole numbers from 0 to N * spacing,
+    so a texture repeats once a block on every quad."""
     count = len(quads)
     positions = np.zeros((4 * count, 3), dtype=np.float32)
     normals = np.zeros((4 * count, 3), dtype=np.float32)
@@ -314,7 +316,7 @@ def _vertices(
                 positions[vertex, _XYZ_OF_ARRAY_AXIS[v_axis]] = v * spacing
                 normals[vertex, _XYZ_OF_ARRAY_AXIS[axis]] = sign
                 uvs[vertex, 0] = v * spacing
-                uvs[vertex, 1] = -u * spacing
+                uvs[vertex, 1] = (n - u) * spacing
                 ao[vertex] = level
                 vertex_materials[vertex] = material
             corner_vertex[corner] = vertex
@@ -346,4 +348,4 @@ def _compile() -> None:
     """Compile the kernel (or load it from numba's cache) on one stone voxel in water."""
     halo = np.full((3, 3, 3), WATER, dtype=np.uint8)
     halo[1, 1, 1] = 1
-    _vertices(_greedy_quads(halo, np.zeros(len(_ARRAY_DIRECTION), dtype=np.uint8)), 1)
+    _vertices(_greedy_quads(halo, np.zeros(len(_ARRAY_DIRECTION), dtype=np.uint8)), 1, 1)

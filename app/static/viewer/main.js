@@ -346,6 +346,7 @@ async function start() {
         world: world === null ? null : { seed: world.seed, preset: world.preset,
           pinned: world.pinned, distance: world.distance, mesh: world.mesh },
         blockTextures: streamer?.textureReport() ?? {},
+        blockShading: streamer?.shadingReport() ?? {},
         features: {
           quantize: features.quantize, meshopt: features.meshopt, lod: features.lod,
           columns: features.columns, columnRegions: features.columnRegions,

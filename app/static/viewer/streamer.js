@@ -22,12 +22,17 @@
 // of its textures resolve to the service's texture route (the browser's cache answers them
 // after the first chunk: they are immutable). Materials are shared by name, as a game shares
 // its block materials: the first chunk's material called ``grass_top`` (and its texture) serves
-// every later chunk's, whose own copies are disposed.
+// every later chunk's, whose own copies are disposed. A block GLB has no normals (GLTFLoader
+// shades it flat, exact for cubes) and carries each corner's ambient occlusion as ``_AO``
+// (0 most occluded .. 3 open): the viewer turns it into grey vertex colours (``AO_LEVELS``),
+// which the shared materials multiply with their textures.
 
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { RING0_BLOCKS, columns, finerFaces, squares } from './horizon.js';
 
+export const AO_LEVELS = [0.4, 0.6, 0.8, 1.0];
+// The brightness of AO levels 0..3 (worldgen.mesh.blocks.AO_LEVELS).
 export const MAX_IN_FLIGHT = 6;
 // Chromium opens six HTTP/1.1 connections per host: more requests would only queue inside the
 // browser, where they can no longer be reordered when the camera moves.
@@ -449,11 +454,23 @@ export class ChunkStreamer {
     return report;
   }
 
-  /** Replace ``node``'s material by the shared one of its name (the first chunk's). */
+  /** Per shared block material: whether it draws vertex colours (the AO) and flat normals. */
+  shadingReport() {
+    const report = {};
+    for (const [name, material] of this.blockMaterials) {
+      report[name] = { vertexColors: material.vertexColors, flatShading: material.flatShading };
+    }
+    return report;
+  }
+
+  /** Replace ``node``'s material by the shared one of its name (the first chunk's), and shade
+   * its geometry's AO as vertex colours. */
   shareBlockMaterial(node) {
+    shadeAmbientOcclusion(node.geometry);
     const own = node.material;
     const shared = this.blockMaterials.get(own.name);
     if (shared === undefined) {
+      own.vertexColors = true; // never drawn yet: no program to rebuild
       this.blockMaterials.set(own.name, own);
       return;
     }
@@ -511,6 +528,23 @@ function sameMap(a, b) {
   if (a.size !== b.size) return false;
   for (const [key, value] of a) if (b.get(key) !== value) return false;
   return true;
+}
+
+const aoColors = new WeakMap(); // a GLB's _AO attribute -> its colour attribute (parts share it)
+
+/** Give ``geometry`` a ``color`` attribute, the grey ``AO_LEVELS`` of its ``_ao`` levels. */
+function shadeAmbientOcclusion(geometry) {
+  const ao = geometry.getAttribute('_ao');
+  if (ao === undefined) return;
+  let colors = aoColors.get(ao);
+  if (colors === undefined) {
+    const grey = new Float32Array(3 * ao.count);
+    for (let i = 0; i < ao.count; i += 1) grey.fill(AO_LEVELS[ao.getX(i)], 3 * i, 3 * i + 3);
+    colors = new THREE.BufferAttribute(grey, 3);
+    aoColors.set(ao, colors);
+  }
+  geometry.setAttribute('color', colors);
+  geometry.deleteAttribute('_ao');
 }
 
 /** Dispose the geometries (and own materials) under ``root``; ``shared`` and the shared block
