@@ -405,8 +405,8 @@ def test_players_latency_stays_within_the_guard(scenario: Scenario) -> None:
 @pytest.mark.xfail(
     reason="issue 24's aim is 2x; with the attack overlapping and 16 s phases it measured "
     "1.7x and 2.3x (8 s phases: 1.3x to 1.9x), a tail of 2-3 s requests while most answer "
-    "faster than alone; suspected: the batch streams' chunks share the chunk lane with the "
-    "players, first come first served",
+    "faster than alone (2.2x in a quiet full run); no single kind of the attack reproduces "
+    "it alone, so the cause is open",
     strict=False,
 )
 def test_players_keep_their_latency(scenario: Scenario) -> None:
