@@ -10,7 +10,7 @@ from fastapi import Path, Query, Request
 from app import urls
 from app.settings import Settings
 from worldgen.errors import InvalidArgumentValue
-from worldgen.formats.chunk import check_faces_option, default_faces
+from worldgen.formats.chunk import check_faces_option, check_textures_option, default_faces
 from worldgen.mesh.faces import FACES_PATTERN, faces_spelling, parse_faces
 from worldgen.noise import SEED_MAX, SEED_MIN
 from worldgen.service import ChunkService
@@ -123,11 +123,7 @@ class ChunkOptions:
                 "a block mesh draws trees as blocks: instancing applies to smooth meshes only",
                 parameter="instancing",
             )
-        if self.textures is not None and mesh != "blocks":
-            raise InvalidArgumentValue(
-                "textures chooses how a block mesh carries its textures: it needs mesh=blocks",
-                parameter="textures",
-            )
+        textures = check_textures_option(mesh, self.textures or "referenced")
         faces = None
         if self.faces is not None:
             faces = check_faces_option(fmt, lod, parse_faces(self.faces), mesh)
@@ -138,7 +134,7 @@ class ChunkOptions:
             instancing=self.instancing or "nodes",
             faces=faces,
             mesh=mesh,
-            textures=self.textures or "referenced",
+            textures=textures,
         )
 
 
